@@ -1,0 +1,90 @@
+//! Command line: argument parsing and composition of stages. No work lives here.
+
+mod fixture;
+mod inspect;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use thiserror::Error;
+
+use crate::mesh;
+
+/// tilekit: turn a 3D model into a print-ready construction kit.
+#[derive(Debug, Parser)]
+#[command(name = "tilekit", version, about, long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Load a model, validate it and count its features (regions, lines, corners).
+    Inspect(inspect::InspectArgs),
+    /// Build one of the bundled test models as a closed solid and write it to a file.
+    Fixture(fixture::FixtureArgs),
+}
+
+/// Everything that can stop a command, with the file it concerns.
+#[derive(Debug, Error)]
+pub enum CliError {
+    #[error("cannot load {path}")]
+    Load {
+        path: PathBuf,
+        #[source]
+        source: mesh::LoadError,
+    },
+    #[error("cannot write {path}")]
+    Write {
+        path: PathBuf,
+        #[source]
+        source: mesh::WriteError,
+    },
+    #[error("cannot build fixture {name}")]
+    Fixture {
+        name: String,
+        #[source]
+        source: crate::fixtures::FixtureError,
+    },
+    #[error("{0}")]
+    Output(String),
+}
+
+impl CliError {
+    /// Exit status: 2 for input the user must fix, 1 for everything else.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            CliError::Load { .. } => 2,
+            _ => 1,
+        }
+    }
+
+    fn hint(&self) -> Option<&'static str> {
+        match self {
+            CliError::Load { source, .. } => source.hint(),
+            _ => None,
+        }
+    }
+}
+
+/// Print an error and its causes, one per line, then a hint when there is one.
+pub fn print_error(error: &CliError) {
+    eprintln!("error: {error}");
+    let mut source = std::error::Error::source(error);
+    while let Some(cause) = source {
+        eprintln!("  caused by: {cause}");
+        source = cause.source();
+    }
+    if let Some(hint) = error.hint() {
+        eprintln!("hint: {hint}");
+    }
+}
+
+pub fn run(cli: Cli) -> Result<ExitCode, CliError> {
+    match cli.command {
+        Command::Inspect(args) => inspect::run(args),
+        Command::Fixture(args) => fixture::run(args),
+    }
+}

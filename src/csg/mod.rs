@@ -1,0 +1,206 @@
+//! Solid modelling through the Manifold library (crate `manifold-rs`).
+//!
+//! The rest of tilekit sees only [`Solid`] and our own [`Mesh`]; the binding stays in
+//! this file. Manifold guarantees closed, oriented 2-manifold results for booleans,
+//! which is why the paper's Sec. 7 complaint about CSG robustness is answered here by
+//! the choice of library rather than by code of ours.
+
+use glam::{DVec2, DVec3};
+use manifold_rs::Manifold;
+use thiserror::Error;
+
+use crate::mesh::Mesh;
+
+#[derive(Debug, Error)]
+pub enum CsgError {
+    #[error(
+        "Manifold refused the mesh ({triangles} triangles) as not a closed, oriented 2-manifold"
+    )]
+    NotManifold { triangles: usize },
+    #[error("mesh has {vertices} vertices; Manifold takes at most {max}")]
+    TooLarge { vertices: usize, max: usize },
+}
+
+/// A closed solid held by Manifold.
+pub struct Solid {
+    inner: Manifold,
+}
+
+impl std::fmt::Debug for Solid {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Solid")
+            .field("empty", &self.is_empty())
+            .finish()
+    }
+}
+
+impl Clone for Solid {
+    fn clone(&self) -> Self {
+        // Manifold shares geometry internally; a zero translation is a cheap copy.
+        Solid {
+            inner: self.inner.translate(0.0, 0.0, 0.0),
+        }
+    }
+}
+
+impl Solid {
+    pub fn empty() -> Solid {
+        Solid {
+            inner: Manifold::empty(),
+        }
+    }
+
+    /// Box with one corner at the origin and the opposite one at `size`.
+    pub fn cuboid(size: DVec3) -> Solid {
+        Solid {
+            inner: Manifold::cube(size.x, size.y, size.z),
+        }
+    }
+
+    /// Box spanning `min`..`max`.
+    pub fn box_between(min: DVec3, max: DVec3) -> Solid {
+        Solid::cuboid(max - min).translate(min)
+    }
+
+    /// Prism (or frustum) along +z from z = 0 to `height` over a regular `segments`-gon
+    /// whose first vertex lies on +x.
+    pub fn cylinder(radius_low: f64, radius_high: f64, height: f64, segments: u32) -> Solid {
+        Solid {
+            inner: Manifold::cylinder(radius_low, radius_high, height, segments.max(3)),
+        }
+    }
+
+    pub fn sphere(radius: f64, segments: u32) -> Solid {
+        Solid {
+            inner: Manifold::sphere(radius, segments.max(4)),
+        }
+    }
+
+    /// Extrude polygons in the xy plane (outer boundaries counter-clockwise, holes
+    /// clockwise) along +z by `height`.
+    pub fn extrude(polygons: &[Vec<DVec2>], height: f64) -> Solid {
+        let flat: Vec<Vec<f64>> = polygons
+            .iter()
+            .map(|poly| poly.iter().flat_map(|p| [p.x, p.y]).collect())
+            .collect();
+        let slices: Vec<&[f64]> = flat.iter().map(|v| v.as_slice()).collect();
+        Solid {
+            inner: Manifold::extrude(&slices, height, 0, 0.0, 1.0, 1.0),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.inner.is_empty()
+    }
+
+    pub fn union(&self, other: &Solid) -> Solid {
+        Solid {
+            inner: self.inner.union(&other.inner),
+        }
+    }
+
+    pub fn intersection(&self, other: &Solid) -> Solid {
+        Solid {
+            inner: self.inner.intersection(&other.inner),
+        }
+    }
+
+    pub fn difference(&self, other: &Solid) -> Solid {
+        Solid {
+            inner: self.inner.difference(&other.inner),
+        }
+    }
+
+    /// Union of many solids, combined pairwise so that each boolean stays small.
+    pub fn union_all(solids: impl IntoIterator<Item = Solid>) -> Solid {
+        let mut layer: Vec<Solid> = solids.into_iter().collect();
+        if layer.is_empty() {
+            return Solid::empty();
+        }
+        while layer.len() > 1 {
+            let mut next = Vec::with_capacity(layer.len().div_ceil(2));
+            let mut iter = layer.into_iter();
+            while let Some(a) = iter.next() {
+                match iter.next() {
+                    Some(b) => next.push(a.union(&b)),
+                    None => next.push(a),
+                }
+            }
+            layer = next;
+        }
+        layer.pop().unwrap_or_else(Solid::empty)
+    }
+
+    pub fn translate(&self, offset: DVec3) -> Solid {
+        Solid {
+            inner: self.inner.translate(offset.x, offset.y, offset.z),
+        }
+    }
+
+    /// Rotate about the x, then y, then z axis through the origin, in degrees
+    /// (Manifold's convention; multiples of 90° are exact).
+    pub fn rotate_degrees(&self, angles: DVec3) -> Solid {
+        Solid {
+            inner: self.inner.rotate(angles.x, angles.y, angles.z),
+        }
+    }
+
+    pub fn scale(&self, factors: DVec3) -> Solid {
+        Solid {
+            inner: self.inner.scale(factors.x, factors.y, factors.z),
+        }
+    }
+
+    /// Keep the part on the side of the plane `normal · p ≥ offset`.
+    pub fn trim_by_plane(&self, normal: DVec3, offset: f64) -> Solid {
+        Solid {
+            inner: self
+                .inner
+                .trim_by_plane(normal.x, normal.y, normal.z, offset),
+        }
+    }
+
+    /// The solid's boundary as our mesh type (shared vertices, outward triangles).
+    pub fn to_mesh(&self) -> Mesh {
+        let mesh = self.inner.to_mesh();
+        let stride = mesh.num_props().max(3) as usize;
+        let positions = mesh
+            .vertices()
+            .chunks_exact(stride)
+            .map(|v| DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64))
+            .collect();
+        let triangles = mesh
+            .indices()
+            .chunks_exact(3)
+            .map(|t| [t[0], t[1], t[2]])
+            .collect();
+        Mesh {
+            positions,
+            triangles,
+        }
+    }
+
+    /// Hand a closed, oriented mesh to Manifold. Manifold stores single precision.
+    pub fn from_mesh(mesh: &Mesh) -> Result<Solid, CsgError> {
+        let max = u32::MAX as usize / 3;
+        if mesh.positions.len() > max {
+            return Err(CsgError::TooLarge {
+                vertices: mesh.positions.len(),
+                max,
+            });
+        }
+        let vertices: Vec<f32> = mesh
+            .positions
+            .iter()
+            .flat_map(|p| [p.x as f32, p.y as f32, p.z as f32])
+            .collect();
+        let indices: Vec<u32> = mesh.triangles.iter().flatten().copied().collect();
+        let inner = manifold_rs::Mesh::new(&vertices, &indices).to_manifold();
+        if inner.is_empty() && !mesh.triangles.is_empty() {
+            return Err(CsgError::NotManifold {
+                triangles: mesh.triangles.len(),
+            });
+        }
+        Ok(Solid { inner })
+    }
+}

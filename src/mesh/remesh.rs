@@ -1,0 +1,145 @@
+//! Re-triangulations that keep the surface: used to test that features do not depend
+//! on triangulation, and by the benchmark to make large inputs. None of them moves
+//! the surface by more than rounding.
+
+use std::collections::BinaryHeap;
+
+use rand::seq::SliceRandom;
+use rand::{Rng, RngExt};
+
+use super::Mesh;
+use super::topology::{self, edge_key};
+
+/// Split every triangle into three at its centroid.
+pub fn split_at_centroids(mesh: &Mesh) -> Mesh {
+    let mut out = Mesh {
+        positions: mesh.positions.clone(),
+        triangles: Vec::with_capacity(mesh.triangles.len() * 3),
+    };
+    for t in 0..mesh.triangles.len() {
+        let [a, b, c] = mesh.triangles[t];
+        let [pa, pb, pc] = mesh.corners(t);
+        let m = out.positions.len() as u32;
+        out.positions.push((pa + pb + pc) / 3.0);
+        out.triangles.extend([[a, b, m], [b, c, m], [c, a, m]]);
+    }
+    out
+}
+
+/// Split the largest triangle at its centroid until there are at least `target`
+/// triangles: a denser, uneven re-triangulation of the same surface.
+pub fn refine_to(mesh: &Mesh, target: usize) -> Mesh {
+    #[derive(PartialEq)]
+    struct ByArea(f64, usize);
+    impl Eq for ByArea {}
+    impl PartialOrd for ByArea {
+        fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+            Some(self.cmp(other))
+        }
+    }
+    impl Ord for ByArea {
+        fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+            self.0.total_cmp(&other.0).then(other.1.cmp(&self.1))
+        }
+    }
+    let mut out = mesh.clone();
+    let mut heap: BinaryHeap<ByArea> = (0..out.triangles.len())
+        .map(|t| ByArea(out.triangle_area(t), t))
+        .collect();
+    while out.triangles.len() < target {
+        let Some(ByArea(_, t)) = heap.pop() else {
+            break;
+        };
+        let [a, b, c] = out.triangles[t];
+        let [pa, pb, pc] = out.corners(t);
+        let m = out.positions.len() as u32;
+        out.positions.push((pa + pb + pc) / 3.0);
+        out.triangles[t] = [a, b, m];
+        let first = out.triangles.len();
+        out.triangles.push([b, c, m]);
+        out.triangles.push([c, a, m]);
+        for u in [t, first, first + 1] {
+            heap.push(ByArea(out.triangle_area(u), u));
+        }
+    }
+    out
+}
+
+/// Flip every diagonal shared by two coplanar triangles whose quadrilateral is
+/// strictly convex, each triangle taking part in at most one flip. `cos_tol` is the
+/// cosine of the largest normal angle that counts as coplanar.
+pub fn flip_planar_diagonals(mesh: &Mesh, cos_tol: f64) -> Mesh {
+    let mut out = mesh.clone();
+    let edges = topology::edge_uses(mesh);
+    let mut keys: Vec<(u32, u32)> = edges
+        .iter()
+        .filter(|(_, u)| u.len() == 2)
+        .map(|(&k, _)| k)
+        .collect();
+    keys.sort_unstable();
+    let mut touched = vec![false; mesh.triangles.len()];
+    for (a, b) in keys {
+        let uses = &edges[&(a, b)];
+        let (t1, t2) = (uses[0].triangle as usize, uses[1].triangle as usize);
+        if touched[t1] || touched[t2] {
+            continue;
+        }
+        let n1 = mesh.triangle_normal(t1);
+        let n2 = mesh.triangle_normal(t2);
+        if n1.dot(n2) < cos_tol {
+            continue;
+        }
+        let apex = |t: usize| mesh.triangles[t].into_iter().find(|&v| v != a && v != b);
+        let (Some(c), Some(d)) = (apex(t1), apex(t2)) else {
+            continue;
+        };
+        // Orient the edge as triangle t1 runs it: x → y, apex c on the left.
+        let tri = mesh.triangles[t1];
+        let k = (0..3).find(|&k| tri[k] != a && tri[k] != b).unwrap_or(0);
+        let (x, y) = (tri[(k + 1) % 3], tri[(k + 2) % 3]);
+        let p = |v: u32| mesh.positions[v as usize];
+        // New triangles (c, x, d) and (d, y, c) must both face along n1.
+        let new1 = (p(x) - p(c)).cross(p(d) - p(c));
+        let new2 = (p(y) - p(d)).cross(p(c) - p(d));
+        let min_area = 1e-6 * (new1.length() + new2.length());
+        if new1.dot(n1) <= min_area || new2.dot(n1) <= min_area {
+            continue;
+        }
+        if edges.contains_key(&edge_key(c, d)) {
+            continue;
+        }
+        out.triangles[t1] = [c, x, d];
+        out.triangles[t2] = [d, y, c];
+        touched[t1] = true;
+        touched[t2] = true;
+    }
+    out
+}
+
+/// Permute vertices and triangles and rotate each triangle's corner order.
+pub fn shuffle(mesh: &Mesh, rng: &mut impl Rng) -> Mesh {
+    let mut order: Vec<u32> = (0..mesh.positions.len() as u32).collect();
+    order.shuffle(rng);
+    let mut new_index = vec![0u32; order.len()];
+    for (new, &old) in order.iter().enumerate() {
+        new_index[old as usize] = new as u32;
+    }
+    let positions = order
+        .iter()
+        .map(|&old| mesh.positions[old as usize])
+        .collect();
+    let mut triangles: Vec<[u32; 3]> = mesh
+        .triangles
+        .iter()
+        .map(|t| {
+            let t = t.map(|v| new_index[v as usize]);
+            let r = rng.random_range(0..3);
+            [t[r], t[(r + 1) % 3], t[(r + 2) % 3]]
+        })
+        .collect();
+    triangles.shuffle(rng);
+    Mesh {
+        positions,
+        triangles,
+    }
+}

@@ -1,0 +1,74 @@
+//! Welding: vertices closer than ε become one vertex (DESIGN.md, "Load").
+
+use std::collections::HashMap;
+
+use glam::DVec3;
+
+use super::Mesh;
+
+/// Merge vertices within `epsilon` of an earlier kept vertex. Returns the welded mesh
+/// (unused vertices dropped) and how many vertices were merged away. Triangles that
+/// collapse keep their repeated indices so validation can report them.
+pub fn weld(mesh: &Mesh, epsilon: f64) -> (Mesh, usize) {
+    let cell = epsilon.max(f64::MIN_POSITIVE);
+    let key = |p: DVec3| -> [i64; 3] {
+        let q = (p / cell).floor();
+        [q.x as i64, q.y as i64, q.z as i64]
+    };
+    let mut grid: HashMap<[i64; 3], Vec<u32>> = HashMap::new();
+    let mut kept: Vec<DVec3> = Vec::new();
+    let mut remap = vec![u32::MAX; mesh.positions.len()];
+    let mut used = vec![false; mesh.positions.len()];
+    for tri in &mesh.triangles {
+        for &v in tri {
+            used[v as usize] = true;
+        }
+    }
+    let eps2 = epsilon * epsilon;
+    let mut merged = 0;
+    for (i, &p) in mesh.positions.iter().enumerate() {
+        if !used[i] {
+            continue;
+        }
+        let k = key(p);
+        let mut found = None;
+        'search: for dx in -1..=1 {
+            for dy in -1..=1 {
+                for dz in -1..=1 {
+                    if let Some(list) = grid.get(&[k[0] + dx, k[1] + dy, k[2] + dz]) {
+                        for &j in list {
+                            if kept[j as usize].distance_squared(p) <= eps2 {
+                                found = Some(j);
+                                break 'search;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        remap[i] = match found {
+            Some(j) => {
+                merged += 1;
+                j
+            }
+            None => {
+                let j = kept.len() as u32;
+                kept.push(p);
+                grid.entry(k).or_default().push(j);
+                j
+            }
+        };
+    }
+    let triangles = mesh
+        .triangles
+        .iter()
+        .map(|t| t.map(|v| remap[v as usize]))
+        .collect();
+    (
+        Mesh {
+            positions: kept,
+            triangles,
+        },
+        merged,
+    )
+}
