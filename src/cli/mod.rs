@@ -6,7 +6,7 @@ mod inspect;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use clap::{Parser, Subcommand};
+use clap::{Args, Parser, Subcommand};
 use thiserror::Error;
 
 use crate::mesh;
@@ -25,6 +25,32 @@ pub enum Command {
     Inspect(inspect::InspectArgs),
     /// Build one of the bundled test models as a closed solid and write it to a file.
     Fixture(fixture::FixtureArgs),
+}
+
+/// How to read a model; shared by every command that takes one.
+#[derive(Debug, Clone, Args)]
+pub struct LoadArgs {
+    /// Weld, reorient, drop degenerate triangles and fill simple holes instead of
+    /// refusing a broken model; every change is reported.
+    #[arg(long)]
+    pub repair: bool,
+    /// Multiply all coordinates by this factor (STL has no units; mm are assumed).
+    #[arg(long, value_name = "FACTOR")]
+    pub scale: Option<f64>,
+    /// Scale uniformly so that the model is this tall along z, in mm.
+    #[arg(long, value_name = "MM")]
+    pub fit_height: Option<f64>,
+}
+
+impl LoadArgs {
+    pub fn options(&self) -> mesh::LoadOptions {
+        mesh::LoadOptions {
+            repair: self.repair,
+            scale: self.scale,
+            fit_height: self.fit_height,
+            ..Default::default()
+        }
+    }
 }
 
 /// Everything that can stop a command, with the file it concerns.
