@@ -1,0 +1,170 @@
+//! Features must not depend on triangulation, order, placement or scale
+//! (DESIGN.md, "Features"): the counts of regions, lines and corners and the sorted
+//! region areas are compared before and after each metamorphic transformation.
+
+use glam::{DMat3, DQuat, DVec3};
+use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
+use tilekit::csg::Solid;
+use tilekit::features::{self, Features};
+use tilekit::mesh::{LoadOptions, Mesh, model_from_mesh, remesh};
+
+/// Features of a mesh loaded the way the pipeline loads it (weld + validate).
+pub fn features_of(mesh: &Mesh) -> Features {
+    let model = model_from_mesh(mesh.clone(), &LoadOptions::default()).expect("valid solid");
+    features::extract(&model.mesh, &model.tolerances)
+}
+
+fn counts(f: &Features) -> (usize, usize, usize) {
+    (f.regions.len(), f.lines.len(), f.corners.len())
+}
+
+fn assert_same_features(
+    name: &str,
+    what: &str,
+    base: &Features,
+    other: &Features,
+    area_scale: f64,
+) {
+    assert_eq!(
+        counts(base),
+        counts(other),
+        "{name}: (regions, lines, corners) changed after {what}"
+    );
+    let a = base.sorted_region_areas();
+    let b = other.sorted_region_areas();
+    let total: f64 = a.iter().sum();
+    for (x, y) in a.iter().zip(&b) {
+        assert!(
+            (x * area_scale - y).abs() <= 1e-9 * total * area_scale,
+            "{name}: region area {x} became {y} after {what}"
+        );
+    }
+}
+
+fn random_rigid_motion(mesh: &Mesh, rng: &mut StdRng) -> Mesh {
+    let axis = DVec3::new(
+        rng.random_range(-1.0..1.0),
+        rng.random_range(-1.0..1.0),
+        rng.random_range(-1.0..1.0),
+    )
+    .normalize_or(DVec3::Z);
+    let rotation = DMat3::from_quat(DQuat::from_axis_angle(
+        axis,
+        rng.random_range(0.0..std::f64::consts::TAU),
+    ));
+    let offset = DVec3::new(
+        rng.random_range(-500.0..500.0),
+        rng.random_range(-500.0..500.0),
+        rng.random_range(-500.0..500.0),
+    );
+    mesh.transformed(rotation, offset)
+}
+
+/// Every metamorphic check on one mesh.
+pub fn check_invariance(name: &str, mesh: &Mesh, seed: u64) {
+    let mut rng = StdRng::seed_from_u64(seed);
+    let base = features_of(mesh);
+    assert!(!base.corners.is_empty(), "{name}: no corners at all");
+
+    let moved = random_rigid_motion(mesh, &mut rng);
+    assert_same_features(
+        name,
+        "a random rotation and translation",
+        &base,
+        &features_of(&moved),
+        1.0,
+    );
+
+    let scaled = mesh.scaled(3.7);
+    assert_same_features(
+        name,
+        "scaling by 3.7",
+        &base,
+        &features_of(&scaled),
+        3.7 * 3.7,
+    );
+
+    let split = remesh::split_at_centroids(mesh);
+    assert_eq!(split.triangles.len(), 3 * mesh.triangles.len());
+    assert_same_features(
+        name,
+        "splitting every triangle at its centroid",
+        &base,
+        &features_of(&split),
+        1.0,
+    );
+
+    let flipped = remesh::flip_planar_diagonals(mesh, 0.5f64.to_radians().cos());
+    let changed = flipped
+        .triangles
+        .iter()
+        .zip(&mesh.triangles)
+        .filter(|(a, b)| a != b)
+        .count();
+    assert!(
+        changed > 0 || mesh.triangles.len() < 4,
+        "{name}: no diagonal was flippable"
+    );
+    assert_same_features(
+        name,
+        "flipping diagonals inside planar regions",
+        &base,
+        &features_of(&flipped),
+        1.0,
+    );
+
+    let shuffled = remesh::shuffle(mesh, &mut rng);
+    assert_same_features(
+        name,
+        "shuffling vertices and faces",
+        &base,
+        &features_of(&shuffled),
+        1.0,
+    );
+
+    // All of them at once, in a different order.
+    let combined = remesh::shuffle(
+        &remesh::flip_planar_diagonals(
+            &remesh::split_at_centroids(&random_rigid_motion(mesh, &mut rng)),
+            0.9999,
+        ),
+        &mut rng,
+    );
+    assert_same_features(
+        name,
+        "all transformations combined",
+        &base,
+        &features_of(&combined),
+        1.0,
+    );
+}
+
+fn windowed_wall() -> Mesh {
+    let wall = Solid::cuboid(DVec3::new(40.0, 4.0, 20.0));
+    let windows = Solid::union_all((0..3).map(|i| {
+        let x = 5.0 + 12.0 * i as f64;
+        Solid::box_between(DVec3::new(x, -1.0, 5.0), DVec3::new(x + 6.0, 1.5, 14.0))
+    }));
+    wall.difference(&windows).to_mesh()
+}
+
+#[test]
+fn windowed_wall_counts() {
+    let f = features_of(&windowed_wall());
+    // Box: 6 regions, 12 lines, 8 corners; each recessed window adds 5, 12, 8.
+    assert_eq!(counts(&f), (6 + 3 * 5, 12 + 3 * 12, 8 + 3 * 8));
+}
+
+#[test]
+fn windowed_wall_is_invariant() {
+    check_invariance("windowed wall", &windowed_wall(), 1);
+}
+
+#[test]
+fn curved_solid_is_invariant() {
+    // Tessellated curves give many corners; they must be stable too.
+    let solid = Solid::cylinder(10.0, 10.0, 5.0, 24)
+        .union(&Solid::sphere(6.0, 16).translate(DVec3::new(0.0, 0.0, 5.0)));
+    check_invariance("cylinder with dome", &solid.to_mesh(), 2);
+}
