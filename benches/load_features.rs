@@ -36,7 +36,10 @@ fn main() {
     for name in tilekit::fixtures::NAMES {
         let path = fixtures.join(format!("{name}.stl"));
         let Ok(bytes) = std::fs::read(&path) else {
-            eprintln!("skipping {name}: {} missing (see fixtures/README.md)", path.display());
+            eprintln!(
+                "skipping {name}: {} missing (see fixtures/README.md)",
+                path.display()
+            );
             continue;
         };
         let load = median_time(runs, || {
@@ -44,7 +47,8 @@ fn main() {
             model_from_mesh(mesh, &LoadOptions::default()).expect("fixture is valid");
         });
         let mesh = io::read_bytes(&bytes, io::FileFormat::Stl).expect("fixture reads");
-        let model = model_from_mesh(mesh.clone(), &LoadOptions::default()).expect("fixture is valid");
+        let model =
+            model_from_mesh(mesh.clone(), &LoadOptions::default()).expect("fixture is valid");
         let feature = median_time(runs, || {
             features::extract(&model.mesh, &model.tolerances);
         });
@@ -63,9 +67,11 @@ fn main() {
     for factor in [2usize, 5, 10] {
         let dense = remesh::refine_to(&castle, castle.triangles.len() * factor);
         let load = median_time(3, || {
-            model_from_mesh(dense.clone(), &LoadOptions::default()).expect("refined castle is valid");
+            model_from_mesh(dense.clone(), &LoadOptions::default())
+                .expect("refined castle is valid");
         });
-        let model = model_from_mesh(dense.clone(), &LoadOptions::default()).expect("refined castle is valid");
+        let model = model_from_mesh(dense.clone(), &LoadOptions::default())
+            .expect("refined castle is valid");
         let feature = median_time(3, || {
             features::extract(&model.mesh, &model.tolerances);
         });

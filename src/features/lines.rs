@@ -8,7 +8,7 @@ use glam::DVec3;
 use super::{FeatureLine, LineEdge};
 use crate::config::Tolerances;
 use crate::mesh::Mesh;
-use crate::mesh::topology::edge_uses;
+use crate::mesh::topology::EdgeUses;
 
 struct FeatureEdge {
     ends: [u32; 2],
@@ -49,10 +49,10 @@ fn continues(mesh: &Mesh, v: u32, a: u32, b: u32, tolerances: &Tolerances) -> Op
 /// Chain the feature edges of `mesh` into maximal straight lines.
 pub fn find_lines(
     mesh: &Mesh,
+    uses: &EdgeUses,
     region_of_triangle: &[u32],
     tolerances: &Tolerances,
 ) -> Vec<FeatureLine> {
-    let uses = edge_uses(mesh);
     let mut keys: Vec<(u32, u32)> = uses
         .iter()
         .filter(|(_, u)| {

@@ -17,6 +17,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::Tolerances;
 use crate::mesh::Mesh;
+use crate::mesh::topology::edge_uses;
 
 pub use corners::find_corners;
 pub use lines::find_lines;
@@ -102,8 +103,9 @@ impl Features {
 
 /// Compute the features of a closed, welded mesh (a [`crate::mesh::Model`]'s mesh).
 pub fn extract(mesh: &Mesh, tolerances: &Tolerances) -> Features {
-    let (regions, region_of_triangle) = find_regions(mesh, tolerances);
-    let lines = find_lines(mesh, &region_of_triangle, tolerances);
+    let edges = edge_uses(mesh);
+    let (regions, region_of_triangle) = find_regions(mesh, &edges, tolerances);
+    let lines = find_lines(mesh, &edges, &region_of_triangle, tolerances);
     let corners = find_corners(mesh, &lines);
     Features {
         regions,

@@ -6,7 +6,7 @@ use glam::DVec3;
 use super::PlanarRegion;
 use crate::config::Tolerances;
 use crate::mesh::Mesh;
-use crate::mesh::topology::{UnionFind, edge_uses};
+use crate::mesh::topology::{EdgeUses, UnionFind};
 use crate::mesh::validate::smallest_height;
 
 /// Does triangle `b`'s vertex set lie on triangle `a`'s plane within ε?
@@ -22,14 +22,17 @@ fn on_plane(mesh: &Mesh, normal: DVec3, point: DVec3, b: usize, epsilon: f64) ->
 /// Triangles thinner than ε ("slivers", common along boolean seams) have normals too
 /// noisy to compare: they never join two regions, but are attached afterwards to the
 /// neighbouring region whose plane holds them and whose normal agrees best.
-pub fn find_regions(mesh: &Mesh, tolerances: &Tolerances) -> (Vec<PlanarRegion>, Vec<u32>) {
+pub fn find_regions(
+    mesh: &Mesh,
+    edges: &EdgeUses,
+    tolerances: &Tolerances,
+) -> (Vec<PlanarRegion>, Vec<u32>) {
     let n = mesh.triangles.len();
     let epsilon = tolerances.epsilon;
     let normals: Vec<DVec3> = (0..n).map(|t| mesh.triangle_normal(t)).collect();
     let reliable: Vec<bool> = (0..n)
         .map(|t| smallest_height(mesh, t) >= epsilon)
         .collect();
-    let edges = edge_uses(mesh);
     let mut neighbours: Vec<Vec<u32>> = vec![Vec::new(); n];
     let mut uf = UnionFind::new(n);
     let coplanar = |a: usize, b: usize| {

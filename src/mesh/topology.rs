@@ -14,6 +14,9 @@ pub struct EdgeUse {
     pub ascending: bool,
 }
 
+/// Every undirected edge (lower vertex first) with the triangles that use it.
+pub type EdgeUses = HashMap<(u32, u32), Vec<EdgeUse>>;
+
 /// Undirected edge key: the two vertex indices, lower first.
 pub fn edge_key(a: u32, b: u32) -> (u32, u32) {
     if a < b { (a, b) } else { (b, a) }
@@ -21,9 +24,8 @@ pub fn edge_key(a: u32, b: u32) -> (u32, u32) {
 
 /// Every undirected edge with the triangles that use it. Triangles with a repeated
 /// vertex contribute no edge between the repeated indices.
-pub fn edge_uses(mesh: &Mesh) -> HashMap<(u32, u32), Vec<EdgeUse>> {
-    let mut map: HashMap<(u32, u32), Vec<EdgeUse>> =
-        HashMap::with_capacity(mesh.triangles.len() * 3 / 2);
+pub fn edge_uses(mesh: &Mesh) -> EdgeUses {
+    let mut map: EdgeUses = HashMap::with_capacity(mesh.triangles.len() * 3 / 2);
     for (t, tri) in mesh.triangles.iter().enumerate() {
         for k in 0..3 {
             let (a, b) = (tri[k], tri[(k + 1) % 3]);
@@ -90,7 +92,7 @@ impl UnionFind {
 
 /// Bodies: classes of triangles connected through shared edges. Returns the body of
 /// each triangle and the number of bodies.
-pub fn bodies(mesh: &Mesh, edges: &HashMap<(u32, u32), Vec<EdgeUse>>) -> (Vec<u32>, usize) {
+pub fn bodies(mesh: &Mesh, edges: &EdgeUses) -> (Vec<u32>, usize) {
     let mut uf = UnionFind::new(mesh.triangles.len());
     for uses in edges.values() {
         for pair in uses.windows(2) {
@@ -144,7 +146,7 @@ pub fn non_manifold_vertices(mesh: &Mesh) -> Vec<u32> {
 /// Closed loops of boundary edges (edges used by one triangle), each oriented so that
 /// a triangle fan over it continues the surface's orientation. Boundary vertices with
 /// more than one outgoing boundary edge are ambiguous; their loops are not returned.
-pub fn boundary_loops(edges: &HashMap<(u32, u32), Vec<EdgeUse>>) -> Vec<Vec<u32>> {
+pub fn boundary_loops(edges: &EdgeUses) -> Vec<Vec<u32>> {
     // For a boundary edge a→b of its triangle, the hole runs b→a.
     let mut next: HashMap<u32, Vec<u32>> = HashMap::new();
     let mut keys: Vec<(u32, u32)> = edges

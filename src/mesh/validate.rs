@@ -1,14 +1,14 @@
 //! Validation: is the welded mesh a closed, consistently oriented 2-manifold with
 //! positive volume? Every defect is reported with its count and one location.
 
-use std::collections::{HashMap, VecDeque};
+use std::collections::VecDeque;
 use std::fmt;
 
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
 use super::Mesh;
-use super::topology::{self, EdgeUse};
+use super::topology::{self, EdgeUses};
 
 /// What is wrong with a mesh.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -109,10 +109,7 @@ impl ValidationTolerances {
 /// the smaller side of the two-colouring of its triangles by relative orientation.
 /// Returns the triangles to flip and the bodies (by first triangle) that cannot be
 /// oriented. Only edges used by exactly two triangles take part.
-pub fn orientation_flips(
-    mesh: &Mesh,
-    edges: &HashMap<(u32, u32), Vec<EdgeUse>>,
-) -> (Vec<u32>, Vec<u32>) {
+pub fn orientation_flips(mesh: &Mesh, edges: &EdgeUses) -> (Vec<u32>, Vec<u32>) {
     let n = mesh.triangles.len();
     // Neighbour list: (other triangle, whether the pair agrees in orientation).
     let mut neighbours: Vec<Vec<(u32, bool)>> = vec![Vec::new(); n];
@@ -327,7 +324,7 @@ pub fn body_measures(mesh: &Mesh, body_of: &[u32], body_count: usize) -> Vec<(f6
 /// Locations of inside-out bodies and of bodies thinner than ε (zero volume).
 fn body_volume_defects(
     mesh: &Mesh,
-    edges: &HashMap<(u32, u32), Vec<EdgeUse>>,
+    edges: &EdgeUses,
     tol: &ValidationTolerances,
 ) -> (Vec<DVec3>, Vec<DVec3>) {
     let (body_of, count) = topology::bodies(mesh, edges);
