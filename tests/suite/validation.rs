@@ -230,3 +230,87 @@ fn error_suggests_repair_only_when_it_can_help() {
     let error = model_from_mesh(mesh, &LoadOptions::default()).unwrap_err();
     assert!(error.hint().is_none());
 }
+
+/// A closed solid with many triangles for the property tests below.
+fn windowed_block() -> Mesh {
+    use tilekit::csg::Solid;
+    let wall = Solid::cuboid(DVec3::new(30.0, 5.0, 12.0));
+    let window = Solid::box_between(DVec3::new(4.0, -1.0, 3.0), DVec3::new(10.0, 2.0, 9.0));
+    wall.difference(&window).to_mesh()
+}
+
+#[test]
+fn removing_triangles_reports_exactly_their_boundary_edges() {
+    use rand::rngs::StdRng;
+    use rand::{RngExt, SeedableRng};
+    use std::collections::HashSet;
+    let base = windowed_block();
+    let mut rng = StdRng::seed_from_u64(7);
+    for _ in 0..50 {
+        // Remove k triangles no two of which share a vertex: each leaves a hole of 3.
+        let k = rng.random_range(1..4);
+        let mut used: HashSet<u32> = HashSet::new();
+        let mut removed = Vec::new();
+        while removed.len() < k {
+            let t = rng.random_range(0..base.triangles.len());
+            let tri = base.triangles[t];
+            if tri.iter().all(|v| !used.contains(v)) {
+                used.extend(tri);
+                removed.push(t);
+            }
+        }
+        let mut mesh = base.clone();
+        mesh.triangles = base
+            .triangles
+            .iter()
+            .enumerate()
+            .filter(|(t, _)| !removed.contains(t))
+            .map(|(_, &tri)| tri)
+            .collect();
+        let error = model_from_mesh(mesh.clone(), &LoadOptions::default()).unwrap_err();
+        let boundary = error
+            .defects()
+            .iter()
+            .find(|d| d.kind == DefectKind::BoundaryEdge)
+            .unwrap();
+        assert_eq!(boundary.count, 3 * k);
+        // Repair closes every such hole and restores the volume exactly: each hole
+        // is a flat triangle, refilled by one triangle.
+        let model = repaired(mesh);
+        let expected = tilekit::mesh::model_from_mesh(base.clone(), &LoadOptions::default())
+            .unwrap()
+            .volume();
+        assert!((model.volume() - expected).abs() < 1e-9 * expected);
+    }
+}
+
+#[test]
+fn flipping_random_triangles_reports_the_minority_and_repair_restores_volume() {
+    use rand::rngs::StdRng;
+    use rand::{RngExt, SeedableRng};
+    let base = windowed_block();
+    let expected = model_from_mesh(base.clone(), &LoadOptions::default())
+        .unwrap()
+        .volume();
+    let mut rng = StdRng::seed_from_u64(11);
+    for _ in 0..50 {
+        let mut mesh = base.clone();
+        let k = rng.random_range(1..mesh.triangles.len() / 4);
+        let mut flipped = std::collections::BTreeSet::new();
+        while flipped.len() < k {
+            flipped.insert(rng.random_range(0..mesh.triangles.len()));
+        }
+        for &t in &flipped {
+            mesh.triangles[t].swap(1, 2);
+        }
+        let error = model_from_mesh(mesh.clone(), &LoadOptions::default()).unwrap_err();
+        let defect = error
+            .defects()
+            .iter()
+            .find(|d| d.kind == DefectKind::FlippedTriangle)
+            .unwrap();
+        assert_eq!(defect.count, k);
+        let model = repaired(mesh);
+        assert!((model.volume() - expected).abs() < 1e-9 * expected);
+    }
+}
