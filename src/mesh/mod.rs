@@ -5,6 +5,7 @@
 //! solid modeling tools"; this stage makes sure every later stage gets exactly that,
 //! or tells the user precisely why not.
 
+pub mod bvh;
 pub mod io;
 pub mod load;
 pub mod remesh;
