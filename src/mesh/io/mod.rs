@@ -2,6 +2,11 @@
 //! `tobj`) and 3MF (zip + XML core specification). Readers return the triangles as
 //! the file states them, unwelded and unvalidated; [`crate::mesh::load`] does the rest.
 
+pub mod obj;
+pub mod stl;
+pub mod threemf;
+
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use thiserror::Error;
@@ -43,6 +48,108 @@ pub enum ReadError {
     Empty,
     #[error("malformed {format:?} file: {message}")]
     Malformed { format: FileFormat, message: String },
+
+    // --- STL ---
+    #[error(
+        "not an STL file: it does not start with \"solid\" (ASCII STL) and its {actual} bytes \
+         are too few for a binary STL (at least 84: 80-byte header and triangle count)"
+    )]
+    StlTooShort { actual: u64 },
+    #[error(
+        "truncated binary STL: header says {triangles} triangles (needs {needed} bytes), \
+         file has {actual} bytes"
+    )]
+    StlTruncated {
+        triangles: u32,
+        needed: u64,
+        actual: u64,
+    },
+    #[error(
+        "binary STL has trailing bytes: header says {triangles} triangles (needs {needed} \
+         bytes), file has {actual} bytes"
+    )]
+    StlTrailingBytes {
+        triangles: u32,
+        needed: u64,
+        actual: u64,
+    },
+    #[error("ASCII STL, solid {solid}, facet {facet}: {message}")]
+    StlAscii {
+        solid: usize,
+        facet: usize,
+        message: String,
+    },
+
+    // --- OBJ ---
+    #[error("OBJ line {line}: {message}")]
+    ObjLine { line: usize, message: String },
+    #[error(
+        "OBJ line {line}: face refers to {kind} {index}, but only {defined} {kind}s are \
+         defined before it"
+    )]
+    ObjIndexOutOfRange {
+        line: usize,
+        kind: &'static str,
+        index: i64,
+        defined: usize,
+    },
+    #[error("OBJ: {message}")]
+    Obj { message: String },
+
+    // --- 3MF ---
+    #[error("not a 3MF file: not a zip archive ({message})")]
+    ThreeMfNotZip { message: String },
+    #[error("3MF: the package has no model part {part} ({reason})")]
+    ThreeMfMissingPart { part: String, reason: String },
+    #[error("3MF part {part}: {message}")]
+    ThreeMfPart { part: String, message: String },
+    #[error("3MF part {part}, line {line}: XML error: {message}")]
+    ThreeMfXml {
+        part: String,
+        line: usize,
+        message: String,
+    },
+    #[error("3MF part {part}, line {line}: <{element}> is missing required attribute \"{attribute}\"")]
+    ThreeMfMissingAttribute {
+        part: String,
+        line: usize,
+        element: String,
+        attribute: String,
+    },
+    #[error("3MF part {part}, line {line}: <{element}> attribute {attribute}=\"{value}\" is not a valid {expected}")]
+    ThreeMfBadNumber {
+        part: String,
+        line: usize,
+        element: String,
+        attribute: String,
+        value: String,
+        expected: &'static str,
+    },
+    #[error(
+        "3MF part {part}, object {object}: triangle {triangle} refers to vertex {index}, \
+         but the object has only {vertices} vertices"
+    )]
+    ThreeMfIndexOutOfRange {
+        part: String,
+        object: u32,
+        triangle: usize,
+        index: u32,
+        vertices: usize,
+    },
+    #[error("3MF part {part}: {referrer} refers to object id {object}, which is not defined")]
+    ThreeMfUnknownObject {
+        part: String,
+        object: u32,
+        referrer: String,
+    },
+    #[error("3MF part {part}: components form a cycle: objects {cycle}")]
+    ThreeMfComponentCycle { part: String, cycle: String },
+    #[error("3MF part {part}, object {object}: {message}")]
+    ThreeMfObject {
+        part: String,
+        object: u32,
+        message: String,
+    },
 }
 
 #[derive(Debug, Error)]
@@ -55,6 +162,18 @@ pub enum WriteError {
     },
     #[error("{path}: unknown mesh format (expected .stl, .obj or .3mf)")]
     UnknownFormat { path: PathBuf },
+    #[error("cannot write vertex {vertex}: coordinate {position:?} is not finite")]
+    NonFiniteVertex { vertex: usize, position: [f64; 3] },
+    #[error("cannot write triangle {triangle}: vertex index {index} is out of range ({vertices} vertices)")]
+    BadIndex {
+        triangle: usize,
+        index: u32,
+        vertices: usize,
+    },
+    #[error("cannot write STL: {triangles} triangles do not fit the 32-bit triangle count")]
+    TooManyTriangles { triangles: usize },
+    #[error("cannot build the 3MF package: {message}")]
+    Package { message: String },
 }
 
 /// Read a mesh file, choosing the format by extension.
@@ -71,13 +190,110 @@ pub fn read_file(path: &Path) -> Result<Mesh, ReadError> {
 
 /// Parse a mesh from bytes in the given format.
 pub fn read_bytes(bytes: &[u8], format: FileFormat) -> Result<Mesh, ReadError> {
-    let _ = (bytes, format);
-    todo!("mesh readers")
+    if bytes.is_empty() {
+        return Err(ReadError::Empty);
+    }
+    match format {
+        FileFormat::Stl => stl::read(bytes),
+        FileFormat::Obj => obj::read(bytes),
+        FileFormat::ThreeMf => threemf::read(bytes),
+    }
+}
+
+/// Serialize a mesh in the given format (STL is binary; 3MF has one object).
+pub fn write_bytes(mesh: &Mesh, format: FileFormat) -> Result<Vec<u8>, WriteError> {
+    check_writable(mesh)?;
+    match format {
+        FileFormat::Stl => stl::write(mesh),
+        FileFormat::Obj => Ok(obj::write(mesh)),
+        FileFormat::ThreeMf => threemf::write_objects(&[("mesh", mesh)]),
+    }
 }
 
 /// Write a mesh file, choosing the format by extension. Writes to a temporary file
 /// beside the target and renames it, so a failed write leaves nothing half-written.
 pub fn write_file(path: &Path, mesh: &Mesh) -> Result<(), WriteError> {
-    let _ = (path, mesh);
-    todo!("mesh writers")
+    let format = FileFormat::from_path(path).ok_or_else(|| WriteError::UnknownFormat {
+        path: path.to_path_buf(),
+    })?;
+    let bytes = write_bytes(mesh, format)?;
+    write_atomically(path, &bytes)
+}
+
+/// Write a 3MF file with several named objects, each its own object and build item
+/// (unit millimetre). The extension of `path` is not checked.
+pub fn write_3mf_objects(path: &Path, objects: &[(&str, &Mesh)]) -> Result<(), WriteError> {
+    for (_, mesh) in objects {
+        check_writable(mesh)?;
+    }
+    let bytes = threemf::write_objects(objects)?;
+    write_atomically(path, &bytes)
+}
+
+/// Writers index positions and print numbers, so refuse what they cannot represent.
+fn check_writable(mesh: &Mesh) -> Result<(), WriteError> {
+    if let Some((vertex, p)) = mesh
+        .positions
+        .iter()
+        .enumerate()
+        .find(|(_, p)| !p.is_finite())
+    {
+        return Err(WriteError::NonFiniteVertex {
+            vertex,
+            position: p.to_array(),
+        });
+    }
+    for (triangle, t) in mesh.triangles.iter().enumerate() {
+        if let Some(&index) = t.iter().find(|&&i| i as usize >= mesh.positions.len()) {
+            return Err(WriteError::BadIndex {
+                triangle,
+                index,
+                vertices: mesh.positions.len(),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Write `bytes` to a temporary file in the target's directory, flush it to disk and
+/// rename it over `path`; on any failure the temporary file is removed.
+fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    // Distinguishes concurrent writes from one process; the pid separates processes.
+    static COUNTER: AtomicU64 = AtomicU64::new(0);
+
+    let io_error = |source| WriteError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "mesh".to_owned());
+    let temp = dir.join(format!(
+        ".{name}.{}.{}.tmp",
+        std::process::id(),
+        COUNTER.fetch_add(1, Ordering::Relaxed)
+    ));
+    // Only a file we created ourselves may be removed on failure.
+    let mut file = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&temp)
+        .map_err(io_error)?;
+    let result = (|| {
+        file.write_all(bytes)?;
+        file.sync_all()?;
+        drop(file);
+        std::fs::rename(&temp, path)
+    })();
+    if let Err(source) = result {
+        let _ = std::fs::remove_file(&temp);
+        return Err(io_error(source));
+    }
+    Ok(())
 }
