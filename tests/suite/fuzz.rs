@@ -7,7 +7,7 @@ use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 use tilekit::mesh::io::{self, FileFormat};
 
-use crate::common::*;
+use crate::files::*;
 
 const CASES: usize = 3000;
 
@@ -52,19 +52,25 @@ fn random_bytes(rng: &mut StdRng) -> Vec<u8> {
 fn fuzz(format: FileFormat, seed: u64, mut case: impl FnMut(&mut StdRng) -> Vec<u8>) {
     let mut rng = StdRng::seed_from_u64(seed);
     let mut panicked = Vec::new();
-    let (mut ok, mut err) = (0, 0);
+    let (mut ok, mut err, mut backstop) = (0, 0, 0);
     for i in 0..CASES {
         let input = case(&mut rng);
         match catch_unwind(AssertUnwindSafe(|| io::read_bytes(&input, format))) {
             Ok(Ok(_)) => ok += 1,
             Ok(Err(e)) => {
                 err += 1;
-                assert!(!e.to_string().is_empty());
+                let message = e.to_string();
+                assert!(!message.is_empty());
+                // Readers turn a third-party panic into this error; count how often.
+                backstop += usize::from(message.contains("failed on this input"));
             }
             Err(_) => panicked.push((i, input)),
         }
     }
-    println!("{format:?}: {ok} ok, {err} errors, {} panics", panicked.len());
+    println!(
+        "{format:?}: {ok} ok, {err} errors ({backstop} from a caught parser panic), {} panics",
+        panicked.len()
+    );
     if let Some((i, input)) = panicked.first() {
         let shown: Vec<u8> = input.iter().copied().take(300).collect();
         panic!(
@@ -117,14 +123,16 @@ fn fuzz_3mf() {
         "<item objectid=\"2\" transform=\"0 1 0 -1 0 0 0 0 1 5 6 7\"/>\n<item objectid=\"1\"/>\n",
     )
     .into_bytes();
-    fuzz(FileFormat::ThreeMf, 3, |rng| match rng.random_range(0..10) {
-        0 => random_bytes(rng),
-        1..=3 => mutate(rng, &written),
-        // Mutate the XML inside an intact zip so the XML parser is exercised too.
-        4..=7 => threemf(&String::from_utf8_lossy(&mutate(rng, &model))),
-        _ => zip(&[
-            ("_rels/.rels", &mutate(rng, RELS.as_bytes())),
-            ("3D/3dmodel.model", &model),
-        ]),
+    fuzz(FileFormat::ThreeMf, 3, |rng| {
+        match rng.random_range(0..10) {
+            0 => random_bytes(rng),
+            1..=3 => mutate(rng, &written),
+            // Mutate the XML inside an intact zip so the XML parser is exercised too.
+            4..=7 => threemf(&String::from_utf8_lossy(&mutate(rng, &model))),
+            _ => zip(&[
+                ("_rels/.rels", &mutate(rng, RELS.as_bytes())),
+                ("3D/3dmodel.model", &model),
+            ]),
+        }
     });
 }

@@ -4,10 +4,10 @@
 use std::path::Path;
 
 use glam::DVec3;
-use tilekit::mesh::io::{self, FileFormat, ReadError};
 use tilekit::mesh::Mesh;
+use tilekit::mesh::io::{self, FileFormat, ReadError};
 
-use crate::common::*;
+use crate::files::*;
 
 fn read(bytes: &[u8], format: FileFormat) -> Mesh {
     io::read_bytes(bytes, format).unwrap_or_else(|e| panic!("read failed: {e}"))
@@ -53,7 +53,11 @@ fn sorted_corners(mesh: &Mesh) -> Vec<[i64; 3]> {
 fn ascii_stl_is_read_with_winding() {
     let cube = cube();
     let mesh = read(ascii_stl(&cube, "solid cube").as_bytes(), FileFormat::Stl);
-    assert_eq!(mesh.positions.len(), 36, "STL facets are not welded by the reader");
+    assert_eq!(
+        mesh.positions.len(),
+        36,
+        "STL facets are not welded by the reader"
+    );
     assert_same_corners(&mesh, &cube, 0.0);
     assert!((mesh.signed_volume() - 1.0).abs() < 1e-9);
 }
@@ -68,7 +72,8 @@ fn ascii_stl_with_bare_solid_line() {
 
 #[test]
 fn ascii_stl_with_several_solids() {
-    let two = ascii_stl(&cube(), "solid a") + &ascii_stl(&cube().translated(DVec3::X * 3.0), "solid b");
+    let two =
+        ascii_stl(&cube(), "solid a") + &ascii_stl(&cube().translated(DVec3::X * 3.0), "solid b");
     let mesh = read(two.as_bytes(), FileFormat::Stl);
     assert_eq!(mesh.triangles.len(), 24);
     assert!((mesh.signed_volume() - 2.0).abs() < 1e-9);
@@ -148,9 +153,17 @@ fn obj_quads_and_ngons_become_triangles_with_their_winding() {
         "a flipped triangle changes the volume: {volume}"
     );
     // Every position the faces use appears in the file.
-    let used: Vec<DVec3> = (0..mesh.triangles.len()).flat_map(|t| mesh.corners(t)).collect();
-    assert!(used.iter().any(|&p| close(p, DVec3::new(11.5, 0.8660254037844386, 2.0))));
-    assert!(used.iter().all(|p| (p.x <= 1.0 && p.z <= 1.0) || p.x >= 9.5));
+    let used: Vec<DVec3> = (0..mesh.triangles.len())
+        .flat_map(|t| mesh.corners(t))
+        .collect();
+    assert!(
+        used.iter()
+            .any(|&p| close(p, DVec3::new(11.5, 0.8660254037844386, 2.0)))
+    );
+    assert!(
+        used.iter()
+            .all(|p| (p.x <= 1.0 && p.z <= 1.0) || p.x >= 9.5)
+    );
     // Normals: the cube's top quad faces +z, the prism's bottom hexagon faces -z.
     for t in 0..mesh.triangles.len() {
         let c = mesh.corners(t);
@@ -187,10 +200,25 @@ fn threemf_two_objects_and_build_transforms() {
     // Item 1 is translated by +10 in x.
     assert!(close(mesh.positions[1], DVec3::new(11.0, 0.0, 0.0)));
     // Item 2, row vectors: x' = 5 - y, y' = x + 6, z' = z + 7.
-    assert!(close(mesh.positions[8 + 1], DVec3::new(5.0, 7.0, 7.0)), "{}", mesh.positions[9]);
-    assert!(close(mesh.positions[8 + 2], DVec3::new(4.0, 6.0, 7.0)), "{}", mesh.positions[10]);
-    assert!(close(mesh.positions[8 + 7], DVec3::new(4.0, 7.0, 8.0)), "{}", mesh.positions[15]);
-    assert!((mesh.signed_volume() - 2.0).abs() < 1e-9, "rotation keeps orientation");
+    assert!(
+        close(mesh.positions[8 + 1], DVec3::new(5.0, 7.0, 7.0)),
+        "{}",
+        mesh.positions[9]
+    );
+    assert!(
+        close(mesh.positions[8 + 2], DVec3::new(4.0, 6.0, 7.0)),
+        "{}",
+        mesh.positions[10]
+    );
+    assert!(
+        close(mesh.positions[8 + 7], DVec3::new(4.0, 7.0, 8.0)),
+        "{}",
+        mesh.positions[15]
+    );
+    assert!(
+        (mesh.signed_volume() - 2.0).abs() < 1e-9,
+        "rotation keeps orientation"
+    );
 }
 
 #[test]
@@ -222,7 +250,11 @@ fn threemf_nested_components_compose_transforms() {
     let mesh = read(&threemf(&model), FileFormat::ThreeMf);
     assert_eq!(mesh.triangles.len(), 24);
     // First component: scale 2, +1 x; then object 4: +100 z; then the item: +50 y.
-    assert!(close(mesh.positions[7], DVec3::new(3.0, 52.0, 102.0)), "{}", mesh.positions[7]);
+    assert!(
+        close(mesh.positions[7], DVec3::new(3.0, 52.0, 102.0)),
+        "{}",
+        mesh.positions[7]
+    );
     // Second component: identity, then +100 z, +50 y.
     assert!(close(mesh.positions[8 + 7], DVec3::new(1.0, 51.0, 101.0)));
     assert!((mesh.signed_volume() - 9.0).abs() < 1e-9);
@@ -232,12 +264,32 @@ fn threemf_nested_components_compose_transforms() {
 fn threemf_units_prefixes_and_relationship_target() {
     // A prefixed core namespace, unit inch, and the model part at a non-default path.
     let body = model_xml("inch", &object_xml(7, &cube()), "<item objectid=\"7\"/>\n")
-        .replace("<model ", "<m:model xmlns:m=\"http://schemas.microsoft.com/3dmanufacturing/core/2015/02\" ")
+        .replace(
+            "<model ",
+            "<m:model xmlns:m=\"http://schemas.microsoft.com/3dmanufacturing/core/2015/02\" ",
+        )
         .replace("</model>", "</m:model>")
-        .replace("xmlns=\"http://schemas.microsoft.com/3dmanufacturing/core/2015/02\"", "");
-    let body = ["resources", "object", "mesh", "vertices", "vertex", "triangles", "triangle", "build", "item"]
-        .iter()
-        .fold(body, |b, n| b.replace(&format!("<{n} "), &format!("<m:{n} ")).replace(&format!("<{n}>"), &format!("<m:{n}>")).replace(&format!("</{n}>"), &format!("</m:{n}>")));
+        .replace(
+            "xmlns=\"http://schemas.microsoft.com/3dmanufacturing/core/2015/02\"",
+            "",
+        );
+    let body = [
+        "resources",
+        "object",
+        "mesh",
+        "vertices",
+        "vertex",
+        "triangles",
+        "triangle",
+        "build",
+        "item",
+    ]
+    .iter()
+    .fold(body, |b, n| {
+        b.replace(&format!("<{n} "), &format!("<m:{n} "))
+            .replace(&format!("<{n}>"), &format!("<m:{n}>"))
+            .replace(&format!("</{n}>"), &format!("</m:{n}>"))
+    });
     let rels = RELS.replace("/3D/3dmodel.model", "/3D/other.model");
     let package = zip(&[
         ("[Content_Types].xml", CONTENT_TYPES.as_bytes()),
@@ -274,7 +326,11 @@ fn round_trip_stl_obj_3mf() {
         if name == "m.obj" {
             // tobj numbers vertices by first use, so compare the sets.
             let key = |m: &Mesh| {
-                let mut v: Vec<[u64; 3]> = m.positions.iter().map(|p| p.to_array().map(f64::to_bits)).collect();
+                let mut v: Vec<[u64; 3]> = m
+                    .positions
+                    .iter()
+                    .map(|p| p.to_array().map(f64::to_bits))
+                    .collect();
                 v.sort();
                 v
             };
@@ -318,7 +374,10 @@ fn several_named_objects_in_one_3mf() {
     });
     let bytes = std::fs::read(&path).unwrap();
     let text = unzip_model(&bytes);
-    assert!(text.contains("name=\"part &lt;a&gt; &amp; &quot;b&quot;\""), "{text}");
+    assert!(
+        text.contains("name=\"part &lt;a&gt; &amp; &quot;b&quot;\""),
+        "{text}"
+    );
     assert_eq!(text.matches("<item ").count(), 2);
 }
 
@@ -326,7 +385,11 @@ fn unzip_model(bytes: &[u8]) -> String {
     use std::io::Read;
     let mut archive = ::zip::ZipArchive::new(std::io::Cursor::new(bytes)).unwrap();
     let mut s = String::new();
-    archive.by_name("3D/3dmodel.model").unwrap().read_to_string(&mut s).unwrap();
+    archive
+        .by_name("3D/3dmodel.model")
+        .unwrap()
+        .read_to_string(&mut s)
+        .unwrap();
     s
 }
 
@@ -370,10 +433,17 @@ print(' '.join('%.6f' % x for x in scene.bounds.flatten()))
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "trimesh failed: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "trimesh failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let lines: Vec<&str> = stdout.lines().collect();
     assert_eq!(lines[0], "2 24 9.000000", "objects, faces, volume");
-    assert_eq!(lines[1], "0.000000 0.000000 0.000000 7.000000 2.000000 2.000000");
+    assert_eq!(
+        lines[1],
+        "0.000000 0.000000 0.000000 7.000000 2.000000 2.000000"
+    );
 }
 
 // ---------------------------------------------------------------- malformed inputs
@@ -402,7 +472,14 @@ fn truncated_binary_stl() {
     let mut bytes = binary_stl(&cube(), b"solid but binary");
     bytes.truncate(600);
     let e = read_err(&bytes, FileFormat::Stl);
-    assert!(matches!(e, ReadError::StlTruncated { triangles: 12, needed: 684, actual: 600 }));
+    assert!(matches!(
+        e,
+        ReadError::StlTruncated {
+            triangles: 12,
+            needed: 684,
+            actual: 600
+        }
+    ));
     assert_eq!(
         message(&e),
         "truncated binary STL: header says 12 triangles (needs 684 bytes), file has 600 bytes"
@@ -410,7 +487,10 @@ fn truncated_binary_stl() {
     // A huge count in a short file is an error, not an allocation.
     let mut bytes = binary_stl(&cube(), b"");
     bytes[80..84].copy_from_slice(&u32::MAX.to_le_bytes());
-    assert!(matches!(read_err(&bytes, FileFormat::Stl), ReadError::StlTruncated { .. }));
+    assert!(matches!(
+        read_err(&bytes, FileFormat::Stl),
+        ReadError::StlTruncated { .. }
+    ));
 }
 
 #[test]
@@ -427,10 +507,16 @@ fn garbage_ascii_stl() {
     let text = ascii_stl(&cube(), "solid cube").replacen("vertex 0 0 0", "vertex 0 zero 0", 2);
     let e = read_err(text.as_bytes(), FileFormat::Stl);
     assert!(matches!(e, ReadError::StlAscii { facet: 1, .. }), "{e}");
-    assert!(message(&e).contains("ASCII STL") && message(&e).contains("facet 1"), "{e}");
+    assert!(
+        message(&e).contains("ASCII STL") && message(&e).contains("facet 1"),
+        "{e}"
+    );
     let e = read_err(b"solid x\nthis is not an STL\n", FileFormat::Stl);
     assert!(message(&e).contains("invalid facet header"), "{e}");
-    let e = read_err(b"solid x\nfacet normal 0 0 1\nouter loop\n", FileFormat::Stl);
+    let e = read_err(
+        b"solid x\nfacet normal 0 0 1\nouter loop\n",
+        FileFormat::Stl,
+    );
     assert!(message(&e).contains("EOF"), "{e}");
     let e = read_err(b"hello, world", FileFormat::Stl);
     assert!(matches!(e, ReadError::StlTooShort { actual: 12 }), "{e}");
@@ -439,29 +525,58 @@ fn garbage_ascii_stl() {
 #[test]
 fn obj_index_out_of_range() {
     let e = read_err(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n", FileFormat::Obj);
-    assert!(matches!(e, ReadError::ObjIndexOutOfRange { line: 4, index: 4, defined: 3, .. }));
-    assert!(message(&e).contains("line 4") && message(&e).contains("vertex 4"), "{e}");
+    assert!(matches!(
+        e,
+        ReadError::ObjIndexOutOfRange {
+            line: 4,
+            index: 4,
+            defined: 3,
+            ..
+        }
+    ));
+    assert!(
+        message(&e).contains("line 4") && message(&e).contains("vertex 4"),
+        "{e}"
+    );
     let e = read_err(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf -1 -2 -4\n", FileFormat::Obj);
-    assert!(matches!(e, ReadError::ObjIndexOutOfRange { index: -4, .. }), "{e}");
-    let e = read_err(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1/1 2/1 3/1\n", FileFormat::Obj);
+    assert!(
+        matches!(e, ReadError::ObjIndexOutOfRange { index: -4, .. }),
+        "{e}"
+    );
+    let e = read_err(
+        b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1/1 2/1 3/1\n",
+        FileFormat::Obj,
+    );
     assert!(message(&e).contains("texture coordinate 1"), "{e}");
     let e = read_err(b"v 0 0 0\nf 0 1 1\n", FileFormat::Obj);
-    assert!(matches!(e, ReadError::ObjIndexOutOfRange { index: 0, .. }), "{e}");
+    assert!(
+        matches!(e, ReadError::ObjIndexOutOfRange { index: 0, .. }),
+        "{e}"
+    );
     // Huge indices must neither panic nor allocate.
-    let e = read_err(b"v 0 0 0\nvt 0 0\nf 1/-99999999999 1/1 1/1\n", FileFormat::Obj);
+    let e = read_err(
+        b"v 0 0 0\nvt 0 0\nf 1/-99999999999 1/1 1/1\n",
+        FileFormat::Obj,
+    );
     assert!(matches!(e, ReadError::ObjIndexOutOfRange { .. }), "{e}");
 }
 
 #[test]
 fn obj_bad_lines() {
     let e = read_err(b"v 0 0 0\nv 1 x 0\n", FileFormat::Obj);
-    assert!(message(&e).contains("line 2") && message(&e).contains("\"x\""), "{e}");
+    assert!(
+        message(&e).contains("line 2") && message(&e).contains("\"x\""),
+        "{e}"
+    );
     let e = read_err(b"v 0 0\n", FileFormat::Obj);
     assert!(message(&e).contains("needs 3 numbers"), "{e}");
     let e = read_err(b"v 0 0 0\nf 1 a 1\n", FileFormat::Obj);
     assert!(message(&e).contains("not an integer index"), "{e}");
     let e = read_err(b"v 0 0 0\n\xff\n", FileFormat::Obj);
-    assert!(message(&e).contains("line 2") && message(&e).contains("UTF-8"), "{e}");
+    assert!(
+        message(&e).contains("line 2") && message(&e).contains("UTF-8"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -476,15 +591,24 @@ fn threemf_without_model_part() {
     let package = zip(&[("[Content_Types].xml", CONTENT_TYPES.as_bytes())]);
     let e = read_err(&package, FileFormat::ThreeMf);
     assert!(matches!(e, ReadError::ThreeMfMissingPart { .. }), "{e}");
-    assert!(message(&e).contains("no model part /3D/3dmodel.model"), "{e}");
+    assert!(
+        message(&e).contains("no model part /3D/3dmodel.model"),
+        "{e}"
+    );
     // The relationship names a part that is not in the package.
-    let package = zip(&[("_rels/.rels", RELS.replace("3dmodel.model", "gone.model").as_bytes())]);
+    let package = zip(&[(
+        "_rels/.rels",
+        RELS.replace("3dmodel.model", "gone.model").as_bytes(),
+    )]);
     let e = read_err(&package, FileFormat::ThreeMf);
     assert!(message(&e).contains("/3D/gone.model"), "{e}");
 }
 
 fn threemf_err(resources: &str, build: &str) -> String {
-    let e = read_err(&threemf(&model_xml("millimeter", resources, build)), FileFormat::ThreeMf);
+    let e = read_err(
+        &threemf(&model_xml("millimeter", resources, build)),
+        FileFormat::ThreeMf,
+    );
     message(&e)
 }
 
@@ -492,9 +616,18 @@ fn threemf_err(resources: &str, build: &str) -> String {
 fn threemf_bad_number() {
     let resources = object_xml(1, &cube()).replacen("x=\"1\"", "x=\"1.0.0\"", 1);
     let m = threemf_err(&resources, "<item objectid=\"1\"/>");
-    assert!(m.contains("x=\"1.0.0\"") && m.contains("not a valid finite number"), "{m}");
-    assert!(m.contains("/3D/3dmodel.model") && m.contains("line 6"), "{m}");
-    let m = threemf_err(&object_xml(1, &cube()), "<item objectid=\"1\" transform=\"1 0 0 1\"/>");
+    assert!(
+        m.contains("x=\"1.0.0\"") && m.contains("not a valid finite number"),
+        "{m}"
+    );
+    assert!(
+        m.contains("/3D/3dmodel.model") && m.contains("line 6"),
+        "{m}"
+    );
+    let m = threemf_err(
+        &object_xml(1, &cube()),
+        "<item objectid=\"1\" transform=\"1 0 0 1\"/>",
+    );
     assert!(m.contains("transform") && m.contains("12"), "{m}");
     let resources = object_xml(1, &cube()).replacen("v1=\"0\"", "v1=\"-1\"", 1);
     let m = threemf_err(&resources, "<item objectid=\"1\"/>");
@@ -505,25 +638,41 @@ fn threemf_bad_number() {
 fn threemf_missing_attribute() {
     let resources = object_xml(1, &cube()).replacen(" z=\"0\"", "", 1);
     let m = threemf_err(&resources, "<item objectid=\"1\"/>");
-    assert!(m.contains("<vertex> is missing required attribute \"z\""), "{m}");
+    assert!(
+        m.contains("<vertex> is missing required attribute \"z\""),
+        "{m}"
+    );
     let m = threemf_err(&object_xml(1, &cube()), "<item/>");
-    assert!(m.contains("<item> is missing required attribute \"objectid\""), "{m}");
+    assert!(
+        m.contains("<item> is missing required attribute \"objectid\""),
+        "{m}"
+    );
 }
 
 #[test]
 fn threemf_triangle_index_out_of_range() {
     let resources = object_xml(5, &cube()).replacen("v3=\"1\"", "v3=\"8\"", 1);
     let m = threemf_err(&resources, "<item objectid=\"5\"/>");
-    assert!(m.contains("object 5") && m.contains("vertex 8") && m.contains("only 8 vertices"), "{m}");
+    assert!(
+        m.contains("object 5") && m.contains("vertex 8") && m.contains("only 8 vertices"),
+        "{m}"
+    );
 }
 
 #[test]
 fn threemf_unknown_object_id() {
     let m = threemf_err(&object_xml(1, &cube()), "<item objectid=\"9\"/>");
-    assert!(m.contains("object id 9") && m.contains("not defined"), "{m}");
-    let resources = "<object id=\"2\"><components><component objectid=\"3\"/></components></object>";
+    assert!(
+        m.contains("object id 9") && m.contains("not defined"),
+        "{m}"
+    );
+    let resources =
+        "<object id=\"2\"><components><component objectid=\"3\"/></components></object>";
     let m = threemf_err(resources, "<item objectid=\"2\"/>");
-    assert!(m.contains("component of object 2") && m.contains("object id 3"), "{m}");
+    assert!(
+        m.contains("component of object 2") && m.contains("object id 3"),
+        "{m}"
+    );
 }
 
 #[test]
@@ -539,12 +688,22 @@ fn threemf_component_cycle() {
 
 #[test]
 fn threemf_broken_xml_and_unit() {
-    let model = model_xml("millimeter", &object_xml(1, &cube()), "<item objectid=\"1\"/>");
+    let model = model_xml(
+        "millimeter",
+        &object_xml(1, &cube()),
+        "<item objectid=\"1\"/>",
+    );
     let cut = &model[..model.len() / 2];
     let e = read_err(&threemf(cut), FileFormat::ThreeMf);
     assert!(message(&e).contains("XML"), "{e}");
-    let e = read_err(&threemf(&model.replace("</vertices>", "</vertex>")), FileFormat::ThreeMf);
+    let e = read_err(
+        &threemf(&model.replace("</vertices>", "</vertex>")),
+        FileFormat::ThreeMf,
+    );
     assert!(message(&e).contains("line"), "{e}");
-    let e = read_err(&threemf(&model.replace("millimeter", "parsec")), FileFormat::ThreeMf);
+    let e = read_err(
+        &threemf(&model.replace("millimeter", "parsec")),
+        FileFormat::ThreeMf,
+    );
     assert!(message(&e).contains("unknown unit \"parsec\""), "{e}");
 }

@@ -109,21 +109,26 @@ pub enum ReadError {
         line: usize,
         message: String,
     },
-    #[error("3MF part {part}, line {line}: <{element}> is missing required attribute \"{attribute}\"")]
+    #[error(
+        "3MF part {part}, line {line}: <{element}> is missing required attribute \"{attribute}\""
+    )]
     ThreeMfMissingAttribute {
         part: String,
         line: usize,
-        element: String,
-        attribute: String,
+        element: &'static str,
+        attribute: &'static str,
     },
-    #[error("3MF part {part}, line {line}: <{element}> attribute {attribute}=\"{value}\" is not a valid {expected}")]
+    #[error(
+        "3MF part {part}, line {line}: <{element}> attribute {attribute}=\"{value}\" is not a \
+         valid {}",
+        threemf::expected_value(attribute)
+    )]
     ThreeMfBadNumber {
         part: String,
         line: usize,
-        element: String,
-        attribute: String,
+        element: &'static str,
+        attribute: &'static str,
         value: String,
-        expected: &'static str,
     },
     #[error(
         "3MF part {part}, object {object}: triangle {triangle} refers to vertex {index}, \
@@ -164,7 +169,9 @@ pub enum WriteError {
     UnknownFormat { path: PathBuf },
     #[error("cannot write vertex {vertex}: coordinate {position:?} is not finite")]
     NonFiniteVertex { vertex: usize, position: [f64; 3] },
-    #[error("cannot write triangle {triangle}: vertex index {index} is out of range ({vertices} vertices)")]
+    #[error(
+        "cannot write triangle {triangle}: vertex index {index} is out of range ({vertices} vertices)"
+    )]
     BadIndex {
         triangle: usize,
         index: u32,

@@ -29,7 +29,6 @@ pub fn read(bytes: &[u8]) -> Result<Mesh, ReadError> {
         single_index: true,
         ignore_points: true,
         ignore_lines: true,
-        ..Default::default()
     };
     // The pre-pass rules out the inputs known to make tobj panic; this is the backstop.
     let loaded = catch_unwind(AssertUnwindSafe(|| {

@@ -219,9 +219,8 @@ pub fn write(mesh: &Mesh) -> Result<Vec<u8>, WriteError> {
         }
     });
     let mut out = Vec::with_capacity(84 + 50 * mesh.triangles.len());
-    stl_io::write_stl(&mut out, triangles)
-        .map_err(|e| WriteError::Package {
-            message: format!("STL serialization failed: {e}"),
-        })?;
+    stl_io::write_stl(&mut out, triangles).map_err(|e| WriteError::Package {
+        message: format!("STL serialization failed: {e}"),
+    })?;
     Ok(out)
 }

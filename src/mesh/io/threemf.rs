@@ -45,11 +45,10 @@ pub fn read(bytes: &[u8]) -> Result<Mesh, ReadError> {
 type Archive<'a> = zip::ZipArchive<Cursor<&'a [u8]>>;
 
 fn read_package(bytes: &[u8]) -> Result<Mesh, ReadError> {
-    let mut archive = zip::ZipArchive::new(Cursor::new(bytes)).map_err(|e| {
-        ReadError::ThreeMfNotZip {
+    let mut archive =
+        zip::ZipArchive::new(Cursor::new(bytes)).map_err(|e| ReadError::ThreeMfNotZip {
             message: e.to_string(),
-        }
-    })?;
+        })?;
     let root = root_part_name(&mut archive)?;
     let mut parts: HashMap<String, Part> = HashMap::new();
     let mut pending = vec![(root.clone(), None::<String>)];
@@ -83,7 +82,10 @@ fn read_package(bytes: &[u8]) -> Result<Mesh, ReadError> {
     let mut total: u64 = 0;
     let mut instances: u64 = 0;
     for item in &root_part.build {
-        let key = (item.path.clone().unwrap_or_else(|| root.clone()), item.object);
+        let key = (
+            item.path.clone().unwrap_or_else(|| root.clone()),
+            item.object,
+        );
         let referrer = format!("build item (line {})", item.line);
         let (t, i) = count_triangles(&parts, &root, &key, &referrer, &mut Vec::new(), &mut memo)?;
         total = total.saturating_add(t);
@@ -140,8 +142,8 @@ fn root_part_name(archive: &mut Archive) -> Result<String, ReadError> {
                     let target = target.ok_or_else(|| ReadError::ThreeMfMissingAttribute {
                         part: RELS_PART.to_owned(),
                         line: line_of(&xml, position),
-                        element: "Relationship".to_owned(),
-                        attribute: "Target".to_owned(),
+                        element: "Relationship",
+                        attribute: "Target",
                     })?;
                     return Ok(resolve_path("/", target.trim()));
                 }
@@ -295,23 +297,25 @@ fn parse_model(part: &str, xml: &[u8]) -> Result<Part, ReadError> {
                 seen_model = true;
                 let [unit] = attributes(part, xml, position, &element, ["unit"])?;
                 if let Some(unit) = unit {
-                    result.unit_scale = unit_scale(unit.trim()).ok_or_else(|| {
-                        ReadError::ThreeMfPart {
+                    result.unit_scale =
+                        unit_scale(unit.trim()).ok_or_else(|| ReadError::ThreeMfPart {
                             part: part.to_owned(),
                             message: format!(
                                 "line {}: unknown unit {unit:?} (expected micron, millimeter, \
                                  centimeter, inch, foot or meter)",
                                 at.line()
                             ),
-                        }
-                    })?;
+                        })?;
                 }
                 Element::Model
             }
             (None, _) => {
                 return Err(ReadError::ThreeMfPart {
                     part: part.to_owned(),
-                    message: format!("line {}: expected the <model> element, found <{name}>", at.line()),
+                    message: format!(
+                        "line {}: expected the <model> element, found <{name}>",
+                        at.line()
+                    ),
                 });
             }
             (Some(Element::Model), "resources") => Element::Resources,
@@ -364,8 +368,13 @@ fn parse_model(part: &str, xml: &[u8]) -> Result<Part, ReadError> {
             }
             (Some(Element::Components), "component") | (Some(Element::Build), "item") => {
                 let element_name = if name == "item" { "item" } else { "component" };
-                let [object, transform, path] =
-                    attributes(part, xml, position, &element, ["objectid", "transform", "path"])?;
+                let [object, transform, path] = attributes(
+                    part,
+                    xml,
+                    position,
+                    &element,
+                    ["objectid", "transform", "path"],
+                )?;
                 let reference = Reference {
                     object: parse_id(&at, element_name, "objectid", object)?,
                     path: path.map(|p| resolve_path(part, p.trim())),
@@ -501,11 +510,20 @@ fn emit(parts: &HashMap<String, Part>, part: &str, id: u32, transform: DAffine3,
             triangles: object.triangles.clone(),
         };
         // `transformed` also reverses triangles under a mirror, keeping them outward.
-        out.append(&mesh.transformed(DMat3::from(transform.matrix3), transform.translation));
+        out.append(&mesh.transformed(transform.matrix3, transform.translation));
     }
     for c in &object.components {
         let child_part = c.path.as_deref().unwrap_or(part);
         emit(parts, child_part, c.object, transform * c.transform, out);
+    }
+}
+
+/// What a valid value of a numeric 3MF attribute looks like, for error messages.
+pub(crate) fn expected_value(attribute: &str) -> &'static str {
+    match attribute {
+        "transform" => "transform (12 finite numbers)",
+        "id" | "objectid" | "v1" | "v2" | "v3" => "non-negative integer",
+        _ => "finite number",
     }
 }
 
@@ -533,58 +551,61 @@ impl Location<'_> {
         line_of(self.xml, self.position)
     }
 
-    fn missing(&self, element: &str, attribute: &str) -> ReadError {
+    fn missing(&self, element: &'static str, attribute: &'static str) -> ReadError {
         ReadError::ThreeMfMissingAttribute {
             part: self.part.to_owned(),
             line: self.line(),
-            element: element.to_owned(),
-            attribute: attribute.to_owned(),
+            element,
+            attribute,
         }
     }
 
-    fn bad(&self, element: &str, attribute: &str, value: &str, expected: &'static str) -> ReadError {
+    fn bad(&self, element: &'static str, attribute: &'static str, value: &str) -> ReadError {
         ReadError::ThreeMfBadNumber {
             part: self.part.to_owned(),
             line: self.line(),
-            element: element.to_owned(),
-            attribute: attribute.to_owned(),
+            element,
+            attribute,
             value: value.chars().take(40).collect(),
-            expected,
         }
     }
 }
 
 fn parse_number(
     at: &Location,
-    element: &str,
-    attribute: &str,
+    element: &'static str,
+    attribute: &'static str,
     value: Option<Cow<str>>,
 ) -> Result<f64, ReadError> {
     let value = value.ok_or_else(|| at.missing(element, attribute))?;
     match value.trim().parse::<f64>() {
         Ok(x) if x.is_finite() => Ok(x),
-        _ => Err(at.bad(element, attribute, &value, "finite number")),
+        _ => Err(at.bad(element, attribute, &value)),
     }
 }
 
 fn parse_id(
     at: &Location,
-    element: &str,
-    attribute: &str,
+    element: &'static str,
+    attribute: &'static str,
     value: Option<Cow<str>>,
 ) -> Result<u32, ReadError> {
     let value = value.ok_or_else(|| at.missing(element, attribute))?;
     value
         .trim()
         .parse::<u32>()
-        .map_err(|_| at.bad(element, attribute, &value, "non-negative integer"))
+        .map_err(|_| at.bad(element, attribute, &value))
 }
 
 /// 3MF transforms are 12 numbers `m00 m01 m02 m10 … m32` for row vectors:
 /// p' = [x y z 1]·M. The first nine, read column by column, are glam's column-major
 /// 3×3 matrix for column vectors; the last three are the translation.
-fn parse_transform(at: &Location, element: &str, value: &str) -> Result<DAffine3, ReadError> {
-    let bad = || at.bad(element, "transform", value, "transform (12 finite numbers)");
+fn parse_transform(
+    at: &Location,
+    element: &'static str,
+    value: &str,
+) -> Result<DAffine3, ReadError> {
+    let bad = || at.bad(element, "transform", value);
     let mut m = [0.0; 12];
     let mut words = value.split_whitespace();
     for slot in &mut m {
@@ -645,7 +666,9 @@ fn xml_error(part: &str, xml: &[u8], position: u64, error: quick_xml::Error) -> 
 
 /// 1-based line number of byte `position`.
 fn line_of(xml: &[u8], position: u64) -> usize {
-    let end = usize::try_from(position).unwrap_or(usize::MAX).min(xml.len());
+    let end = usize::try_from(position)
+        .unwrap_or(usize::MAX)
+        .min(xml.len());
     1 + xml[..end].iter().filter(|&&b| b == b'\n').count()
 }
 
@@ -676,7 +699,11 @@ pub fn write_objects(objects: &[(&str, &Mesh)]) -> Result<Vec<u8>, WriteError> {
         model.push_str("   <mesh>\n    <vertices>\n");
         for p in &mesh.positions {
             // `{}` prints the shortest decimal that reads back to the same f64.
-            let _ = writeln!(model, r#"     <vertex x="{}" y="{}" z="{}"/>"#, p.x, p.y, p.z);
+            let _ = writeln!(
+                model,
+                r#"     <vertex x="{}" y="{}" z="{}"/>"#,
+                p.x, p.y, p.z
+            );
         }
         model.push_str("    </vertices>\n    <triangles>\n");
         for [a, b, c] in &mesh.triangles {

@@ -1,4 +1,4 @@
-//! Test meshes and file builders shared by the suite's modules.
+//! Mesh files built in code (STL, 3MF packages) and the test meshes they hold.
 
 use std::io::{Cursor, Write};
 
@@ -11,12 +11,18 @@ pub fn cube() -> Mesh {
         .map(|i| DVec3::new((i & 1) as f64, ((i >> 1) & 1) as f64, ((i >> 2) & 1) as f64))
         .collect();
     let triangles = vec![
-        [0, 2, 1], [1, 2, 3], // z = 0, normal -z
-        [4, 5, 6], [5, 7, 6], // z = 1, normal +z
-        [0, 1, 4], [1, 5, 4], // y = 0, normal -y
-        [2, 6, 3], [3, 6, 7], // y = 1, normal +y
-        [0, 4, 2], [2, 4, 6], // x = 0, normal -x
-        [1, 3, 5], [3, 7, 5], // x = 1, normal +x
+        [0, 2, 1],
+        [1, 2, 3], // z = 0, normal -z
+        [4, 5, 6],
+        [5, 7, 6], // z = 1, normal +z
+        [0, 1, 4],
+        [1, 5, 4], // y = 0, normal -y
+        [2, 6, 3],
+        [3, 6, 7], // y = 1, normal +y
+        [0, 4, 2],
+        [2, 4, 6], // x = 0, normal -x
+        [1, 3, 5],
+        [3, 7, 5], // x = 1, normal +x
     ];
     Mesh::new(positions, triangles)
 }
