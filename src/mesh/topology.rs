@@ -76,13 +76,13 @@ impl UnionFind {
         let mut label_of_root = vec![u32::MAX; n];
         let mut labels = vec![0; n];
         let mut count = 0;
-        for i in 0..n {
+        for (i, label) in labels.iter_mut().enumerate() {
             let root = self.find(i as u32) as usize;
             if label_of_root[root] == u32::MAX {
                 label_of_root[root] = count as u32;
                 count += 1;
             }
-            labels[i] = label_of_root[root];
+            *label = label_of_root[root];
         }
         (labels, count)
     }
