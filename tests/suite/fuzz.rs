@@ -9,7 +9,13 @@ use tilekit::mesh::io::{self, FileFormat};
 
 use crate::files::*;
 
-const CASES: usize = 3000;
+/// Cases per format; `TILEKIT_FUZZ_CASES` runs more for a longer local search.
+fn cases() -> usize {
+    std::env::var("TILEKIT_FUZZ_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(3000)
+}
 
 /// Apply 1–6 random edits: bit flips, truncation, insertion, deletion, overwrite.
 fn mutate(rng: &mut StdRng, seed: &[u8]) -> Vec<u8> {
@@ -53,7 +59,8 @@ fn fuzz(format: FileFormat, seed: u64, mut case: impl FnMut(&mut StdRng) -> Vec<
     let mut rng = StdRng::seed_from_u64(seed);
     let mut panicked = Vec::new();
     let (mut ok, mut err, mut backstop) = (0, 0, 0);
-    for i in 0..CASES {
+    let cases = cases();
+    for i in 0..cases {
         let input = case(&mut rng);
         match catch_unwind(AssertUnwindSafe(|| io::read_bytes(&input, format))) {
             Ok(Ok(_)) => ok += 1,
@@ -74,7 +81,7 @@ fn fuzz(format: FileFormat, seed: u64, mut case: impl FnMut(&mut StdRng) -> Vec<
     if let Some((i, input)) = panicked.first() {
         let shown: Vec<u8> = input.iter().copied().take(300).collect();
         panic!(
-            "{format:?}: {} of {CASES} inputs panicked; first is case {i}: {:?}",
+            "{format:?}: {} of {cases} inputs panicked; first is case {i}: {:?}",
             panicked.len(),
             String::from_utf8_lossy(&shown)
         );

@@ -98,10 +98,9 @@ fn read_binary(bytes: &[u8]) -> Result<Mesh, ReadError> {
     };
     guarded(|| {
         let mut cursor = Cursor::new(&data[..]);
-        let reader = stl_io::create_stl_reader(&mut cursor).map_err(|e| ReadError::StlAscii {
-            solid: 1,
-            facet: 0,
-            message: format!("unexpected: {e}"),
+        let reader = stl_io::create_stl_reader(&mut cursor).map_err(|e| ReadError::Malformed {
+            format: FileFormat::Stl,
+            message: format!("binary STL header: {e}"),
         })?;
         for (facet, triangle) in reader.enumerate() {
             // Cannot fail after the length check; report it sensibly anyway.
@@ -134,10 +133,9 @@ fn read_ascii(text: &[u8]) -> Result<Mesh, ReadError> {
         guarded(|| {
             let mut cursor = Cursor::new(&block[..]);
             let reader =
-                stl_io::create_stl_reader(&mut cursor).map_err(|e| ReadError::StlAscii {
-                    solid,
-                    facet: 0,
-                    message: e.to_string(),
+                stl_io::create_stl_reader(&mut cursor).map_err(|e| ReadError::Malformed {
+                    format: FileFormat::Stl,
+                    message: format!("ASCII STL, solid {solid}: first line: {e}"),
                 })?;
             for (facet, triangle) in reader.enumerate() {
                 let triangle = triangle.map_err(|e| ReadError::StlAscii {
@@ -195,9 +193,8 @@ fn push_triangle(mesh: &mut Mesh, triangle: &stl_io::Triangle) {
 /// panicking, but a reader must never take the program down on bad input.
 fn guarded(step: impl FnOnce() -> Result<(), ReadError>) -> Result<(), ReadError> {
     catch_unwind(AssertUnwindSafe(step)).unwrap_or_else(|_| {
-        Err(ReadError::StlAscii {
-            solid: 0,
-            facet: 0,
+        Err(ReadError::Malformed {
+            format: FileFormat::Stl,
             message: "the STL parser failed on this input".to_owned(),
         })
     })

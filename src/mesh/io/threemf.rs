@@ -111,6 +111,7 @@ fn read_package(bytes: &[u8]) -> Result<Mesh, ReadError> {
         }
         emit(&parts, &part, item.object, item.transform, &mut mesh);
     }
+    // Parts reached through a production-extension path are taken in the root's unit.
     if root_part.unit_scale != 1.0 {
         mesh = mesh.scaled(root_part.unit_scale);
     }
