@@ -404,6 +404,12 @@ fn failed_write_leaves_nothing_behind() {
     let e = io::write_file(&path, &bad).unwrap_err();
     assert!(e.to_string().contains("not finite"), "{e}");
     assert!(io::write_file(&dir.path().join("m.ply"), &cube()).is_err());
+    let mut dangling = cube();
+    dangling.triangles[3][1] = 99;
+    for format in [FileFormat::Stl, FileFormat::Obj, FileFormat::ThreeMf] {
+        let e = io::write_bytes(&dangling, format).unwrap_err();
+        assert!(e.to_string().contains("vertex index 99"), "{e}");
+    }
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
 }
 

@@ -209,10 +209,12 @@ pub fn read_bytes(bytes: &[u8], format: FileFormat) -> Result<Mesh, ReadError> {
 
 /// Serialize a mesh in the given format (STL is binary; 3MF has one object).
 pub fn write_bytes(mesh: &Mesh, format: FileFormat) -> Result<Vec<u8>, WriteError> {
-    check_writable(mesh)?;
     match format {
         FileFormat::Stl => stl::write(mesh),
-        FileFormat::Obj => Ok(obj::write(mesh)),
+        FileFormat::Obj => {
+            check_writable(mesh)?;
+            Ok(obj::write(mesh))
+        }
         FileFormat::ThreeMf => threemf::write_objects(&[("mesh", mesh)]),
     }
 }
@@ -230,9 +232,6 @@ pub fn write_file(path: &Path, mesh: &Mesh) -> Result<(), WriteError> {
 /// Write a 3MF file with several named objects, each its own object and build item
 /// (unit millimetre). The extension of `path` is not checked.
 pub fn write_3mf_objects(path: &Path, objects: &[(&str, &Mesh)]) -> Result<(), WriteError> {
-    for (_, mesh) in objects {
-        check_writable(mesh)?;
-    }
     let bytes = threemf::write_objects(objects)?;
     write_atomically(path, &bytes)
 }

@@ -202,6 +202,7 @@ fn guarded(step: impl FnOnce() -> Result<(), ReadError>) -> Result<(), ReadError
 
 /// Binary STL with a zero header; the normal is computed from the winding.
 pub fn write(mesh: &Mesh) -> Result<Vec<u8>, WriteError> {
+    super::check_writable(mesh)?;
     if u32::try_from(mesh.triangles.len()).is_err() {
         return Err(WriteError::TooManyTriangles {
             triangles: mesh.triangles.len(),

@@ -675,6 +675,9 @@ fn line_of(xml: &[u8], position: u64) -> usize {
 
 /// A 3MF package with one object and build item per `(name, mesh)`, unit millimetre.
 pub fn write_objects(objects: &[(&str, &Mesh)]) -> Result<Vec<u8>, WriteError> {
+    for (_, mesh) in objects {
+        super::check_writable(mesh)?;
+    }
     use std::fmt::Write as _;
     let mut model = String::new();
     model.push_str(concat!(
