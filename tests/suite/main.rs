@@ -1,8 +1,14 @@
 //! tilekit's integration tests: one binary, one module per stage.
 
+// Mesh file readers and writers: valid files, round trips, malformed inputs.
+mod loaders;
+// Random and mutated inputs to every reader must never panic.
+mod fuzz;
 // Welding, validation of closed oriented solids, and repair.
 mod validation;
 // Features (regions, lines, corners) and their invariance under re-triangulation.
 mod features;
 // Shared helpers: small solids built in code.
 mod common;
+// Shared helpers: mesh files (STL, OBJ, 3MF) built in code.
+mod files;
