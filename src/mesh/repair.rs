@@ -69,6 +69,9 @@ impl RepairReport {
 pub fn repair(mesh: &mut Mesh, tol: &ValidationTolerances, report: &mut RepairReport) {
     remove_degenerate(mesh, tol, report);
     remove_duplicates(mesh, report);
+    // Orientation first: a hole's boundary loop is only a consistent cycle once its
+    // neighbours agree; the fill then continues their orientation.
+    orient(mesh, report);
     fill_holes(mesh, report);
     orient(mesh, report);
 }

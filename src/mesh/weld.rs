@@ -7,8 +7,9 @@ use glam::DVec3;
 use super::Mesh;
 
 /// Merge vertices within `epsilon` of an earlier kept vertex. Returns the welded mesh
-/// (unused vertices dropped) and how many vertices were merged away. Triangles that
-/// collapse keep their repeated indices so validation can report them.
+/// (unused vertices dropped) and how many vertices at a *different* position were
+/// merged away (exact copies, as in STL's triangle soup, are not counted). Triangles
+/// that collapse keep their repeated indices so validation can report them.
 pub fn weld(mesh: &Mesh, epsilon: f64) -> (Mesh, usize) {
     let cell = epsilon.max(f64::MIN_POSITIVE);
     let key = |p: DVec3| -> [i64; 3] {
@@ -48,7 +49,9 @@ pub fn weld(mesh: &Mesh, epsilon: f64) -> (Mesh, usize) {
         }
         remap[i] = match found {
             Some(j) => {
-                merged += 1;
+                if kept[j as usize] != p {
+                    merged += 1;
+                }
                 j
             }
             None => {

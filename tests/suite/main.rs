@@ -8,6 +8,8 @@ mod fuzz;
 mod validation;
 // Features (regions, lines, corners) and their invariance under re-triangulation.
 mod features;
+// The command line: exit codes, messages, output.
+mod cli;
 // Shared helpers: small solids built in code.
 mod common;
 // Shared helpers: mesh files (STL, OBJ, 3MF) built in code.

@@ -1,0 +1,141 @@
+//! The `tilekit` binary: exit codes, messages and output of each subcommand.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+use glam::DVec3;
+use tilekit::mesh::{Mesh, io};
+
+use crate::common::cube;
+
+fn tilekit(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_tilekit"))
+        .args(args)
+        .output()
+        .expect("tilekit runs")
+}
+
+fn text(bytes: &[u8]) -> String {
+    String::from_utf8_lossy(bytes).into_owned()
+}
+
+fn write(dir: &Path, name: &str, mesh: &Mesh) -> String {
+    let path = dir.join(name);
+    io::write_file(&path, mesh).expect("write test mesh");
+    path.to_string_lossy().into_owned()
+}
+
+#[test]
+fn inspect_reports_a_valid_cube() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = write(dir.path(), "cube.stl", &cube(10.0));
+    let out = tilekit(&["inspect", &path]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let stdout = text(&out.stdout);
+    assert!(stdout.contains("valid closed solid"), "{stdout}");
+    assert!(stdout.contains("volume:         1000.000 mm³"), "{stdout}");
+    assert!(stdout.contains("corners:        8 (8 line ends"), "{stdout}");
+}
+
+#[test]
+fn inspect_json_has_every_figure() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = write(dir.path(), "cube.3mf", &cube(10.0));
+    let out = tilekit(&["inspect", &path, "--json"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON on stdout");
+    assert_eq!(report["valid"], true);
+    assert_eq!(report["triangles"], 12);
+    assert_eq!(report["bodies"].as_array().map(Vec::len), Some(1));
+    assert_eq!(report["regions"], 6);
+    assert_eq!(report["feature_lines"], 12);
+    assert_eq!(report["corners"]["total"], 8);
+    let diagonal = report["diagonal"].as_f64().unwrap();
+    assert!((diagonal - 300f64.sqrt()).abs() < 1e-9);
+    assert!((report["default_radius"].as_f64().unwrap() - 0.02 * diagonal).abs() < 1e-9);
+    assert!((report["area"].as_f64().unwrap() - 600.0).abs() < 1e-9);
+}
+
+#[test]
+fn inspect_refuses_a_hole_with_exit_2_and_names_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut mesh = cube(10.0);
+    mesh.triangles.pop();
+    let path = write(dir.path(), "holey.obj", &mesh);
+    let out = tilekit(&["inspect", &path]);
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = text(&out.stderr);
+    assert!(stderr.contains("3 boundary edges (holes), first at"), "{stderr}");
+    assert!(stderr.contains("--repair"), "{stderr}");
+    // JSON mode also carries the verdict and defects.
+    let out = tilekit(&["inspect", &path, "--json"]);
+    assert_eq!(out.status.code(), Some(2));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON verdict");
+    assert_eq!(report["valid"], false);
+    assert_eq!(report["defects"][0]["kind"], "boundary-edge");
+    assert_eq!(report["defects"][0]["count"], 3);
+}
+
+#[test]
+fn inspect_repair_says_what_it_changed() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut mesh = cube(10.0);
+    mesh.triangles[3].swap(1, 2);
+    mesh.triangles.pop();
+    let path = write(dir.path(), "broken.stl", &mesh);
+    let out = tilekit(&["inspect", &path, "--repair"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let stdout = text(&out.stdout);
+    assert!(stdout.contains("repaired:       filled 1 holes with 1 triangles"), "{stdout}");
+    assert!(stdout.contains("repaired:       flipped 1 triangles"), "{stdout}");
+    assert!(stdout.contains("volume:         1000.000 mm³"), "{stdout}");
+}
+
+#[test]
+fn inspect_scales_and_fits_height() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = write(dir.path(), "cube.stl", &cube(1.0));
+    let out = tilekit(&["inspect", &path, "--json", "--scale", "25.4"]);
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!((report["volume"].as_f64().unwrap() - 25.4f64.powi(3)).abs() < 1e-6);
+    let out = tilekit(&["inspect", &path, "--json", "--fit-height", "40"]);
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!((report["bounding_box"]["size"][2].as_f64().unwrap() - 40.0).abs() < 1e-9);
+    let out = tilekit(&["inspect", &path, "--scale=-1"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains("positive finite"), "{}", text(&out.stderr));
+}
+
+#[test]
+fn inspect_names_missing_unknown_and_malformed_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("nope.stl");
+    let out = tilekit(&["inspect", &missing.to_string_lossy()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains("nope.stl"), "{}", text(&out.stderr));
+
+    let unknown = dir.path().join("model.ply");
+    std::fs::write(&unknown, b"ply\n").unwrap();
+    let out = tilekit(&["inspect", &unknown.to_string_lossy()]);
+    assert!(!out.status.success());
+    assert!(text(&out.stderr).contains("unknown mesh format"), "{}", text(&out.stderr));
+
+    let truncated = dir.path().join("cut.stl");
+    let bytes = io::write_bytes(&cube(1.0), io::FileFormat::Stl).unwrap();
+    std::fs::write(&truncated, &bytes[..bytes.len() - 20]).unwrap();
+    let out = tilekit(&["inspect", &truncated.to_string_lossy()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains("truncated"), "{}", text(&out.stderr));
+}
+
+#[test]
+fn inspect_reports_several_bodies() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut mesh = cube(1.0);
+    mesh.append(&cube(1.0).translated(DVec3::new(3.0, 0.0, 0.0)));
+    let path = write(dir.path(), "two.stl", &mesh);
+    let out = tilekit(&["inspect", &path, "--json"]);
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(report["bodies"].as_array().map(Vec::len), Some(2));
+    assert_eq!(report["corners"]["total"], 16);
+}
