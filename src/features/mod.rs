@@ -136,7 +136,7 @@ mod tests {
     fn box_has_six_regions_twelve_lines_eight_corners() {
         let f = features_of(&Solid::cuboid(DVec3::new(10.0, 6.0, 3.0)));
         assert_eq!(counts(&f), (6, 12, 8));
-        assert!(f.lines.iter().all(|l| l.edges.len() >= 1));
+        assert!(f.lines.iter().all(|l| !l.edges.is_empty()));
         let total: f64 = f.regions.iter().map(|r| r.area).sum();
         assert!((total - 2.0 * (60.0 + 30.0 + 18.0)).abs() < 1e-6);
     }

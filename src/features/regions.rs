@@ -100,8 +100,8 @@ pub fn find_regions(
     let mut offset_sums = vec![0.0; count];
     let mut areas = vec![0.0; count];
     let mut members: Vec<Vec<u32>> = vec![Vec::new(); count];
-    for t in 0..n {
-        let r = labels[t] as usize;
+    for (t, &label) in labels.iter().enumerate() {
+        let r = label as usize;
         let area_vector = mesh.area_vector(t) * 0.5;
         let area = area_vector.length();
         let [a, b, c] = mesh.corners(t);

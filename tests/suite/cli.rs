@@ -34,7 +34,10 @@ fn inspect_reports_a_valid_cube() {
     let stdout = text(&out.stdout);
     assert!(stdout.contains("valid closed solid"), "{stdout}");
     assert!(stdout.contains("volume:         1000.000 mm³"), "{stdout}");
-    assert!(stdout.contains("corners:        8 (8 line ends"), "{stdout}");
+    assert!(
+        stdout.contains("corners:        8 (8 line ends"),
+        "{stdout}"
+    );
 }
 
 #[test]
@@ -65,7 +68,10 @@ fn inspect_refuses_a_hole_with_exit_2_and_names_it() {
     let out = tilekit(&["inspect", &path]);
     assert_eq!(out.status.code(), Some(2));
     let stderr = text(&out.stderr);
-    assert!(stderr.contains("3 boundary edges (holes), first at"), "{stderr}");
+    assert!(
+        stderr.contains("3 boundary edges (holes), first at"),
+        "{stderr}"
+    );
     assert!(stderr.contains("--repair"), "{stderr}");
     // JSON mode also carries the verdict and defects.
     let out = tilekit(&["inspect", &path, "--json"]);
@@ -86,8 +92,14 @@ fn inspect_repair_says_what_it_changed() {
     let out = tilekit(&["inspect", &path, "--repair"]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let stdout = text(&out.stdout);
-    assert!(stdout.contains("repaired:       filled 1 holes with 1 triangles"), "{stdout}");
-    assert!(stdout.contains("repaired:       flipped 1 triangles"), "{stdout}");
+    assert!(
+        stdout.contains("repaired:       filled 1 holes with 1 triangles"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("repaired:       flipped 1 triangles"),
+        "{stdout}"
+    );
     assert!(stdout.contains("volume:         1000.000 mm³"), "{stdout}");
 }
 
@@ -103,7 +115,11 @@ fn inspect_scales_and_fits_height() {
     assert!((report["bounding_box"]["size"][2].as_f64().unwrap() - 40.0).abs() < 1e-9);
     let out = tilekit(&["inspect", &path, "--scale=-1"]);
     assert_eq!(out.status.code(), Some(2));
-    assert!(text(&out.stderr).contains("positive finite"), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("positive finite"),
+        "{}",
+        text(&out.stderr)
+    );
 }
 
 #[test]
@@ -112,20 +128,32 @@ fn inspect_names_missing_unknown_and_malformed_files() {
     let missing = dir.path().join("nope.stl");
     let out = tilekit(&["inspect", &missing.to_string_lossy()]);
     assert_eq!(out.status.code(), Some(2));
-    assert!(text(&out.stderr).contains("nope.stl"), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("nope.stl"),
+        "{}",
+        text(&out.stderr)
+    );
 
     let unknown = dir.path().join("model.ply");
     std::fs::write(&unknown, b"ply\n").unwrap();
     let out = tilekit(&["inspect", &unknown.to_string_lossy()]);
     assert!(!out.status.success());
-    assert!(text(&out.stderr).contains("unknown mesh format"), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("unknown mesh format"),
+        "{}",
+        text(&out.stderr)
+    );
 
     let truncated = dir.path().join("cut.stl");
     let bytes = io::write_bytes(&cube(1.0), io::FileFormat::Stl).unwrap();
     std::fs::write(&truncated, &bytes[..bytes.len() - 20]).unwrap();
     let out = tilekit(&["inspect", &truncated.to_string_lossy()]);
     assert_eq!(out.status.code(), Some(2));
-    assert!(text(&out.stderr).contains("truncated"), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("truncated"),
+        "{}",
+        text(&out.stderr)
+    );
 }
 
 #[test]

@@ -64,6 +64,11 @@ fn random_rigid_motion(mesh: &Mesh, rng: &mut StdRng) -> Mesh {
 /// Every metamorphic check on one mesh.
 pub fn check_invariance(name: &str, mesh: &Mesh, seed: u64) {
     let mut rng = StdRng::seed_from_u64(seed);
+    // Work on the welded mesh, as the pipeline does (STL files arrive as soups).
+    let welded = model_from_mesh(mesh.clone(), &LoadOptions::default())
+        .expect("valid solid")
+        .mesh;
+    let mesh = &welded;
     let base = features_of(mesh);
     assert!(!base.corners.is_empty(), "{name}: no corners at all");
 

@@ -53,11 +53,9 @@ fn sorted_corners(mesh: &Mesh) -> Vec<[i64; 3]> {
 fn ascii_stl_is_read_with_winding() {
     let cube = cube();
     let mesh = read(ascii_stl(&cube, "solid cube").as_bytes(), FileFormat::Stl);
-    assert_eq!(
-        mesh.positions.len(),
-        36,
-        "STL facets are not welded by the reader"
-    );
+    // Bit-identical corners are shared (8 of the 36 facet corners remain); nearly
+    // equal ones are left to the weld.
+    assert_eq!(mesh.positions.len(), 8);
     assert_same_corners(&mesh, &cube, 0.0);
     assert!((mesh.signed_volume() - 1.0).abs() < 1e-9);
 }

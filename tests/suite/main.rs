@@ -8,6 +8,8 @@ mod fuzz;
 mod validation;
 // Features (regions, lines, corners) and their invariance under re-triangulation.
 mod features;
+// The bundled fixtures: known structure, committed files, metamorphic invariance.
+mod fixtures;
 // The command line: exit codes, messages, output.
 mod cli;
 // Shared helpers: small solids built in code.

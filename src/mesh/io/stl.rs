@@ -5,6 +5,7 @@
 //! content and checks the length against the count before `stl_io` sees the data.
 
 use std::borrow::Cow;
+use std::collections::HashMap;
 use std::io::Cursor;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
@@ -17,7 +18,7 @@ const HEADER: usize = 80;
 const PREFIX: u64 = 84;
 const RECORD: u64 = 50;
 
-/// Parse an ASCII or binary STL. Every facet gets its own three vertices.
+/// Parse an ASCII or binary STL. Bit-identical vertices are shared.
 pub fn read(bytes: &[u8]) -> Result<Mesh, ReadError> {
     if bytes.is_empty() {
         return Err(ReadError::Empty);
@@ -92,10 +93,7 @@ fn read_binary(bytes: &[u8]) -> Result<Mesh, ReadError> {
         Cow::Borrowed(bytes)
     };
     // The length check above bounds this by the file size.
-    let mut mesh = Mesh {
-        positions: Vec::with_capacity(triangles as usize * 3),
-        triangles: Vec::with_capacity(triangles as usize),
-    };
+    let mut mesh = SharedVertices::with_capacity(triangles as usize);
     guarded(|| {
         let mut cursor = Cursor::new(&data[..]);
         let reader = stl_io::create_stl_reader(&mut cursor).map_err(|e| ReadError::Malformed {
@@ -108,17 +106,17 @@ fn read_binary(bytes: &[u8]) -> Result<Mesh, ReadError> {
                 format: FileFormat::Stl,
                 message: format!("binary STL, facet {}: {e}", facet + 1),
             })?;
-            push_triangle(&mut mesh, &triangle);
+            mesh.push(&triangle);
         }
         Ok(())
     })?;
-    Ok(mesh)
+    Ok(mesh.mesh)
 }
 
 /// ASCII STL; several `solid … endsolid` blocks in one file are read one after another
 /// (stl_io stops at the first `endsolid`).
 fn read_ascii(text: &[u8]) -> Result<Mesh, ReadError> {
-    let mut mesh = Mesh::default();
+    let mut mesh = SharedVertices::with_capacity(0);
     for (index, block) in solid_blocks(text).into_iter().enumerate() {
         let solid = index + 1;
         // stl_io insists on "solid " with a space; a bare "solid" line is legal too.
@@ -143,12 +141,12 @@ fn read_ascii(text: &[u8]) -> Result<Mesh, ReadError> {
                     facet: facet + 1,
                     message: e.to_string(),
                 })?;
-                push_triangle(&mut mesh, &triangle);
+                mesh.push(&triangle);
             }
             Ok(())
         })?;
     }
-    Ok(mesh)
+    Ok(mesh.mesh)
 }
 
 /// Split the text at every line that starts with the keyword `solid`.
@@ -177,16 +175,39 @@ fn solid_blocks(text: &[u8]) -> Vec<&[u8]> {
         .collect()
 }
 
-fn push_triangle(mesh: &mut Mesh, triangle: &stl_io::Triangle) {
-    let base = mesh.positions.len() as u32;
-    for v in &triangle.vertices {
-        mesh.positions.push(DVec3::new(
-            f64::from(v.0[0]),
-            f64::from(v.0[1]),
-            f64::from(v.0[2]),
-        ));
+/// STL repeats every vertex once per facet; bit-identical copies become one vertex
+/// here (a third of the memory, and welding later has less to do). Nearly equal
+/// vertices are left to the weld, which knows ε.
+struct SharedVertices {
+    mesh: Mesh,
+    index: HashMap<[u32; 3], u32>,
+}
+
+impl SharedVertices {
+    fn with_capacity(triangles: usize) -> Self {
+        SharedVertices {
+            mesh: Mesh {
+                positions: Vec::with_capacity(triangles / 2),
+                triangles: Vec::with_capacity(triangles),
+            },
+            index: HashMap::with_capacity(triangles / 2),
+        }
     }
-    mesh.triangles.push([base, base + 1, base + 2]);
+
+    fn push(&mut self, triangle: &stl_io::Triangle) {
+        let corners = triangle.vertices.map(|v| {
+            let next = self.mesh.positions.len() as u32;
+            *self.index.entry(v.0.map(f32::to_bits)).or_insert_with(|| {
+                self.mesh.positions.push(DVec3::new(
+                    f64::from(v.0[0]),
+                    f64::from(v.0[1]),
+                    f64::from(v.0[2]),
+                ));
+                next
+            })
+        });
+        self.mesh.triangles.push(corners);
+    }
 }
 
 /// Run a parse step that calls into `stl_io`. The checks above should keep it from
