@@ -1,5 +1,5 @@
 //! Benchmark: load (read + weld + validate) and feature extraction on every bundled
-//! fixture, and on the castle re-triangulated to 2×, 5× and 10× its triangles, to show
+//! fixture, and on the castle re-triangulated to 2×–64× its triangles, to show
 //! that feature extraction grows about linearly with the triangle count.
 //!
 //! Run with `cargo bench --bench load_features`; figures go to docs/performance.md.
@@ -30,7 +30,7 @@ fn ms(d: Duration) -> f64 {
 fn main() {
     let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures");
     let runs = 7;
-    println!("| model | triangles | load (ms) | features (ms) | features µs / 1k triangles |");
+    println!("| model | triangles | load (ms) | features (ms) | features ns / triangle |");
     println!("|---|---:|---:|---:|---:|");
     let mut castle = None;
     for name in tilekit::fixtures::NAMES {
@@ -64,8 +64,25 @@ fn main() {
         }
     }
     let Some(castle) = castle else { return };
+    // Two kinds of denser castles: uneven (largest triangle split at its centroid
+    // until there are factor× as many) and even (every edge split at its midpoint,
+    // which also puts new vertices on every feature line).
+    let mut dense_castles = Vec::new();
     for factor in [2usize, 5, 10] {
-        let dense = remesh::refine_to(&castle, castle.triangles.len() * factor);
+        dense_castles.push((
+            format!("castle ×{factor} (centroid splits)"),
+            remesh::refine_to(&castle, castle.triangles.len() * factor),
+        ));
+    }
+    let mut even = castle.clone();
+    for level in 1..=3 {
+        even = remesh::split_at_midpoints(&even);
+        dense_castles.push((
+            format!("castle ×{} (midpoint splits)", 4usize.pow(level)),
+            even.clone(),
+        ));
+    }
+    for (label, dense) in dense_castles {
         let load = median_time(3, || {
             model_from_mesh(dense.clone(), &LoadOptions::default())
                 .expect("refined castle is valid");
@@ -77,7 +94,7 @@ fn main() {
         });
         let n = model.mesh.triangles.len();
         println!(
-            "| castle ×{factor} | {n} | {:.2} | {:.2} | {:.1} |",
+            "| {label} | {n} | {:.2} | {:.2} | {:.1} |",
             ms(load),
             ms(feature),
             ms(feature) * 1e6 / n as f64

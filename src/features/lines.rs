@@ -53,20 +53,15 @@ pub fn find_lines(
     region_of_triangle: &[u32],
     tolerances: &Tolerances,
 ) -> Vec<FeatureLine> {
-    let mut keys: Vec<(u32, u32)> = uses
+    // Edges in key order, so results do not depend on hashing.
+    let mut edges: Vec<FeatureEdge> = uses
         .iter()
         .filter(|(_, u)| {
             u.len() == 2
                 && region_of_triangle[u[0].triangle as usize]
                     != region_of_triangle[u[1].triangle as usize]
         })
-        .map(|(&k, _)| k)
-        .collect();
-    keys.sort_unstable();
-    let mut edges: Vec<FeatureEdge> = keys
-        .iter()
-        .map(|&(a, b)| {
-            let u = &uses[&(a, b)];
+        .map(|((a, b), u)| {
             let r0 = region_of_triangle[u[0].triangle as usize];
             let r1 = region_of_triangle[u[1].triangle as usize];
             FeatureEdge {

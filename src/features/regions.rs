@@ -51,37 +51,43 @@ pub fn find_regions(
         }
     }
 
-    // Attach slivers to a neighbouring reliable triangle's region (through chains of
-    // already attached slivers), sweeping until nothing changes.
+    // Attach slivers to a neighbouring reliable triangle's region, spreading outwards
+    // through chains of slivers: a worklist keeps this linear in the sliver count.
     let mut anchor: Vec<Option<u32>> = (0..n).map(|t| reliable[t].then_some(t as u32)).collect();
-    loop {
-        let mut changed = false;
-        for t in 0..n {
-            if anchor[t].is_some() {
+    let mut queue: std::collections::VecDeque<u32> = (0..n as u32)
+        .filter(|&t| {
+            anchor[t as usize].is_none()
+                && neighbours[t as usize].iter().any(|&u| reliable[u as usize])
+        })
+        .collect();
+    while let Some(t) = queue.pop_front() {
+        let t = t as usize;
+        if anchor[t].is_some() {
+            continue;
+        }
+        let mut best: Option<(f64, u32, u32)> = None;
+        for &u in &neighbours[t] {
+            let Some(a) = anchor[u as usize] else {
+                continue;
+            };
+            let a_normal = normals[a as usize];
+            if !on_plane(mesh, a_normal, mesh.corners(a as usize)[0], t, epsilon) {
                 continue;
             }
-            let mut best: Option<(f64, u32, u32)> = None;
-            for &u in &neighbours[t] {
-                let Some(a) = anchor[u as usize] else {
-                    continue;
-                };
-                let a_normal = normals[a as usize];
-                if !on_plane(mesh, a_normal, mesh.corners(a as usize)[0], t, epsilon) {
-                    continue;
-                }
-                let score = normals[t].dot(a_normal);
-                if best.is_none_or(|(s, _, _)| score > s) {
-                    best = Some((score, u, a));
-                }
-            }
-            if let Some((_, u, a)) = best {
-                uf.union(t as u32, u);
-                anchor[t] = Some(a);
-                changed = true;
+            let score = normals[t].dot(a_normal);
+            if best.is_none_or(|(s, _, _)| score > s) {
+                best = Some((score, u, a));
             }
         }
-        if !changed {
-            break;
+        if let Some((_, u, a)) = best {
+            uf.union(t as u32, u);
+            anchor[t] = Some(a);
+            queue.extend(
+                neighbours[t]
+                    .iter()
+                    .copied()
+                    .filter(|&v| anchor[v as usize].is_none()),
+            );
         }
     }
     // Slivers with no reliable neighbour at all: group them by the plain rule.

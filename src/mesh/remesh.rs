@@ -26,6 +26,35 @@ pub fn split_at_centroids(mesh: &Mesh) -> Mesh {
     out
 }
 
+/// Split every triangle into four at its edge midpoints (shared between the two
+/// triangles of an edge, so the mesh stays closed). Unlike centroid splits, this puts
+/// new vertices on every edge, feature lines included, and keeps triangle shapes.
+pub fn split_at_midpoints(mesh: &Mesh) -> Mesh {
+    let mut out = Mesh {
+        positions: mesh.positions.clone(),
+        triangles: Vec::with_capacity(mesh.triangles.len() * 4),
+    };
+    let mut midpoint_of: std::collections::HashMap<(u32, u32), u32> =
+        std::collections::HashMap::new();
+    let mut midpoint = |out: &mut Mesh, a: u32, b: u32| -> u32 {
+        *midpoint_of
+            .entry(topology::edge_key(a, b))
+            .or_insert_with(|| {
+                out.positions
+                    .push((out.positions[a as usize] + out.positions[b as usize]) * 0.5);
+                out.positions.len() as u32 - 1
+            })
+    };
+    for &[a, b, c] in &mesh.triangles {
+        let ab = midpoint(&mut out, a, b);
+        let bc = midpoint(&mut out, b, c);
+        let ca = midpoint(&mut out, c, a);
+        out.triangles
+            .extend([[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]]);
+    }
+    out
+}
+
 /// Split the largest triangle at its centroid until there are at least `target`
 /// triangles: a denser, uneven re-triangulation of the same surface.
 pub fn refine_to(mesh: &Mesh, target: usize) -> Mesh {
@@ -71,15 +100,8 @@ pub fn refine_to(mesh: &Mesh, target: usize) -> Mesh {
 pub fn flip_planar_diagonals(mesh: &Mesh, cos_tol: f64) -> Mesh {
     let mut out = mesh.clone();
     let edges = topology::edge_uses(mesh);
-    let mut keys: Vec<(u32, u32)> = edges
-        .iter()
-        .filter(|(_, u)| u.len() == 2)
-        .map(|(&k, _)| k)
-        .collect();
-    keys.sort_unstable();
     let mut touched = vec![false; mesh.triangles.len()];
-    for (a, b) in keys {
-        let uses = &edges[&(a, b)];
+    for ((a, b), uses) in edges.iter().filter(|(_, u)| u.len() == 2) {
         let (t1, t2) = (uses[0].triangle as usize, uses[1].triangle as usize);
         if touched[t1] || touched[t2] {
             continue;

@@ -14,8 +14,58 @@ pub struct EdgeUse {
     pub ascending: bool,
 }
 
-/// Every undirected edge (lower vertex first) with the triangles that use it.
-pub type EdgeUses = HashMap<(u32, u32), Vec<EdgeUse>>;
+/// Every undirected edge with the triangles that use it, in increasing key order.
+///
+/// Stored as flat arrays grouped by the edge's lower vertex (a counting sort), so
+/// building it is linear and allocation-free per edge; lookups scan the few edges of
+/// one vertex.
+#[derive(Debug, Clone, Default)]
+pub struct EdgeUses {
+    keys: Vec<(u32, u32)>,
+    /// Uses of edge k are `uses[starts[k]..starts[k + 1]]`.
+    starts: Vec<u32>,
+    uses: Vec<EdgeUse>,
+    /// Edges whose lower vertex is v are `first_edge[v]..first_edge[v + 1]`.
+    first_edge: Vec<u32>,
+}
+
+impl EdgeUses {
+    pub fn len(&self) -> usize {
+        self.keys.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.keys.is_empty()
+    }
+
+    /// The uses of edge `key` (lower vertex first), if the edge exists.
+    pub fn get(&self, key: &(u32, u32)) -> Option<&[EdgeUse]> {
+        let v = key.0 as usize;
+        if v + 1 >= self.first_edge.len() {
+            return None;
+        }
+        let range = self.first_edge[v] as usize..self.first_edge[v + 1] as usize;
+        let k = range.start + self.keys[range].iter().position(|k| k == key)?;
+        Some(self.uses_of(k))
+    }
+
+    pub fn contains_key(&self, key: &(u32, u32)) -> bool {
+        self.get(key).is_some()
+    }
+
+    fn uses_of(&self, k: usize) -> &[EdgeUse] {
+        &self.uses[self.starts[k] as usize..self.starts[k + 1] as usize]
+    }
+
+    /// Every edge with its uses, in increasing key order.
+    pub fn iter(&self) -> impl Iterator<Item = ((u32, u32), &[EdgeUse])> {
+        (0..self.keys.len()).map(move |k| (self.keys[k], self.uses_of(k)))
+    }
+
+    pub fn values(&self) -> impl Iterator<Item = &[EdgeUse]> {
+        (0..self.keys.len()).map(move |k| self.uses_of(k))
+    }
+}
 
 /// Undirected edge key: the two vertex indices, lower first.
 pub fn edge_key(a: u32, b: u32) -> (u32, u32) {
@@ -25,20 +75,74 @@ pub fn edge_key(a: u32, b: u32) -> (u32, u32) {
 /// Every undirected edge with the triangles that use it. Triangles with a repeated
 /// vertex contribute no edge between the repeated indices.
 pub fn edge_uses(mesh: &Mesh) -> EdgeUses {
-    let mut map: EdgeUses = HashMap::with_capacity(mesh.triangles.len() * 3 / 2);
+    let vertex_count = mesh.positions.len();
+    // Half-edges bucketed by lower vertex (counting sort).
+    let mut bucket_start = vec![0u32; vertex_count + 1];
+    for tri in &mesh.triangles {
+        for k in 0..3 {
+            let (a, b) = (tri[k], tri[(k + 1) % 3]);
+            if a != b {
+                bucket_start[a.min(b) as usize + 1] += 1;
+            }
+        }
+    }
+    for v in 0..vertex_count {
+        bucket_start[v + 1] += bucket_start[v];
+    }
+    let total = bucket_start[vertex_count] as usize;
+    let mut fill = bucket_start.clone();
+    let mut half: Vec<(u32, EdgeUse)> = vec![
+        (
+            0,
+            EdgeUse {
+                triangle: 0,
+                ascending: false
+            }
+        );
+        total
+    ];
     for (t, tri) in mesh.triangles.iter().enumerate() {
         for k in 0..3 {
             let (a, b) = (tri[k], tri[(k + 1) % 3]);
             if a == b {
                 continue;
             }
-            map.entry(edge_key(a, b)).or_default().push(EdgeUse {
-                triangle: t as u32,
-                ascending: a < b,
-            });
+            let (lo, hi) = edge_key(a, b);
+            let slot = &mut fill[lo as usize];
+            half[*slot as usize] = (
+                hi,
+                EdgeUse {
+                    triangle: t as u32,
+                    ascending: a < b,
+                },
+            );
+            *slot += 1;
         }
     }
-    map
+    let mut edges = EdgeUses {
+        keys: Vec::with_capacity(total / 2 + 1),
+        starts: Vec::with_capacity(total / 2 + 2),
+        uses: Vec::with_capacity(total),
+        first_edge: Vec::with_capacity(vertex_count + 1),
+    };
+    for lo in 0..vertex_count {
+        edges.first_edge.push(edges.keys.len() as u32);
+        let bucket = &mut half[bucket_start[lo] as usize..bucket_start[lo + 1] as usize];
+        bucket.sort_unstable_by_key(|&(hi, u)| (hi, u.triangle));
+        let mut i = 0;
+        while i < bucket.len() {
+            let hi = bucket[i].0;
+            edges.keys.push((lo as u32, hi));
+            edges.starts.push(edges.uses.len() as u32);
+            while i < bucket.len() && bucket[i].0 == hi {
+                edges.uses.push(bucket[i].1);
+                i += 1;
+            }
+        }
+    }
+    edges.first_edge.push(edges.keys.len() as u32);
+    edges.starts.push(edges.uses.len() as u32);
+    edges
 }
 
 /// Union-find over indices with path halving.
@@ -104,43 +208,41 @@ pub fn bodies(mesh: &Mesh, edges: &EdgeUses) -> (Vec<u32>, usize) {
 
 /// Vertices where the triangles around them form more than one fan (e.g. two solids
 /// touching at a point). Only meaningful where every edge is used exactly twice.
-pub fn non_manifold_vertices(mesh: &Mesh) -> Vec<u32> {
-    // Around each vertex, link the triangles that share an edge at that vertex and
-    // count the linked groups; a manifold vertex has exactly one.
-    let mut incident: Vec<Vec<u32>> = vec![Vec::new(); mesh.positions.len()];
-    for (t, tri) in mesh.triangles.iter().enumerate() {
-        for &v in tri {
-            if incident[v as usize].last() != Some(&(t as u32)) {
-                incident[v as usize].push(t as u32);
-            }
-        }
-    }
-    let mut result = Vec::new();
-    for (v, tris) in incident.iter().enumerate() {
-        if tris.len() < 2 {
-            continue;
-        }
-        let v = v as u32;
-        // Map each other vertex of the fan to the triangles using edge (v, other).
-        let mut by_other: HashMap<u32, Vec<usize>> = HashMap::new();
-        for (slot, &t) in tris.iter().enumerate() {
-            for &w in &mesh.triangles[t as usize] {
-                if w != v {
-                    by_other.entry(w).or_default().push(slot);
+pub fn non_manifold_vertices(mesh: &Mesh, edges: &EdgeUses) -> Vec<u32> {
+    // Link the corners (triangle, slot) of triangles that share an edge, at both ends
+    // of the edge; a vertex is manifold when all its corners end up linked.
+    let corner = |t: u32, v: u32| -> Option<u32> {
+        let slot = mesh.triangles[t as usize].iter().position(|&w| w == v)?;
+        Some(t * 3 + slot as u32)
+    };
+    let mut uf = UnionFind::new(mesh.triangles.len() * 3);
+    for ((a, b), uses) in edges.iter() {
+        for pair in uses.windows(2) {
+            for v in [a, b] {
+                if let (Some(x), Some(y)) =
+                    (corner(pair[0].triangle, v), corner(pair[1].triangle, v))
+                {
+                    uf.union(x, y);
                 }
             }
         }
-        let mut uf = UnionFind::new(tris.len());
-        for slots in by_other.values() {
-            for pair in slots.windows(2) {
-                uf.union(pair[0] as u32, pair[1] as u32);
+    }
+    let mut fan_of_vertex = vec![u32::MAX; mesh.positions.len()];
+    let mut split = vec![false; mesh.positions.len()];
+    for (t, tri) in mesh.triangles.iter().enumerate() {
+        for (slot, &v) in tri.iter().enumerate() {
+            let root = uf.find(t as u32 * 3 + slot as u32);
+            let seen = &mut fan_of_vertex[v as usize];
+            if *seen == u32::MAX {
+                *seen = root;
+            } else if *seen != root {
+                split[v as usize] = true;
             }
         }
-        if uf.labels().1 > 1 {
-            result.push(v);
-        }
     }
-    result
+    (0..mesh.positions.len() as u32)
+        .filter(|&v| split[v as usize])
+        .collect()
 }
 
 /// Closed loops of boundary edges (edges used by one triangle), each oriented so that
@@ -149,14 +251,7 @@ pub fn non_manifold_vertices(mesh: &Mesh) -> Vec<u32> {
 pub fn boundary_loops(edges: &EdgeUses) -> Vec<Vec<u32>> {
     // For a boundary edge a→b of its triangle, the hole runs b→a.
     let mut next: HashMap<u32, Vec<u32>> = HashMap::new();
-    let mut keys: Vec<(u32, u32)> = edges
-        .iter()
-        .filter(|(_, uses)| uses.len() == 1)
-        .map(|(&k, _)| k)
-        .collect();
-    keys.sort_unstable();
-    for (lo, hi) in keys {
-        let uses = &edges[&(lo, hi)];
+    for ((lo, hi), uses) in edges.iter().filter(|(_, uses)| uses.len() == 1) {
         let (a, b) = if uses[0].ascending {
             (lo, hi)
         } else {

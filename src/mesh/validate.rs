@@ -238,15 +238,13 @@ pub fn validate(mesh: &Mesh, tol: &ValidationTolerances) -> Vec<Defect> {
     let edges = topology::edge_uses(mesh);
     let mut boundary: Vec<(u32, u32)> = Vec::new();
     let mut non_manifold: Vec<(u32, u32)> = Vec::new();
-    for (&key, uses) in &edges {
+    for (key, uses) in edges.iter() {
         match uses.len() {
             1 => boundary.push(key),
             2 => {}
             _ => non_manifold.push(key),
         }
     }
-    boundary.sort_unstable();
-    non_manifold.sort_unstable();
     let midpoint =
         |(a, b): (u32, u32)| (mesh.positions[a as usize] + mesh.positions[b as usize]) * 0.5;
     push(
@@ -263,7 +261,7 @@ pub fn validate(mesh: &Mesh, tol: &ValidationTolerances) -> Vec<Defect> {
     );
 
     if boundary.is_empty() && non_manifold.is_empty() {
-        let vertices = topology::non_manifold_vertices(mesh);
+        let vertices = topology::non_manifold_vertices(mesh, &edges);
         push(
             &mut defects,
             DefectKind::NonManifoldVertex,

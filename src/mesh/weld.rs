@@ -1,8 +1,7 @@
 //! Welding: vertices closer than ε become one vertex (DESIGN.md, "Load").
 
-use std::collections::HashMap;
-
 use glam::DVec3;
+use rustc_hash::FxHashMap;
 
 use super::Mesh;
 
@@ -16,7 +15,9 @@ pub fn weld(mesh: &Mesh, epsilon: f64) -> (Mesh, usize) {
         let q = (p / cell).floor();
         [q.x as i64, q.y as i64, q.z as i64]
     };
-    let mut grid: HashMap<[i64; 3], Vec<u32>> = HashMap::new();
+    // Grid cells hold a chain of kept vertices: the head here, the rest in `next`.
+    let mut grid: FxHashMap<[i64; 3], u32> = FxHashMap::default();
+    let mut next: Vec<u32> = Vec::new();
     let mut kept: Vec<DVec3> = Vec::new();
     let mut remap = vec![u32::MAX; mesh.positions.len()];
     let mut used = vec![false; mesh.positions.len()];
@@ -36,13 +37,16 @@ pub fn weld(mesh: &Mesh, epsilon: f64) -> (Mesh, usize) {
         'search: for dx in -1..=1 {
             for dy in -1..=1 {
                 for dz in -1..=1 {
-                    if let Some(list) = grid.get(&[k[0] + dx, k[1] + dy, k[2] + dz]) {
-                        for &j in list {
-                            if kept[j as usize].distance_squared(p) <= eps2 {
-                                found = Some(j);
-                                break 'search;
-                            }
+                    let mut j = grid
+                        .get(&[k[0] + dx, k[1] + dy, k[2] + dz])
+                        .copied()
+                        .unwrap_or(u32::MAX);
+                    while j != u32::MAX {
+                        if kept[j as usize].distance_squared(p) <= eps2 {
+                            found = Some(j);
+                            break 'search;
                         }
+                        j = next[j as usize];
                     }
                 }
             }
@@ -57,7 +61,7 @@ pub fn weld(mesh: &Mesh, epsilon: f64) -> (Mesh, usize) {
             None => {
                 let j = kept.len() as u32;
                 kept.push(p);
-                grid.entry(k).or_default().push(j);
+                next.push(grid.insert(k, j).unwrap_or(u32::MAX));
                 j
             }
         };

@@ -100,6 +100,16 @@ pub fn check_invariance(name: &str, mesh: &Mesh, seed: u64) {
         1.0,
     );
 
+    let refined = remesh::split_at_midpoints(mesh);
+    assert_eq!(refined.triangles.len(), 4 * mesh.triangles.len());
+    assert_same_features(
+        name,
+        "splitting every edge at its midpoint",
+        &base,
+        &features_of(&refined),
+        1.0,
+    );
+
     let flipped = remesh::flip_planar_diagonals(mesh, 0.5f64.to_radians().cos());
     let changed = flipped
         .triangles
