@@ -11,3 +11,4 @@ pub mod csg;
 pub mod features;
 pub mod fixtures;
 pub mod mesh;
+pub mod render;
