@@ -144,20 +144,21 @@ pub struct Lighting {
 }
 
 impl Default for Lighting {
-    /// A key light from the upper left and a weak fill from the right: top, left and
-    /// right faces of a box get clearly different shades while the darkest face keeps
-    /// about 60% of its colour, so tile colours stay recognisable.
+    /// A key light from above and slightly left, and a fill light from the right:
+    /// in a three-quarter view top, left and front faces of a box get shades of about
+    /// 98%, 58% and 78%, and faces turned to the camera (plate top views) about 96%,
+    /// so tile colours stay recognisable.
     fn default() -> Lighting {
         Lighting {
             ambient: 0.5,
             lights: vec![
                 Light {
-                    direction: DVec3::new(-0.35, 0.85, 0.4),
-                    intensity: 0.42,
+                    direction: DVec3::new(-0.15, 0.6, 0.4),
+                    intensity: 0.4,
                 },
                 Light {
-                    direction: DVec3::new(0.5, -0.1, 0.85),
-                    intensity: 0.22,
+                    direction: DVec3::new(0.6, -0.1, 0.8),
+                    intensity: 0.3,
                 },
             ],
         }
