@@ -512,7 +512,10 @@ fn preview_images() {
         Solid::cylinder(8.0, 6.0, 30.0, 24).translate(DVec3::new(60.0, 40.0, 0.0)),
         Solid::sphere(14.0, 48).translate(DVec3::new(30.0, 20.0, 20.0)),
     ])
-    .difference(&Solid::box_between(DVec3::new(24.0, -5.0, 0.0), DVec3::new(36.0, 5.0, 12.0)))
+    .difference(&Solid::box_between(
+        DVec3::new(24.0, -5.0, 0.0),
+        DVec3::new(36.0, 5.0, 12.0),
+    ))
     .to_mesh();
     // Fake tiling: 10 mm cells, most rigid types, some slippable (grey).
     let colours: Vec<_> = (0..castle.triangles.len())
@@ -520,18 +523,31 @@ fn preview_images() {
             let c = castle.corners(t);
             let m = (c[0] + c[1] + c[2]) / 3.0;
             let cell = (m / 10.0).floor();
-            let h = (cell.x as i64 * 73856093 ^ cell.y as i64 * 19349663 ^ cell.z as i64 * 83492791).rem_euclid(97) as usize;
-            if h % 6 == 0 { palette::neutral_grey(h) } else { palette::type_colour(h % 9) }
+            let h = ((cell.x as i64 * 73856093)
+                ^ (cell.y as i64 * 19349663)
+                ^ (cell.z as i64 * 83492791))
+                .rem_euclid(97) as usize;
+            if h.is_multiple_of(6) {
+                palette::neutral_grey(h)
+            } else {
+                palette::type_colour(h % 9)
+            }
         })
         .collect();
     let scene = Scene::new().with(SceneMesh::new(&castle).triangle_colours(colours.clone()));
-    render(&scene, &Camera::three_quarter(), 900, 700).unwrap().save_png("/tmp/render-castle.png").unwrap();
+    render(&scene, &Camera::three_quarter(), 900, 700)
+        .unwrap()
+        .save_png("/tmp/render-castle.png")
+        .unwrap();
     render(&scene, &Camera::perspective(-40.0, 25.0, 35.0), 900, 700)
         .unwrap()
         .save_png("/tmp/render-castle-perspective.png")
         .unwrap();
     let plain = Scene::new().with(SceneMesh::new(&castle).colour(palette::type_colour(4)));
-    render(&plain, &Camera::orthographic(150.0, 35.0), 600, 450).unwrap().save_png("/tmp/render-castle-back.png").unwrap();
+    render(&plain, &Camera::orthographic(150.0, 35.0), 600, 450)
+        .unwrap()
+        .save_png("/tmp/render-castle-back.png")
+        .unwrap();
 
     // Assembly step: earlier pieces faded, the new ones in their type colours.
     let pieces: Vec<Mesh> = (0..6)
@@ -546,14 +562,20 @@ fn preview_images() {
         let m = SceneMesh::new(p).colour(palette::type_colour(k % 2));
         step.add(if k < 4 { m.fade(0.65) } else { m });
     }
-    render(&step, &Camera::three_quarter(), 600, 450).unwrap().save_png("/tmp/render-step.png").unwrap();
+    render(&step, &Camera::three_quarter(), 600, 450)
+        .unwrap()
+        .save_png("/tmp/render-step.png")
+        .unwrap();
 
     // Plate top view with labels at the pieces' centres.
     let plate = box_mesh(DVec3::new(0.0, 0.0, -1.0), DVec3::new(120.0, 80.0, 0.0));
     let layout: Vec<(Mesh, usize)> = (0..8)
         .map(|k| {
             let (x, y) = ((k % 4) as f64 * 28.0 + 6.0, (k / 4) as f64 * 36.0 + 8.0);
-            (box_mesh(DVec3::new(x, y, 0.0), DVec3::new(x + 22.0, y + 28.0, 8.0)), k % 3)
+            (
+                box_mesh(DVec3::new(x, y, 0.0), DVec3::new(x + 22.0, y + 28.0, 8.0)),
+                k % 3,
+            )
         })
         .collect();
     let mut top = Scene::new().with(SceneMesh::new(&plate).colour([235, 235, 238]));
@@ -566,7 +588,13 @@ fn preview_images() {
         let c = view.project(m.bounding_box().unwrap().center()).unwrap();
         let label = format!("T{t}");
         let (w, h) = text_size(&label, 2);
-        image.draw_text(c.x as i64 - w as i64 / 2, c.y as i64 - h as i64 / 2, &label, palette::OUTLINE, 2);
+        image.draw_text(
+            c.x as i64 - w as i64 / 2,
+            c.y as i64 - h as i64 / 2,
+            &label,
+            palette::OUTLINE,
+            2,
+        );
     }
     image.draw_text(8, 6, "Plate 1/1  8 pieces", palette::OUTLINE, 2);
     image.save_png("/tmp/render-plate.png").unwrap();
@@ -581,8 +609,20 @@ fn preview_images() {
     for k in 0..6 {
         swatches.fill_rect(10 + k as i64 * 40, 128, 36, 16, palette::neutral_grey(k));
     }
-    swatches.draw_text(260, 130, " !\"#$%&'()*+,-./0123456789:;<=>?@ABCDEFGHIJKLMNOPQRSTUVWXYZ", [0, 0, 0], 1);
-    swatches.draw_text(260, 150, "[\\]^_`abcdefghijklmnopqrstuvwxyz{|}~", [0, 0, 0], 1);
+    swatches.draw_text(
+        260,
+        130,
+        " !\"#$%&'()*+,-./0123456789:;<=>?@ABCDEFGHIJKLMNOPQRSTUVWXYZ",
+        [0, 0, 0],
+        1,
+    );
+    swatches.draw_text(
+        260,
+        150,
+        "[\\]^_`abcdefghijklmnopqrstuvwxyz{|}~",
+        [0, 0, 0],
+        1,
+    );
     swatches.save_png("/tmp/render-palette.png").unwrap();
 }
 
@@ -590,12 +630,45 @@ fn preview_images() {
 #[test]
 #[ignore]
 fn speed_100k_triangles() {
-    let sphere = crate::csg::Solid::sphere(50.0, 224).to_mesh();
-    let colours: Vec<_> = (0..sphere.triangles.len()).map(|t| palette::type_colour(t / 500 % 12)).collect();
+    let sphere = crate::csg::Solid::sphere(50.0, 448).to_mesh();
+    let colours: Vec<_> = (0..sphere.triangles.len())
+        .map(|t| palette::type_colour(t / 500 % 12))
+        .collect();
     let scene = Scene::new().with(SceneMesh::new(&sphere).triangle_colours(colours));
     let start = std::time::Instant::now();
     let image = render(&scene, &Camera::three_quarter(), 1200, 900).unwrap();
     let elapsed = start.elapsed();
-    eprintln!("{} triangles, 1200x900, 2x2 SSAA: {elapsed:?}", sphere.triangles.len());
+    eprintln!(
+        "{} triangles, 1200x900, 2x2 SSAA: {elapsed:?}",
+        sphere.triangles.len()
+    );
     image.save_png("/tmp/render-sphere.png").unwrap();
+}
+
+#[test]
+fn lines_of_occluded_meshes_stay_hidden() {
+    // A small cube fully behind a big one, seen three-quarter: its silhouette and
+    // creases are front-facing edges, only the z-buffer can hide them.
+    let big = box_mesh(DVec3::splat(-1.0), DVec3::splat(1.0));
+    let small = box_mesh(DVec3::new(0.2, 1.5, -0.3), DVec3::new(0.6, 1.9, 0.1));
+    let bounds = BoundingBox {
+        min: DVec3::splat(-2.0),
+        max: DVec3::splat(2.0),
+    };
+    for camera in [
+        Camera::three_quarter(),
+        Camera::perspective(-35.0, 30.0, 40.0),
+    ] {
+        let camera = camera.with_bounds(bounds);
+        let alone = Scene::new().with(SceneMesh::new(&big));
+        let both = Scene::new()
+            .with(SceneMesh::new(&big))
+            .with(SceneMesh::new(&small).colour([200, 0, 0]));
+        let view = camera.resolve(&both, 200, 200);
+        // The small cube's nearest corner projects inside the big cube's picture.
+        let p = view.project(DVec3::new(0.2, 1.5, 0.1)).unwrap();
+        let a = render_view(&alone, &view).unwrap();
+        assert_ne!(a.get(p.x as u32, p.y as u32), Some(WHITE));
+        assert_eq!(a, render_view(&both, &view).unwrap());
+    }
 }
