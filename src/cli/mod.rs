@@ -2,6 +2,7 @@
 
 mod fixture;
 mod inspect;
+mod render;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -23,6 +24,8 @@ pub struct Cli {
 pub enum Command {
     /// Load a model, validate it and count its features (regions, lines, corners).
     Inspect(inspect::InspectArgs),
+    /// Draw a model to a PNG picture, optionally with its planar regions coloured.
+    Render(render::RenderArgs),
     /// Build one of the bundled test models as a closed solid and write it to a file.
     Fixture(fixture::FixtureArgs),
 }
@@ -74,6 +77,8 @@ pub enum CliError {
         #[source]
         source: crate::fixtures::FixtureError,
     },
+    #[error("cannot draw the picture")]
+    Render(#[source] crate::render::RenderError),
     #[error("{0}")]
     Output(String),
 }
@@ -112,5 +117,6 @@ pub fn run(cli: Cli) -> Result<ExitCode, CliError> {
     match cli.command {
         Command::Inspect(args) => inspect::run(args),
         Command::Fixture(args) => fixture::run(args),
+        Command::Render(args) => render::run(args),
     }
 }
