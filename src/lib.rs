@@ -12,3 +12,4 @@ pub mod features;
 pub mod fixtures;
 pub mod mesh;
 pub mod render;
+pub mod symmetry;

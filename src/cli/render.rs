@@ -61,10 +61,11 @@ pub struct RenderArgs {
 }
 
 pub fn run(args: RenderArgs) -> Result<ExitCode, CliError> {
-    let model = mesh::load_model(&args.model, &args.load.options()).map_err(|source| CliError::Load {
-        path: args.model.clone(),
-        source,
-    })?;
+    let model =
+        mesh::load_model(&args.model, &args.load.options()).map_err(|source| CliError::Load {
+            path: args.model.clone(),
+            source,
+        })?;
     let camera = match (args.azimuth, args.elevation) {
         (Some(azimuth), Some(elevation)) => Camera::orthographic(azimuth, elevation),
         _ => match args.view {
@@ -85,8 +86,14 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, CliError> {
         scene_mesh = scene_mesh.triangle_colours(colours);
     }
     let scene = Scene::new().with(scene_mesh);
-    let image = render::render(&scene, &camera, args.width, args.height).map_err(CliError::Render)?;
+    let image =
+        render::render(&scene, &camera, args.width, args.height).map_err(CliError::Render)?;
     image.save_png(&args.output).map_err(CliError::Render)?;
-    println!("wrote {} ({}×{})", args.output.display(), args.width, args.height);
+    println!(
+        "wrote {} ({}×{})",
+        args.output.display(),
+        args.width,
+        args.height
+    );
     Ok(ExitCode::SUCCESS)
 }

@@ -1,0 +1,233 @@
+//! Corner contexts: the surface inside the ball of radius 2r around a corner
+//! (DESIGN.md, "Symmetry"), described by the directions at the corner (incident
+//! feature lines, incident region normals) and by deterministic samples used to
+//! verify candidate motions.
+
+use glam::DVec3;
+
+use crate::features::Features;
+use crate::mesh::Mesh;
+use crate::mesh::bvh::Bvh;
+
+/// A point on the surface; area samples carry the normal of their planar region,
+/// points on feature lines and mesh vertices do not (their normal is ambiguous).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample {
+    pub point: DVec3,
+    pub normal: Option<DVec3>,
+}
+
+/// What the symmetry stage knows about one corner.
+#[derive(Debug, Clone)]
+pub struct CornerContext {
+    pub position: DVec3,
+    /// Unit directions of the feature lines leaving the corner.
+    pub line_directions: Vec<DVec3>,
+    /// Unit normals of the planar regions touching the corner.
+    pub region_normals: Vec<DVec3>,
+}
+
+/// Shared, read-only geometry for context queries.
+pub struct ContextGeometry<'a> {
+    pub mesh: &'a Mesh,
+    pub features: &'a Features,
+    pub bvh: Bvh,
+    /// Per triangle, the normal of its planar region (steadier than the triangle's
+    /// own normal for thin triangles).
+    pub triangle_normals: Vec<DVec3>,
+    /// Triangles around each vertex: `vertex_triangles[vertex_start[v]..vertex_start[v+1]]`.
+    vertex_start: Vec<u32>,
+    vertex_triangles: Vec<u32>,
+}
+
+impl<'a> ContextGeometry<'a> {
+    pub fn new(mesh: &'a Mesh, features: &'a Features) -> ContextGeometry<'a> {
+        let triangle_normals = features
+            .region_of_triangle
+            .iter()
+            .map(|&r| features.regions[r as usize].normal)
+            .collect();
+        let mut vertex_start = vec![0u32; mesh.positions.len() + 1];
+        for tri in &mesh.triangles {
+            for &v in tri {
+                vertex_start[v as usize + 1] += 1;
+            }
+        }
+        for v in 0..mesh.positions.len() {
+            vertex_start[v + 1] += vertex_start[v];
+        }
+        let mut fill = vertex_start.clone();
+        let mut vertex_triangles = vec![0u32; vertex_start[mesh.positions.len()] as usize];
+        for (t, tri) in mesh.triangles.iter().enumerate() {
+            for &v in tri {
+                vertex_triangles[fill[v as usize] as usize] = t as u32;
+                fill[v as usize] += 1;
+            }
+        }
+        ContextGeometry {
+            mesh,
+            features,
+            bvh: Bvh::new(mesh),
+            triangle_normals,
+            vertex_start,
+            vertex_triangles,
+        }
+    }
+
+    pub fn triangles_at_vertex(&self, v: u32) -> &[u32] {
+        &self.vertex_triangles
+            [self.vertex_start[v as usize] as usize..self.vertex_start[v as usize + 1] as usize]
+    }
+
+    /// Directions and normals at corner `index` of the features.
+    pub fn corner_context(&self, index: usize) -> CornerContext {
+        let corner = &self.features.corners[index];
+        let mut line_directions = Vec::new();
+        for &l in &corner.lines {
+            let line = &self.features.lines[l as usize];
+            let first = line.vertices.first() == Some(&corner.vertex);
+            let last = line.vertices.last() == Some(&corner.vertex);
+            // Directions from the line's end points, which are exact, rather than
+            // from the neighbouring mesh vertex.
+            if !last {
+                line_directions.push(line.direction);
+            }
+            if !first {
+                line_directions.push(-line.direction);
+            }
+        }
+        let mut regions: Vec<u32> = self
+            .triangles_at_vertex(corner.vertex)
+            .iter()
+            .map(|&t| self.features.region_of_triangle[t as usize])
+            .collect();
+        regions.sort_unstable();
+        regions.dedup();
+        CornerContext {
+            position: corner.position,
+            line_directions,
+            region_normals: regions
+                .iter()
+                .map(|&r| self.features.regions[r as usize].normal)
+                .collect(),
+        }
+    }
+
+    /// Deterministic samples of the surface within `radius` of `center`, at about
+    /// `spacing` apart: mesh vertices and feature-line points first (they reject wrong
+    /// motions fastest), then a grid on every planar piece.
+    pub fn samples(&self, center: DVec3, radius: f64, spacing: f64) -> Vec<Sample> {
+        let mesh = self.mesh;
+        let near = self.bvh.triangles_within(mesh, center, radius);
+        let r2 = radius * radius;
+        let mut points = Vec::new();
+        let mut seen_vertices: Vec<u32> = Vec::new();
+        for &(t, _) in &near {
+            for &v in &mesh.triangles[t as usize] {
+                if mesh.positions[v as usize].distance_squared(center) <= r2 {
+                    seen_vertices.push(v);
+                }
+            }
+        }
+        seen_vertices.sort_unstable();
+        seen_vertices.dedup();
+        points.extend(seen_vertices.iter().map(|&v| Sample {
+            point: mesh.positions[v as usize],
+            normal: None,
+        }));
+
+        for line in &self.features.lines {
+            // The part of the segment start + s·direction inside the ball.
+            let offset = line.start - center;
+            let b = offset.dot(line.direction);
+            let c = offset.length_squared() - r2;
+            let disc = b * b - c;
+            if disc <= 0.0 {
+                continue;
+            }
+            let root = disc.sqrt();
+            let (lo, hi) = ((-b - root).max(0.0), (-b + root).min(line.length));
+            if lo > hi {
+                continue;
+            }
+            let first = (lo / spacing).ceil() as i64;
+            let last = (hi / spacing).floor() as i64;
+            for k in first..=last {
+                points.push(Sample {
+                    point: line.start + line.direction * (k as f64 * spacing),
+                    normal: None,
+                });
+            }
+        }
+
+        let mut area = Vec::new();
+        for &(t, _) in &near {
+            let n = self.triangle_normals[t as usize];
+            if n == DVec3::ZERO {
+                continue;
+            }
+            let [a, b, c] = mesh.corners(t as usize);
+            let d = n.dot(center - a);
+            let rho2 = r2 - d * d;
+            if rho2 <= 0.0 {
+                continue;
+            }
+            let rho = rho2.sqrt();
+            let origin = center - n * d;
+            let (u, v) = plane_basis(n);
+            let to2 = |p: DVec3| ((p - origin).dot(u), (p - origin).dot(v));
+            let (pa, pb, pc) = (to2(a), to2(b), to2(c));
+            let min_x = pa.0.min(pb.0).min(pc.0).max(-rho);
+            let max_x = pa.0.max(pb.0).max(pc.0).min(rho);
+            let min_y = pa.1.min(pb.1).min(pc.1).max(-rho);
+            let max_y = pa.1.max(pb.1).max(pc.1).min(rho);
+            if min_x > max_x || min_y > max_y {
+                continue;
+            }
+            let area2 = cross2(pa, pb, pc);
+            if area2.abs() < 1e-300 {
+                continue;
+            }
+            for i in (min_x / spacing).ceil() as i64..=(max_x / spacing).floor() as i64 {
+                for j in (min_y / spacing).ceil() as i64..=(max_y / spacing).floor() as i64 {
+                    let p = (i as f64 * spacing, j as f64 * spacing);
+                    if p.0 * p.0 + p.1 * p.1 > rho2 {
+                        continue;
+                    }
+                    let (w0, w1, w2) = (cross2(pb, pc, p), cross2(pc, pa, p), cross2(pa, pb, p));
+                    let inside = if area2 > 0.0 {
+                        w0 >= 0.0 && w1 >= 0.0 && w2 >= 0.0
+                    } else {
+                        w0 <= 0.0 && w1 <= 0.0 && w2 <= 0.0
+                    };
+                    if inside {
+                        area.push(Sample {
+                            point: origin + u * p.0 + v * p.1,
+                            normal: Some(n),
+                        });
+                    }
+                }
+            }
+        }
+        points.extend(area);
+        points
+    }
+}
+
+fn cross2(a: (f64, f64), b: (f64, f64), p: (f64, f64)) -> f64 {
+    (b.0 - a.0) * (p.1 - a.1) - (b.1 - a.1) * (p.0 - a.0)
+}
+
+/// A fixed orthonormal basis of the plane with normal `n`.
+pub fn plane_basis(n: DVec3) -> (DVec3, DVec3) {
+    let a = n.abs();
+    let axis = if a.x <= a.y && a.x <= a.z {
+        DVec3::X
+    } else if a.y <= a.z {
+        DVec3::Y
+    } else {
+        DVec3::Z
+    };
+    let u = n.cross(axis).normalize();
+    (u, n.cross(u))
+}

@@ -1,0 +1,167 @@
+//! Candidate motions from local frames and their two-sided verification on samples
+//! (DESIGN.md, "Symmetry").
+
+use glam::{DMat3, DVec3};
+
+use super::context::{ContextGeometry, CornerContext, Sample};
+use super::motion::{RigidMotion, frame};
+
+/// Tolerances of exact matching, in model units.
+#[derive(Debug, Clone, Copy)]
+pub struct MatchTolerances {
+    /// Positions agree within ε.
+    pub epsilon: f64,
+    /// Cosine of the normal tolerance (0.5°).
+    pub normal_cos: f64,
+}
+
+impl MatchTolerances {
+    /// How far two dot products of unit vectors may differ when the vectors agree
+    /// within the normal tolerance (twice the tolerance's sine, plus rounding).
+    fn dot_slack(&self) -> f64 {
+        2.0 * (1.0 - self.normal_cos * self.normal_cos).max(0.0).sqrt() + 1e-9
+    }
+}
+
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Kind {
+    Line,
+    Normal,
+}
+
+fn directions(c: &CornerContext) -> Vec<(Kind, DVec3)> {
+    c.line_directions
+        .iter()
+        .map(|&d| (Kind::Line, d))
+        .chain(c.region_normals.iter().map(|&n| (Kind::Normal, n)))
+        .collect()
+}
+
+/// Every rotation that takes a fixed frame of `a` onto a frame of `b` built the same
+/// way (same kinds of directions, same angle between them), and that maps all of
+/// `a`'s directions onto `b`'s.
+pub fn candidate_rotations(
+    a: &CornerContext,
+    b: &CornerContext,
+    tol: &MatchTolerances,
+) -> Vec<DMat3> {
+    if a.line_directions.len() != b.line_directions.len()
+        || a.region_normals.len() != b.region_normals.len()
+    {
+        return Vec::new();
+    }
+    let da = directions(a);
+    let db = directions(b);
+    // a's reference pair: the first direction and the first one clearly not parallel.
+    let Some(&(k1, d1)) = da.first() else {
+        return Vec::new();
+    };
+    let Some(&(k2, d2)) = da.iter().skip(1).find(|(_, d)| d.dot(d1).abs() < 0.99) else {
+        return Vec::new();
+    };
+    let Some(frame_a) = frame(d1, d2) else {
+        return Vec::new();
+    };
+    let slack = tol.dot_slack();
+    let mut rotations: Vec<DMat3> = Vec::new();
+    for &(kind1, e1) in &db {
+        if kind1 != k1 {
+            continue;
+        }
+        for &(kind2, e2) in &db {
+            if kind2 != k2 || e1 == e2 || (e1.dot(e2) - d1.dot(d2)).abs() > slack {
+                continue;
+            }
+            let Some(frame_b) = frame(e1, e2) else {
+                continue;
+            };
+            let rotation = frame_b * frame_a.transpose();
+            if rotations.iter().any(|r| same_matrix(r, &rotation, 1e-6)) {
+                continue;
+            }
+            if maps_directions(&rotation, &da, &db, tol) {
+                rotations.push(rotation);
+            }
+        }
+    }
+    rotations
+}
+
+fn same_matrix(a: &DMat3, b: &DMat3, tolerance: f64) -> bool {
+    let d = *a - *b;
+    [d.x_axis, d.y_axis, d.z_axis]
+        .iter()
+        .all(|c| c.abs().max_element() <= tolerance)
+}
+
+/// Does `rotation` map every direction of `from` onto one of `to` of the same kind?
+fn maps_directions(
+    rotation: &DMat3,
+    from: &[(Kind, DVec3)],
+    to: &[(Kind, DVec3)],
+    tol: &MatchTolerances,
+) -> bool {
+    from.iter().all(|&(kind, d)| {
+        let image = *rotation * d;
+        to.iter()
+            .any(|&(k, e)| k == kind && image.dot(e) >= tol.normal_cos)
+    })
+}
+
+/// Does `motion` put every sample on the surface: within ε of a triangle whose
+/// region normal agrees with the sample's (mapped) normal?
+pub fn samples_on_surface(
+    geometry: &ContextGeometry,
+    samples: &[Sample],
+    motion: &RigidMotion,
+    tol: &MatchTolerances,
+) -> bool {
+    samples.iter().all(|s| {
+        let q = motion.apply(s.point);
+        match s.normal {
+            None => geometry
+                .bvh
+                .any_within(geometry.mesh, q, tol.epsilon, |_| true),
+            Some(n) => {
+                let n = motion.apply_vector(n);
+                geometry.bvh.any_within(geometry.mesh, q, tol.epsilon, |t| {
+                    geometry.triangle_normals[t as usize].dot(n) >= tol.normal_cos
+                })
+            }
+        }
+    })
+}
+
+/// The first candidate motion taking corner `a` to corner `b` that maps `a`'s
+/// context onto the surface around `b` and `b`'s back onto the surface around `a`.
+pub fn find_match(
+    geometry: &ContextGeometry,
+    a: (&CornerContext, &[Sample]),
+    b: (&CornerContext, &[Sample]),
+    tol: &MatchTolerances,
+) -> Option<RigidMotion> {
+    candidate_rotations(a.0, b.0, tol)
+        .into_iter()
+        .find_map(|rotation| {
+            let motion = RigidMotion::mapping_point(rotation, a.0.position, b.0.position);
+            (samples_on_surface(geometry, a.1, &motion, tol)
+                && samples_on_surface(geometry, b.1, &motion.inverse(), tol))
+            .then_some(motion)
+        })
+}
+
+/// Every verified motion taking corner `a`'s context onto itself (identity included).
+pub fn self_symmetries(
+    geometry: &ContextGeometry,
+    a: (&CornerContext, &[Sample]),
+    tol: &MatchTolerances,
+) -> Vec<RigidMotion> {
+    let mut found: Vec<RigidMotion> = candidate_rotations(a.0, a.0, tol)
+        .into_iter()
+        .map(|rotation| RigidMotion::mapping_point(rotation, a.0.position, a.0.position))
+        .filter(|motion| samples_on_surface(geometry, a.1, motion, tol))
+        .collect();
+    // Identity first, then by angle, for stable output.
+    found.sort_by(|x, y| x.angle_deg().total_cmp(&y.angle_deg()));
+    found
+}
