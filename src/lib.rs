@@ -13,3 +13,4 @@ pub mod fixtures;
 pub mod mesh;
 pub mod render;
 pub mod symmetry;
+pub mod tiles;
