@@ -1,5 +1,6 @@
 //! Command line: argument parsing and composition of stages. No work lives here.
 
+mod analyze;
 mod fixture;
 mod inspect;
 mod render;
@@ -24,6 +25,9 @@ pub struct Cli {
 pub enum Command {
     /// Load a model, validate it and count its features (regions, lines, corners).
     Inspect(inspect::InspectArgs),
+    /// Find the model's r-symmetric corners and cut its surface into r-microtiles:
+    /// report the tiles, their types and the tile graph (paper Sec. 3).
+    Analyze(analyze::AnalyzeArgs),
     /// Draw a model to a PNG picture, optionally with its planar regions coloured.
     Render(render::RenderArgs),
     /// Build one of the bundled test models as a closed solid and write it to a file.
@@ -77,6 +81,10 @@ pub enum CliError {
         #[source]
         source: crate::fixtures::FixtureError,
     },
+    #[error("symmetry analysis failed")]
+    Symmetry(#[source] crate::symmetry::SymmetryError),
+    #[error("cutting the surface into tiles failed")]
+    Tiles(#[source] crate::tiles::TileError),
     #[error("cannot draw the picture")]
     Render(#[source] crate::render::RenderError),
     #[error("{0}")]
@@ -117,6 +125,7 @@ pub fn run(cli: Cli) -> Result<ExitCode, CliError> {
     match cli.command {
         Command::Inspect(args) => inspect::run(args),
         Command::Fixture(args) => fixture::run(args),
+        Command::Analyze(args) => analyze::run(args),
         Command::Render(args) => render::run(args),
     }
 }

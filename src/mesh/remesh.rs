@@ -55,6 +55,42 @@ pub fn split_at_midpoints(mesh: &Mesh) -> Mesh {
     out
 }
 
+/// Split every triangle into n² similar pieces, n chosen per triangle so that no
+/// edge is longer than `max_edge`. Neighbouring triangles may get different n, so the
+/// result has T-junctions: it is for pictures (colouring finer than the model's
+/// triangles), not for geometry. Returns the mesh and each new triangle's parent.
+pub fn split_for_display(mesh: &Mesh, max_edge: f64) -> (Mesh, Vec<u32>) {
+    let mut out = Mesh::default();
+    let mut parent = Vec::new();
+    for t in 0..mesh.triangles.len() {
+        let [a, b, c] = mesh.corners(t);
+        let longest = a.distance(b).max(b.distance(c)).max(c.distance(a));
+        let n = ((longest / max_edge.max(f64::MIN_POSITIVE)).ceil() as usize).clamp(1, 64);
+        // Barycentric lattice: point (i, j) = a + (b − a)·i/n + (c − a)·j/n, i + j ≤ n.
+        let mut ids = vec![vec![0u32; n + 1]; n + 1];
+        for (i, row) in ids.iter_mut().enumerate() {
+            for (j, id) in row.iter_mut().take(n + 1 - i).enumerate() {
+                *id = out.positions.len() as u32;
+                out.positions
+                    .push(a + (b - a) * (i as f64 / n as f64) + (c - a) * (j as f64 / n as f64));
+            }
+        }
+        for i in 0..n {
+            for j in 0..(n - i) {
+                out.triangles
+                    .push([ids[i][j], ids[i + 1][j], ids[i][j + 1]]);
+                parent.push(t as u32);
+                if i + j + 1 < n {
+                    out.triangles
+                        .push([ids[i + 1][j], ids[i + 1][j + 1], ids[i][j + 1]]);
+                    parent.push(t as u32);
+                }
+            }
+        }
+    }
+    (out, parent)
+}
+
 /// Split the largest triangle at its centroid until there are at least `target`
 /// triangles: a denser, uneven re-triangulation of the same surface.
 pub fn refine_to(mesh: &Mesh, target: usize) -> Mesh {

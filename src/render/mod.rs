@@ -69,7 +69,12 @@ pub fn render_view(scene: &Scene, view: &View) -> Result<Image, RenderError> {
         .iter()
         .map(|m| raster::prepare(m, view))
         .collect();
-    for (mesh, prep) in scene.meshes.iter().zip(&prepared) {
+    for (mesh, prep) in scene
+        .meshes
+        .iter()
+        .zip(&prepared)
+        .filter(|(m, _)| m.surface)
+    {
         raster::fill_mesh(
             &mut frame,
             mesh,

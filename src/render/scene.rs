@@ -35,6 +35,9 @@ pub struct SceneMesh<'a> {
     pub colours: Colours,
     /// Placed in the world by this transform (identity when `None`).
     pub transform: Option<DAffine3>,
+    /// Fill the surface. Off for a lines-only overlay: e.g. the outlines of a coarse
+    /// mesh drawn over a finely split copy that carries the colours.
+    pub surface: bool,
     /// Silhouette, boundary and crease lines.
     pub outline: bool,
     /// Thin lines between triangles of different colour (tile boundaries).
@@ -63,6 +66,7 @@ impl<'a> SceneMesh<'a> {
             mesh,
             colours: Colours::Uniform(palette::DEFAULT_MESH),
             transform: None,
+            surface: true,
             outline: true,
             colour_edges: false,
             two_sided: false,
@@ -84,6 +88,11 @@ impl<'a> SceneMesh<'a> {
 
     pub fn transform(mut self, transform: DAffine3) -> Self {
         self.transform = Some(transform);
+        self
+    }
+
+    pub fn surface(mut self, on: bool) -> Self {
+        self.surface = on;
         self
     }
 

@@ -1,0 +1,217 @@
+//! `tilekit analyze MODEL`: load → features → symmetry → tiles, a report of the
+//! r-microtiles and their graph, the tile-graph JSON and a picture.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use clap::Args;
+
+use super::{CliError, LoadArgs};
+use crate::features::{self, Features};
+use crate::mesh::{self, Model, remesh};
+use crate::render::{self, Camera, Scene, SceneMesh, palette};
+use crate::symmetry::{self, SymmetryConfig};
+use crate::tiles::{self, TileConfig, TileKind, Tiling};
+
+#[derive(Debug, Args)]
+pub struct AnalyzeArgs {
+    /// Model file (.stl, .obj or .3mf), millimetres.
+    pub model: PathBuf,
+    #[command(flatten)]
+    pub load: LoadArgs,
+    /// Neighbourhood radius r in mm.
+    #[arg(long, value_name = "MM", conflicts_with = "radius_rel")]
+    pub radius: Option<f64>,
+    /// Neighbourhood radius r as a fraction of the bounding-box diagonal [default: 0.02].
+    #[arg(long, value_name = "FRACTION")]
+    pub radius_rel: Option<f64>,
+    /// Write the tile graph as JSON (docs/formats.md).
+    #[arg(short, long, value_name = "TILES.json")]
+    pub output: Option<PathBuf>,
+    /// Draw the model with every tile coloured by its type.
+    #[arg(long, value_name = "PICTURE.png")]
+    pub png: Option<PathBuf>,
+    /// List every type, not just a summary.
+    #[arg(long)]
+    pub verbose: bool,
+}
+
+/// Everything `analyze` computes, for callers that go on (simplify, kit).
+pub struct Analysis {
+    pub model: Model,
+    pub features: Features,
+    pub symmetry: symmetry::Symmetry,
+    pub tiling: Tiling,
+    /// (stage, seconds)
+    pub times: Vec<(&'static str, f64)>,
+}
+
+pub fn analyze(args: &AnalyzeArgs) -> Result<Analysis, CliError> {
+    let started = Instant::now();
+    let model =
+        mesh::load_model(&args.model, &args.load.options()).map_err(|source| CliError::Load {
+            path: args.model.clone(),
+            source,
+        })?;
+    let mut times = vec![("load", started.elapsed().as_secs_f64())];
+    let radius = match (args.radius, args.radius_rel) {
+        (Some(mm), _) => mm,
+        (None, Some(rel)) => rel * model.tolerances.diagonal,
+        (None, None) => model.tolerances.radius,
+    };
+    let started = Instant::now();
+    let features = features::extract(&model.mesh, &model.tolerances);
+    times.push(("features", started.elapsed().as_secs_f64()));
+    let started = Instant::now();
+    let symmetry = symmetry::analyze(
+        &model.mesh,
+        &features,
+        &model.tolerances,
+        &SymmetryConfig::with_radius(radius),
+    )
+    .map_err(CliError::Symmetry)?;
+    times.push(("symmetry", started.elapsed().as_secs_f64()));
+    let started = Instant::now();
+    let mut tiling = tiles::build_tile_graph(
+        &model.mesh,
+        &features,
+        &symmetry,
+        &model.tolerances,
+        &TileConfig::with_radius(radius),
+    )
+    .map_err(CliError::Tiles)?;
+    if let Some(m) = tiling.graph.model.as_mut() {
+        m.file = Some(args.model.display().to_string());
+    }
+    times.push(("tiles", started.elapsed().as_secs_f64()));
+    Ok(Analysis {
+        model,
+        features,
+        symmetry,
+        tiling,
+        times,
+    })
+}
+
+pub fn run(args: AnalyzeArgs) -> Result<ExitCode, CliError> {
+    let analysis = analyze(&args)?;
+    print_report(&args, &analysis);
+    if let Some(path) = &args.png {
+        let image = tile_picture(&analysis, 1200, 900).map_err(CliError::Render)?;
+        image.save_png(path).map_err(CliError::Render)?;
+        println!("wrote {}", path.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn print_report(args: &AnalyzeArgs, a: &Analysis) {
+    let g = &a.tiling.graph;
+    let radius = a.symmetry.radius;
+    println!("{}", args.model.display());
+    println!(
+        "  r = {radius:.3} mm ({:.2} % of the diagonal {:.2} mm), ε = {:.4} mm",
+        100.0 * radius / a.model.tolerances.diagonal,
+        a.model.tolerances.diagonal,
+        a.model.tolerances.epsilon
+    );
+    println!(
+        "  features:           {} regions, {} lines, {} corners",
+        a.features.regions.len(),
+        a.features.lines.len(),
+        a.features.corners.len()
+    );
+    for (kind, name) in [
+        (TileKind::Rigid, "rigid tiles:       "),
+        (TileKind::OneSlippable, "1-slippable tiles: "),
+        (TileKind::TwoSlippable, "2-slippable tiles: "),
+    ] {
+        println!(
+            "  {name} {} of {} types",
+            g.count_nodes(kind),
+            g.count_types(kind)
+        );
+        let mut listed: Vec<(usize, &tiles::TileType)> = g
+            .types
+            .iter()
+            .enumerate()
+            .filter(|(_, t)| t.kind == kind)
+            .collect();
+        listed.sort_by(|x, y| y.1.instances.cmp(&x.1.instances).then(x.0.cmp(&y.0)));
+        let shown = if args.verbose {
+            listed.len()
+        } else {
+            listed.len().min(8)
+        };
+        for (_, t) in &listed[..shown] {
+            println!(
+                "      {:<5} {:>5} tiles, {:>9.2} mm² each",
+                t.label, t.instances, t.area
+            );
+        }
+        if shown < listed.len() {
+            println!(
+                "      … {} more types (--verbose lists all)",
+                listed.len() - shown
+            );
+        }
+    }
+    println!(
+        "  edges:              {} in {} connection classes (largest: {:?})",
+        g.edges.len(),
+        g.connection_classes.len(),
+        &g.connection_class_sizes()[..g.connection_classes.len().min(6)]
+    );
+    let times: Vec<String> = a
+        .times
+        .iter()
+        .map(|(stage, s)| format!("{stage} {:.1} ms", s * 1e3))
+        .collect();
+    println!("  time:               {}", times.join(", "));
+}
+
+/// The model with every tile coloured by its type: rigid types in the palette's
+/// colours, 1-slippable profiles and 2-slippable parts in neutral greys (Fig. 3).
+pub fn tile_picture(
+    a: &Analysis,
+    width: u32,
+    height: u32,
+) -> Result<render::Image, render::RenderError> {
+    let g = &a.tiling.graph;
+    let (fine, parent) = remesh::split_for_display(&a.model.mesh, a.symmetry.radius / 8.0);
+    let mut grey = 0;
+    let type_colours: Vec<[u8; 3]> = g
+        .types
+        .iter()
+        .enumerate()
+        .map(|(k, t)| match t.kind {
+            TileKind::Rigid => palette::type_colour(k),
+            TileKind::OneSlippable => {
+                grey += 1;
+                palette::neutral_grey(grey)
+            }
+            TileKind::TwoSlippable => palette::neutral_grey(0),
+        })
+        .collect();
+    let colours = (0..fine.triangles.len())
+        .map(|t| {
+            let [p, q, r] = fine.corners(t);
+            let region = a.features.region_of_triangle[parent[t] as usize];
+            a.tiling
+                .node_at((p + q + r) / 3.0, region)
+                .map(|n| type_colours[g.nodes[n as usize].tile_type as usize])
+                .unwrap_or(palette::DEFAULT_MESH)
+        })
+        .collect();
+    // The finely split copy carries the colours; the model's own mesh draws the
+    // outlines (the split copy has T-junctions, which would show as edges).
+    let scene = Scene::new()
+        .with(
+            SceneMesh::owned(fine)
+                .triangle_colours(colours)
+                .outline(false)
+                .colour_edges(false),
+        )
+        .with(SceneMesh::new(&a.model.mesh).surface(false));
+    render::render(&scene, &Camera::three_quarter(), width, height)
+}

@@ -1,0 +1,156 @@
+//! Connection classes of tile-graph edges (DESIGN.md, "Tile graph"): two edges are
+//! equivalent when they join the same two types in the same relative placement, up to
+//! the self-symmetries of both types (Sec. 4.2.1).
+//!
+//! Rigid–rigid edges compare the relative pose of the two instances; edges with a
+//! slippable tile compare how it attaches (a line's direction or a plane's normal in
+//! the rigid or profile tile's representative frame), since a slippable tile's
+//! position along its free directions does not matter.
+
+use glam::DVec3;
+
+use crate::symmetry::RigidMotion;
+
+/// What an edge looks like from its lower-typed end.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Placement {
+    /// Pose of b's representative in a's representative frame.
+    Pose(RigidMotion),
+    /// A direction in a's representative frame.
+    Direction(DVec3),
+    /// Nothing to compare (plane–plane).
+    None,
+}
+
+/// Tolerances for deciding that two placements are the same.
+#[derive(Debug, Clone, Copy)]
+pub struct PlacementTolerance {
+    /// Largest difference of rotation-matrix entries or unit-vector components.
+    pub rotation: f64,
+    /// Largest difference of translations, mm.
+    pub translation: f64,
+}
+
+fn close(a: &Placement, b: &Placement, tol: &PlacementTolerance) -> bool {
+    match (a, b) {
+        (Placement::Pose(x), Placement::Pose(y)) => {
+            x.same_rotation(y, tol.rotation)
+                && x.translation.distance(y.translation) <= tol.translation
+        }
+        (Placement::Direction(x), Placement::Direction(y)) => {
+            (*x - *y).abs().max_element() <= tol.rotation
+        }
+        (Placement::None, Placement::None) => true,
+        _ => false,
+    }
+}
+
+/// A sort key that picks one variant deterministically as the class's canonical
+/// placement (rounded, so noise does not decide).
+fn order_key(p: &Placement) -> Vec<i64> {
+    let q = |x: f64| (x * 1e4).round() as i64;
+    match p {
+        Placement::Pose(m) => {
+            let r = m.rotation;
+            [r.x_axis, r.y_axis, r.z_axis, m.translation]
+                .iter()
+                .flat_map(|c| [q(c.x), q(c.y), q(c.z)])
+                .collect()
+        }
+        Placement::Direction(d) => vec![q(d.x), q(d.y), q(d.z)],
+        Placement::None => Vec::new(),
+    }
+}
+
+/// Groups edges into classes by (type a, type b, placement up to the given variants).
+#[derive(Debug, Default)]
+pub struct ClassBuilder {
+    /// (type a, type b, canonical placement, edge count)
+    pub classes: Vec<(u32, u32, Placement, usize)>,
+}
+
+impl ClassBuilder {
+    /// Class of an edge between types `a` ≤ `b` whose placement can be any of
+    /// `variants` (all equivalent descriptions of the same connection).
+    pub fn classify(
+        &mut self,
+        a: u32,
+        b: u32,
+        variants: &[Placement],
+        tol: &PlacementTolerance,
+    ) -> u32 {
+        for (k, (ta, tb, placement, count)) in self.classes.iter_mut().enumerate() {
+            if *ta == a && *tb == b && variants.iter().any(|v| close(v, placement, tol)) {
+                *count += 1;
+                return k as u32;
+            }
+        }
+        let canonical = variants
+            .iter()
+            .min_by(|x, y| order_key(x).cmp(&order_key(y)))
+            .copied()
+            .unwrap_or(Placement::None);
+        self.classes.push((a, b, canonical, 1));
+        self.classes.len() as u32 - 1
+    }
+}
+
+/// All descriptions of the relative pose `relative` (b's representative seen from
+/// a's) under the self-symmetries of both types; when both ends have the same type
+/// the edge can also be read from b's side.
+pub fn pose_variants(
+    relative: &RigidMotion,
+    symmetries_a: &[RigidMotion],
+    symmetries_b: &[RigidMotion],
+    same_type: bool,
+) -> Vec<Placement> {
+    let identity = [RigidMotion::IDENTITY];
+    let sa = if symmetries_a.is_empty() {
+        &identity[..]
+    } else {
+        symmetries_a
+    };
+    let sb = if symmetries_b.is_empty() {
+        &identity[..]
+    } else {
+        symmetries_b
+    };
+    let mut out = Vec::with_capacity(sa.len() * sb.len() * 2);
+    let mut readings = vec![*relative];
+    if same_type {
+        readings.push(relative.inverse());
+    }
+    for reading in &readings {
+        for s in sa {
+            for t in sb {
+                out.push(Placement::Pose(s.inverse().after(reading).after(t)));
+            }
+        }
+    }
+    out
+}
+
+/// All descriptions of an attaching direction `direction` (in a's representative
+/// frame) under a's self-symmetries, and also its opposite when the direction is a
+/// line's (lines have no orientation).
+pub fn direction_variants(
+    direction: DVec3,
+    symmetries_a: &[RigidMotion],
+    unoriented: bool,
+) -> Vec<Placement> {
+    let identity = [RigidMotion::IDENTITY];
+    let sa = if symmetries_a.is_empty() {
+        &identity[..]
+    } else {
+        symmetries_a
+    };
+    let mut out = Vec::new();
+    for s in sa {
+        let d = s.inverse().apply_vector(direction);
+        out.push(Placement::Direction(d));
+        if unoriented {
+            out.push(Placement::Direction(-d));
+        }
+    }
+    out
+}

@@ -1,0 +1,366 @@
+//! Tile membership of the surface, measured on a grid of samples in every planar
+//! region — the paper's area estimate "by counting non-empty voxels" (Sec. 4.1), on
+//! surface grids of spacing about r/8 instead of voxels.
+//!
+//! A sample within r of a corner belongs to the nearest corner's rigid tile; else,
+//! within r of a line stretch, to the nearest stretch's 1-slippable tile; else to its
+//! region's 2-slippable part, and the parts are the grid-connected components. Each
+//! sample stands for an equal share of its region's exact area, so tile areas add up
+//! to the model's area exactly. Neighbouring samples of different tiles give the
+//! "shares a boundary" edges of the tile graph.
+
+use std::collections::HashMap;
+
+use glam::DVec3;
+
+use super::grid::{PointGrid, segment_distance_squared};
+use super::stretches::Stretch;
+use crate::features::Features;
+use crate::mesh::topology::UnionFind;
+use crate::mesh::{BoundingBox, Mesh};
+use crate::symmetry::context::plane_basis;
+
+/// Which tile a sample belongs to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Owner {
+    Corner(u32),
+    Stretch(u32),
+    /// A 2-slippable part, by index into `SurfaceTiles::parts`.
+    Part(u32),
+}
+
+/// The result of sampling: areas and boxes per tile, and which tiles touch.
+pub struct SurfaceTiles {
+    pub corner_area: Vec<f64>,
+    pub stretch_area: Vec<f64>,
+    /// Region of each 2-slippable part.
+    pub parts: Vec<u32>,
+    pub part_area: Vec<f64>,
+    pub corner_bounds: Vec<Option<BoundingBox>>,
+    pub stretch_bounds: Vec<Option<BoundingBox>>,
+    pub part_bounds: Vec<Option<BoundingBox>>,
+    /// Pairs of tiles with neighbouring samples, each pair once (lower owner first).
+    pub touching: Vec<(Owner, Owner)>,
+    pub sample_count: usize,
+    /// Which tile owns each grid cell, for looking up points later (pictures).
+    pub map: TileMap,
+}
+
+/// The sample grids with their owners: which tile a surface point belongs to.
+pub struct TileMap {
+    spacing: f64,
+    /// Per region: plane origin and basis.
+    frames: Vec<(DVec3, DVec3, DVec3)>,
+    owners: HashMap<(u32, i64, i64), Owner>,
+}
+
+impl TileMap {
+    /// The tile owning the surface point `p` of region `region` (the nearest sample of
+    /// that region within two grid steps).
+    pub fn owner_at(&self, p: DVec3, region: u32) -> Option<Owner> {
+        let &(origin, u, v) = self.frames.get(region as usize)?;
+        let (x, y) = (
+            (p - origin).dot(u) / self.spacing,
+            (p - origin).dot(v) / self.spacing,
+        );
+        let (i, j) = (x.round() as i64, y.round() as i64);
+        if let Some(&o) = self.owners.get(&(region, i, j)) {
+            return Some(o);
+        }
+        let mut best: Option<(f64, Owner)> = None;
+        for di in -2..=2 {
+            for dj in -2..=2 {
+                if let Some(&o) = self.owners.get(&(region, i + di, j + dj)) {
+                    let d = (x - (i + di) as f64).powi(2) + (y - (j + dj) as f64).powi(2);
+                    if best.is_none_or(|(bd, _)| d < bd) {
+                        best = Some((d, o));
+                    }
+                }
+            }
+        }
+        best.map(|(_, o)| o)
+            .or_else(|| self.owners.get(&(region, i64::MIN, i64::MIN)).copied())
+    }
+}
+
+/// Segments in a uniform grid, for "nearest stretch within r" queries.
+struct SegmentGrid {
+    cell: f64,
+    cells: HashMap<[i64; 3], Vec<u32>>,
+}
+
+impl SegmentGrid {
+    fn new(segments: &[(DVec3, DVec3)], cell: f64) -> SegmentGrid {
+        let key = |p: DVec3| {
+            let q = (p / cell).floor();
+            [q.x as i64, q.y as i64, q.z as i64]
+        };
+        let mut cells: HashMap<[i64; 3], Vec<u32>> = HashMap::new();
+        for (s, &(start, end)) in segments.iter().enumerate() {
+            // Cells along the segment, padded by one cell (the query radius is ≤ cell).
+            let steps = (start.distance(end) / cell).ceil().max(1.0) as usize;
+            let mut seen: Vec<[i64; 3]> = Vec::new();
+            for k in 0..=steps {
+                let p = start + (end - start) * (k as f64 / steps as f64);
+                let c = key(p);
+                for dx in -1..=1 {
+                    for dy in -1..=1 {
+                        for dz in -1..=1 {
+                            seen.push([c[0] + dx, c[1] + dy, c[2] + dz]);
+                        }
+                    }
+                }
+            }
+            seen.sort_unstable();
+            seen.dedup();
+            for c in seen {
+                cells.entry(c).or_default().push(s as u32);
+            }
+        }
+        SegmentGrid { cell, cells }
+    }
+
+    fn candidates(&self, p: DVec3) -> &[u32] {
+        let q = (p / self.cell).floor();
+        self.cells
+            .get(&[q.x as i64, q.y as i64, q.z as i64])
+            .map(Vec::as_slice)
+            .unwrap_or(&[])
+    }
+}
+
+fn grow(bounds: &mut Option<BoundingBox>, p: DVec3) {
+    *bounds = Some(match bounds {
+        None => BoundingBox { min: p, max: p },
+        Some(b) => BoundingBox {
+            min: b.min.min(p),
+            max: b.max.max(p),
+        },
+    });
+}
+
+fn cross2(a: (f64, f64), b: (f64, f64), p: (f64, f64)) -> f64 {
+    (b.0 - a.0) * (p.1 - a.1) - (b.1 - a.1) * (p.0 - a.0)
+}
+
+pub fn sample_tiles(
+    mesh: &Mesh,
+    features: &Features,
+    corners: &PointGrid,
+    corner_count: usize,
+    stretches: &[Stretch],
+    radius: f64,
+    spacing: f64,
+) -> SurfaceTiles {
+    let stretch_segments: Vec<(DVec3, DVec3)> =
+        stretches.iter().map(|s| (s.start, s.end)).collect();
+    let line_segments: Vec<(DVec3, DVec3)> =
+        features.lines.iter().map(|l| (l.start, l.end)).collect();
+    let segment_grid = SegmentGrid::new(&stretch_segments, radius);
+    let line_grid = SegmentGrid::new(&line_segments, radius);
+    let r2 = radius * radius;
+    // (region, i, j) → sample index; samples hold (point, owner before parts).
+    let mut index: HashMap<(u32, i64, i64), u32> = HashMap::new();
+    let mut frames = Vec::with_capacity(features.regions.len());
+    let mut points: Vec<DVec3> = Vec::new();
+    let mut cells: Vec<(u32, i64, i64)> = Vec::new();
+    for (r, region) in features.regions.iter().enumerate() {
+        let n = region.normal;
+        let (u, v) = if n == DVec3::ZERO {
+            (DVec3::X, DVec3::Y)
+        } else {
+            plane_basis(n)
+        };
+        let origin = n * region.offset;
+        frames.push((origin, u, v));
+        if n == DVec3::ZERO {
+            continue;
+        }
+        let to2 = |p: DVec3| ((p - origin).dot(u), (p - origin).dot(v));
+        let before = points.len();
+        for &t in &region.triangles {
+            let [a, b, c] = mesh.corners(t as usize);
+            let (pa, pb, pc) = (to2(a), to2(b), to2(c));
+            let area2 = cross2(pa, pb, pc);
+            if area2.abs() < 1e-300 {
+                continue;
+            }
+            let (min_x, max_x) = (pa.0.min(pb.0).min(pc.0), pa.0.max(pb.0).max(pc.0));
+            let (min_y, max_y) = (pa.1.min(pb.1).min(pc.1), pa.1.max(pb.1).max(pc.1));
+            for i in (min_x / spacing).ceil() as i64..=(max_x / spacing).floor() as i64 {
+                for j in (min_y / spacing).ceil() as i64..=(max_y / spacing).floor() as i64 {
+                    let p = (i as f64 * spacing, j as f64 * spacing);
+                    let w = [cross2(pb, pc, p), cross2(pc, pa, p), cross2(pa, pb, p)];
+                    let inside = if area2 > 0.0 {
+                        w.iter().all(|&x| x >= 0.0)
+                    } else {
+                        w.iter().all(|&x| x <= 0.0)
+                    };
+                    if inside {
+                        let key = (r as u32, i, j);
+                        index.entry(key).or_insert_with(|| {
+                            points.push(origin + u * p.0 + v * p.1);
+                            cells.push(key);
+                            points.len() as u32 - 1
+                        });
+                    }
+                }
+            }
+        }
+        if points.len() == before
+            && let Some(&t) = region.triangles.first()
+        {
+            // A region smaller than one grid cell still gets one sample, at the centroid
+            // of its first triangle, so its area is not lost.
+            let [a, b, c] = mesh.corners(t as usize);
+            let key = (r as u32, i64::MIN, i64::MIN);
+            index.insert(key, points.len() as u32);
+            points.push((a + b + c) / 3.0);
+            cells.push(key);
+        }
+    }
+
+    // Owners before 2-slippable parts are known: region parts start as None.
+    let mut owners: Vec<Option<Owner>> = points
+        .iter()
+        .map(|&p| {
+            let nearest_corner = |limit: f64| {
+                let mut best: Option<(f64, u32)> = None;
+                corners.for_each_within(p, limit, |c, q| {
+                    let d = q.distance_squared(p);
+                    if best.is_none_or(|(bd, bc)| d < bd || (d == bd && c < bc)) {
+                        best = Some((d, c));
+                    }
+                });
+                best.map(|(_, c)| Owner::Corner(c))
+            };
+            if let Some(owner) = nearest_corner(radius) {
+                return Some(owner);
+            }
+            let mut best: Option<(f64, u32)> = None;
+            for &s in segment_grid.candidates(p) {
+                let st = &stretches[s as usize];
+                let d = segment_distance_squared(p, st.start, st.end);
+                if d <= r2 && best.is_none_or(|(bd, bs)| d < bd || (d == bd && s < bs)) {
+                    best = Some((d, s));
+                }
+            }
+            if let Some((_, s)) = best {
+                return Some(Owner::Stretch(s));
+            }
+            // Within r of a line, but only of its parts inside corner balls: the point
+            // is neither 2-slippable (its neighbourhood is not flat) nor on a stretch;
+            // it joins the nearest corner's rigid tile.
+            let near_line = line_grid.candidates(p).iter().any(|&l| {
+                let (a, b) = line_segments[l as usize];
+                segment_distance_squared(p, a, b) <= r2
+            });
+            if near_line {
+                return nearest_corner(3.0 * radius);
+            }
+            None
+        })
+        .collect();
+
+    // 2-slippable parts: grid-connected samples of one region that no other tile owns.
+    let mut uf = UnionFind::new(points.len());
+    for (k, &(r, i, j)) in cells.iter().enumerate() {
+        if owners[k].is_some() {
+            continue;
+        }
+        for (di, dj) in [(1, 0), (0, 1)] {
+            if let Some(&m) = index.get(&(r, i + di, j + dj))
+                && owners[m as usize].is_none()
+            {
+                uf.union(k as u32, m);
+            }
+        }
+    }
+    let mut part_of_root: HashMap<u32, u32> = HashMap::new();
+    let mut parts: Vec<u32> = Vec::new();
+    for k in 0..points.len() {
+        if owners[k].is_none() {
+            let root = uf.find(k as u32);
+            let next = parts.len() as u32;
+            let part = *part_of_root.entry(root).or_insert_with(|| {
+                parts.push(cells[k].0);
+                next
+            });
+            owners[k] = Some(Owner::Part(part));
+        }
+    }
+
+    // Each sample carries an equal share of its region's exact area.
+    let mut region_samples = vec![0usize; features.regions.len()];
+    for &(r, _, _) in &cells {
+        region_samples[r as usize] += 1;
+    }
+    let share: Vec<f64> = features
+        .regions
+        .iter()
+        .zip(&region_samples)
+        .map(|(region, &count)| {
+            if count > 0 {
+                region.area / count as f64
+            } else {
+                0.0
+            }
+        })
+        .collect();
+
+    let mut tiles = SurfaceTiles {
+        corner_area: vec![0.0; corner_count],
+        stretch_area: vec![0.0; stretches.len()],
+        part_area: vec![0.0; parts.len()],
+        corner_bounds: vec![None; corner_count],
+        stretch_bounds: vec![None; stretches.len()],
+        part_bounds: vec![None; parts.len()],
+        parts,
+        touching: Vec::new(),
+        sample_count: points.len(),
+        map: TileMap {
+            spacing,
+            frames,
+            owners: cells
+                .iter()
+                .zip(&owners)
+                .filter_map(|(&cell, owner)| owner.map(|o| (cell, o)))
+                .collect(),
+        },
+    };
+    for (k, &p) in points.iter().enumerate() {
+        let area = share[cells[k].0 as usize];
+        match owners[k] {
+            Some(Owner::Corner(c)) => {
+                tiles.corner_area[c as usize] += area;
+                grow(&mut tiles.corner_bounds[c as usize], p);
+            }
+            Some(Owner::Stretch(s)) => {
+                tiles.stretch_area[s as usize] += area;
+                grow(&mut tiles.stretch_bounds[s as usize], p);
+            }
+            Some(Owner::Part(q)) => {
+                tiles.part_area[q as usize] += area;
+                grow(&mut tiles.part_bounds[q as usize], p);
+            }
+            None => {}
+        }
+    }
+    let mut touching: Vec<(Owner, Owner)> = Vec::new();
+    for (k, &(r, i, j)) in cells.iter().enumerate() {
+        for (di, dj) in [(1, 0), (0, 1), (1, 1), (1, -1)] {
+            if let Some(&m) = index.get(&(r, i + di, j + dj)) {
+                let (a, b) = (owners[k], owners[m as usize]);
+                if let (Some(a), Some(b)) = (a, b)
+                    && a != b
+                {
+                    touching.push(if a < b { (a, b) } else { (b, a) });
+                }
+            }
+        }
+    }
+    touching.sort_unstable();
+    touching.dedup();
+    tiles.touching = touching;
+    tiles
+}
