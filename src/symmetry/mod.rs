@@ -127,15 +127,26 @@ pub fn analyze(
     let mut class_of_corner = vec![0u32; n];
     let mut pose_of_corner = vec![RigidMotion::IDENTITY; n];
     let mut buckets: HashMap<Vec<i64>, Vec<u32>> = HashMap::new();
+    // Every class by the coarse key of its representative.
+    let mut classes_by_counts: HashMap<Vec<i64>, Vec<u32>> = HashMap::new();
     let angle_slack = tolerances.normal_angle_deg * 2.0;
     for c in 0..n {
-        let keys = signature::keys(&contexts[c], nearby[c], angle_slack);
+        let signature::Keys { keys, coarse_only } =
+            signature::keys(&contexts[c], nearby[c], angle_slack);
+        let coarse = signature::coarse_key(&contexts[c]);
+        // Fine keys, plus the classes filed under the coarse key (those whose
+        // representative was too ambiguous to hash finely, or all of them when this
+        // corner is).
         let mut candidates: Vec<u32> = keys
             .iter()
+            .chain((!coarse_only).then_some(&coarse))
             .filter_map(|k| buckets.get(k))
             .flatten()
             .copied()
             .collect();
+        if coarse_only {
+            candidates.extend(classes_by_counts.get(&coarse).into_iter().flatten());
+        }
         candidates.sort_unstable();
         candidates.dedup();
         let samples = geometry.samples(contexts[c].position, context_radius, spacing);
@@ -162,6 +173,7 @@ pub fn analyze(
             }
             None => {
                 let k = classes.len() as u32;
+                classes_by_counts.entry(coarse.clone()).or_default().push(k);
                 let self_symmetries =
                     verify::self_symmetries(&geometry, (&contexts[c], &samples), &tol);
                 classes.push(CornerClass {

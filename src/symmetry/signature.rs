@@ -36,27 +36,40 @@ fn pair_angles(vectors: &[DVec3]) -> Vec<f64> {
     angles
 }
 
-/// Most keys one corner may have; beyond that the angle lists are left out.
-const MAX_KEYS: usize = 32;
+/// Most keys one corner may have; beyond that only the coarse key is used.
+const MAX_KEYS: usize = 64;
+
+/// Width of the angle bins, degrees. 4° puts right angles, the commonest, in the
+/// middle of a bin.
+const ANGLE_BIN_DEG: f64 = 4.0;
+
+/// The keys of a corner and whether they are the coarse key alone.
+pub struct Keys {
+    pub keys: Vec<Vec<i64>>,
+    pub coarse_only: bool,
+}
+
+/// The coarse key: the counts of incident lines and regions, which are exact.
+pub fn coarse_key(context: &CornerContext) -> Vec<i64> {
+    vec![
+        context.line_directions.len() as i64,
+        context.region_normals.len() as i64,
+    ]
+}
 
 /// The hash keys of a corner: counts of lines and regions, the number of other
 /// corners within 2r, and the sorted angles between its lines and between its
-/// regions' normals (2° bins).
-pub fn keys(
-    context: &CornerContext,
-    nearby_corners: (usize, usize),
-    angle_slack_deg: f64,
-) -> Vec<Vec<i64>> {
-    let counts = vec![
-        context.line_directions.len() as i64,
-        context.region_normals.len() as i64,
-    ];
+/// regions' normals (4° bins). A corner too ambiguous to hash finely gets the
+/// coarse key only; callers must then look at every class with the same coarse key,
+/// and file classes with such representatives under it.
+pub fn keys(context: &CornerContext, nearby_corners: (usize, usize), angle_slack_deg: f64) -> Keys {
+    let counts = coarse_key(context);
     let mut values: Vec<Vec<i64>> = Vec::new();
     for angle in pair_angles(&context.line_directions)
         .into_iter()
         .chain(pair_angles(&context.region_normals))
     {
-        values.push(bins(angle, 2.0, angle_slack_deg));
+        values.push(bins(angle, ANGLE_BIN_DEG, angle_slack_deg));
     }
     let nearby: Vec<i64> = (nearby_corners.0..=nearby_corners.1)
         .map(|n| n as i64)
@@ -72,10 +85,15 @@ pub fn keys(
             }
         }
         if next.len() > MAX_KEYS {
-            // Too ambiguous to hash finely: fall back to the counts alone.
-            return vec![counts];
+            return Keys {
+                keys: vec![counts],
+                coarse_only: true,
+            };
         }
         keys = next;
     }
-    keys
+    Keys {
+        keys,
+        coarse_only: false,
+    }
 }

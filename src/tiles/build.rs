@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use super::connections::{
-    ClassBuilder, Placement, PlacementTolerance, direction_variants, pose_variants,
+    ClassBuilder, Placement, PlacementTolerance, line_variants, pose_variants,
 };
 use super::graph::{
     ConnectionClass, GraphModel, TileEdge, TileGraph, TileKind, TileNode, TileSource, TileType,
@@ -126,8 +126,9 @@ pub fn build_tile_graph(
     let types = tile_types(symmetry, &profiles, &surface, &layout);
     let nodes = tile_nodes(features, symmetry, &stretches, &profiles, &surface, &layout);
 
-    // Edges: corners closer than 2r, stretches to the corners that end them, and
-    // tiles whose samples touch.
+    // Edges where r-neighbourhoods overlap: corners and stretches within 2r of each
+    // other (which includes a stretch and the corners that end it), and corners and
+    // stretches within 2r of a 2-slippable part.
     let mut pairs: BTreeSet<(u32, u32)> = BTreeSet::new();
     let mut add = |a: u32, b: u32| {
         if a != b {
@@ -138,11 +139,20 @@ pub fn build_tile_graph(
         corners.for_each_within(*p, 2.0 * radius, |d, _| add(c as u32, d));
     }
     for (s, stretch) in stretches.iter().enumerate() {
+        let node = layout.stretch_node(s as u32);
         for c in [stretch.start_corner, stretch.end_corner]
             .into_iter()
             .flatten()
         {
-            add(layout.stretch_node(s as u32), c);
+            add(node, c);
+        }
+        corners.for_each_near_segment(stretch.start, stretch.end, 2.0 * radius, |c, _| {
+            add(node, c)
+        });
+        for (t, other) in stretches.iter().enumerate().skip(s + 1) {
+            if segment_distance(stretch, other) <= 2.0 * radius {
+                add(node, layout.stretch_node(t as u32));
+            }
         }
     }
     for &(a, b) in &surface.touching {
@@ -183,7 +193,11 @@ pub fn build_tile_graph(
                 _ => None,
             },
             attachment: match placement {
-                Placement::Direction(d) => Some(d),
+                Placement::Line { direction, .. } => Some(direction),
+                _ => None,
+            },
+            offset: match placement {
+                Placement::Line { offset, .. } => Some(offset),
                 _ => None,
             },
             edges: count,
@@ -215,6 +229,61 @@ pub fn build_tile_graph(
         stretches: layout.stretches,
         map: surface.map,
     })
+}
+
+/// The perpendicular from `point` to the line through `origin` along unit `direction`.
+fn line_offset(point: DVec3, origin: DVec3, direction: DVec3) -> DVec3 {
+    let v = origin - point;
+    v - direction * v.dot(direction)
+}
+
+/// The common perpendicular from line a to line b (for parallel lines, the
+/// perpendicular from a's origin to b).
+fn lines_offset(a: DVec3, da: DVec3, b: DVec3, db: DVec3) -> DVec3 {
+    let n = da.cross(db);
+    if n.length_squared() < 1e-12 {
+        return line_offset(a, b, db);
+    }
+    let n = n.normalize();
+    n * n.dot(b - a)
+}
+
+/// Distance between two stretches' segments (closest points).
+fn segment_distance(a: &Stretch, b: &Stretch) -> f64 {
+    let (d1, d2) = (a.end - a.start, b.end - b.start);
+    let r = a.start - b.start;
+    let (aa, ee, ff) = (d1.length_squared(), d2.length_squared(), d2.dot(r));
+    let (mut s, mut t);
+    if aa <= 1e-300 && ee <= 1e-300 {
+        return a.start.distance(b.start);
+    }
+    if aa <= 1e-300 {
+        s = 0.0;
+        t = (ff / ee).clamp(0.0, 1.0);
+    } else {
+        let c = d1.dot(r);
+        if ee <= 1e-300 {
+            t = 0.0;
+            s = (-c / aa).clamp(0.0, 1.0);
+        } else {
+            let bb = d1.dot(d2);
+            let denom = aa * ee - bb * bb;
+            s = if denom > 1e-300 {
+                ((bb * ff - c * ee) / denom).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            t = (bb * s + ff) / ee;
+            if t < 0.0 {
+                t = 0.0;
+                s = (-c / aa).clamp(0.0, 1.0);
+            } else if t > 1.0 {
+                t = 1.0;
+                s = ((bb - c) / aa).clamp(0.0, 1.0);
+            }
+        }
+    }
+    (a.start + d1 * s).distance(b.start + d2 * t)
 }
 
 /// Node and type numbering: rigid tiles (one per corner) first, then stretches, then
@@ -395,10 +464,6 @@ fn placement_variants(
     };
     let frame_of = |node: &TileNode| node.pose.unwrap_or(RigidMotion::IDENTITY).inverse();
     let stretch_of = |n: u32| &stretches[(n - layout.corners) as usize];
-    let region_normal = |node: &TileNode| match node.source {
-        Some(TileSource::RegionPart { region }) => features.regions[region as usize].normal,
-        _ => DVec3::Z,
-    };
     match (ka, kb) {
         (TileKind::Rigid, TileKind::Rigid) => {
             let relative = frame_of(na).after(&nb.pose.unwrap_or(RigidMotion::IDENTITY));
@@ -410,29 +475,67 @@ fn placement_variants(
             )
         }
         (TileKind::Rigid, TileKind::OneSlippable) => {
-            // Direction from the corner towards the stretch, in the rigid frame.
+            // The stretch's line as seen from the corner: the perpendicular from the
+            // corner to the line and the line's direction (its position along the line
+            // is free, so only these two matter).
             let corner = match na.source {
                 Some(TileSource::Corner { position, .. }) => position,
                 _ => DVec3::ZERO,
             };
             let st = stretch_of(b);
-            let target = if st.start.distance(corner) <= st.end.distance(corner) {
-                st.start
-            } else {
-                st.end
-            };
-            let towards = (target - corner).normalize_or(st.direction);
-            direction_variants(frame_of(na).apply_vector(towards), symmetries(na), false)
+            let offset = line_offset(corner, st.start, st.direction);
+            let frame = frame_of(na);
+            line_variants(
+                frame.apply_vector(offset),
+                frame.apply_vector(st.direction),
+                symmetries(na),
+            )
         }
         (TileKind::Rigid, TileKind::TwoSlippable)
-        | (TileKind::OneSlippable, TileKind::TwoSlippable) => direction_variants(
-            frame_of(na).apply_vector(region_normal(nb)),
-            symmetries(na),
-            false,
-        ),
+        | (TileKind::OneSlippable, TileKind::TwoSlippable) => {
+            // The part's plane as seen from a: its normal and the perpendicular from
+            // a's element (corner, or the stretch's line) to the plane.
+            let (origin, normal) = match nb.source {
+                Some(TileSource::RegionPart { region }) => {
+                    let rg = &features.regions[region as usize];
+                    (rg.normal * rg.offset, rg.normal)
+                }
+                _ => (DVec3::ZERO, DVec3::Z),
+            };
+            let anchor = match na.source {
+                Some(TileSource::Corner { position, .. }) => position,
+                Some(TileSource::LineStretch { start, .. }) => start,
+                _ => DVec3::ZERO,
+            };
+            let offset = normal * normal.dot(origin - anchor);
+            let frame = frame_of(na);
+            let variants = line_variants(
+                frame.apply_vector(offset),
+                frame.apply_vector(normal),
+                symmetries(na),
+            );
+            // A normal has a sign, unlike a line: keep the variants that preserve it.
+            let image = frame.apply_vector(normal);
+            variants
+                .into_iter()
+                .filter(|v| match v {
+                    Placement::Line { direction, .. } => symmetries(na)
+                        .iter()
+                        .any(|s| s.inverse().apply_vector(image).dot(*direction) > 0.9),
+                    _ => true,
+                })
+                .collect()
+        }
         (TileKind::OneSlippable, TileKind::OneSlippable) => {
-            let d = stretch_of(b).direction;
-            direction_variants(frame_of(na).apply_vector(d), symmetries(na), true)
+            // b's line seen from a's line: the common perpendicular and b's direction.
+            let (sa, sb) = (stretch_of(a), stretch_of(b));
+            let offset = lines_offset(sa.start, sa.direction, sb.start, sb.direction);
+            let frame = frame_of(na);
+            line_variants(
+                frame.apply_vector(offset),
+                frame.apply_vector(sb.direction),
+                symmetries(na),
+            )
         }
         _ => vec![Placement::None],
     }

@@ -16,8 +16,9 @@ use crate::symmetry::RigidMotion;
 pub enum Placement {
     /// Pose of b's representative in a's representative frame.
     Pose(RigidMotion),
-    /// A direction in a's representative frame.
-    Direction(DVec3),
+    /// A line or plane in a's representative frame: the perpendicular from a's element
+    /// to it and its direction (a line's) or normal (a plane's).
+    Line { offset: DVec3, direction: DVec3 },
     /// Nothing to compare (plane–plane).
     None,
 }
@@ -37,9 +38,16 @@ fn close(a: &Placement, b: &Placement, tol: &PlacementTolerance) -> bool {
             x.same_rotation(y, tol.rotation)
                 && x.translation.distance(y.translation) <= tol.translation
         }
-        (Placement::Direction(x), Placement::Direction(y)) => {
-            (*x - *y).abs().max_element() <= tol.rotation
-        }
+        (
+            Placement::Line {
+                offset: o1,
+                direction: d1,
+            },
+            Placement::Line {
+                offset: o2,
+                direction: d2,
+            },
+        ) => (*d1 - *d2).abs().max_element() <= tol.rotation && o1.distance(*o2) <= tol.translation,
         (Placement::None, Placement::None) => true,
         _ => false,
     }
@@ -57,7 +65,10 @@ fn order_key(p: &Placement) -> Vec<i64> {
                 .flat_map(|c| [q(c.x), q(c.y), q(c.z)])
                 .collect()
         }
-        Placement::Direction(d) => vec![q(d.x), q(d.y), q(d.z)],
+        Placement::Line { offset, direction } => [offset, direction]
+            .iter()
+            .flat_map(|c| [q(c.x), q(c.y), q(c.z)])
+            .collect(),
         Placement::None => Vec::new(),
     }
 }
@@ -130,13 +141,13 @@ pub fn pose_variants(
     out
 }
 
-/// All descriptions of an attaching direction `direction` (in a's representative
-/// frame) under a's self-symmetries, and also its opposite when the direction is a
-/// line's (lines have no orientation).
-pub fn direction_variants(
+/// All descriptions of a line (or plane) seen from a: `offset` and `direction` in
+/// a's representative frame, under a's self-symmetries and both signs of the
+/// direction (callers filter the signs for planes, whose normals have one).
+pub fn line_variants(
+    offset: DVec3,
     direction: DVec3,
     symmetries_a: &[RigidMotion],
-    unoriented: bool,
 ) -> Vec<Placement> {
     let identity = [RigidMotion::IDENTITY];
     let sa = if symmetries_a.is_empty() {
@@ -146,11 +157,19 @@ pub fn direction_variants(
     };
     let mut out = Vec::new();
     for s in sa {
-        let d = s.inverse().apply_vector(direction);
-        out.push(Placement::Direction(d));
-        if unoriented {
-            out.push(Placement::Direction(-d));
-        }
+        let inverse = s.inverse();
+        let (o, d) = (
+            inverse.apply_vector(offset),
+            inverse.apply_vector(direction),
+        );
+        out.push(Placement::Line {
+            offset: o,
+            direction: d,
+        });
+        out.push(Placement::Line {
+            offset: o,
+            direction: -d,
+        });
     }
     out
 }

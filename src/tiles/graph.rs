@@ -83,9 +83,12 @@ pub struct ConnectionClass {
     /// For rigid–rigid connections: the pose of b's representative seen from a's
     /// representative, canonicalized over both types' self-symmetries.
     pub relative_pose: Option<RigidMotion>,
-    /// For connections with a slippable tile: the attaching direction in the frame of
-    /// a's representative (a line's direction, a plane's normal), canonicalized.
+    /// For connections with a slippable tile b: b's direction in the frame of a's
+    /// representative (a line's direction, a plane's normal), canonicalized.
     pub attachment: Option<DVec3>,
+    /// With `attachment`: the perpendicular from a's element (corner or line) to b's
+    /// line or plane, in the same frame, mm.
+    pub offset: Option<DVec3>,
     /// Number of edges in the class.
     pub edges: usize,
 }

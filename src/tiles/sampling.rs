@@ -6,8 +6,8 @@
 //! within r of a line stretch, to the nearest stretch's 1-slippable tile; else to its
 //! region's 2-slippable part, and the parts are the grid-connected components. Each
 //! sample stands for an equal share of its region's exact area, so tile areas add up
-//! to the model's area exactly. Neighbouring samples of different tiles give the
-//! "shares a boundary" edges of the tile graph.
+//! to the model's area exactly. Parts smaller than (r/2)² are slivers between nearby
+//! lines' offsets and join the tile they touch most.
 
 use std::collections::HashMap;
 
@@ -39,7 +39,7 @@ pub struct SurfaceTiles {
     pub corner_bounds: Vec<Option<BoundingBox>>,
     pub stretch_bounds: Vec<Option<BoundingBox>>,
     pub part_bounds: Vec<Option<BoundingBox>>,
-    /// Pairs of tiles with neighbouring samples, each pair once (lower owner first).
+    /// (corner or stretch, 2-slippable part) pairs within 2r of each other, each once.
     pub touching: Vec<(Owner, Owner)>,
     pub sample_count: usize,
     /// Which tile owns each grid cell, for looking up points later (pictures).
@@ -276,17 +276,59 @@ pub fn sample_tiles(
             }
         }
     }
-    let mut part_of_root: HashMap<u32, u32> = HashMap::new();
+    // Components of the unowned samples, by union-find root.
+    let mut members: HashMap<u32, Vec<usize>> = HashMap::new();
+    for (k, owner) in owners.iter().enumerate() {
+        if owner.is_none() {
+            members.entry(uf.find(k as u32)).or_default().push(k);
+        }
+    }
+    let mut components: Vec<Vec<usize>> = members.into_values().collect();
+    components.sort_unstable_by_key(|c| c[0]);
+    // A component smaller than (r/2)² is a sliver left between the offsets of nearby
+    // lines, too small to be a plate and unstable under re-sampling: its samples join
+    // the tile they touch most.
+    let min_samples = ((radius * 0.5 / spacing).powi(2)).ceil() as usize;
     let mut parts: Vec<u32> = Vec::new();
-    for k in 0..points.len() {
-        if owners[k].is_none() {
-            let root = uf.find(k as u32);
-            let next = parts.len() as u32;
-            let part = *part_of_root.entry(root).or_insert_with(|| {
-                parts.push(cells[k].0);
-                next
-            });
+    let mut small = Vec::new();
+    for component in components {
+        if component.len() < min_samples {
+            small.push(component);
+            continue;
+        }
+        let part = parts.len() as u32;
+        parts.push(cells[component[0]].0);
+        for k in component {
             owners[k] = Some(Owner::Part(part));
+        }
+    }
+    for component in small {
+        let mut votes: HashMap<Owner, usize> = HashMap::new();
+        for &k in &component {
+            let (r, i, j) = cells[k];
+            for (di, dj) in [
+                (1, 0),
+                (-1, 0),
+                (0, 1),
+                (0, -1),
+                (1, 1),
+                (1, -1),
+                (-1, 1),
+                (-1, -1),
+            ] {
+                if let Some(&m) = index.get(&(r, i + di, j + dj))
+                    && let Some(owner) = owners[m as usize]
+                {
+                    *votes.entry(owner).or_default() += 1;
+                }
+            }
+        }
+        let winner = votes
+            .into_iter()
+            .max_by(|a, b| a.1.cmp(&b.1).then(b.0.cmp(&a.0)))
+            .map(|(o, _)| o);
+        for &k in &component {
+            owners[k] = winner;
         }
     }
 
@@ -346,21 +388,23 @@ pub fn sample_tiles(
             None => {}
         }
     }
+    // Which corners and stretches come within 2r of each 2-slippable part: their
+    // r-neighbourhoods overlap the part's.
+    let reach = 2.0 * radius;
+    let wide_grid = SegmentGrid::new(&stretch_segments, reach);
     let mut touching: Vec<(Owner, Owner)> = Vec::new();
-    for (k, &(r, i, j)) in cells.iter().enumerate() {
-        for (di, dj) in [(1, 0), (0, 1), (1, 1), (1, -1)] {
-            if let Some(&m) = index.get(&(r, i + di, j + dj)) {
-                let (a, b) = (owners[k], owners[m as usize]);
-                if let (Some(a), Some(b)) = (a, b)
-                    && a != b
-                {
-                    touching.push(if a < b { (a, b) } else { (b, a) });
-                }
+    for (k, &p) in points.iter().enumerate() {
+        let Some(part @ Owner::Part(_)) = owners[k] else {
+            continue;
+        };
+        corners.for_each_within(p, reach, |c, _| touching.push((Owner::Corner(c), part)));
+        for &s in wide_grid.candidates(p) {
+            let st = &stretches[s as usize];
+            if segment_distance_squared(p, st.start, st.end) <= reach * reach {
+                touching.push((Owner::Stretch(s), part));
             }
         }
     }
-    touching.sort_unstable();
-    touching.dedup();
     tiles.touching = touching;
     tiles
 }
