@@ -2,6 +2,7 @@
 //! (paper Sec. 3, 3.1; DESIGN.md "Tiles", "Tile graph").
 
 pub mod graph;
+pub mod json;
 
 pub use graph::{
     ConnectionClass, GraphModel, TileEdge, TileGraph, TileKind, TileNode, TileSource, TileType,
