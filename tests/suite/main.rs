@@ -10,6 +10,8 @@ mod validation;
 mod features;
 // The bundled fixtures: known structure, committed files, metamorphic invariance.
 mod fixtures;
+// The tile-graph JSON: round trips, abstract grammars, validation messages, fuzzing.
+mod tile_graph;
 // The command line: exit codes, messages, output.
 mod cli;
 // Shared helpers: small solids built in code.
