@@ -97,6 +97,10 @@ pub fn analyze(args: &AnalyzeArgs) -> Result<Analysis, CliError> {
 pub fn run(args: AnalyzeArgs) -> Result<ExitCode, CliError> {
     let analysis = analyze(&args)?;
     print_report(&args, &analysis);
+    if let Some(path) = &args.output {
+        tiles::json::write_tile_graph(path, &analysis.tiling.graph).map_err(CliError::TileGraph)?;
+        println!("wrote {}", path.display());
+    }
     if let Some(path) = &args.png {
         let image = tile_picture(&analysis, 1200, 900).map_err(CliError::Render)?;
         image.save_png(path).map_err(CliError::Render)?;

@@ -85,6 +85,8 @@ pub enum CliError {
     Symmetry(#[source] crate::symmetry::SymmetryError),
     #[error("cutting the surface into tiles failed")]
     Tiles(#[source] crate::tiles::TileError),
+    #[error("tile graph")]
+    TileGraph(#[source] crate::tiles::json::TileGraphError),
     #[error("cannot draw the picture")]
     Render(#[source] crate::render::RenderError),
     #[error("{0}")]

@@ -10,6 +10,7 @@ mod build;
 mod connections;
 pub mod graph;
 mod grid;
+pub mod json;
 mod profiles;
 mod sampling;
 mod stretches;
