@@ -224,18 +224,17 @@ pub fn sample_tiles(
     let mut owners: Vec<Option<Owner>> = points
         .iter()
         .map(|&p| {
-            let nearest_corner = |limit: f64| {
-                let mut best: Option<(f64, u32)> = None;
-                corners.for_each_within(p, limit, |c, q| {
-                    let d = q.distance_squared(p);
-                    if best.is_none_or(|(bd, bc)| d < bd || (d == bd && c < bc)) {
-                        best = Some((d, c));
-                    }
-                });
-                best.map(|(_, c)| Owner::Corner(c))
-            };
-            if let Some(owner) = nearest_corner(radius) {
-                return Some(owner);
+            // Rigid tiles are exactly the corners' r-balls split by nearest corner, so
+            // tiles of one corner class are congruent.
+            let mut best: Option<(f64, u32)> = None;
+            corners.for_each_within(p, radius, |c, q| {
+                let d = q.distance_squared(p);
+                if best.is_none_or(|(bd, bc)| d < bd || (d == bd && c < bc)) {
+                    best = Some((d, c));
+                }
+            });
+            if let Some((_, c)) = best {
+                return Some(Owner::Corner(c));
             }
             let mut best: Option<(f64, u32)> = None;
             for &s in segment_grid.candidates(p) {
@@ -247,16 +246,6 @@ pub fn sample_tiles(
             }
             if let Some((_, s)) = best {
                 return Some(Owner::Stretch(s));
-            }
-            // Within r of a line, but only of its parts inside corner balls: the point
-            // is neither 2-slippable (its neighbourhood is not flat) nor on a stretch;
-            // it joins the nearest corner's rigid tile.
-            let near_line = line_grid.candidates(p).iter().any(|&l| {
-                let (a, b) = line_segments[l as usize];
-                segment_distance_squared(p, a, b) <= r2
-            });
-            if near_line {
-                return nearest_corner(3.0 * radius);
             }
             None
         })
@@ -285,9 +274,10 @@ pub fn sample_tiles(
     }
     let mut components: Vec<Vec<usize>> = members.into_values().collect();
     components.sort_unstable_by_key(|c| c[0]);
-    // A component smaller than (r/2)² is a sliver left between the offsets of nearby
-    // lines, too small to be a plate and unstable under re-sampling: its samples join
-    // the tile they touch most.
+    // A component smaller than (r/2)² is a sliver left between corner balls and line
+    // tubes, too small to be a plate and unstable under re-sampling: its samples join
+    // the slippable tile they touch most (a rigid one only when no other touches it,
+    // so rigid tiles keep their exact shape).
     let min_samples = ((radius * 0.5 / spacing).powi(2)).ceil() as usize;
     let mut parts: Vec<u32> = Vec::new();
     let mut small = Vec::new();
