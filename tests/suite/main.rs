@@ -12,6 +12,8 @@ mod features;
 mod fixtures;
 // The tile-graph JSON: round trips, abstract grammars, validation messages, fuzzing.
 mod tile_graph;
+// Tiles: r-microtiles, tile graph, invariance, JSON round trip of real graphs.
+mod tiles;
 // The command line: exit codes, messages, output.
 mod cli;
 // Shared helpers: small solids built in code.
