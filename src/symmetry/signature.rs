@@ -36,12 +36,16 @@ fn pair_angles(vectors: &[DVec3]) -> Vec<f64> {
     angles
 }
 
-/// Most keys one corner may have; beyond that the angle lists are left out.
-const MAX_KEYS: usize = 32;
+/// How many of the sorted angles go into the keys (at most 2^5 = 32 bin combinations
+/// per nearby count). The cut depends only on the counts, which symmetric corners
+/// share, never on how many angles happen to fall near a bin boundary: a cut that
+/// did (falling back to the counts alone when there were too many ambiguous
+/// angles) gave two symmetric corners keys of different shapes, so they never met.
+const MAX_ANGLES: usize = 5;
 
 /// The hash keys of a corner: counts of lines and regions, the number of other
-/// corners within 2r, and the sorted angles between its lines and between its
-/// regions' normals (2° bins).
+/// corners within 2r, and the first [`MAX_ANGLES`] of the sorted angles between its
+/// lines and then between its regions' normals (2° bins).
 pub fn keys(
     context: &CornerContext,
     nearby_corners: (usize, usize),
@@ -61,8 +65,8 @@ pub fn keys(
     let nearby: Vec<i64> = (nearby_corners.0..=nearby_corners.1)
         .map(|n| n as i64)
         .collect();
-    let mut keys: Vec<Vec<i64>> = vec![counts.clone()];
-    for choices in std::iter::once(nearby).chain(values) {
+    let mut keys: Vec<Vec<i64>> = vec![counts];
+    for choices in std::iter::once(nearby).chain(values.into_iter().take(MAX_ANGLES)) {
         let mut next = Vec::with_capacity(keys.len() * choices.len());
         for key in &keys {
             for &c in &choices {
@@ -71,11 +75,51 @@ pub fn keys(
                 next.push(k);
             }
         }
-        if next.len() > MAX_KEYS {
-            // Too ambiguous to hash finely: fall back to the counts alone.
-            return vec![counts];
-        }
         keys = next;
     }
     keys
+}
+
+#[cfg(test)]
+mod tests {
+    use glam::{DQuat, DVec3};
+
+    use super::*;
+
+    /// A corner of a prism over a polygon with a 135° angle, like the tower's outer
+    /// vertices: lines at 90°, 90° and 135°, normals at 90°, 90° and 135°. Exactly
+    /// 135° is the middle of a 2° bin (one bin); 90° is a boundary (two bins).
+    fn prism_corner(tilt: f64) -> CornerContext {
+        let s = std::f64::consts::FRAC_1_SQRT_2;
+        // Turning one side a little moves both 135° angles off the middle of their
+        // bins, as rounding does on a real mesh: then every angle has two bins.
+        let turn = DQuat::from_rotation_z(tilt);
+        CornerContext {
+            position: DVec3::ZERO,
+            line_directions: vec![DVec3::X, turn * DVec3::new(-s, s, 0.0), DVec3::Z],
+            region_normals: vec![DVec3::NEG_Y, turn * DVec3::new(s, s, 0.0), DVec3::NEG_Z],
+        }
+    }
+
+    #[test]
+    fn symmetric_corners_share_a_key_however_many_angles_are_ambiguous() {
+        let exact = keys(&prism_corner(0.0), (0, 0), 1.0);
+        for tilt in [1e-9, -1e-9, 1e-7, -1e-7, 1e-4, -1e-4] {
+            let noisy = keys(&prism_corner(tilt), (0, 0), 1.0);
+            assert!(
+                noisy.iter().any(|k| exact.contains(k)),
+                "tilt {tilt}: {} keys vs {} keys, none shared",
+                noisy.len(),
+                exact.len()
+            );
+        }
+    }
+
+    #[test]
+    fn keys_separate_different_nearby_counts() {
+        let a = keys(&prism_corner(0.0), (0, 0), 1.0);
+        let b = keys(&prism_corner(0.0), (3, 3), 1.0);
+        assert!(a.iter().all(|k| !b.contains(k)));
+        assert!(a.len() <= 1 << MAX_ANGLES);
+    }
 }
