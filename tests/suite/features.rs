@@ -42,7 +42,8 @@ fn assert_same_features(
     }
 }
 
-fn random_rigid_motion(mesh: &Mesh, rng: &mut StdRng) -> Mesh {
+/// A random proper rotation and a translation of up to 500 mm per axis.
+pub fn random_motion(rng: &mut StdRng) -> (DMat3, DVec3) {
     let axis = DVec3::new(
         rng.random_range(-1.0..1.0),
         rng.random_range(-1.0..1.0),
@@ -58,6 +59,11 @@ fn random_rigid_motion(mesh: &Mesh, rng: &mut StdRng) -> Mesh {
         rng.random_range(-500.0..500.0),
         rng.random_range(-500.0..500.0),
     );
+    (rotation, offset)
+}
+
+pub fn random_rigid_motion(mesh: &Mesh, rng: &mut StdRng) -> Mesh {
+    let (rotation, offset) = random_motion(rng);
     mesh.transformed(rotation, offset)
 }
 

@@ -12,6 +12,8 @@ mod features;
 mod fixtures;
 // The command line: exit codes, messages, output.
 mod cli;
+// The symmetry stage: corner classes, poses, self-symmetries and their invariance.
+mod symmetry;
 // Shared helpers: small solids built in code.
 mod common;
 // Shared helpers: mesh files (STL, OBJ, 3MF) built in code.
