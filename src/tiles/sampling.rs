@@ -154,10 +154,7 @@ pub fn sample_tiles(
 ) -> SurfaceTiles {
     let stretch_segments: Vec<(DVec3, DVec3)> =
         stretches.iter().map(|s| (s.start, s.end)).collect();
-    let line_segments: Vec<(DVec3, DVec3)> =
-        features.lines.iter().map(|l| (l.start, l.end)).collect();
     let segment_grid = SegmentGrid::new(&stretch_segments, radius);
-    let line_grid = SegmentGrid::new(&line_segments, radius);
     let r2 = radius * radius;
     // (region, i, j) → sample index; samples hold (point, owner before parts).
     let mut index: HashMap<(u32, i64, i64), u32> = HashMap::new();
