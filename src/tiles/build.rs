@@ -118,6 +118,7 @@ pub fn build_tile_graph(
         &corners,
         features.corners.len(),
         &stretches,
+        &geometry.bvh,
         radius,
         spacing,
     );
@@ -507,7 +508,19 @@ fn placement_variants(
                 Some(TileSource::LineStretch { start, .. }) => start,
                 _ => DVec3::ZERO,
             };
-            let offset = normal * normal.dot(origin - anchor);
+            // From a line, the plane's distance is defined only when the plane is
+            // parallel to the line; otherwise sliding along the line changes it.
+            let along_line = match na.source {
+                Some(TileSource::LineStretch { start, end, .. }) => {
+                    (end - start).normalize_or_zero()
+                }
+                _ => DVec3::ZERO,
+            };
+            let offset = if normal.dot(along_line).abs() < 1e-6 {
+                normal * normal.dot(origin - anchor)
+            } else {
+                DVec3::ZERO
+            };
             let frame = frame_of(na);
             let variants = line_variants(
                 frame.apply_vector(offset),

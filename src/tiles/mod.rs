@@ -12,6 +12,7 @@ pub mod graph;
 mod grid;
 pub mod json;
 mod profiles;
+mod rigid_area;
 mod sampling;
 mod stretches;
 

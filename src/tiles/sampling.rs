@@ -2,6 +2,7 @@
 //! region — the paper's area estimate "by counting non-empty voxels" (Sec. 4.1), on
 //! surface grids of spacing about r/8 instead of voxels.
 //!
+//! Rigid tiles' areas are exact (`rigid_area`); the grid decides the rest.
 //! A sample within r of a corner belongs to the nearest corner's rigid tile; else,
 //! within r of a line stretch, to the nearest stretch's 1-slippable tile; else to its
 //! region's 2-slippable part, and the parts are the grid-connected components. Each
@@ -149,6 +150,7 @@ pub fn sample_tiles(
     corners: &PointGrid,
     corner_count: usize,
     stretches: &[Stretch],
+    bvh: &crate::mesh::bvh::Bvh,
     radius: f64,
     spacing: f64,
 ) -> SurfaceTiles {
@@ -319,18 +321,30 @@ pub fn sample_tiles(
         }
     }
 
-    // Each sample carries an equal share of its region's exact area.
-    let mut region_samples = vec![0usize; features.regions.len()];
-    for &(r, _, _) in &cells {
-        region_samples[r as usize] += 1;
+    // Rigid tiles get their exact areas; in every region the other samples share
+    // what is left of the region's exact area, so the tiles still add up exactly.
+    let (corner_exact, corner_regions) =
+        super::rigid_area::rigid_areas(mesh, features, bvh, corners, radius);
+    let mut rigid_in_region = vec![0.0; features.regions.len()];
+    for pieces in &corner_regions {
+        for &(r, a) in pieces {
+            rigid_in_region[r as usize] += a;
+        }
+    }
+    let mut slippable_samples = vec![0usize; features.regions.len()];
+    for (k, &(r, _, _)) in cells.iter().enumerate() {
+        if !matches!(owners[k], Some(Owner::Corner(_))) {
+            slippable_samples[r as usize] += 1;
+        }
     }
     let share: Vec<f64> = features
         .regions
         .iter()
-        .zip(&region_samples)
-        .map(|(region, &count)| {
-            if count > 0 {
-                region.area / count as f64
+        .enumerate()
+        .map(|(r, region)| {
+            let left = (region.area - rigid_in_region[r]).max(0.0);
+            if slippable_samples[r] > 0 {
+                left / slippable_samples[r] as f64
             } else {
                 0.0
             }
@@ -338,7 +352,7 @@ pub fn sample_tiles(
         .collect();
 
     let mut tiles = SurfaceTiles {
-        corner_area: vec![0.0; corner_count],
+        corner_area: corner_exact,
         stretch_area: vec![0.0; stretches.len()],
         part_area: vec![0.0; parts.len()],
         corner_bounds: vec![None; corner_count],
@@ -361,7 +375,6 @@ pub fn sample_tiles(
         let area = share[cells[k].0 as usize];
         match owners[k] {
             Some(Owner::Corner(c)) => {
-                tiles.corner_area[c as usize] += area;
                 grow(&mut tiles.corner_bounds[c as usize], p);
             }
             Some(Owner::Stretch(s)) => {
