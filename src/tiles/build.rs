@@ -116,7 +116,6 @@ pub fn build_tile_graph(
         mesh,
         features,
         &corners,
-        features.corners.len(),
         &stretches,
         &geometry.bvh,
         radius,
