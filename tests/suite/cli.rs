@@ -167,3 +167,58 @@ fn inspect_reports_several_bodies() {
     assert_eq!(report["bodies"].as_array().map(Vec::len), Some(2));
     assert_eq!(report["corners"]["total"], 16);
 }
+
+#[test]
+fn analyze_writes_a_tile_graph_and_a_picture() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/window-wall.stl");
+    let json = dir.path().join("tiles.json");
+    let png = dir.path().join("tiles.png");
+    let out = tilekit(&[
+        "analyze",
+        &model.to_string_lossy(),
+        "-o",
+        &json.to_string_lossy(),
+        "--png",
+        &png.to_string_lossy(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let stdout = text(&out.stdout);
+    assert!(
+        stdout.contains("rigid tiles:        104 of 3 types"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("time:"), "{stdout}");
+    let graph = tilekit::tiles::json::read_tile_graph(&json).expect("analyze writes a valid graph");
+    assert_eq!(graph.nodes.len(), 104 + 104 + 14);
+    let bytes = std::fs::read(&png).unwrap();
+    assert_eq!(&bytes[1..4], b"PNG");
+}
+
+#[test]
+fn analyze_takes_an_absolute_or_relative_radius_and_refuses_a_bad_one() {
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/fence.stl");
+    let model = model.to_string_lossy();
+    // r = 6 mm: 2r exceeds the 10 mm post width, so middle-post junctions see the
+    // rail on the other side and split from the end posts' (tests/suite/symmetry.rs).
+    let out = tilekit(&["analyze", &model, "--radius", "6"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stdout).contains("r = 6.000 mm"),
+        "{}",
+        text(&out.stdout)
+    );
+    let out = tilekit(&["analyze", &model, "--radius-rel", "0.01"]);
+    assert!(
+        text(&out.stdout).contains("(1.00 % of the diagonal"),
+        "{}",
+        text(&out.stdout)
+    );
+    let out = tilekit(&["analyze", &model, "--radius=-2"]);
+    assert!(!out.status.success());
+    assert!(
+        text(&out.stderr).contains("radius r must be positive"),
+        "{}",
+        text(&out.stderr)
+    );
+}
