@@ -147,11 +147,25 @@ fn print_report(args: &AnalyzeArgs, a: &Analysis) {
         } else {
             listed.len().min(8)
         };
-        for (_, t) in &listed[..shown] {
-            println!(
-                "      {:<5} {:>5} tiles, {:>9.2} mm² each",
-                t.label, t.instances, t.area
-            );
+        for (k, t) in &listed[..shown] {
+            if t.kind == TileKind::TwoSlippable {
+                // Planar parts have no fixed size: their total area says more.
+                let total: f64 = g
+                    .nodes
+                    .iter()
+                    .filter(|n| n.tile_type as usize == *k)
+                    .map(|n| n.area)
+                    .sum();
+                println!(
+                    "      {:<5} {:>5} tiles, {:>9.2} mm² in all",
+                    t.label, t.instances, total
+                );
+            } else {
+                println!(
+                    "      {:<5} {:>5} tiles, {:>9.2} mm² each",
+                    t.label, t.instances, t.area
+                );
+            }
         }
         if shown < listed.len() {
             println!(
