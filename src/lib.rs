@@ -9,6 +9,7 @@ pub mod cli;
 pub mod config;
 pub mod csg;
 pub mod features;
+pub mod files;
 pub mod fixtures;
 pub mod mesh;
 pub mod render;

@@ -144,10 +144,11 @@ impl Bvh {
     }
 
     /// Call `visit(triangle)` for every triangle whose bounding box comes within
-    /// `radius` of `p` (a superset of the triangles within `radius`).
-    pub fn for_each_near(&self, p: DVec3, radius: f64, mut visit: impl FnMut(u32)) {
+    /// `radius` of `p` (a superset of the triangles within `radius`) until it returns
+    /// `false`; returns whether the walk was stopped.
+    fn walk_near(&self, p: DVec3, radius: f64, mut visit: impl FnMut(u32) -> bool) -> bool {
         if self.order.is_empty() {
-            return;
+            return false;
         }
         let r2 = radius * radius;
         let mut stack = vec![0u32];
@@ -158,13 +159,25 @@ impl Bvh {
             }
             if node.count > 0 {
                 for &t in &self.order[node.first as usize..(node.first + node.count) as usize] {
-                    visit(t);
+                    if !visit(t) {
+                        return true;
+                    }
                 }
             } else {
                 stack.push(node.first);
                 stack.push(node.first + 1);
             }
         }
+        false
+    }
+
+    /// Call `visit(triangle)` for every triangle whose bounding box comes within
+    /// `radius` of `p` (a superset of the triangles within `radius`).
+    pub fn for_each_near(&self, p: DVec3, radius: f64, mut visit: impl FnMut(u32)) {
+        self.walk_near(p, radius, |t| {
+            visit(t);
+            true
+        });
     }
 
     /// Triangles within `radius` of `p` (exact distance), with their closest points.
@@ -190,35 +203,11 @@ impl Bvh {
         mut accept: impl FnMut(u32) -> bool,
     ) -> bool {
         let r2 = radius * radius;
-        let mut found = false;
-        // A small explicit traversal so the search stops at the first hit.
-        if self.order.is_empty() {
-            return false;
-        }
-        let mut stack = vec![0u32];
-        while let Some(i) = stack.pop() {
-            let node = &self.nodes[i as usize];
-            if box_distance_squared(&node.bounds, p) > r2 {
-                continue;
-            }
-            if node.count > 0 {
-                for &t in &self.order[node.first as usize..(node.first + node.count) as usize] {
-                    let [a, b, c] = mesh.corners(t as usize);
-                    if closest_point_on_triangle(p, a, b, c).distance_squared(p) <= r2 && accept(t)
-                    {
-                        found = true;
-                        break;
-                    }
-                }
-                if found {
-                    break;
-                }
-            } else {
-                stack.push(node.first);
-                stack.push(node.first + 1);
-            }
-        }
-        found
+        self.walk_near(p, radius, |t| {
+            let [a, b, c] = mesh.corners(t as usize);
+            // Stop at the first triangle that is close enough and accepted.
+            !(closest_point_on_triangle(p, a, b, c).distance_squared(p) <= r2 && accept(t))
+        })
     }
 }
 

@@ -1,8 +1,6 @@
 //! An RGB8 image with PNG output, plus the few drawing helpers instruction sheets
 //! need (rectangles, pasting one picture into another).
 
-use std::fs;
-use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 use thiserror::Error;
@@ -144,28 +142,9 @@ impl Image {
     pub fn save_png(&self, path: impl AsRef<Path>) -> Result<(), RenderError> {
         let path = path.as_ref();
         let bytes = self.encode_png(path)?;
-        let io_err = |source| RenderError::Io {
+        crate::files::write_atomically(path, &bytes).map_err(|source| RenderError::Io {
             path: path.to_path_buf(),
             source,
-        };
-        let name = path
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "image.png".into());
-        let temp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
-        let result = (|| {
-            let file = fs::File::create(&temp)?;
-            let mut writer = BufWriter::new(file);
-            writer.write_all(&bytes)?;
-            writer
-                .into_inner()
-                .map_err(|e| e.into_error())?
-                .sync_all()?;
-            fs::rename(&temp, path)
-        })();
-        if result.is_err() {
-            let _ = fs::remove_file(&temp);
-        }
-        result.map_err(io_err)
+        })
     }
 }

@@ -22,7 +22,6 @@
 
 use std::collections::HashMap;
 use std::fmt;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use glam::{DMat3, DVec3};
@@ -1313,44 +1312,12 @@ pub fn write_tile_graph(path: impl AsRef<Path>, graph: &TileGraph) -> Result<(),
             error: Box::new(TileGraphError::Invalid { issues }),
         });
     }
-    write_atomically(path, to_json_string(graph).as_bytes()).map_err(|source| {
+    crate::files::write_atomically(path, to_json_string(graph).as_bytes()).map_err(|source| {
         TileGraphError::Write {
             path: path.to_path_buf(),
             source,
         }
     })
-}
-
-fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    use std::sync::atomic::{AtomicU64, Ordering};
-    static COUNTER: AtomicU64 = AtomicU64::new(0);
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "tile-graph".to_owned());
-    let temp = dir.join(format!(
-        ".{name}.{}.{}.tmp",
-        std::process::id(),
-        COUNTER.fetch_add(1, Ordering::Relaxed)
-    ));
-    let mut file = std::fs::OpenOptions::new()
-        .write(true)
-        .create_new(true)
-        .open(&temp)?;
-    let result = (|| {
-        file.write_all(bytes)?;
-        file.sync_all()?;
-        drop(file);
-        std::fs::rename(&temp, path)
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&temp);
-    }
-    result
 }
 
 /// Line layout of compact JSON text: a value goes on one line when it fits in

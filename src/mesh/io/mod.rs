@@ -6,7 +6,6 @@ pub mod obj;
 pub mod stl;
 pub mod threemf;
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use thiserror::Error;
@@ -261,45 +260,9 @@ fn check_writable(mesh: &Mesh) -> Result<(), WriteError> {
     Ok(())
 }
 
-/// Write `bytes` to a temporary file in the target's directory, flush it to disk and
-/// rename it over `path`; on any failure the temporary file is removed.
 fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
-    use std::sync::atomic::{AtomicU64, Ordering};
-    // Distinguishes concurrent writes from one process; the pid separates processes.
-    static COUNTER: AtomicU64 = AtomicU64::new(0);
-
-    let io_error = |source| WriteError::Io {
+    crate::files::write_atomically(path, bytes).map_err(|source| WriteError::Io {
         path: path.to_path_buf(),
         source,
-    };
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "mesh".to_owned());
-    let temp = dir.join(format!(
-        ".{name}.{}.{}.tmp",
-        std::process::id(),
-        COUNTER.fetch_add(1, Ordering::Relaxed)
-    ));
-    // Only a file we created ourselves may be removed on failure.
-    let mut file = std::fs::OpenOptions::new()
-        .write(true)
-        .create_new(true)
-        .open(&temp)
-        .map_err(io_error)?;
-    let result = (|| {
-        file.write_all(bytes)?;
-        file.sync_all()?;
-        drop(file);
-        std::fs::rename(&temp, path)
-    })();
-    if let Err(source) = result {
-        let _ = std::fs::remove_file(&temp);
-        return Err(io_error(source));
-    }
-    Ok(())
+    })
 }
