@@ -1,19 +1,18 @@
 //! A uniform grid over points (corners) for "which points lie near here" queries.
 
-use std::collections::HashMap;
-
 use glam::DVec3;
+use rustc_hash::FxHashMap;
 
 pub struct PointGrid {
     cell: f64,
-    cells: HashMap<[i64; 3], Vec<u32>>,
+    cells: FxHashMap<[i64; 3], Vec<u32>>,
     points: Vec<DVec3>,
 }
 
 impl PointGrid {
     pub fn new(points: Vec<DVec3>, cell: f64) -> PointGrid {
         let cell = cell.max(f64::MIN_POSITIVE);
-        let mut cells: HashMap<[i64; 3], Vec<u32>> = HashMap::new();
+        let mut cells: FxHashMap<[i64; 3], Vec<u32>> = FxHashMap::default();
         for (i, &p) in points.iter().enumerate() {
             cells
                 .entry(Self::key_of(p, cell))

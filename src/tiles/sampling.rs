@@ -10,7 +10,7 @@
 //! to the model's area exactly. Parts smaller than (r/2)² are slivers between nearby
 //! lines' offsets and join the tile they touch most.
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap as HashMap;
 
 use glam::DVec3;
 
@@ -96,7 +96,7 @@ impl SegmentGrid {
             let q = (p / cell).floor();
             [q.x as i64, q.y as i64, q.z as i64]
         };
-        let mut cells: HashMap<[i64; 3], Vec<u32>> = HashMap::new();
+        let mut cells: HashMap<[i64; 3], Vec<u32>> = HashMap::default();
         for (s, &(start, end)) in segments.iter().enumerate() {
             // Cells along the segment, padded by one cell (the query radius is ≤ cell).
             let steps = (start.distance(end) / cell).ceil().max(1.0) as usize;
@@ -158,7 +158,7 @@ pub fn sample_tiles(
     let segment_grid = SegmentGrid::new(&stretch_segments, radius);
     let r2 = radius * radius;
     // (region, i, j) → sample index; samples hold (point, owner before parts).
-    let mut index: HashMap<(u32, i64, i64), u32> = HashMap::new();
+    let mut index: HashMap<(u32, i64, i64), u32> = HashMap::default();
     let mut frames = Vec::with_capacity(features.regions.len());
     let mut points: Vec<DVec3> = Vec::new();
     let mut cells: Vec<(u32, i64, i64)> = Vec::new();
@@ -264,7 +264,7 @@ pub fn sample_tiles(
         }
     }
     // Components of the unowned samples, by union-find root.
-    let mut members: HashMap<u32, Vec<usize>> = HashMap::new();
+    let mut members: HashMap<u32, Vec<usize>> = HashMap::default();
     for (k, owner) in owners.iter().enumerate() {
         if owner.is_none() {
             members.entry(uf.find(k as u32)).or_default().push(k);
@@ -291,7 +291,7 @@ pub fn sample_tiles(
         }
     }
     for component in small {
-        let mut votes: HashMap<Owner, usize> = HashMap::new();
+        let mut votes: HashMap<Owner, usize> = HashMap::default();
         for &k in &component {
             let (r, i, j) = cells[k];
             for (di, dj) in [
@@ -390,20 +390,35 @@ pub fn sample_tiles(
     // Which corners and stretches come within 2r of each 2-slippable part: their
     // r-neighbourhoods overlap the part's.
     let reach = 2.0 * radius;
-    let wide_grid = SegmentGrid::new(&stretch_segments, reach);
+    let (part_points, part_of_point): (Vec<DVec3>, Vec<u32>) = points
+        .iter()
+        .zip(&owners)
+        .filter_map(|(&p, owner)| match owner {
+            Some(Owner::Part(q)) => Some((p, *q)),
+            _ => None,
+        })
+        .unzip();
+    // Query from the few elements into the many samples, not the other way round.
+    let samples = PointGrid::new(part_points, reach);
     let mut touching: Vec<(Owner, Owner)> = Vec::new();
-    for (k, &p) in points.iter().enumerate() {
-        let Some(part @ Owner::Part(_)) = owners[k] else {
-            continue;
-        };
-        corners.for_each_within(p, reach, |c, _| touching.push((Owner::Corner(c), part)));
-        for &s in wide_grid.candidates(p) {
-            let st = &stretches[s as usize];
-            if segment_distance_squared(p, st.start, st.end) <= reach * reach {
-                touching.push((Owner::Stretch(s), part));
-            }
-        }
+    for (c, corner) in features.corners.iter().enumerate() {
+        samples.for_each_within(corner.position, reach, |k, _| {
+            touching.push((
+                Owner::Corner(c as u32),
+                Owner::Part(part_of_point[k as usize]),
+            ));
+        });
     }
+    for (s, st) in stretches.iter().enumerate() {
+        samples.for_each_near_segment(st.start, st.end, reach, |k, _| {
+            touching.push((
+                Owner::Stretch(s as u32),
+                Owner::Part(part_of_point[k as usize]),
+            ));
+        });
+    }
+    touching.sort_unstable();
+    touching.dedup();
     tiles.touching = touching;
     tiles
 }
