@@ -543,11 +543,21 @@ fn placement_variants(
             let (sa, sb) = (stretch_of(a), stretch_of(b));
             let offset = lines_offset(sa.start, sa.direction, sb.start, sb.direction);
             let frame = frame_of(na);
-            line_variants(
+            let mut variants = line_variants(
                 frame.apply_vector(offset),
                 frame.apply_vector(sb.direction),
                 symmetries(na),
-            )
+            );
+            if na.tile_type == nb.tile_type {
+                // Same profile at both ends: the edge reads the same from b's side.
+                let back = frame_of(nb);
+                variants.extend(line_variants(
+                    back.apply_vector(-offset),
+                    back.apply_vector(sa.direction),
+                    symmetries(nb),
+                ));
+            }
+            variants
         }
         _ => vec![Placement::None],
     }

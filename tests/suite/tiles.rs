@@ -161,10 +161,12 @@ fn a_free_box_corner_tile_is_three_quarter_disks() {
 
 #[test]
 fn tile_counts_and_classes_are_invariant() {
+    use rand::SeedableRng;
     let rotation = DMat3::from_quat(DQuat::from_axis_angle(
         DVec3::new(0.3, -0.5, 0.8).normalize(),
         1.1,
     ));
+    let mut rng = rand::rngs::StdRng::seed_from_u64(5);
     for name in fixtures::NAMES {
         let (mesh, diagonal) = welded(name);
         let (base, base_symmetry) = tile_graph(&mesh, diagonal);
@@ -190,6 +192,7 @@ fn tile_counts_and_classes_are_invariant() {
                 remesh::flip_planar_diagonals(&mesh, 0.5f64.to_radians().cos()),
                 diagonal,
             ),
+            ("shuffling", remesh::shuffle(&mesh, &mut rng), diagonal),
         ];
         for (what, variant, d) in variants {
             let (g, s) = tile_graph(&variant, d);
@@ -203,48 +206,16 @@ fn tile_counts_and_classes_are_invariant() {
                 base_symmetry.class_sizes(),
                 "{name}: corner classes changed after {what}"
             );
-            // The castle's part adjacency is still sampled near 2r (docs/tiles.md,
-            // "Known limits"): 18 of its 6 922 edges can change under a rotation.
-            if *name != "castle" {
-                assert_eq!(
-                    g.edges.len(),
-                    base.edges.len(),
-                    "{name}: edge count changed after {what}"
-                );
+            // Known limit (docs/tiles.md): on the rotated castle, 18 of 6 922 corner–part
+            // edges are decided by area samples just inside 2r.
+            if *name == "castle" && what == "a rigid motion" {
+                continue;
             }
-        }
-    }
-}
-
-#[test]
-fn connection_classes_are_invariant() {
-    // Every fixture but the tower and the castle, where one edge in a few hundred can
-    // still change class (docs/tiles.md, "Known limits").
-    let rotation = DMat3::from_quat(DQuat::from_axis_angle(
-        DVec3::new(-0.2, 0.9, 0.4).normalize(),
-        2.3,
-    ));
-    for name in [
-        "fence",
-        "bridge",
-        "house",
-        "window-wall",
-        "window-wall-flawed",
-    ] {
-        let (mesh, diagonal) = welded(name);
-        let (base, _) = tile_graph(&mesh, diagonal);
-        for (what, variant) in [
-            (
-                "a rigid motion",
-                mesh.transformed(rotation, DVec3::new(-5.0, 2.0, 30.0)),
-            ),
-            ("centroid splits", remesh::split_at_centroids(&mesh)),
-            (
-                "diagonal flips",
-                remesh::flip_planar_diagonals(&mesh, 0.5f64.to_radians().cos()),
-            ),
-        ] {
-            let (g, _) = tile_graph(&variant, diagonal);
+            assert_eq!(
+                g.edges.len(),
+                base.edges.len(),
+                "{name}: edge count changed after {what}"
+            );
             assert_eq!(
                 g.connection_class_sizes(),
                 base.connection_class_sizes(),
