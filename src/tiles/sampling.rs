@@ -140,6 +140,45 @@ fn grow(bounds: &mut Option<BoundingBox>, p: DVec3) {
     });
 }
 
+/// A sample-grid frame that moves with the region: its origin at the region's area
+/// centroid and its first axis along the principal axis of the region's second
+/// moment of area. Grids built in it are the same, relative to the surface, however
+/// the model is placed or triangulated, so every decision taken on samples is too.
+/// (For a region whose moments are isotropic, e.g. a square, the axis falls back to a
+/// fixed world-based one.)
+fn region_frame(mesh: &Mesh, triangles: &[u32], n: DVec3) -> (DVec3, DVec3, DVec3) {
+    let (u0, v0) = plane_basis(n);
+    let (mut area, mut moment) = (0.0, DVec3::ZERO);
+    for &t in triangles {
+        let [a, b, c] = mesh.corners(t as usize);
+        let w = 0.5 * (b - a).cross(c - a).length();
+        area += w;
+        moment += (a + b + c) * (w / 3.0);
+    }
+    if area <= 0.0 {
+        return (n * 0.0, u0, v0);
+    }
+    let centroid = moment / area;
+    // ∫ x xᵀ dA over a triangle = A/12 · (Σ vₖvₖᵀ + (Σ vₖ)(Σ vₖ)ᵀ), in (u0, v0).
+    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+    for &t in triangles {
+        let [a, b, c] = mesh.corners(t as usize);
+        let w = 0.5 * (b - a).cross(c - a).length();
+        let q = [a, b, c].map(|p| ((p - centroid).dot(u0), (p - centroid).dot(v0)));
+        let (sx, sy) = (q[0].0 + q[1].0 + q[2].0, q[0].1 + q[1].1 + q[2].1);
+        sxx += w / 12.0 * (q.iter().map(|p| p.0 * p.0).sum::<f64>() + sx * sx);
+        sxy += w / 12.0 * (q.iter().map(|p| p.0 * p.1).sum::<f64>() + sx * sy);
+        syy += w / 12.0 * (q.iter().map(|p| p.1 * p.1).sum::<f64>() + sy * sy);
+    }
+    let spread = (sxx - syy).hypot(2.0 * sxy);
+    if spread <= 1e-9 * (sxx + syy) {
+        return (centroid, u0, v0);
+    }
+    let angle = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+    let u = u0 * angle.cos() + v0 * angle.sin();
+    (centroid, u, n.cross(u))
+}
+
 fn cross2(a: (f64, f64), b: (f64, f64), p: (f64, f64)) -> f64 {
     (b.0 - a.0) * (p.1 - a.1) - (b.1 - a.1) * (p.0 - a.0)
 }
@@ -164,12 +203,11 @@ pub fn sample_tiles(
     let mut cells: Vec<(u32, i64, i64)> = Vec::new();
     for (r, region) in features.regions.iter().enumerate() {
         let n = region.normal;
-        let (u, v) = if n == DVec3::ZERO {
-            (DVec3::X, DVec3::Y)
+        let (origin, u, v) = if n == DVec3::ZERO {
+            (DVec3::ZERO, DVec3::X, DVec3::Y)
         } else {
-            plane_basis(n)
+            region_frame(mesh, &region.triangles, n)
         };
-        let origin = n * region.offset;
         frames.push((origin, u, v));
         if n == DVec3::ZERO {
             continue;

@@ -206,11 +206,6 @@ fn tile_counts_and_classes_are_invariant() {
                 base_symmetry.class_sizes(),
                 "{name}: corner classes changed after {what}"
             );
-            // Known limit (docs/tiles.md): on the rotated castle, 18 of 6 922 corner–part
-            // edges are decided by area samples just inside 2r.
-            if *name == "castle" && what == "a rigid motion" {
-                continue;
-            }
             assert_eq!(
                 g.edges.len(),
                 base.edges.len(),
