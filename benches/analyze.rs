@@ -1,12 +1,20 @@
-//! Benchmark: symmetry (corner classes) and tiles (r-microtiles and the tile graph) on
-//! every bundled fixture at the default r. Run with `cargo bench --bench analyze`;
-//! figures go to docs/performance.md.
+//! Benchmark: symmetry (corner classes) and tiles (r-microtiles and the tile graph).
+//!
+//! 1. Every bundled fixture at its default r.
+//! 2. The house with 1×, 2×, 4× and 8× the windows (the building grows with the grid,
+//!    r fixed at the default house's 3.8 mm), to show how the cost grows.
+//!
+//! Each case runs in a child process of this benchmark so that its peak memory
+//! (`ru_maxrss`) is its own. Run with `cargo bench --bench analyze`; figures go to
+//! docs/performance.md.
 
 use std::path::Path;
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 use tilekit::features;
-use tilekit::mesh::{LoadOptions, io, model_from_mesh};
+use tilekit::fixtures::{HouseParams, WindowGrid};
+use tilekit::mesh::{LoadOptions, Mesh, io, model_from_mesh};
 use tilekit::symmetry::{self, SymmetryConfig};
 use tilekit::tiles::{self, TileConfig};
 
@@ -15,53 +23,120 @@ fn median(mut times: Vec<Duration>) -> Duration {
     times[times.len() / 2]
 }
 
+/// Peak resident memory of this process so far, MiB.
+fn peak_mib() -> f64 {
+    // SAFETY: getrusage only writes into the struct we pass.
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut usage) };
+    usage.ru_maxrss as f64 / 1024.0
+}
+
+/// House with `factor`× the default 4 × 3 windows per face.
+fn house(factor: usize) -> Mesh {
+    let (columns, floors) = match factor {
+        1 => (4, 3),
+        2 => (8, 3),
+        4 => (8, 6),
+        _ => (16, 6),
+    };
+    let defaults = HouseParams::default();
+    let params = HouseParams {
+        width: 35.0 * columns as f64,
+        height: 125.0 / 3.0 * floors as f64,
+        windows: WindowGrid {
+            columns,
+            floors,
+            ..defaults.windows
+        },
+        ..defaults
+    };
+    tilekit::fixtures::house(&params).expect("house parameters are valid")
+}
+
+/// One case, in this process: prints a table row.
+fn run_case(case: &str) {
+    let (label, mesh, radius) = if let Some(factor) = case.strip_prefix("house×") {
+        let factor: usize = factor.parse().expect("house factor");
+        (
+            format!("house, {}× windows", factor),
+            house(factor),
+            Some(3.8013),
+        )
+    } else {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("fixtures")
+            .join(format!("{case}.stl"));
+        (
+            case.to_owned(),
+            io::read_file(&path).expect("fixture file"),
+            None,
+        )
+    };
+    let model = model_from_mesh(mesh, &LoadOptions::default()).expect("valid solid");
+    let f = features::extract(&model.mesh, &model.tolerances);
+    let r = radius.unwrap_or(model.tolerances.radius);
+    let (mut sym_times, mut tile_times, mut last) = (Vec::new(), Vec::new(), None);
+    for _ in 0..3 {
+        let start = Instant::now();
+        let s = symmetry::analyze(
+            &model.mesh,
+            &f,
+            &model.tolerances,
+            &SymmetryConfig::with_radius(r),
+        )
+        .expect("symmetry");
+        sym_times.push(start.elapsed());
+        let start = Instant::now();
+        let t = tiles::build_tile_graph(
+            &model.mesh,
+            &f,
+            &s,
+            &model.tolerances,
+            &TileConfig::with_radius(r),
+        )
+        .expect("tiles");
+        tile_times.push(start.elapsed());
+        last = Some((s, t));
+    }
+    let Some((s, t)) = last else { return };
+    let (sym, til) = (
+        median(sym_times).as_secs_f64() * 1e3,
+        median(tile_times).as_secs_f64() * 1e3,
+    );
+    println!(
+        "| {label} | {} | {} | {} | {sym:.1} | {} | {til:.1} | {:.1} | {:.0} |",
+        f.corners.len(),
+        s.classes.len(),
+        s.stats.comparisons,
+        t.graph.nodes.len(),
+        sym + til,
+        peak_mib()
+    );
+}
+
 fn main() {
-    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures");
-    let runs = 3;
-    println!("| model | corners | classes | comparisons | symmetry (ms) | tiles | tiles (ms) |");
-    println!("|---|---:|---:|---:|---:|---:|---:|");
-    for name in tilekit::fixtures::NAMES {
-        let Ok(mesh) = io::read_file(&fixtures.join(format!("{name}.stl"))) else {
-            eprintln!("skipping {name}: fixture file missing");
-            continue;
-        };
-        let model = model_from_mesh(mesh, &LoadOptions::default()).expect("fixture is valid");
-        let f = features::extract(&model.mesh, &model.tolerances);
-        let r = model.tolerances.radius;
-        let mut symmetry_times = Vec::new();
-        let mut tile_times = Vec::new();
-        let mut result = None;
-        for _ in 0..runs {
-            let start = Instant::now();
-            let s = symmetry::analyze(
-                &model.mesh,
-                &f,
-                &model.tolerances,
-                &SymmetryConfig::with_radius(r),
-            )
-            .expect("symmetry");
-            symmetry_times.push(start.elapsed());
-            let start = Instant::now();
-            let t = tiles::build_tile_graph(
-                &model.mesh,
-                &f,
-                &s,
-                &model.tolerances,
-                &TileConfig::with_radius(r),
-            )
-            .expect("tiles");
-            tile_times.push(start.elapsed());
-            result = Some((s, t));
+    let args: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| !a.starts_with("--"))
+        .collect();
+    if let Some(case) = args.first() {
+        run_case(case);
+        return;
+    }
+    println!(
+        "| model | corners | classes | comparisons | symmetry (ms) | tiles | tiles (ms) | total (ms) | peak memory (MiB) |"
+    );
+    println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|");
+    let me = std::env::current_exe().expect("benchmark binary");
+    let cases = tilekit::fixtures::NAMES
+        .iter()
+        .map(|n| n.to_string())
+        .chain([1, 2, 4, 8].map(|k| format!("house×{k}")));
+    for case in cases {
+        let out = Command::new(&me).arg(&case).output().expect("run case");
+        print!("{}", String::from_utf8_lossy(&out.stdout));
+        if !out.status.success() {
+            eprintln!("{case} failed: {}", String::from_utf8_lossy(&out.stderr));
         }
-        let Some((s, t)) = result else { continue };
-        println!(
-            "| {name} | {} | {} | {} | {:.1} | {} | {:.1} |",
-            f.corners.len(),
-            s.classes.len(),
-            s.stats.comparisons,
-            median(symmetry_times).as_secs_f64() * 1e3,
-            t.graph.nodes.len(),
-            median(tile_times).as_secs_f64() * 1e3
-        );
     }
 }

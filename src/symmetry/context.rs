@@ -4,6 +4,7 @@
 //! verify candidate motions.
 
 use glam::DVec3;
+use rustc_hash::FxHashMap;
 
 use crate::features::Features;
 use crate::mesh::Mesh;
@@ -38,6 +39,15 @@ pub struct ContextGeometry<'a> {
     /// Triangles around each vertex: `vertex_triangles[vertex_start[v]..vertex_start[v+1]]`.
     vertex_start: Vec<u32>,
     vertex_triangles: Vec<u32>,
+    /// Feature lines by grid cell (each line in every cell it passes, padded by one),
+    /// so a context visits only the lines near it.
+    line_cell: f64,
+    line_cells: FxHashMap<[i64; 3], Vec<u32>>,
+}
+
+fn cell_of(p: DVec3, cell: f64) -> [i64; 3] {
+    let q = (p / cell).floor();
+    [q.x as i64, q.y as i64, q.z as i64]
 }
 
 impl<'a> ContextGeometry<'a> {
@@ -64,6 +74,33 @@ impl<'a> ContextGeometry<'a> {
                 fill[v as usize] += 1;
             }
         }
+        // Cells of 1/64 of the model's size: a context of 2r (4 % of the diagonal by
+        // default) then looks at a few hundred cells, each holding a few lines.
+        let line_cell = (mesh.bounding_box().map(|b| b.diagonal()).unwrap_or(1.0) / 64.0)
+            .max(f64::MIN_POSITIVE);
+        let mut line_cells: FxHashMap<[i64; 3], Vec<u32>> = FxHashMap::default();
+        for (index, line) in features.lines.iter().enumerate() {
+            let steps = (line.length / (0.5 * line_cell)).ceil().max(1.0) as usize;
+            let mut cells: Vec<[i64; 3]> = Vec::new();
+            for k in 0..=steps {
+                let c = cell_of(
+                    line.start + (line.end - line.start) * (k as f64 / steps as f64),
+                    line_cell,
+                );
+                for dx in -1..=1 {
+                    for dy in -1..=1 {
+                        for dz in -1..=1 {
+                            cells.push([c[0] + dx, c[1] + dy, c[2] + dz]);
+                        }
+                    }
+                }
+            }
+            cells.sort_unstable();
+            cells.dedup();
+            for c in cells {
+                line_cells.entry(c).or_default().push(index as u32);
+            }
+        }
         ContextGeometry {
             mesh,
             features,
@@ -71,6 +108,8 @@ impl<'a> ContextGeometry<'a> {
             triangle_normals,
             vertex_start,
             vertex_triangles,
+            line_cell,
+            line_cells,
         }
     }
 
@@ -136,7 +175,21 @@ impl<'a> ContextGeometry<'a> {
             normal: None,
         }));
 
-        for line in &self.features.lines {
+        let (lo, hi) = (
+            cell_of(center - DVec3::splat(radius), self.line_cell),
+            cell_of(center + DVec3::splat(radius), self.line_cell),
+        );
+        let mut near_lines: Vec<u32> = Vec::new();
+        for x in lo[0]..=hi[0] {
+            for y in lo[1]..=hi[1] {
+                for z in lo[2]..=hi[2] {
+                    near_lines.extend(self.line_cells.get(&[x, y, z]).into_iter().flatten());
+                }
+            }
+        }
+        near_lines.sort_unstable();
+        near_lines.dedup();
+        for line in near_lines.iter().map(|&l| &self.features.lines[l as usize]) {
             // The part of the segment start + s·direction inside the ball.
             let offset = line.start - center;
             let b = offset.dot(line.direction);

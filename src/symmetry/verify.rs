@@ -5,6 +5,7 @@ use glam::{DMat3, DVec3};
 
 use super::context::{ContextGeometry, CornerContext, Sample};
 use super::motion::{RigidMotion, frame};
+use crate::mesh::bvh::closest_point_on_triangle;
 
 /// Tolerances of exact matching, in model units.
 #[derive(Debug, Clone, Copy)]
@@ -116,19 +117,35 @@ pub fn samples_on_surface(
     motion: &RigidMotion,
     tol: &MatchTolerances,
 ) -> bool {
+    // Neighbouring samples usually land on the same triangle: try the last one that
+    // held a sample before searching the BVH, which matters on models whose large
+    // faces are cut into long triangles that a BVH cannot separate well.
+    let mut last: Option<u32> = None;
+    let eps2 = tol.epsilon * tol.epsilon;
     samples.iter().all(|s| {
         let q = motion.apply(s.point);
-        match s.normal {
-            None => geometry
-                .bvh
-                .any_within(geometry.mesh, q, tol.epsilon, |_| true),
-            Some(n) => {
-                let n = motion.apply_vector(n);
-                geometry.bvh.any_within(geometry.mesh, q, tol.epsilon, |t| {
-                    geometry.triangle_normals[t as usize].dot(n) >= tol.normal_cos
-                })
+        let normal = s.normal.map(|n| motion.apply_vector(n));
+        let accept = |t: u32| {
+            normal.is_none_or(|n| geometry.triangle_normals[t as usize].dot(n) >= tol.normal_cos)
+        };
+        if let Some(t) = last {
+            let [a, b, c] = geometry.mesh.corners(t as usize);
+            if accept(t) && closest_point_on_triangle(q, a, b, c).distance_squared(q) <= eps2 {
+                return true;
             }
         }
+        let mut found = None;
+        let hit = geometry.bvh.any_within(geometry.mesh, q, tol.epsilon, |t| {
+            let ok = accept(t);
+            if ok {
+                found = Some(t);
+            }
+            ok
+        });
+        if hit {
+            last = found;
+        }
+        hit
     })
 }
 
