@@ -186,6 +186,9 @@ fn print_report(args: &AnalyzeArgs, a: &Analysis) {
         .map(|(stage, s)| format!("{stage} {:.1} ms", s * 1e3))
         .collect();
     println!("  time:               {}", times.join(", "));
+    if let Some(mib) = peak_memory_mib() {
+        println!("  peak memory:        {mib:.0} MiB");
+    }
 }
 
 /// The model with every tile coloured by its type: rigid types in the palette's
@@ -232,4 +235,17 @@ pub fn tile_picture(
         )
         .with(SceneMesh::new(&a.model.mesh).surface(false));
     render::render(&scene, &Camera::three_quarter(), width, height)
+}
+
+/// Peak resident memory of this process so far, MiB (Linux and other Unixes).
+fn peak_memory_mib() -> Option<f64> {
+    #[cfg(unix)]
+    {
+        // SAFETY: getrusage only writes into the struct passed to it.
+        let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+        if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut usage) } == 0 {
+            return Some(usage.ru_maxrss as f64 / 1024.0);
+        }
+    }
+    None
 }
