@@ -126,18 +126,11 @@ pub fn analyze(
     let mut class_samples: Vec<Vec<Sample>> = Vec::new();
     let mut class_of_corner = vec![0u32; n];
     let mut pose_of_corner = vec![RigidMotion::IDENTITY; n];
-    let mut buckets: HashMap<Vec<i64>, Vec<u32>> = HashMap::new();
+    let mut buckets: signature::Buckets<Vec<i64>> = signature::Buckets::default();
     let angle_slack = tolerances.normal_angle_deg * 2.0;
     for c in 0..n {
         let keys = signature::keys(&contexts[c], nearby[c], angle_slack);
-        let mut candidates: Vec<u32> = keys
-            .iter()
-            .filter_map(|k| buckets.get(k))
-            .flatten()
-            .copied()
-            .collect();
-        candidates.sort_unstable();
-        candidates.dedup();
+        let candidates = buckets.candidates(&keys);
         let samples = geometry.samples(contexts[c].position, context_radius, spacing);
         stats.samples += samples.len();
         let mut joined = None;
@@ -174,14 +167,7 @@ pub fn analyze(
             }
         };
         class_of_corner[c] = class;
-        // File the class under every key of this corner, so later corners whose
-        // ambiguous bins differ from the representative's still find it.
-        for key in keys {
-            let list = buckets.entry(key).or_default();
-            if !list.contains(&class) {
-                list.push(class);
-            }
-        }
+        buckets.file(keys, class);
     }
     stats.buckets = buckets.len();
     stats.seconds = started.elapsed().as_secs_f64();

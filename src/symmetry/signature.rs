@@ -6,6 +6,9 @@
 //! A value that falls within its slack of a quantization boundary gets both bins,
 //! so two symmetric corners always share at least one key.
 
+use std::collections::HashMap;
+use std::hash::Hash;
+
 use glam::DVec3;
 
 use super::context::CornerContext;
@@ -78,6 +81,54 @@ pub fn keys(
         keys = next;
     }
     keys
+}
+
+/// Classes filed by hash key: a new element looks at the classes under any of its
+/// keys, and a class is filed under every key of every element that joined it, so an
+/// element whose ambiguous bins differ from the representative's still finds it.
+#[derive(Debug)]
+pub struct Buckets<K> {
+    classes: HashMap<K, Vec<u32>>,
+}
+
+impl<K: Hash + Eq> Default for Buckets<K> {
+    fn default() -> Self {
+        Buckets {
+            classes: HashMap::new(),
+        }
+    }
+}
+
+impl<K: Hash + Eq> Buckets<K> {
+    /// Classes filed under any of `keys`, ascending, each once.
+    pub fn candidates(&self, keys: &[K]) -> Vec<u32> {
+        let mut found: Vec<u32> = keys
+            .iter()
+            .filter_map(|k| self.classes.get(k))
+            .flatten()
+            .copied()
+            .collect();
+        found.sort_unstable();
+        found.dedup();
+        found
+    }
+
+    pub fn file(&mut self, keys: impl IntoIterator<Item = K>, class: u32) {
+        for key in keys {
+            let list = self.classes.entry(key).or_default();
+            if !list.contains(&class) {
+                list.push(class);
+            }
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.classes.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.classes.is_empty()
+    }
 }
 
 #[cfg(test)]

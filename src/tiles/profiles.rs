@@ -4,10 +4,9 @@
 //! midpoint shows the whole cross-section; stretches are matched like corners, with
 //! the line's two directions and two region normals as the local frame.
 
-use std::collections::HashMap;
-
 use super::stretches::Stretch;
 use crate::features::Features;
+use crate::symmetry::signature::Buckets;
 use crate::symmetry::verify::{self, MatchTolerances};
 use crate::symmetry::{ContextGeometry, CornerContext, RigidMotion, Sample};
 
@@ -53,7 +52,7 @@ pub fn classify(
     let mut rep_data: Vec<(CornerContext, Vec<Sample>)> = Vec::new();
     // Bucket by the dihedral angle between the two regions (1° bins, both bins near
     // a boundary), so only plausible pairs are verified.
-    let mut buckets: HashMap<i64, Vec<u32>> = HashMap::new();
+    let mut buckets: Buckets<i64> = Buckets::default();
     for (s, stretch) in stretches.iter().enumerate() {
         let context = stretch_context(stretch, geometry.features);
         let angle = match context.region_normals.as_slice() {
@@ -69,14 +68,7 @@ pub fn classify(
             keys.push(bin + 1);
         }
         let samples = geometry.samples(context.position, radius, spacing);
-        let mut candidates: Vec<u32> = keys
-            .iter()
-            .filter_map(|k| buckets.get(k))
-            .flatten()
-            .copied()
-            .collect();
-        candidates.sort_unstable();
-        candidates.dedup();
+        let candidates = buckets.candidates(&keys);
         let found = candidates.iter().find_map(|&k| {
             let (rep_context, rep_samples) = &rep_data[k as usize];
             verify::find_match(
@@ -103,12 +95,7 @@ pub fn classify(
         };
         profiles.type_of_stretch.push(k);
         profiles.pose_of_stretch.push(pose);
-        for key in keys {
-            let list = buckets.entry(key).or_default();
-            if !list.contains(&k) {
-                list.push(k);
-            }
-        }
+        buckets.file(keys, k);
     }
     profiles
 }
