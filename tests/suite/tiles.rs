@@ -2,7 +2,6 @@
 //! from the fixtures' geometry, the area partition, invariance under motion,
 //! scaling and re-triangulation, and the JSON round trip.
 
-use glam::{DMat3, DQuat, DVec3};
 use tilekit::config::Tolerances;
 use tilekit::features;
 use tilekit::fixtures;
@@ -162,18 +161,16 @@ fn a_free_box_corner_tile_is_three_quarter_disks() {
 #[test]
 fn tile_counts_and_classes_are_invariant() {
     use rand::SeedableRng;
-    let rotation = DMat3::from_quat(DQuat::from_axis_angle(
-        DVec3::new(0.3, -0.5, 0.8).normalize(),
-        1.1,
-    ));
     let mut rng = rand::rngs::StdRng::seed_from_u64(5);
     for name in fixtures::NAMES {
         let (mesh, diagonal) = welded(name);
         let (base, base_symmetry) = tile_graph(&mesh, diagonal);
+        // A random proper rotation and translation (seeded), a new one per fixture.
+        let (rotation, offset) = crate::features::random_motion(&mut rng);
         let variants: Vec<(&str, Mesh, f64)> = vec![
             (
                 "a rigid motion",
-                mesh.transformed(rotation, DVec3::new(13.0, -40.0, 7.0)),
+                mesh.transformed(rotation, offset),
                 diagonal,
             ),
             ("scaling by 3.7", mesh.scaled(3.7), diagonal * 3.7),
