@@ -10,13 +10,11 @@
 
 use std::path::Path;
 use std::process::Command;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use tilekit::features;
 use tilekit::fixtures::{HouseParams, WindowGrid};
 use tilekit::mesh::{LoadOptions, Mesh, io, model_from_mesh};
-use tilekit::symmetry::{self, SymmetryConfig};
-use tilekit::tiles::{self, TileConfig};
+use tilekit::pipeline;
 
 fn median(mut times: Vec<Duration>) -> Duration {
     times.sort();
@@ -73,32 +71,31 @@ fn run_case(case: &str) {
         )
     };
     let model = model_from_mesh(mesh, &LoadOptions::default()).expect("valid solid");
-    let f = features::extract(&model.mesh, &model.tolerances);
     let r = radius.unwrap_or(model.tolerances.radius);
     let (mut sym_times, mut tile_times, mut last) = (Vec::new(), Vec::new(), None);
     for _ in 0..3 {
-        let start = Instant::now();
-        let s = symmetry::analyze(
-            &model.mesh,
-            &f,
-            &model.tolerances,
-            &SymmetryConfig::with_radius(r),
-        )
-        .expect("symmetry");
-        sym_times.push(start.elapsed());
-        let start = Instant::now();
-        let t = tiles::build_tile_graph(
-            &model.mesh,
-            &f,
-            &s,
-            &model.tolerances,
-            &TileConfig::with_radius(r),
-        )
-        .expect("tiles");
-        tile_times.push(start.elapsed());
-        last = Some((s, t));
+        let analysis = pipeline::analyze(&model, r).expect("pipeline");
+        let time_of = |stage: &str| {
+            let seconds = analysis
+                .times
+                .iter()
+                .find(|(s, _)| *s == stage)
+                .map_or(0.0, |t| t.1);
+            Duration::from_secs_f64(seconds)
+        };
+        sym_times.push(time_of("symmetry"));
+        tile_times.push(time_of("tiles"));
+        last = Some(analysis);
     }
-    let Some((s, t)) = last else { return };
+    let Some(pipeline::Analysis {
+        features: f,
+        symmetry: s,
+        tiling: t,
+        ..
+    }) = last
+    else {
+        return;
+    };
     let (sym, til) = (
         median(sym_times).as_secs_f64() * 1e3,
         median(tile_times).as_secs_f64() * 1e3,

@@ -8,7 +8,7 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use tilekit::features;
-use tilekit::mesh::{LoadOptions, io, model_from_mesh, remesh};
+use tilekit::mesh::{LoadOptions, Model, io, model_from_mesh, remesh};
 
 /// Median wall time of `runs` calls.
 fn median_time(runs: usize, mut f: impl FnMut()) -> Duration {
@@ -25,6 +25,20 @@ fn median_time(runs: usize, mut f: impl FnMut()) -> Duration {
 
 fn ms(d: Duration) -> f64 {
     d.as_secs_f64() * 1e3
+}
+
+/// Time feature extraction on a loaded model and print its table row.
+fn print_row(label: &str, load: Duration, model: &Model, runs: usize) {
+    let feature = median_time(runs, || {
+        features::extract(&model.mesh, &model.tolerances);
+    });
+    let n = model.mesh.triangles.len();
+    println!(
+        "| {label} | {n} | {:.2} | {:.2} | {:.1} |",
+        ms(load),
+        ms(feature),
+        ms(feature) * 1e6 / n as f64
+    );
 }
 
 fn main() {
@@ -49,16 +63,7 @@ fn main() {
         let mesh = io::read_bytes(&bytes, io::FileFormat::Stl).expect("fixture reads");
         let model =
             model_from_mesh(mesh.clone(), &LoadOptions::default()).expect("fixture is valid");
-        let feature = median_time(runs, || {
-            features::extract(&model.mesh, &model.tolerances);
-        });
-        let n = model.mesh.triangles.len();
-        println!(
-            "| {name} | {n} | {:.2} | {:.2} | {:.1} |",
-            ms(load),
-            ms(feature),
-            ms(feature) * 1e6 / n as f64
-        );
+        print_row(name, load, &model, runs);
         if *name == "castle" {
             castle = Some(model.mesh.clone());
         }
@@ -89,15 +94,6 @@ fn main() {
         });
         let model = model_from_mesh(dense.clone(), &LoadOptions::default())
             .expect("refined castle is valid");
-        let feature = median_time(3, || {
-            features::extract(&model.mesh, &model.tolerances);
-        });
-        let n = model.mesh.triangles.len();
-        println!(
-            "| {label} | {n} | {:.2} | {:.2} | {:.1} |",
-            ms(load),
-            ms(feature),
-            ms(feature) * 1e6 / n as f64
-        );
+        print_row(&label, load, &model, 3);
     }
 }

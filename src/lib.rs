@@ -12,6 +12,7 @@ pub mod features;
 pub mod files;
 pub mod fixtures;
 pub mod mesh;
+pub mod pipeline;
 pub mod render;
 pub mod symmetry;
 pub mod tiles;

@@ -8,11 +8,12 @@ use std::time::Instant;
 use clap::Args;
 
 use super::{CliError, LoadArgs};
-use crate::features::{self, Features};
+use crate::features::Features;
 use crate::mesh::{self, Model, remesh};
+use crate::pipeline;
 use crate::render::{self, Camera, Scene, SceneMesh, palette};
-use crate::symmetry::{self, SymmetryConfig};
-use crate::tiles::{self, TileConfig, TileKind, Tiling};
+use crate::symmetry::Symmetry;
+use crate::tiles::{self, TileKind, Tiling};
 
 #[derive(Debug, Args)]
 pub struct AnalyzeArgs {
@@ -37,13 +38,13 @@ pub struct AnalyzeArgs {
     pub verbose: bool,
 }
 
-/// Everything `analyze` computes, for callers that go on (simplify, kit).
+/// The loaded model and everything the pipeline computed from it.
 pub struct Analysis {
     pub model: Model,
     pub features: Features,
-    pub symmetry: symmetry::Symmetry,
+    pub symmetry: Symmetry,
     pub tiling: Tiling,
-    /// (stage, seconds)
+    /// (stage, seconds), load first.
     pub times: Vec<(&'static str, f64)>,
 }
 
@@ -54,37 +55,23 @@ pub fn analyze(args: &AnalyzeArgs) -> Result<Analysis, CliError> {
             path: args.model.clone(),
             source,
         })?;
-    let mut times = vec![("load", started.elapsed().as_secs_f64())];
+    let load_time = started.elapsed().as_secs_f64();
     let radius = match (args.radius, args.radius_rel) {
         (Some(mm), _) => mm,
         (None, Some(rel)) => rel * model.tolerances.diagonal,
         (None, None) => model.tolerances.radius,
     };
-    let started = Instant::now();
-    let features = features::extract(&model.mesh, &model.tolerances);
-    times.push(("features", started.elapsed().as_secs_f64()));
-    let started = Instant::now();
-    let symmetry = symmetry::analyze(
-        &model.mesh,
-        &features,
-        &model.tolerances,
-        &SymmetryConfig::with_radius(radius),
-    )
-    .map_err(CliError::Symmetry)?;
-    times.push(("symmetry", started.elapsed().as_secs_f64()));
-    let started = Instant::now();
-    let mut tiling = tiles::build_tile_graph(
-        &model.mesh,
-        &features,
-        &symmetry,
-        &model.tolerances,
-        &TileConfig::with_radius(radius),
-    )
-    .map_err(CliError::Tiles)?;
+    let pipeline::Analysis {
+        features,
+        symmetry,
+        mut tiling,
+        times: stage_times,
+    } = pipeline::analyze(&model, radius).map_err(CliError::Pipeline)?;
     if let Some(m) = tiling.graph.model.as_mut() {
         m.file = Some(args.model.display().to_string());
     }
-    times.push(("tiles", started.elapsed().as_secs_f64()));
+    let mut times = vec![("load", load_time)];
+    times.extend(stage_times);
     Ok(Analysis {
         model,
         features,

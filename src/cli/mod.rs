@@ -81,10 +81,8 @@ pub enum CliError {
         #[source]
         source: crate::fixtures::FixtureError,
     },
-    #[error("symmetry analysis failed")]
-    Symmetry(#[source] crate::symmetry::SymmetryError),
-    #[error("cutting the surface into tiles failed")]
-    Tiles(#[source] crate::tiles::TileError),
+    #[error(transparent)]
+    Pipeline(crate::pipeline::PipelineError),
     #[error("tile graph")]
     TileGraph(#[source] crate::tiles::json::TileGraphError),
     #[error("cannot draw the picture")]

@@ -106,6 +106,16 @@ impl ClassBuilder {
     }
 }
 
+/// A self-symmetry group, or the trivial one when none was recorded (planar types).
+fn or_identity(symmetries: &[RigidMotion]) -> &[RigidMotion] {
+    const TRIVIAL: &[RigidMotion] = &[RigidMotion::IDENTITY];
+    if symmetries.is_empty() {
+        TRIVIAL
+    } else {
+        symmetries
+    }
+}
+
 /// All descriptions of the relative pose `relative` (b's representative seen from
 /// a's) under the self-symmetries of both types; when both ends have the same type
 /// the edge can also be read from b's side.
@@ -115,17 +125,7 @@ pub fn pose_variants(
     symmetries_b: &[RigidMotion],
     same_type: bool,
 ) -> Vec<Placement> {
-    let identity = [RigidMotion::IDENTITY];
-    let sa = if symmetries_a.is_empty() {
-        &identity[..]
-    } else {
-        symmetries_a
-    };
-    let sb = if symmetries_b.is_empty() {
-        &identity[..]
-    } else {
-        symmetries_b
-    };
+    let (sa, sb) = (or_identity(symmetries_a), or_identity(symmetries_b));
     let mut out = Vec::with_capacity(sa.len() * sb.len() * 2);
     let mut readings = vec![*relative];
     if same_type {
@@ -149,12 +149,7 @@ pub fn line_variants(
     direction: DVec3,
     symmetries_a: &[RigidMotion],
 ) -> Vec<Placement> {
-    let identity = [RigidMotion::IDENTITY];
-    let sa = if symmetries_a.is_empty() {
-        &identity[..]
-    } else {
-        symmetries_a
-    };
+    let sa = or_identity(symmetries_a);
     let mut out = Vec::new();
     for s in sa {
         let inverse = s.inverse();

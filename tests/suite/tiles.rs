@@ -3,35 +3,18 @@
 //! scaling and re-triangulation, and the JSON round trip.
 
 use tilekit::config::Tolerances;
-use tilekit::features;
 use tilekit::fixtures;
 use tilekit::mesh::{LoadOptions, Mesh, model_from_mesh, remesh};
-use tilekit::symmetry::{self, SymmetryConfig};
-use tilekit::tiles::{self, TileConfig, TileGraph, TileKind};
+use tilekit::symmetry;
+use tilekit::tiles::{self, TileGraph, TileKind};
 
 /// The tile graph of a mesh, with tolerances (and so r) fixed from `diagonal`, so
 /// that a rotated copy, whose axis-aligned box differs, gets the same r.
 fn tile_graph(mesh: &Mesh, diagonal: f64) -> (TileGraph, symmetry::Symmetry) {
     let mut model = model_from_mesh(mesh.clone(), &LoadOptions::default()).expect("valid solid");
     model.tolerances = Tolerances::for_diagonal(diagonal, &Default::default());
-    let f = features::extract(&model.mesh, &model.tolerances);
-    let r = model.tolerances.radius;
-    let s = symmetry::analyze(
-        &model.mesh,
-        &f,
-        &model.tolerances,
-        &SymmetryConfig::with_radius(r),
-    )
-    .unwrap();
-    let t = tiles::build_tile_graph(
-        &model.mesh,
-        &f,
-        &s,
-        &model.tolerances,
-        &TileConfig::with_radius(r),
-    )
-    .unwrap();
-    (t.graph, s)
+    let analysis = tilekit::pipeline::analyze(&model, model.tolerances.radius).unwrap();
+    (analysis.tiling.graph, analysis.symmetry)
 }
 
 fn welded(name: &str) -> (Mesh, f64) {
