@@ -8,9 +8,11 @@
 pub mod cli;
 pub mod config;
 pub mod csg;
+pub mod cuts;
 pub mod features;
 pub mod files;
 pub mod fixtures;
+pub mod grammar;
 pub mod mesh;
 pub mod pipeline;
 pub mod render;

@@ -4,6 +4,7 @@ mod analyze;
 mod fixture;
 mod inspect;
 mod render;
+mod simplify;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -28,6 +29,10 @@ pub enum Command {
     /// Find the model's r-symmetric corners and cut its surface into r-microtiles:
     /// report the tiles, their types and the tile graph (paper Sec. 3).
     Analyze(analyze::AnalyzeArgs),
+    /// Simplify a tile graph into a few block types that keep the model's
+    /// variability: global cuts, joint edge collapses, tile replacement and a search
+    /// over the paper's cost (Sec. 4).
+    Simplify(simplify::SimplifyArgs),
     /// Draw a model to a PNG picture, optionally with its planar regions coloured.
     Render(render::RenderArgs),
     /// Build one of the bundled test models as a closed solid and write it to a file.
@@ -85,6 +90,10 @@ pub enum CliError {
     Pipeline(crate::pipeline::PipelineError),
     #[error("tile graph")]
     TileGraph(#[source] crate::tiles::json::TileGraphError),
+    #[error("grammar simplification failed")]
+    Grammar(#[source] crate::grammar::GrammarError),
+    #[error("grammar file")]
+    GrammarFile(#[source] crate::grammar::json::GrammarFileError),
     #[error("cannot draw the picture")]
     Render(#[source] crate::render::RenderError),
     #[error("{0}")]
@@ -127,5 +136,6 @@ pub fn run(cli: Cli) -> Result<ExitCode, CliError> {
         Command::Fixture(args) => fixture::run(args),
         Command::Analyze(args) => analyze::run(args),
         Command::Render(args) => render::run(args),
+        Command::Simplify(args) => simplify::run(args),
     }
 }

@@ -345,6 +345,7 @@ fn tile_types(
             label: format!("R{k}"),
             area: surface.corner_area[class.representative as usize],
             instances: class.members.len(),
+            self_symmetries: class.self_symmetries.clone(),
         });
     }
     for (k, &rep) in profiles.representatives.iter().enumerate() {
@@ -357,6 +358,7 @@ fn tile_types(
                 .iter()
                 .filter(|&&t| t == k as u32)
                 .count(),
+            self_symmetries: Vec::new(),
         });
     }
     if layout.has_plane {
@@ -365,6 +367,7 @@ fn tile_types(
             label: "P".to_owned(),
             area: surface.part_area.first().copied().unwrap_or(0.0),
             instances: surface.parts.len(),
+            self_symmetries: Vec::new(),
         });
     }
     types

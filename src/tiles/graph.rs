@@ -38,6 +38,11 @@ pub struct TileType {
     pub area: f64,
     /// Number of tiles of this type.
     pub instances: usize,
+    /// Rigid types from a mesh: the rotations about the representative's corner that
+    /// map its context onto itself, identity first (poses are defined up to these).
+    /// Empty for slippable and abstract types.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub self_symmetries: Vec<RigidMotion>,
 }
 
 /// Where a tile comes from in the model (absent for abstract grammars).

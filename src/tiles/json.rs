@@ -323,6 +323,10 @@ pub struct TypeFile {
     /// Number of nodes of this type; checked when given.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub instances: Option<usize>,
+    /// Rigid types from a mesh: rotations about the representative's corner that map
+    /// its context onto itself, identity first.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub self_symmetries: Vec<PoseFile>,
 }
 
 fn rigid() -> TileKind {
@@ -557,6 +561,7 @@ impl TileGraphFile {
                         label: Some(t.label.clone()),
                         area: Some(t.area),
                         instances: Some(t.instances),
+                        self_symmetries: t.self_symmetries.iter().map(pose_to_file).collect(),
                     })
                 })
                 .collect(),
@@ -668,6 +673,7 @@ impl TileGraphFile {
                         label: label.clone(),
                         area: 0.0,
                         instances: 0,
+                        self_symmetries: Vec::new(),
                     },
                     None,
                     None,
@@ -678,6 +684,7 @@ impl TileGraphFile {
                         label: t.label.clone().unwrap_or_else(|| format!("T{i}")),
                         area: 0.0,
                         instances: 0,
+                        self_symmetries: t.self_symmetries.iter().map(pose_from_file).collect(),
                     },
                     t.area,
                     t.instances,
@@ -957,6 +964,9 @@ pub fn graph_issues(graph: &TileGraph) -> Vec<GraphIssue> {
     let mut instances = vec![0usize; n_types];
     for (i, t) in graph.types.iter().enumerate() {
         check_number(Subject::Type(i as u32), "area", t.area, &mut push);
+        for m in &t.self_symmetries {
+            check_motion(Subject::Type(i as u32), "self_symmetries", m, &mut push);
+        }
     }
     for (i, n) in graph.nodes.iter().enumerate() {
         let subject = Subject::Node(i as u32);

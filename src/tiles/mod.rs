@@ -9,7 +9,7 @@
 mod build;
 mod connections;
 pub mod graph;
-mod grid;
+pub mod grid;
 pub mod json;
 mod profiles;
 mod rigid_area;

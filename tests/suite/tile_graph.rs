@@ -47,18 +47,27 @@ fn sample_graph() -> TileGraph {
             label: "R0".into(),
             area: 12.345678901234567,
             instances: 2,
+            self_symmetries: vec![
+                RigidMotion::IDENTITY,
+                RigidMotion {
+                    rotation: DMat3::from_rotation_z(std::f64::consts::PI),
+                    translation: DVec3::new(2.0, 0.0, 0.0),
+                },
+            ],
         },
         TileType {
             kind: TileKind::OneSlippable,
             label: "L0".into(),
             area: 30.1,
             instances: 1,
+            self_symmetries: Vec::new(),
         },
         TileType {
             kind: TileKind::TwoSlippable,
             label: "P \"quoted\" ü".into(),
             area: 1.0 / 3.0,
             instances: 1,
+            self_symmetries: Vec::new(),
         },
     ];
     let p0 = DVec3::new(0.1, 0.2, 0.3);

@@ -1,0 +1,611 @@
+//! Stage 6, grammar simplification (paper Sec. 4; DESIGN.md "Cost", "Operations",
+//! "Search"): from the detailed r-microtile graph to a few easy-to-build block types
+//! that keep the model's shape variability.
+//!
+//! A state of the search is the set of collapsed connection classes (Sec. 4.3: for a
+//! fixed set the result does not depend on the order). Evaluating a state merges the
+//! tiles joined by those classes ([`partition`]), types the merged nodes canonically,
+//! applies tile replacement when it is on ([`replace`]), and computes the four cost
+//! terms ([`cost`]) and the alive global cut pairs. Collapsing never moves geometry: a
+//! merged node is exactly the union of its member tiles.
+
+pub mod cost;
+pub mod json;
+pub mod partition;
+pub mod replace;
+mod search;
+
+use std::collections::HashMap;
+use std::sync::Mutex;
+
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+pub use cost::{CostConfig, CostTerms};
+pub use replace::{ApproxTolerances, BoxMatcher, Deviation, ShapeMatcher, SurfaceMatcher};
+pub use search::{SearchKind, SearchReport};
+
+use crate::cuts::GlobalCuts;
+use crate::mesh::BoundingBox;
+use crate::tiles::{TileGraph, TileKind};
+use partition::{GraphShapes, Partition, ShapeRegistry};
+
+/// Which operations the search may use (Sec. 4.2, 4.4).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Operations {
+    /// Tile replacement with approximate matching (Sec. 4.2.2).
+    pub replace: bool,
+    /// Unsafe: merge neighbouring tiles of the same type (classes joining a type to
+    /// itself), which can remove the size variations of grid-like patterns.
+    pub merge_same_type: bool,
+    /// Unsafe: collapse classes whose own edges form a cycle (e.g. a tower's ring),
+    /// which fixes the size of the cycle.
+    pub collapse_cycles: bool,
+    /// Unsafe: collapse classes joining rigid tiles to 1-slippable stretches, which
+    /// fixes the stretch's length.
+    pub collapse_lines: bool,
+}
+
+impl Default for Operations {
+    fn default() -> Self {
+        Operations {
+            replace: true,
+            merge_same_type: false,
+            collapse_cycles: false,
+            collapse_lines: false,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GrammarConfig {
+    pub cost: CostConfig,
+    pub operations: Operations,
+    pub search: SearchKind,
+    pub seed: u64,
+    /// How many distinct best solutions to keep.
+    pub keep: usize,
+    /// Random search: number of series (default N_C, the number of rigid types).
+    pub series: Option<usize>,
+}
+
+impl Default for GrammarConfig {
+    fn default() -> Self {
+        GrammarConfig {
+            cost: CostConfig::default(),
+            operations: Operations::default(),
+            search: SearchKind::Anneal,
+            seed: 1,
+            keep: 5,
+            series: None,
+        }
+    }
+}
+
+#[derive(Debug, Error)]
+pub enum GrammarError {
+    #[error("the tile graph has no nodes")]
+    EmptyGraph,
+    #[error(
+        "the global cuts were computed for a graph with {cuts} edges, but this graph has {graph}"
+    )]
+    CutsMismatch { cuts: usize, graph: usize },
+}
+
+/// Counts and costs of one decomposition (a Table-1 row half).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    pub rigid_pieces: usize,
+    pub rigid_types: usize,
+    pub slippable_pieces: usize,
+    pub slippable_types: usize,
+    pub cost: CostTerms,
+    /// Alive cut pairs (all, then the non-redundant ones counted as n_cuts).
+    pub alive_pairs: usize,
+    pub n_cuts: usize,
+}
+
+/// A merged node of the simplified graph.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Piece {
+    /// Tile-graph nodes it is made of, ascending.
+    pub members: Vec<u32>,
+    /// Index into [`Simplified::types`].
+    pub piece_type: u32,
+    pub area: f64,
+    pub bounds: BoundingBox,
+}
+
+/// A type of the simplified graph.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PieceType {
+    pub kind: TileKind,
+    pub label: String,
+    pub instances: usize,
+    /// Area of one instance (the representative's), mm².
+    pub area: f64,
+    /// Members of the representative instance (tile-graph nodes).
+    pub representative: Vec<u32>,
+    /// Shapes that tile replacement made instances of this type, with the deviation
+    /// each introduced (empty without replacement).
+    pub replaced: Vec<Replacement>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Replacement {
+    /// Members of one replaced instance.
+    pub example: Vec<u32>,
+    pub instances: usize,
+    pub deviation: Deviation,
+}
+
+/// A fully evaluated state.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Simplified {
+    /// The collapsed connection classes, ascending.
+    pub collapsed_classes: Vec<u32>,
+    pub summary: Summary,
+    pub pieces: Vec<Piece>,
+    pub types: Vec<PieceType>,
+    /// Alive cut pairs (indices into the cuts' pairs) and the non-redundant ones.
+    pub alive_pairs: Vec<u32>,
+    pub counted_pairs: Vec<u32>,
+    /// Largest deviation tile replacement introduced.
+    pub deviation: Deviation,
+}
+
+/// The result of `simplify`: the initial and the best decompositions, a few
+/// alternatives, and what the search did.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Grammar {
+    pub config: GrammarConfig,
+    pub initial: Simplified,
+    pub best: Simplified,
+    /// Other good, distinct solutions: (collapsed classes, cost).
+    pub alternatives: Vec<(Vec<u32>, CostTerms)>,
+    pub search: SearchReport,
+}
+
+/// Everything fixed about one simplification problem.
+pub struct Simplifier<'a> {
+    pub graph: &'a TileGraph,
+    pub cuts: &'a GlobalCuts,
+    pub config: GrammarConfig,
+    matcher: Option<&'a dyn ShapeMatcher>,
+    shapes: GraphShapes<'a>,
+    registry: Mutex<ShapeRegistry>,
+    approx: Mutex<HashMap<(u32, u32), Option<Deviation>>>,
+    /// Edges of every class.
+    class_edges: Vec<Vec<u32>>,
+    /// Planes every class kills (sorted).
+    class_kills: Vec<Vec<u32>>,
+    /// Classes the search may collapse, largest first.
+    eligible: Vec<u32>,
+    initial_rigid_types: usize,
+    total_area: f64,
+    box_thickness: f64,
+}
+
+/// What a state costs, without the full decomposition.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Score {
+    pub cost: CostTerms,
+    pub n_cuts: usize,
+}
+
+impl<'a> Simplifier<'a> {
+    pub fn new(
+        graph: &'a TileGraph,
+        cuts: &'a GlobalCuts,
+        matcher: Option<&'a dyn ShapeMatcher>,
+        config: GrammarConfig,
+    ) -> Result<Simplifier<'a>, GrammarError> {
+        if graph.nodes.is_empty() {
+            return Err(GrammarError::EmptyGraph);
+        }
+        if let Some(e) = cuts
+            .planes
+            .iter()
+            .flat_map(|p| &p.crossing_edges)
+            .find(|&&e| e as usize >= graph.edges.len())
+        {
+            return Err(GrammarError::CutsMismatch {
+                cuts: *e as usize + 1,
+                graph: graph.edges.len(),
+            });
+        }
+        let classes = graph.connection_classes.len();
+        let mut class_edges = vec![Vec::new(); classes];
+        for (k, e) in graph.edges.iter().enumerate() {
+            class_edges[e.class as usize].push(k as u32);
+        }
+        let mut class_kills = vec![Vec::new(); classes];
+        for (p, plane) in cuts.planes.iter().enumerate() {
+            for &e in &plane.crossing_edges {
+                class_kills[graph.edges[e as usize].class as usize].push(p as u32);
+            }
+        }
+        for kills in &mut class_kills {
+            kills.sort_unstable();
+            kills.dedup();
+        }
+        let ops = config.operations;
+        let kind = |t: u32| graph.types[t as usize].kind;
+        let mut eligible: Vec<u32> = (0..classes as u32)
+            .filter(|&c| {
+                let class = &graph.connection_classes[c as usize];
+                let kinds = [kind(class.type_a), kind(class.type_b)];
+                let allowed_kinds = kinds.iter().all(|&k| k == TileKind::Rigid)
+                    || (ops.collapse_lines
+                        && kinds.contains(&TileKind::Rigid)
+                        && kinds.contains(&TileKind::OneSlippable));
+                allowed_kinds
+                    && (ops.merge_same_type || class.type_a != class.type_b)
+                    && (ops.collapse_cycles || !has_cycle(graph, &class_edges[c as usize]))
+                    && !class_edges[c as usize].is_empty()
+            })
+            .collect();
+        eligible.sort_by_key(|&c| (std::cmp::Reverse(class_edges[c as usize].len()), c));
+        let initial_rigid_types = graph.count_types(TileKind::Rigid);
+        let total_area = match &graph.model {
+            Some(m) if m.area > 0.0 => m.area,
+            _ => graph.total_area(),
+        };
+        let box_thickness = match &graph.model {
+            Some(m) => m.radius / 4.0,
+            None => {
+                let all = graph
+                    .nodes
+                    .iter()
+                    .fold(graph.nodes[0].bounds, |b, n| BoundingBox {
+                        min: b.min.min(n.bounds.min),
+                        max: b.max.max(n.bounds.max),
+                    });
+                (all.diagonal() * 1e-3).max(1e-9)
+            }
+        };
+        Ok(Simplifier {
+            graph,
+            cuts,
+            config,
+            matcher,
+            shapes: GraphShapes::new(graph),
+            registry: Mutex::new(ShapeRegistry::new(graph)),
+            approx: Mutex::new(HashMap::new()),
+            class_edges,
+            class_kills,
+            eligible,
+            initial_rigid_types,
+            total_area,
+            box_thickness,
+        })
+    }
+
+    /// Classes the search may collapse, most edges first.
+    pub fn eligible_classes(&self) -> &[u32] {
+        &self.eligible
+    }
+
+    /// Alive planes when `collapsed` classes are collapsed.
+    fn alive_planes(&self, collapsed: &[bool]) -> Vec<bool> {
+        let mut alive = vec![true; self.cuts.planes.len()];
+        for (c, &on) in collapsed.iter().enumerate() {
+            if on {
+                for &p in &self.class_kills[c] {
+                    alive[p as usize] = false;
+                }
+            }
+        }
+        alive
+    }
+
+    fn cut_counts(&self, collapsed: &[bool]) -> (Vec<u32>, Vec<u32>) {
+        let alive = self.cuts.alive_pairs(&self.alive_planes(collapsed));
+        let counted = self.cuts.independent_pairs(&alive);
+        (alive, counted)
+    }
+
+    pub fn n_cuts(&self, collapsed: &[bool]) -> usize {
+        self.cut_counts(collapsed).1.len()
+    }
+
+    /// May class `c` be collapsed in state `collapsed` (with `n_cuts` there)? It must be
+    /// eligible, not yet collapsed, merge something, and — the hard constraint — not
+    /// take n_cuts below min(n_cuts now, n_target).
+    pub fn legal(
+        &self,
+        collapsed: &mut [bool],
+        sets: &mut crate::mesh::topology::UnionFind,
+        c: u32,
+        n_cuts: usize,
+    ) -> bool {
+        if collapsed[c as usize] {
+            return false;
+        }
+        let merges = self.class_edges[c as usize].iter().any(|&e| {
+            let edge = &self.graph.edges[e as usize];
+            sets.find(edge.a) != sets.find(edge.b)
+        });
+        if !merges {
+            return false;
+        }
+        self.keeps_cuts(collapsed, c, n_cuts)
+    }
+
+    /// The hard constraint alone.
+    pub fn keeps_cuts(&self, collapsed: &mut [bool], c: u32, n_cuts: usize) -> bool {
+        if self.class_kills[c as usize].is_empty() {
+            return true;
+        }
+        let floor = n_cuts.min(self.config.cost.n_target);
+        collapsed[c as usize] = true;
+        let after = self.n_cuts(collapsed);
+        collapsed[c as usize] = false;
+        after >= floor
+    }
+
+    pub fn union_find(&self, collapsed: &[bool]) -> crate::mesh::topology::UnionFind {
+        let mut sets = crate::mesh::topology::UnionFind::new(self.graph.nodes.len());
+        for (c, &on) in collapsed.iter().enumerate() {
+            if on {
+                self.collapse_into(&mut sets, c as u32);
+            }
+        }
+        sets
+    }
+
+    pub fn collapse_into(&self, sets: &mut crate::mesh::topology::UnionFind, c: u32) {
+        for &e in &self.class_edges[c as usize] {
+            let edge = &self.graph.edges[e as usize];
+            sets.union(edge.a, edge.b);
+        }
+    }
+
+    pub fn classes(&self) -> usize {
+        self.graph.connection_classes.len()
+    }
+
+    /// Score a state (the cost terms and n_cuts).
+    pub fn score(&self, collapsed: &[bool]) -> Score {
+        let simplified = self.evaluate(collapsed);
+        Score {
+            cost: simplified.summary.cost,
+            n_cuts: simplified.summary.n_cuts,
+        }
+    }
+
+    /// The microtile graph itself: nothing collapsed, nothing replaced.
+    pub fn evaluate_initial(&self) -> Simplified {
+        self.evaluate_with(&vec![false; self.classes()], false)
+    }
+
+    /// The full decomposition of a state.
+    pub fn evaluate(&self, collapsed: &[bool]) -> Simplified {
+        self.evaluate_with(collapsed, self.config.operations.replace)
+    }
+
+    fn evaluate_with(&self, collapsed: &[bool], replace: bool) -> Simplified {
+        let graph = self.graph;
+        let partition = Partition::new(graph, |class| collapsed[class as usize]);
+        let shapes: Vec<u32> = {
+            let mut registry = self.registry.lock().expect("shape registry");
+            partition
+                .members
+                .iter()
+                .map(|m| registry.shape_of(&self.shapes, m))
+                .collect()
+        };
+        let kind_of = |members: &[u32]| -> TileKind {
+            if members.len() == 1 {
+                graph.types[graph.nodes[members[0] as usize].tile_type as usize].kind
+            } else {
+                TileKind::Rigid
+            }
+        };
+        // Shapes present, in order of first appearance, with their instance counts.
+        let mut order: Vec<u32> = Vec::new();
+        let mut instances: HashMap<u32, usize> = HashMap::new();
+        let mut example: HashMap<u32, usize> = HashMap::new();
+        for (k, &s) in shapes.iter().enumerate() {
+            let count = instances.entry(s).or_insert(0);
+            if *count == 0 {
+                order.push(s);
+                example.insert(s, k);
+            }
+            *count += 1;
+        }
+        // Tile replacement: shapes by instance count; each joins the first earlier
+        // target it matches approximately, else becomes a target.
+        let mut target_of: HashMap<u32, (u32, Option<Deviation>)> = HashMap::new();
+        let mut targets: Vec<u32> = Vec::new();
+        let mut by_count = order.clone();
+        by_count.sort_by_key(|s| (std::cmp::Reverse(instances[s]), example[s]));
+        for &s in &by_count {
+            let members = &partition.members[example[&s]];
+            let kind = kind_of(members);
+            let found = if replace && kind == TileKind::Rigid {
+                targets.iter().copied().find_map(|t| {
+                    let other = &partition.members[example[&t]];
+                    if kind_of(other) != kind {
+                        return None;
+                    }
+                    self.approx_match(s, members, t, other).map(|d| (t, d))
+                })
+            } else {
+                None
+            };
+            match found {
+                Some((t, d)) => {
+                    target_of.insert(s, (t, Some(d)));
+                }
+                None => {
+                    target_of.insert(s, (s, None));
+                    targets.push(s);
+                }
+            }
+        }
+        // Types numbered by first appearance among the pieces.
+        let mut type_of_target: HashMap<u32, u32> = HashMap::new();
+        let mut types: Vec<PieceType> = Vec::new();
+        let mut pieces: Vec<Piece> = Vec::with_capacity(partition.members.len());
+        let mut deviation = Deviation::default();
+        for (k, members) in partition.members.iter().enumerate() {
+            let (target, _) = target_of[&shapes[k]];
+            let next = types.len() as u32;
+            let t = *type_of_target.entry(target).or_insert(next);
+            if t == next {
+                let rep = &partition.members[example[&target]];
+                let kind = kind_of(rep);
+                let label = if rep.len() == 1 {
+                    graph.types[graph.nodes[rep[0] as usize].tile_type as usize]
+                        .label
+                        .clone()
+                } else {
+                    format!("G{}", types.len())
+                };
+                types.push(PieceType {
+                    kind,
+                    label,
+                    instances: 0,
+                    area: rep.iter().map(|&m| graph.nodes[m as usize].area).sum(),
+                    representative: rep.clone(),
+                    replaced: Vec::new(),
+                });
+            }
+            types[t as usize].instances += 1;
+            let bounds =
+                members
+                    .iter()
+                    .skip(1)
+                    .fold(graph.nodes[members[0] as usize].bounds, |b, &m| {
+                        BoundingBox {
+                            min: b.min.min(graph.nodes[m as usize].bounds.min),
+                            max: b.max.max(graph.nodes[m as usize].bounds.max),
+                        }
+                    });
+            pieces.push(Piece {
+                members: members.clone(),
+                piece_type: t,
+                area: members.iter().map(|&m| graph.nodes[m as usize].area).sum(),
+                bounds,
+            });
+        }
+        for &s in &order {
+            if let (target, Some(d)) = target_of[&s] {
+                let t = type_of_target[&target] as usize;
+                types[t].replaced.push(Replacement {
+                    example: partition.members[example[&s]].clone(),
+                    instances: instances[&s],
+                    deviation: d,
+                });
+                deviation.distance = deviation.distance.max(d.distance);
+                deviation.unmatched_area = deviation.unmatched_area.max(d.unmatched_area);
+            }
+        }
+
+        // Cost terms.
+        let rigid_types = types.iter().filter(|t| t.kind == TileKind::Rigid).count();
+        let redundancy = cost::redundancy(
+            types
+                .iter()
+                .filter(|t| t.kind == TileKind::Rigid)
+                .map(|t| t.area),
+            self.total_area,
+            self.config.cost.alpha_sa,
+        );
+        let complexity = cost::complexity(rigid_types, self.initial_rigid_types);
+        let overlap = if self.config.cost.overlap {
+            let boxes: Vec<BoundingBox> = pieces
+                .iter()
+                .map(|p| cost::padded(&p.bounds, self.box_thickness))
+                .collect();
+            let mut neighbours: Vec<(u32, u32)> = graph
+                .edges
+                .iter()
+                .filter_map(|e| {
+                    let (a, b) = (
+                        partition.node_of_tile[e.a as usize],
+                        partition.node_of_tile[e.b as usize],
+                    );
+                    (a != b).then_some((a.min(b), a.max(b)))
+                })
+                .collect();
+            neighbours.sort_unstable();
+            neighbours.dedup();
+            cost::overlap(&boxes, &neighbours)
+        } else {
+            0.0
+        };
+        let (alive_pairs, counted_pairs) = self.cut_counts(collapsed);
+        let n_cuts = counted_pairs.len();
+        let cost = CostTerms::new(
+            &self.config.cost,
+            redundancy,
+            complexity,
+            overlap,
+            cost::cut_term(self.config.cost.n_target, n_cuts),
+        );
+        let rigid_pieces = pieces
+            .iter()
+            .filter(|p| types[p.piece_type as usize].kind == TileKind::Rigid)
+            .count();
+        Simplified {
+            collapsed_classes: (0..collapsed.len() as u32)
+                .filter(|&c| collapsed[c as usize])
+                .collect(),
+            summary: Summary {
+                rigid_pieces,
+                rigid_types,
+                slippable_pieces: pieces.len() - rigid_pieces,
+                slippable_types: types.len() - rigid_types,
+                cost,
+                alive_pairs: alive_pairs.len(),
+                n_cuts,
+            },
+            pieces,
+            types,
+            alive_pairs,
+            counted_pairs,
+            deviation,
+        }
+    }
+
+    fn approx_match(&self, s: u32, a: &[u32], t: u32, b: &[u32]) -> Option<Deviation> {
+        let matcher = self.matcher?;
+        let key = (s.min(t), s.max(t));
+        if let Some(found) = self.approx.lock().expect("match cache").get(&key) {
+            return *found;
+        }
+        // Cheap prefilter: same number of members, areas within the area fraction.
+        let area =
+            |m: &[u32]| -> f64 { m.iter().map(|&n| self.graph.nodes[n as usize].area).sum() };
+        let (aa, ab) = (area(a), area(b));
+        let result = if a.len() == b.len() && (aa - ab).abs() <= 0.1 * aa.max(ab) {
+            matcher.matches(self.graph, a, b)
+        } else {
+            None
+        };
+        self.approx.lock().expect("match cache").insert(key, result);
+        result
+    }
+
+    /// Run the configured search from the initial graph.
+    pub fn run(&self) -> Grammar {
+        search::run(self)
+    }
+}
+
+/// Do the edges of one class, on their own, contain a cycle?
+fn has_cycle(graph: &TileGraph, edges: &[u32]) -> bool {
+    let mut sets = crate::mesh::topology::UnionFind::new(graph.nodes.len());
+    edges.iter().any(|&e| {
+        let edge = &graph.edges[e as usize];
+        let (a, b) = (sets.find(edge.a), sets.find(edge.b));
+        if a == b {
+            true
+        } else {
+            sets.union(a, b);
+            false
+        }
+    })
+}

@@ -1,0 +1,314 @@
+//! Joint edge collapses (paper Sec. 4.2.1): the merged nodes that a set of collapsed
+//! connection classes makes, and their canonical types.
+//!
+//! Merging is a union-find over the collapsed edges, so the partition depends only on
+//! the set of classes, never on their order. Two merged nodes have the same type when
+//! their members' (type, relative pose) sets agree up to the choice of anchor member
+//! and its self-symmetries: a colour-refinement hash of the members and their internal
+//! connections buckets them, and (for graphs from a mesh) a motion from an anchor
+//! member's pose, tried over its type's self-symmetries, must carry every member onto
+//! a member of the same type, position and orientation.
+
+use std::collections::HashMap;
+use std::hash::{Hash, Hasher};
+
+use glam::DVec3;
+use rustc_hash::{FxHashMap, FxHasher};
+
+use crate::mesh::topology::UnionFind;
+use crate::symmetry::RigidMotion;
+use crate::tiles::{TileGraph, TileSource};
+
+/// The graph's nodes grouped into merged nodes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Partition {
+    /// Merged node of every tile-graph node.
+    pub node_of_tile: Vec<u32>,
+    /// Members of every merged node, ascending; merged nodes ordered by their first
+    /// member.
+    pub members: Vec<Vec<u32>>,
+}
+
+impl Partition {
+    /// The partition made by collapsing every edge for which `collapsed` is true.
+    pub fn new(graph: &TileGraph, collapsed: impl Fn(u32) -> bool) -> Partition {
+        let mut sets = UnionFind::new(graph.nodes.len());
+        for e in &graph.edges {
+            if collapsed(e.class) {
+                sets.union(e.a, e.b);
+            }
+        }
+        Partition::from_sets(&mut sets, graph.nodes.len())
+    }
+
+    pub fn from_sets(sets: &mut UnionFind, nodes: usize) -> Partition {
+        let mut index_of_root: FxHashMap<u32, u32> = FxHashMap::default();
+        let mut node_of_tile = Vec::with_capacity(nodes);
+        let mut members: Vec<Vec<u32>> = Vec::new();
+        for n in 0..nodes {
+            let root = sets.find(n as u32);
+            let next = members.len() as u32;
+            let index = *index_of_root.entry(root).or_insert(next);
+            if index == next {
+                members.push(Vec::new());
+            }
+            members[index as usize].push(n as u32);
+            node_of_tile.push(index);
+        }
+        Partition {
+            node_of_tile,
+            members,
+        }
+    }
+}
+
+/// What the congruence test needs to know about the graph, computed once.
+pub struct GraphShapes<'a> {
+    graph: &'a TileGraph,
+    /// (neighbour, class) per node.
+    adjacency: Vec<Vec<(u32, u32)>>,
+    /// Positions are the same within this, mm.
+    tolerance: f64,
+    /// Every rigid node has a pose and a corner position.
+    posed: bool,
+}
+
+impl<'a> GraphShapes<'a> {
+    pub fn new(graph: &'a TileGraph) -> GraphShapes<'a> {
+        let mut adjacency = vec![Vec::new(); graph.nodes.len()];
+        for e in &graph.edges {
+            adjacency[e.a as usize].push((e.b, e.class));
+            adjacency[e.b as usize].push((e.a, e.class));
+        }
+        let tolerance = graph.model.as_ref().map_or(1e-6, |m| 8.0 * m.epsilon);
+        let posed = graph.nodes.iter().all(|n| match n.source {
+            Some(TileSource::Corner { .. }) => n.pose.is_some(),
+            Some(_) => true,
+            None => false,
+        });
+        GraphShapes {
+            graph,
+            adjacency,
+            tolerance,
+            posed,
+        }
+    }
+
+    pub fn graph(&self) -> &TileGraph {
+        self.graph
+    }
+
+    pub fn adjacency(&self, node: u32) -> &[(u32, u32)] {
+        &self.adjacency[node as usize]
+    }
+
+    /// A hash that congruent merged nodes share: member types refined three times by
+    /// the classes and colours of their neighbours inside the merged node.
+    pub fn coarse_key(&self, members: &[u32]) -> u64 {
+        let index: FxHashMap<u32, usize> =
+            members.iter().enumerate().map(|(i, &m)| (m, i)).collect();
+        let mut colours: Vec<u64> = members
+            .iter()
+            .map(|&m| hash_of(&self.graph.nodes[m as usize].tile_type))
+            .collect();
+        for _ in 0..3 {
+            let next: Vec<u64> = members
+                .iter()
+                .enumerate()
+                .map(|(i, &m)| {
+                    let mut around: Vec<(u32, u64)> = self.adjacency[m as usize]
+                        .iter()
+                        .filter_map(|&(n, class)| index.get(&n).map(|&j| (class, colours[j])))
+                        .collect();
+                    around.sort_unstable();
+                    hash_of(&(colours[i], around))
+                })
+                .collect();
+            colours = next;
+        }
+        colours.sort_unstable();
+        hash_of(&(members.len(), colours))
+    }
+
+    /// Are merged nodes `a` and `b` (with equal coarse keys) congruent?
+    pub fn congruent(&self, a: &[u32], b: &[u32]) -> bool {
+        if a.len() != b.len() {
+            return false;
+        }
+        if !self.posed {
+            // Abstract grammars have no geometry: their type labels and connection
+            // classes are all there is, and the colour refinement compared those.
+            return true;
+        }
+        let nodes = &self.graph.nodes;
+        let type_of = |m: u32| nodes[m as usize].tile_type;
+        // Anchor: the member of the rarest type (then the lowest index) among rigid ones.
+        let mut count: HashMap<u32, usize> = HashMap::new();
+        for &m in a {
+            *count.entry(type_of(m)).or_default() += 1;
+        }
+        let Some(&anchor) = a
+            .iter()
+            .filter(|&&m| nodes[m as usize].pose.is_some())
+            .min_by_key(|&&m| (count[&type_of(m)], m))
+        else {
+            return false;
+        };
+        let anchor_pose = nodes[anchor as usize].pose.expect("posed anchor");
+        let symmetries = self.symmetries(type_of(anchor));
+        for &candidate in b.iter().filter(|&&m| type_of(m) == type_of(anchor)) {
+            let Some(candidate_pose) = nodes[candidate as usize].pose else {
+                continue;
+            };
+            for s in &symmetries {
+                let motion = candidate_pose.after(s).after(&anchor_pose.inverse());
+                if self.carries(&motion, a, b) {
+                    return true;
+                }
+            }
+        }
+        false
+    }
+
+    fn symmetries(&self, tile_type: u32) -> Vec<RigidMotion> {
+        let listed = &self.graph.types[tile_type as usize].self_symmetries;
+        if listed.is_empty() {
+            vec![RigidMotion::IDENTITY]
+        } else {
+            listed.clone()
+        }
+    }
+
+    /// Does `motion` take every member of `a` onto a distinct member of `b` of the
+    /// same type, place and (for rigid members) orientation up to self-symmetry?
+    fn carries(&self, motion: &RigidMotion, a: &[u32], b: &[u32]) -> bool {
+        let nodes = &self.graph.nodes;
+        let mut used = vec![false; b.len()];
+        a.iter().all(|&m| {
+            let node = &nodes[m as usize];
+            let found = b.iter().enumerate().position(|(j, &n)| {
+                let other = &nodes[n as usize];
+                !used[j]
+                    && other.tile_type == node.tile_type
+                    && self.same_place(motion, node, other)
+            });
+            match found {
+                Some(j) => {
+                    used[j] = true;
+                    true
+                }
+                None => false,
+            }
+        })
+    }
+
+    fn same_place(
+        &self,
+        motion: &RigidMotion,
+        node: &crate::tiles::TileNode,
+        other: &crate::tiles::TileNode,
+    ) -> bool {
+        let tol = self.tolerance;
+        match (&node.source, &other.source) {
+            (
+                Some(TileSource::Corner { position: p, .. }),
+                Some(TileSource::Corner { position: q, .. }),
+            ) => {
+                if motion.apply(*p).distance(*q) > tol {
+                    return false;
+                }
+                let (Some(pa), Some(pb)) = (node.pose, other.pose) else {
+                    return true;
+                };
+                // (motion ∘ pa)⁻¹ ∘ pb must be one of the type's self-symmetries.
+                let relative = motion.after(&pa).inverse().after(&pb);
+                self.symmetries(node.tile_type)
+                    .iter()
+                    .any(|s| s.same_rotation(&relative, 1e-3))
+            }
+            (
+                Some(TileSource::LineStretch {
+                    start: s1, end: e1, ..
+                }),
+                Some(TileSource::LineStretch {
+                    start: s2, end: e2, ..
+                }),
+            ) => {
+                let (a, b) = (motion.apply(*s1), motion.apply(*e1));
+                (a.distance(*s2) <= tol && b.distance(*e2) <= tol)
+                    || (a.distance(*e2) <= tol && b.distance(*s2) <= tol)
+            }
+            (Some(TileSource::RegionPart { .. }), Some(TileSource::RegionPart { .. })) => {
+                let (ca, cb) = (node.bounds.center(), other.bounds.center());
+                motion.apply(ca).distance(cb) <= tol.max(1e-3 * node.bounds.diagonal())
+            }
+            _ => false,
+        }
+    }
+}
+
+fn hash_of(value: &impl Hash) -> u64 {
+    let mut hasher = FxHasher::default();
+    value.hash(&mut hasher);
+    hasher.finish()
+}
+
+/// Shapes of merged nodes seen so far, so that each is compared once: a shape id per
+/// member set, one representative member set per shape.
+#[derive(Clone, Default)]
+pub struct ShapeRegistry {
+    by_members: FxHashMap<Vec<u32>, u32>,
+    by_key: FxHashMap<u64, Vec<u32>>,
+    /// Representative members of every shape.
+    pub representatives: Vec<Vec<u32>>,
+}
+
+impl ShapeRegistry {
+    /// Shapes 0..types are the single tiles of each type.
+    pub fn new(graph: &TileGraph) -> ShapeRegistry {
+        let mut registry = ShapeRegistry::default();
+        for t in 0..graph.types.len() as u32 {
+            let first = graph.nodes.iter().position(|n| n.tile_type == t);
+            registry
+                .representatives
+                .push(first.map(|n| vec![n as u32]).unwrap_or_default());
+        }
+        registry
+    }
+
+    pub fn shape_of(&mut self, shapes: &GraphShapes, members: &[u32]) -> u32 {
+        if let [single] = members {
+            return shapes.graph.nodes[*single as usize].tile_type;
+        }
+        if let Some(&id) = self.by_members.get(members) {
+            return id;
+        }
+        let key = shapes.coarse_key(members);
+        let candidates = self.by_key.entry(key).or_default();
+        let found = candidates
+            .iter()
+            .copied()
+            .find(|&s| shapes.congruent(&self.representatives[s as usize], members));
+        let id = match found {
+            Some(id) => id,
+            None => {
+                let id = self.representatives.len() as u32;
+                self.representatives.push(members.to_vec());
+                candidates.push(id);
+                id
+            }
+        };
+        self.by_members.insert(members.to_vec(), id);
+        id
+    }
+}
+
+/// Centre of a member's element (for pictures and reports).
+pub fn member_position(graph: &TileGraph, node: u32) -> DVec3 {
+    let n = &graph.nodes[node as usize];
+    match n.source {
+        Some(TileSource::Corner { position, .. }) => position,
+        Some(TileSource::LineStretch { start, end, .. }) => 0.5 * (start + end),
+        _ => n.bounds.center(),
+    }
+}

@@ -1,0 +1,257 @@
+//! The search over sets of collapsed classes (paper Sec. 4.3, DESIGN.md "Search").
+//!
+//! - `random`, the paper's: about N_C series (N_C = number of rigid types), each a run
+//!   of random legal collapses from the initial graph that stops after every step
+//!   with probability 1/N_C (Russian roulette); the best graph seen wins.
+//! - `greedy`, the paper's baseline: collapse the class with the most edges, again and
+//!   again; the best graph along the way wins.
+//! - `anneal`, ours and the default: the greedy path, then simulated annealing over
+//!   the set (add or remove one class per step) from the greedy's best, with half the
+//!   random search's expected number of evaluations. Every step is checked against
+//!   the hard cut constraint, so it holds in every state ever visited.
+//!
+//! All are deterministic for a given seed; each keeps the best few distinct results.
+
+use std::hash::{Hash, Hasher};
+use std::time::Instant;
+
+use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
+use rustc_hash::FxHasher;
+use serde::{Deserialize, Serialize};
+
+use super::{Grammar, Simplified, Simplifier};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum SearchKind {
+    /// The paper's randomized search (N_C series, Russian roulette 1/N_C).
+    Random,
+    /// Collapse the class with the most edges, repeatedly.
+    Greedy,
+    /// Greedy path, then simulated annealing over class sets (ours; the default).
+    Anneal,
+}
+
+impl SearchKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            SearchKind::Random => "random",
+            SearchKind::Greedy => "greedy",
+            SearchKind::Anneal => "anneal",
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SearchReport {
+    pub kind: SearchKind,
+    pub seed: u64,
+    /// States evaluated.
+    pub evaluations: usize,
+    /// Random search: series run.
+    pub series: usize,
+    pub seconds: f64,
+}
+
+/// The best few distinct solutions seen.
+struct Best {
+    keep: usize,
+    /// (total cost, signature, solution), best first.
+    list: Vec<(f64, u64, Simplified)>,
+}
+
+impl Best {
+    fn offer(&mut self, s: &Simplified) {
+        let total = s.summary.cost.total;
+        if self.list.len() >= self.keep
+            && self
+                .list
+                .last()
+                .is_some_and(|(worst, _, _)| total >= *worst)
+        {
+            return;
+        }
+        let signature = signature(s);
+        if self.list.iter().any(|(_, sig, _)| *sig == signature) {
+            return;
+        }
+        // Ties keep the earlier (and, for equal cost, the one with fewer classes).
+        let at = self.list.partition_point(|(c, _, other)| {
+            *c < total
+                || (*c == total && other.collapsed_classes.len() <= s.collapsed_classes.len())
+        });
+        self.list.insert(at, (total, signature, s.clone()));
+        self.list.truncate(self.keep);
+    }
+}
+
+/// Identifies a decomposition: its pieces and their types.
+fn signature(s: &Simplified) -> u64 {
+    let mut hasher = FxHasher::default();
+    for p in &s.pieces {
+        p.members.hash(&mut hasher);
+        p.piece_type.hash(&mut hasher);
+    }
+    hasher.finish()
+}
+
+struct Run<'s, 'a> {
+    simplifier: &'s Simplifier<'a>,
+    best: Best,
+    evaluations: usize,
+}
+
+impl Run<'_, '_> {
+    fn evaluate(&mut self, collapsed: &[bool]) -> Simplified {
+        self.evaluations += 1;
+        let s = self.simplifier.evaluate(collapsed);
+        self.best.offer(&s);
+        s
+    }
+
+    /// Legal collapses from a state.
+    fn legal_moves(&self, collapsed: &mut [bool], n_cuts: usize) -> Vec<u32> {
+        let simplifier = self.simplifier;
+        let mut sets = simplifier.union_find(collapsed);
+        simplifier
+            .eligible_classes()
+            .iter()
+            .copied()
+            .filter(|&c| simplifier.legal(collapsed, &mut sets, c, n_cuts))
+            .collect()
+    }
+
+    /// Greedy path from the initial state; returns the best state on it.
+    fn greedy(&mut self) -> Vec<bool> {
+        let mut collapsed = vec![false; self.simplifier.classes()];
+        let mut n_cuts = self.evaluate(&collapsed).summary.n_cuts;
+        let mut best = (f64::INFINITY, collapsed.clone());
+        loop {
+            // Eligible classes are already sorted by size, largest first.
+            let Some(&c) = self.legal_moves(&mut collapsed, n_cuts).first() else {
+                break;
+            };
+            collapsed[c as usize] = true;
+            let s = self.evaluate(&collapsed);
+            n_cuts = s.summary.n_cuts;
+            if s.summary.cost.total < best.0 {
+                best = (s.summary.cost.total, collapsed.clone());
+            }
+        }
+        best.1
+    }
+
+    fn random(&mut self, rng: &mut StdRng, series: usize, n_c: usize) {
+        let initial = vec![false; self.simplifier.classes()];
+        let n_cuts0 = self.evaluate(&initial).summary.n_cuts;
+        for _ in 0..series {
+            let mut collapsed = initial.clone();
+            let mut n_cuts = n_cuts0;
+            loop {
+                let moves = self.legal_moves(&mut collapsed, n_cuts);
+                if moves.is_empty() {
+                    break;
+                }
+                let c = moves[rng.random_range(0..moves.len())];
+                collapsed[c as usize] = true;
+                n_cuts = self.evaluate(&collapsed).summary.n_cuts;
+                if rng.random::<f64>() < 1.0 / n_c as f64 {
+                    break;
+                }
+            }
+        }
+    }
+
+    fn anneal(&mut self, rng: &mut StdRng, budget: usize) {
+        let start = self.greedy();
+        let mut current = start;
+        let mut current_cost = self.simplifier.evaluate(&current).summary.cost.total;
+        let mut n_cuts = self.simplifier.n_cuts(&current);
+        let eligible = self.simplifier.eligible_classes().to_vec();
+        if eligible.is_empty() {
+            return;
+        }
+        let steps = budget.saturating_sub(self.evaluations);
+        let (t0, t1) = (0.05f64, 1e-4f64);
+        for step in 0..steps {
+            let temperature = t0 * (t1 / t0).powf(step as f64 / steps.max(1) as f64);
+            let c = eligible[rng.random_range(0..eligible.len())];
+            let mut proposal = current.clone();
+            if proposal[c as usize] {
+                proposal[c as usize] = false;
+                // Removing a class revives cuts; the constraint still must hold.
+                if self.simplifier.n_cuts(&proposal)
+                    < n_cuts.min(self.simplifier.config.cost.n_target)
+                {
+                    continue;
+                }
+            } else {
+                let mut sets = self.simplifier.union_find(&proposal);
+                if !self.simplifier.legal(&mut proposal, &mut sets, c, n_cuts) {
+                    continue;
+                }
+                proposal[c as usize] = true;
+            }
+            let s = self.evaluate(&proposal);
+            let delta = s.summary.cost.total - current_cost;
+            if delta <= 0.0 || rng.random::<f64>() < (-delta / temperature).exp() {
+                current = proposal;
+                current_cost = s.summary.cost.total;
+                n_cuts = s.summary.n_cuts;
+            }
+        }
+    }
+}
+
+pub fn run(simplifier: &Simplifier) -> Grammar {
+    let started = Instant::now();
+    let config = &simplifier.config;
+    let n_c = simplifier.initial_rigid_types.max(1);
+    let series = config.series.unwrap_or(n_c);
+    let mut run = Run {
+        simplifier,
+        best: Best {
+            keep: config.keep.max(1),
+            list: Vec::new(),
+        },
+        evaluations: 0,
+    };
+    let initial = simplifier.evaluate_initial();
+    let mut rng = StdRng::seed_from_u64(config.seed);
+    match config.search {
+        SearchKind::Greedy => {
+            run.greedy();
+        }
+        SearchKind::Random => run.random(&mut rng, series, n_c),
+        SearchKind::Anneal => run.anneal(
+            &mut rng,
+            (series * n_c / 2).max(4 * simplifier.eligible_classes().len()),
+        ),
+    }
+    let mut list = run.best.list;
+    if list.is_empty() {
+        list.push((initial.summary.cost.total, 0, initial.clone()));
+    }
+    let best = list.remove(0).2;
+    Grammar {
+        config: config.clone(),
+        initial,
+        best,
+        alternatives: list
+            .into_iter()
+            .map(|(_, _, s)| (s.collapsed_classes, s.summary.cost))
+            .collect(),
+        search: SearchReport {
+            kind: config.search,
+            seed: config.seed,
+            evaluations: run.evaluations,
+            series: if config.search == SearchKind::Random {
+                series
+            } else {
+                0
+            },
+            seconds: started.elapsed().as_secs_f64(),
+        },
+    }
+}
