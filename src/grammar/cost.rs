@@ -147,3 +147,81 @@ pub fn overlap(boxes: &[BoundingBox], neighbours: &[(u32, u32)]) -> f64 {
         .sum();
     total / boxes.len() as f64
 }
+
+#[cfg(test)]
+mod tests {
+    use glam::DVec3;
+
+    use super::*;
+
+    fn cube(min: [f64; 3], max: [f64; 3]) -> BoundingBox {
+        BoundingBox {
+            min: DVec3::from_array(min),
+            max: DVec3::from_array(max),
+        }
+    }
+
+    #[test]
+    fn redundancy_is_the_instance_area_fraction_cut_at_alpha_sa() {
+        // Types of 30 and 20 mm² in a model of 200 mm²: 50 / 200 = 0.25.
+        assert_eq!(redundancy([30.0, 20.0], 200.0, 0.05), 0.25);
+        // 5 / 200 = 0.025 is below α_SA = 1/20.
+        assert_eq!(redundancy([5.0], 200.0, 0.05), 0.05);
+    }
+
+    #[test]
+    fn complexity_and_cut_terms() {
+        assert_eq!(complexity(3, 12), 0.25);
+        assert_eq!(cut_term(2, 5), 3.0);
+        assert_eq!(cut_term(2, 0), 2.0);
+        assert_eq!(cut_term(2, 2), 0.0);
+    }
+
+    #[test]
+    fn overlap_averages_per_piece_then_over_pieces() {
+        // Box 0: 2×1×1 (volume 2); box 1: 1×1×1 overlapping box 0 in a 0.5×1×1 slab;
+        // box 2 far away, no neighbours.
+        let boxes = [
+            cube([0.0, 0.0, 0.0], [2.0, 1.0, 1.0]),
+            cube([1.5, 0.0, 0.0], [2.5, 1.0, 1.0]),
+            cube([10.0, 0.0, 0.0], [11.0, 1.0, 1.0]),
+        ];
+        // Piece 0: 0.5 / 2 = 0.25; piece 1: 0.5 / 1 = 0.5; piece 2: 0.
+        // C_O = (0.25 + 0.5 + 0) / 3 = 0.25.
+        let c = overlap(&boxes, &[(0, 1)]);
+        assert!((c - 0.25).abs() < 1e-12, "{c}");
+        // A second neighbour of piece 1 (box 2, no overlap) halves piece 1's mean and
+        // gives piece 2 a neighbour with zero overlap: (0.25 + 0.25 + 0) / 3.
+        let c = overlap(&boxes, &[(0, 1), (1, 2)]);
+        assert!((c - 0.5 / 3.0).abs() < 1e-12, "{c}");
+    }
+
+    #[test]
+    fn flat_boxes_get_a_thickness() {
+        let flat = cube([0.0, 0.0, 0.0], [4.0, 0.0, 2.0]);
+        let p = padded(&flat, 0.5);
+        assert_eq!(p.min.y, -0.25);
+        assert_eq!(p.max.y, 0.25);
+        assert_eq!(volume(&p), 4.0 * 0.5 * 2.0);
+        // Thick axes are left alone.
+        assert_eq!(p.min.x, 0.0);
+        assert_eq!(p.max.x, 4.0);
+    }
+
+    #[test]
+    fn total_is_eq_6_with_switched_off_terms_zero() {
+        let config = CostConfig {
+            alpha_r: 2.0,
+            ..Default::default()
+        };
+        let t = CostTerms::new(&config, 0.1, 0.5, 0.2, 1.0);
+        assert!((t.total - (2.0 * 0.1 + 0.5 + 0.2 + 1.0)).abs() < 1e-12);
+        let off = CostConfig {
+            overlap: false,
+            cuts: false,
+            ..Default::default()
+        };
+        let t = CostTerms::new(&off, 0.1, 0.5, 0.2, 1.0);
+        assert!((t.total - 0.6).abs() < 1e-12);
+    }
+}

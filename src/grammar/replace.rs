@@ -98,6 +98,9 @@ impl ShapeMatcher for BoxMatcher {
     }
 }
 
+/// Area samples (point, region normal) of one piece, shared between comparisons.
+type Samples = std::sync::Arc<Vec<(DVec3, DVec3)>>;
+
 /// Graphs from a mesh: sampled surfaces compared under candidate motions.
 pub struct SurfaceMatcher<'a> {
     geometry: ContextGeometry<'a>,
@@ -106,7 +109,7 @@ pub struct SurfaceMatcher<'a> {
     radius: f64,
     spacing: f64,
     tolerances: ApproxTolerances,
-    samples: Mutex<HashMap<Vec<u32>, std::sync::Arc<Vec<(DVec3, DVec3)>>>>,
+    samples: Mutex<HashMap<Vec<u32>, Samples>>,
 }
 
 impl<'a> SurfaceMatcher<'a> {
@@ -137,7 +140,7 @@ impl<'a> SurfaceMatcher<'a> {
 
     /// Area samples (point, normal) of the members' rigid tiles: within r of a member
     /// corner and nearer to it than to any other corner.
-    fn samples(&self, graph: &TileGraph, members: &[u32]) -> std::sync::Arc<Vec<(DVec3, DVec3)>> {
+    fn samples(&self, graph: &TileGraph, members: &[u32]) -> Samples {
         if let Some(s) = self.samples.lock().expect("sample cache").get(members) {
             return s.clone();
         }

@@ -127,11 +127,8 @@ impl Run<'_, '_> {
         let mut collapsed = vec![false; self.simplifier.classes()];
         let mut n_cuts = self.evaluate(&collapsed).summary.n_cuts;
         let mut best = (f64::INFINITY, collapsed.clone());
-        loop {
-            // Eligible classes are already sorted by size, largest first.
-            let Some(&c) = self.legal_moves(&mut collapsed, n_cuts).first() else {
-                break;
-            };
+        // Eligible classes are already sorted by size, largest first.
+        while let Some(&c) = self.legal_moves(&mut collapsed, n_cuts).first() {
             collapsed[c as usize] = true;
             let s = self.evaluate(&collapsed);
             n_cuts = s.summary.n_cuts;

@@ -222,3 +222,73 @@ fn analyze_takes_an_absolute_or_relative_radius_and_refuses_a_bad_one() {
         text(&out.stderr)
     );
 }
+
+#[test]
+fn simplify_writes_a_grammar_that_reads_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/bridge.stl");
+    let tiles = dir.path().join("bridge-tiles.json");
+    let grammar = dir.path().join("bridge-grammar.json");
+    let out = tilekit(&[
+        "analyze",
+        fixture.to_str().unwrap(),
+        "-o",
+        tiles.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let out = tilekit(&[
+        "simplify",
+        tiles.to_str().unwrap(),
+        "--unsafe",
+        "-o",
+        grammar.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let report = text(&out.stdout);
+    for row in [
+        "rigid pieces",
+        "rigid types",
+        "C_R",
+        "C_C",
+        "C_O",
+        "C_GC",
+        "alive cut pairs",
+    ] {
+        assert!(report.contains(row), "{row} missing from\n{report}");
+    }
+    let (graph, cuts, g) = tilekit::grammar::json::read_grammar(&grammar).unwrap();
+    assert_eq!(graph.nodes.len(), g.initial.pieces.len());
+    assert_eq!(g.best.summary.n_cuts, 2);
+    assert!(!cuts.pairs.is_empty());
+}
+
+#[test]
+fn simplify_names_a_missing_model() {
+    let dir = tempfile::tempdir().unwrap();
+    let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/fence.stl");
+    let copy = dir.path().join("fence.stl");
+    std::fs::copy(&fixture, &copy).unwrap();
+    let tiles = dir.path().join("tiles.json");
+    let out = tilekit(&[
+        "analyze",
+        copy.to_str().unwrap(),
+        "-o",
+        tiles.to_str().unwrap(),
+    ]);
+    assert!(out.status.success());
+    std::fs::remove_file(&copy).unwrap();
+    let grammar = dir.path().join("grammar.json");
+    let out = tilekit(&[
+        "simplify",
+        tiles.to_str().unwrap(),
+        "-o",
+        grammar.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    let err = text(&out.stderr);
+    assert!(
+        err.contains("cannot be found") && err.contains("--model"),
+        "{err}"
+    );
+    assert!(!grammar.exists(), "nothing written on failure");
+}

@@ -14,6 +14,8 @@ mod fixtures;
 mod tile_graph;
 // Tiles: r-microtiles, tile graph, invariance, JSON round trip of real graphs.
 mod tiles;
+// Global cuts and grammar simplification: identities, constraints, fixtures.
+mod grammar;
 // The command line: exit codes, messages, output.
 mod cli;
 // The symmetry stage: corner classes, poses, self-symmetries and their invariance.

@@ -1,0 +1,341 @@
+//! Global cuts and grammar simplification (paper Sec. 4): order independence, area
+//! and tile identities, the hard cut constraint, determinism, and the fixtures'
+//! expected behaviour.
+
+use std::path::Path;
+
+use rand::rngs::StdRng;
+use rand::seq::SliceRandom;
+use rand::{RngExt, SeedableRng};
+use tilekit::cuts::{self, CutConfig, GlobalCuts};
+use tilekit::features::Features;
+use tilekit::grammar::partition::Partition;
+use tilekit::grammar::{
+    ApproxTolerances, GrammarConfig, Operations, SearchKind, Simplifier, SurfaceMatcher,
+};
+use tilekit::mesh::topology::UnionFind;
+use tilekit::mesh::{self, Model};
+use tilekit::pipeline;
+use tilekit::tiles::TileGraph;
+
+struct Case {
+    model: Model,
+    features: Features,
+    graph: TileGraph,
+    cuts: GlobalCuts,
+}
+
+fn case(name: &str) -> Case {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("fixtures/{name}.stl"));
+    let model = mesh::load_model(&path, &Default::default()).expect("fixture loads");
+    let radius = model.tolerances.radius;
+    let analysis = pipeline::analyze(&model, radius).expect("analysis");
+    let graph = analysis.tiling.graph;
+    let cuts = cuts::find_cuts(
+        &model.mesh,
+        &analysis.features,
+        &graph,
+        &model.tolerances,
+        &CutConfig::with_radius(radius),
+    );
+    Case {
+        model,
+        features: analysis.features,
+        graph,
+        cuts,
+    }
+}
+
+fn config(search: SearchKind, operations: Operations) -> GrammarConfig {
+    GrammarConfig {
+        search,
+        operations,
+        ..Default::default()
+    }
+}
+
+fn unsafe_ops() -> Operations {
+    Operations {
+        merge_same_type: true,
+        collapse_cycles: true,
+        collapse_lines: true,
+        ..Default::default()
+    }
+}
+
+fn run(c: &Case, config: GrammarConfig) -> tilekit::grammar::Grammar {
+    let matcher = SurfaceMatcher::new(
+        &c.model.mesh,
+        &c.features,
+        c.graph.model.as_ref().unwrap().radius,
+        ApproxTolerances::for_diagonal(c.model.tolerances.diagonal),
+    );
+    let simplifier = Simplifier::new(&c.graph, &c.cuts, Some(&matcher), config).unwrap();
+    simplifier.run()
+}
+
+#[test]
+fn collapse_order_does_not_change_the_partition_or_the_cost() {
+    let c = case("castle");
+    let simplifier = Simplifier::new(
+        &c.graph,
+        &c.cuts,
+        None,
+        config(SearchKind::Greedy, unsafe_ops()),
+    )
+    .unwrap();
+    let mut rng = StdRng::seed_from_u64(7);
+    let eligible = simplifier.eligible_classes().to_vec();
+    for _ in 0..5 {
+        let mut chosen: Vec<u32> = eligible
+            .iter()
+            .copied()
+            .filter(|_| rng.random::<f64>() < 0.3)
+            .collect();
+        let mut collapsed = vec![false; simplifier.classes()];
+        for &k in &chosen {
+            collapsed[k as usize] = true;
+        }
+        let reference = Partition::new(&c.graph, |k| collapsed[k as usize]);
+        let cost = simplifier.evaluate(&collapsed);
+        for _ in 0..3 {
+            chosen.shuffle(&mut rng);
+            let mut sets = UnionFind::new(c.graph.nodes.len());
+            for &k in &chosen {
+                simplifier.collapse_into(&mut sets, k);
+            }
+            assert_eq!(
+                Partition::from_sets(&mut sets, c.graph.nodes.len()),
+                reference
+            );
+            assert_eq!(simplifier.evaluate(&collapsed), cost);
+        }
+    }
+}
+
+#[test]
+fn collapsing_never_changes_area_or_tiles() {
+    let c = case("bridge");
+    let simplifier = Simplifier::new(
+        &c.graph,
+        &c.cuts,
+        None,
+        config(SearchKind::Greedy, unsafe_ops()),
+    )
+    .unwrap();
+    let total: f64 = c.graph.nodes.iter().map(|n| n.area).sum();
+    let mut rng = StdRng::seed_from_u64(3);
+    for _ in 0..10 {
+        let collapsed: Vec<bool> = (0..simplifier.classes())
+            .map(|_| rng.random::<f64>() < 0.5)
+            .collect();
+        let s = simplifier.evaluate(&collapsed);
+        let mut seen = vec![0usize; c.graph.nodes.len()];
+        let mut area = 0.0;
+        for p in &s.pieces {
+            area += p.area;
+            for &m in &p.members {
+                seen[m as usize] += 1;
+                let b = &c.graph.nodes[m as usize].bounds;
+                assert!(p.bounds.min.cmple(b.min).all() && p.bounds.max.cmpge(b.max).all());
+            }
+        }
+        assert!(
+            seen.iter().all(|&n| n == 1),
+            "every tile in exactly one piece"
+        );
+        assert!((area - total).abs() <= 1e-9 * total, "{area} vs {total}");
+        let instances: usize = s.types.iter().map(|t| t.instances).sum();
+        assert_eq!(instances, s.pieces.len());
+    }
+}
+
+#[test]
+fn hard_cut_constraint_holds_in_every_search() {
+    for name in ["bridge", "castle"] {
+        let c = case(name);
+        for search in [SearchKind::Greedy, SearchKind::Random, SearchKind::Anneal] {
+            for ops in [Operations::default(), unsafe_ops()] {
+                let g = run(&c, config(search, ops));
+                let floor = g.initial.summary.n_cuts.min(g.config.cost.n_target);
+                assert!(g.best.summary.n_cuts >= floor, "{name} {search:?}");
+                let simplifier =
+                    Simplifier::new(&c.graph, &c.cuts, None, g.config.clone()).unwrap();
+                for (classes, _) in &g.alternatives {
+                    let mut collapsed = vec![false; simplifier.classes()];
+                    for &k in classes {
+                        collapsed[k as usize] = true;
+                    }
+                    assert!(simplifier.n_cuts(&collapsed) >= floor, "{name} {search:?}");
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn same_seed_same_result() {
+    let c = case("castle");
+    for search in [SearchKind::Random, SearchKind::Anneal] {
+        let a = run(&c, config(search, Operations::default()));
+        let b = run(&c, config(search, Operations::default()));
+        assert_eq!(a.best, b.best);
+        assert_eq!(a.alternatives, b.alternatives);
+        assert!(a.best.summary.cost.total <= a.initial.summary.cost.total);
+    }
+}
+
+#[test]
+fn tower_keeps_its_rings() {
+    // A ring of tiles joined by one class forms a cycle; collapsing it is unsafe
+    // (Sec. 4.4) and fixes the ring's size. By default every cyclic class stays
+    // uncollapsed, so the ends of each of its edges stay in different pieces.
+    let c = case("tower");
+    let g = run(&c, config(SearchKind::Anneal, Operations::default()));
+    let mut cyclic_edges = 0;
+    for class in 0..c.graph.connection_classes.len() as u32 {
+        let edges: Vec<_> = c.graph.edges.iter().filter(|e| e.class == class).collect();
+        let mut sets = UnionFind::new(c.graph.nodes.len());
+        let cyclic = edges.iter().any(|e| {
+            let (a, b) = (sets.find(e.a), sets.find(e.b));
+            sets.union(a, b);
+            a == b
+        });
+        if !cyclic {
+            continue;
+        }
+        assert!(!g.best.collapsed_classes.contains(&class));
+        let piece_of = |n: u32| g.best.pieces.iter().position(|p| p.members.contains(&n));
+        for e in edges {
+            cyclic_edges += 1;
+            assert_ne!(
+                piece_of(e.a),
+                piece_of(e.b),
+                "ring edge {}–{} merged",
+                e.a,
+                e.b
+            );
+        }
+    }
+    assert!(
+        cyclic_edges >= 8,
+        "the tower has rings ({cyclic_edges} ring edges)"
+    );
+}
+
+#[test]
+fn bridge_keeps_exactly_two_cut_pairs() {
+    let c = case("bridge");
+    assert!(
+        c.cuts
+            .count_independent(&(0..c.cuts.pairs.len() as u32).collect::<Vec<_>>())
+            > 2
+    );
+    let g = run(&c, config(SearchKind::Anneal, unsafe_ops()));
+    assert_eq!(g.best.summary.n_cuts, 2);
+    assert_eq!(g.best.counted_pairs.len(), 2);
+}
+
+#[test]
+fn replacement_merges_the_flawed_window() {
+    let c = case("window-wall-flawed");
+    let lines = Operations {
+        collapse_lines: true,
+        ..Default::default()
+    };
+    let with = run(&c, config(SearchKind::Anneal, lines));
+    let without = run(
+        &c,
+        config(
+            SearchKind::Anneal,
+            Operations {
+                replace: false,
+                ..lines
+            },
+        ),
+    );
+    assert!(
+        with.best.summary.rigid_types < without.best.summary.rigid_types,
+        "{} vs {}",
+        with.best.summary.rigid_types,
+        without.best.summary.rigid_types
+    );
+    // The flaw is 1 % of the window width; the deviation reports it, within the
+    // paper's offset tolerance of diagonal / 512.
+    let d = with.best.deviation;
+    assert!(
+        d.distance > 0.0 && d.distance <= c.model.tolerances.diagonal / 512.0,
+        "{d:?}"
+    );
+    assert!(without.best.types.iter().all(|t| t.replaced.is_empty()));
+}
+
+#[test]
+fn cut_pairs_are_translations_of_each_other() {
+    let c = case("house");
+    assert!(!c.cuts.pairs.is_empty());
+    for p in &c.cuts.pairs {
+        let d = c.cuts.directions[p.direction as usize];
+        assert!((p.translation - d * p.period()).length() < 1e-9);
+        assert!(p.period() > 0.0);
+        let (a, b) = (
+            &c.cuts.planes[p.planes[0] as usize],
+            &c.cuts.planes[p.planes[1] as usize],
+        );
+        assert_eq!(a.class, b.class);
+        assert!((a.slab_area - b.slab_area).abs() <= 1e-6 * a.slab_area);
+    }
+    // The house repeats its windows every 30 mm along x and its floors every 35 mm
+    // along z (src/fixtures/house.rs): both periods are counted.
+    let all: Vec<u32> = (0..c.cuts.pairs.len() as u32).collect();
+    let periods: Vec<f64> = c
+        .cuts
+        .independent_pairs(&all)
+        .iter()
+        .map(|&p| c.cuts.pairs[p as usize].period())
+        .collect();
+    for expected in [30.0, 35.0] {
+        assert!(
+            periods.iter().any(|&p| (p - expected).abs() < 1e-6),
+            "{periods:?}"
+        );
+    }
+}
+
+#[test]
+fn abstract_fig12_is_reduced_and_further_with_replacement() {
+    let graph = tilekit::tiles::json::read_tile_graph(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/abstract-fig12.json"),
+    )
+    .unwrap();
+    let cuts = GlobalCuts::default();
+    let matcher = tilekit::grammar::BoxMatcher {
+        tolerances: ApproxTolerances::for_diagonal(134.0),
+    };
+    let mut config = GrammarConfig::default();
+    config.cost.overlap = false;
+    config.cost.cuts = false;
+    let plain = Simplifier::new(
+        &graph,
+        &cuts,
+        Some(&matcher),
+        GrammarConfig {
+            operations: Operations {
+                replace: false,
+                ..Default::default()
+            },
+            ..config.clone()
+        },
+    )
+    .unwrap()
+    .run();
+    let replaced = Simplifier::new(&graph, &cuts, Some(&matcher), config)
+        .unwrap()
+        .run();
+    assert_eq!(plain.initial.summary.rigid_pieces, 18);
+    assert_eq!(plain.initial.summary.rigid_types, 5);
+    assert!(plain.best.summary.rigid_types < 5);
+    assert!(plain.best.summary.rigid_pieces < 18);
+    assert!(replaced.best.summary.rigid_types < plain.best.summary.rigid_types);
+    assert!(replaced.best.summary.cost.total < plain.best.summary.cost.total);
+}
