@@ -6,8 +6,9 @@
 //! - `greedy`, the paper's baseline: collapse the class with the most edges, again and
 //!   again; the best graph along the way wins.
 //! - `anneal`, ours and the default: the greedy path, then simulated annealing over
-//!   the set (add or remove one class per step) from the greedy's best, with half the
-//!   random search's expected number of evaluations. Every step is checked against
+//!   the set (add or remove one class per step) in two chains, from the greedy's best
+//!   and from the initial graph, with the random search's expected number of
+//!   evaluations (each far cheaper: no list of legal moves per step). Every step is checked against
 //!   the hard cut constraint, so it holds in every state ever visited.
 //!
 //! All are deterministic for a given seed; each keeps the best few distinct results.
@@ -160,8 +161,18 @@ impl Run<'_, '_> {
         }
     }
 
+    /// Two annealing chains of half the budget each: one from the greedy path's best
+    /// state (exploiting it), one from the initial graph (exploring like the random
+    /// series, but keeping what improves).
     fn anneal(&mut self, rng: &mut StdRng, budget: usize) {
         let start = self.greedy();
+        let remaining = budget.saturating_sub(self.evaluations);
+        self.chain(rng, start, remaining / 2);
+        let initial = vec![false; self.simplifier.classes()];
+        self.chain(rng, initial, remaining - remaining / 2);
+    }
+
+    fn chain(&mut self, rng: &mut StdRng, start: Vec<bool>, steps: usize) {
         let mut current = start;
         let mut current_cost = self.simplifier.evaluate(&current).summary.cost.total;
         let mut n_cuts = self.simplifier.n_cuts(&current);
@@ -169,7 +180,6 @@ impl Run<'_, '_> {
         if eligible.is_empty() {
             return;
         }
-        let steps = budget.saturating_sub(self.evaluations);
         let (t0, t1) = (0.05f64, 1e-4f64);
         for step in 0..steps {
             let temperature = t0 * (t1 / t0).powf(step as f64 / steps.max(1) as f64);
@@ -223,7 +233,7 @@ pub fn run(simplifier: &Simplifier) -> Grammar {
         SearchKind::Random => run.random(&mut rng, series, n_c),
         SearchKind::Anneal => run.anneal(
             &mut rng,
-            (series * n_c / 2).max(4 * simplifier.eligible_classes().len()),
+            (series * n_c).max(20 * simplifier.eligible_classes().len()),
         ),
     }
     let mut list = run.best.list;

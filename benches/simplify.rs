@@ -1,0 +1,145 @@
+//! Grammar simplification figures for docs/results.md and docs/performance.md:
+//! a Table-1 row per fixture, greedy vs random vs anneal (median cost and time over
+//! five seeds), and an α_R sweep on the castle. Run: `cargo bench --bench simplify`.
+
+use std::path::Path;
+use std::time::Instant;
+
+use tilekit::cuts::{self, CutConfig};
+use tilekit::grammar::{
+    ApproxTolerances, GrammarConfig, Operations, SearchKind, Simplifier, SurfaceMatcher,
+};
+use tilekit::{mesh, pipeline};
+
+const FIXTURES: [&str; 7] = [
+    "fence",
+    "tower",
+    "bridge",
+    "house",
+    "window-wall",
+    "window-wall-flawed",
+    "castle",
+];
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn main() {
+    let unsafe_ops = Operations {
+        merge_same_type: true,
+        collapse_cycles: true,
+        collapse_lines: true,
+        ..Default::default()
+    };
+    let mut table1 = Vec::new();
+    let mut searches = Vec::new();
+    let mut sweep = Vec::new();
+    for name in FIXTURES {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("fixtures/{name}.stl"));
+        let model = mesh::load_model(&path, &Default::default()).expect("fixture");
+        let radius = model.tolerances.radius;
+        let a = pipeline::analyze(&model, radius).expect("analysis");
+        let started = Instant::now();
+        let cuts = cuts::find_cuts(
+            &model.mesh,
+            &a.features,
+            &a.tiling.graph,
+            &model.tolerances,
+            &CutConfig::with_radius(radius),
+        );
+        let cut_seconds = started.elapsed().as_secs_f64();
+        let matcher = SurfaceMatcher::new(
+            &model.mesh,
+            &a.features,
+            radius,
+            ApproxTolerances::for_diagonal(model.tolerances.diagonal),
+        );
+        let run = |search, seed, ops, alpha_r| {
+            let mut config = GrammarConfig {
+                search,
+                seed,
+                operations: ops,
+                ..Default::default()
+            };
+            config.cost.alpha_r = alpha_r;
+            let started = Instant::now();
+            let g = Simplifier::new(&a.tiling.graph, &cuts, Some(&matcher), config)
+                .expect("simplifier")
+                .run();
+            (g, started.elapsed().as_secs_f64())
+        };
+        for (ops_name, ops) in [("safe", Operations::default()), ("unsafe", unsafe_ops)] {
+            let (g, seconds) = run(SearchKind::Anneal, 1, ops, 1.0);
+            let (i, b) = (&g.initial.summary, &g.best.summary);
+            table1.push(format!(
+                "| {name} | {ops_name} | {} | {} | {:.1}× | {} | {} | {:.1}× | {:.2} | {:.2} | {:.1}× | {:.3}/{:.3}/{:.3}/{:.0} | {} → {} | {:.3} s |",
+                i.rigid_pieces,
+                b.rigid_pieces,
+                i.rigid_pieces as f64 / b.rigid_pieces.max(1) as f64,
+                i.rigid_types,
+                b.rigid_types,
+                i.rigid_types as f64 / b.rigid_types.max(1) as f64,
+                i.cost.total,
+                b.cost.total,
+                i.cost.total / b.cost.total,
+                b.cost.redundancy,
+                b.cost.complexity,
+                b.cost.overlap,
+                b.cost.cuts,
+                i.n_cuts,
+                b.n_cuts,
+                seconds + cut_seconds,
+            ));
+            let mut row = format!("| {name} | {ops_name} |");
+            for search in [SearchKind::Greedy, SearchKind::Random, SearchKind::Anneal] {
+                let (costs, times): (Vec<f64>, Vec<f64>) = (1..=5)
+                    .map(|seed| {
+                        let (g, s) = run(search, seed, ops, 1.0);
+                        (g.best.summary.cost.total, s)
+                    })
+                    .unzip();
+                row.push_str(&format!(" {:.3} | {:.3} s |", median(costs), median(times)));
+            }
+            searches.push(row);
+        }
+        if name == "castle" {
+            for alpha_r in [8.0, 4.0, 2.0, 1.0, 0.5, 0.25] {
+                let (g, _) = run(SearchKind::Anneal, 1, unsafe_ops, alpha_r);
+                let b = &g.best.summary;
+                sweep.push(format!(
+                    "| {alpha_r} | {:.3} | {:.3} | {:.3} | {} | {} |",
+                    b.cost.redundancy,
+                    b.cost.complexity,
+                    b.cost.total,
+                    b.rigid_pieces,
+                    b.rigid_types
+                ));
+            }
+        }
+        eprintln!("{name} done");
+    }
+    println!("## Table 1 (anneal, seed 1)\n");
+    println!(
+        "| fixture | operations | rigid pieces init | opt | red. | rigid types init | opt | red. | cost init | opt | red. | C_R/C_C/C_O/C_GC opt | n_cuts | time (cuts + search) |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for r in &table1 {
+        println!("{r}");
+    }
+    println!("\n## Searches (median over seeds 1–5)\n");
+    println!(
+        "| fixture | operations | greedy cost | time | random cost | time | anneal cost | time |"
+    );
+    println!("|---|---|---|---|---|---|---|---|");
+    for r in &searches {
+        println!("{r}");
+    }
+    println!("\n## α_R sweep on the castle (unsafe operations, anneal, seed 1)\n");
+    println!("| α_R | C_R | C_C | cost | rigid pieces | rigid types |");
+    println!("|---|---|---|---|---|---|");
+    for r in &sweep {
+        println!("{r}");
+    }
+}
