@@ -61,7 +61,7 @@ enum Role {
 #[serde(rename_all = "kebab-case")]
 pub enum PairKind {
     /// Both planes cross one stretch of slippable geometry: the model can be made
-    /// longer or shorter there by any amount.
+    /// longer or shorter there by any amount (reported, not counted in n_cuts).
     Stretch,
     /// The planes lie in different gaps: the slab between them is one period of a
     /// repetition, which can be removed or repeated.
@@ -379,14 +379,13 @@ impl GlobalCuts {
     }
 
     /// The non-redundant pairs among `pairs` (DESIGN.md: `n_cuts` counts alive pairs
-    /// that are not redundant with each other), counted per direction. A period
-    /// pair whose period is an integer multiple of a shorter counted period adds no
-    /// new variant (removing two periods is removing one twice). A stretch pair
-    /// lengthens the model along its direction continuously; a direction that still
-    /// has a period pair already varies along itself, so its stretch pairs are
-    /// redundant with it, and otherwise one stretch pair stands for all of its
-    /// direction. Of the pairs a counted one stands for, the one nearest the middle
-    /// of the model represents it.
+    /// that are not redundant with each other): period pairs only, per direction,
+    /// without those whose period is an integer multiple of a shorter counted period
+    /// (removing two periods is removing one twice). Stretch pairs do not count: the
+    /// paper's global cuts change the number of tiles (Sec. 4.1), and a kit of
+    /// printed pieces can repeat a period with more copies of its pieces but cannot
+    /// lengthen a stretch without printing longer ones. Of the pairs a counted one
+    /// stands for, the one nearest the middle of the model represents it.
     pub fn independent_pairs(&self, pairs: &[u32]) -> Vec<u32> {
         let tolerance = self.length_tolerance;
         let mut chosen: Vec<u32> = Vec::new();
@@ -394,13 +393,11 @@ impl GlobalCuts {
             let mut of_direction: Vec<u32> = pairs
                 .iter()
                 .copied()
-                .filter(|&p| self.pairs[p as usize].direction == k)
+                .filter(|&p| {
+                    let pair = &self.pairs[p as usize];
+                    pair.direction == k && pair.kind == PairKind::Period
+                })
                 .collect();
-            let has_period = of_direction
-                .iter()
-                .any(|&p| self.pairs[p as usize].kind == PairKind::Period);
-            of_direction
-                .retain(|&p| (self.pairs[p as usize].kind == PairKind::Period) == has_period);
             of_direction.sort_by(|&a, &b| {
                 self.pairs[a as usize]
                     .period()
@@ -414,14 +411,10 @@ impl GlobalCuts {
             let mut generators: Vec<f64> = Vec::new();
             for p in of_direction {
                 let period = self.pairs[p as usize].period();
-                let redundant = if has_period {
-                    generators.iter().any(|&g| {
-                        let multiple = (period / g).round();
-                        multiple >= 1.0 && (period - multiple * g).abs() <= tolerance * multiple
-                    })
-                } else {
-                    !generators.is_empty()
-                };
+                let redundant = generators.iter().any(|&g| {
+                    let multiple = (period / g).round();
+                    multiple >= 1.0 && (period - multiple * g).abs() <= tolerance * multiple
+                });
                 if !redundant {
                     generators.push(period);
                     chosen.push(p);

@@ -6,9 +6,10 @@
 //! - `greedy`, the paper's baseline: collapse the class with the most edges, again and
 //!   again; the best graph along the way wins.
 //! - `anneal`, ours and the default: the greedy path, then simulated annealing over
-//!   the set (add or remove one class per step) in two chains, from the greedy's best
-//!   and from the initial graph, with the random search's expected number of
-//!   evaluations (each far cheaper: no list of legal moves per step). Every step is checked against
+//!   the set (add or remove one class per step) in chains from the greedy's best and
+//!   from the two best single collapses, with the random search's expected number of
+//!   evaluations (each far cheaper: no list of legal moves per step), then a local
+//!   descent over single-class toggles from the best state found. Every step is checked against
 //!   the hard cut constraint, so it holds in every state ever visited.
 //!
 //! All are deterministic for a given seed; each keeps the best few distinct results.
@@ -161,15 +162,89 @@ impl Run<'_, '_> {
         }
     }
 
-    /// Two annealing chains of half the budget each: one from the greedy path's best
-    /// state (exploiting it), one from the initial graph (exploring like the random
-    /// series, but keeping what improves).
+    /// Annealing chains that share the budget: one from the greedy path's best state,
+    /// and one from each of the two best single collapses of the initial graph (a
+    /// chain that starts by descending from the initial graph falls into whichever
+    /// basin its first random move picks; scanning the first move once avoids that).
     fn anneal(&mut self, rng: &mut StdRng, budget: usize) {
-        let start = self.greedy();
+        let mut starts = vec![self.greedy()];
+        let mut initial = vec![false; self.simplifier.classes()];
+        let n_cuts = self.simplifier.n_cuts(&initial);
+        let mut singles: Vec<(f64, u32)> = Vec::new();
+        for c in self.legal_moves(&mut initial, n_cuts) {
+            initial[c as usize] = true;
+            let cost = self.evaluate(&initial).summary.cost.total;
+            initial[c as usize] = false;
+            singles.push((cost, c));
+        }
+        singles.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        for &(_, c) in singles.iter().take(2) {
+            let mut start = initial.clone();
+            start[c as usize] = true;
+            if !starts.contains(&start) {
+                starts.push(start);
+            }
+        }
         let remaining = budget.saturating_sub(self.evaluations);
-        self.chain(rng, start, remaining / 2);
-        let initial = vec![false; self.simplifier.classes()];
-        self.chain(rng, initial, remaining - remaining / 2);
+        let share = remaining / starts.len();
+        for start in starts {
+            self.chain(rng, start, share);
+        }
+        self.polish();
+    }
+
+    /// `state` with class `c` collapsed or uncollapsed, when that is legal: a new
+    /// collapse must merge something and keep the hard cut constraint, and so must an
+    /// undo (which can only revive cuts, but the count is checked all the same).
+    fn toggle(&self, state: &[bool], c: u32, n_cuts: usize) -> Option<Vec<bool>> {
+        let simplifier = self.simplifier;
+        let mut proposal = state.to_vec();
+        if proposal[c as usize] {
+            proposal[c as usize] = false;
+            let floor = n_cuts.min(simplifier.config.cost.n_target);
+            (simplifier.n_cuts(&proposal) >= floor).then_some(proposal)
+        } else {
+            let mut sets = simplifier.union_find(&proposal);
+            if !simplifier.legal(&mut proposal, &mut sets, c, n_cuts) {
+                return None;
+            }
+            proposal[c as usize] = true;
+            Some(proposal)
+        }
+    }
+
+    /// Local descent from the best state found: toggle each eligible class in turn
+    /// (legal moves only) and keep every change that lowers the cost, until a whole
+    /// pass changes nothing (at most a few passes).
+    fn polish(&mut self) {
+        let Some((_, _, best)) = self.best.list.first() else {
+            return;
+        };
+        let mut current = vec![false; self.simplifier.classes()];
+        for &c in &best.collapsed_classes {
+            current[c as usize] = true;
+        }
+        let mut cost = best.summary.cost.total;
+        let mut n_cuts = best.summary.n_cuts;
+        let eligible = self.simplifier.eligible_classes().to_vec();
+        for _pass in 0..4 {
+            let mut improved = false;
+            for &c in &eligible {
+                let Some(proposal) = self.toggle(&current, c, n_cuts) else {
+                    continue;
+                };
+                let s = self.evaluate(&proposal);
+                if s.summary.cost.total < cost {
+                    cost = s.summary.cost.total;
+                    n_cuts = s.summary.n_cuts;
+                    current = proposal;
+                    improved = true;
+                }
+            }
+            if !improved {
+                break;
+            }
+        }
     }
 
     fn chain(&mut self, rng: &mut StdRng, start: Vec<bool>, steps: usize) {
@@ -181,26 +256,35 @@ impl Run<'_, '_> {
             return;
         }
         let (t0, t1) = (0.05f64, 1e-4f64);
+        // A chain that has not improved on its best for this many steps has settled:
+        // on small graphs that is long before the budget runs out.
+        let patience = 2 * eligible.len().max(8);
+        let mut chain_best = current_cost;
+        let mut since_best = 0;
         for step in 0..steps {
+            if since_best >= patience {
+                break;
+            }
+            since_best += 1;
             let temperature = t0 * (t1 / t0).powf(step as f64 / steps.max(1) as f64);
             let c = eligible[rng.random_range(0..eligible.len())];
-            let mut proposal = current.clone();
-            if proposal[c as usize] {
-                proposal[c as usize] = false;
-                // Removing a class revives cuts; the constraint still must hold.
-                if self.simplifier.n_cuts(&proposal)
-                    < n_cuts.min(self.simplifier.config.cost.n_target)
-                {
-                    continue;
+            let Some(mut proposal) = self.toggle(&current, c, n_cuts) else {
+                continue;
+            };
+            // Now and then a second class in the same step: some pairs of classes
+            // only pay together (each alone adds a merged type).
+            if rng.random::<f64>() < 1.0 / 3.0 {
+                let d = eligible[rng.random_range(0..eligible.len())];
+                let between = self.simplifier.n_cuts(&proposal);
+                if let Some(both) = self.toggle(&proposal, d, between) {
+                    proposal = both;
                 }
-            } else {
-                let mut sets = self.simplifier.union_find(&proposal);
-                if !self.simplifier.legal(&mut proposal, &mut sets, c, n_cuts) {
-                    continue;
-                }
-                proposal[c as usize] = true;
             }
             let s = self.evaluate(&proposal);
+            if s.summary.cost.total < chain_best {
+                chain_best = s.summary.cost.total;
+                since_best = 0;
+            }
             let delta = s.summary.cost.total - current_cost;
             if delta <= 0.0 || rng.random::<f64>() < (-delta / temperature).exp() {
                 current = proposal;
@@ -233,7 +317,7 @@ pub fn run(simplifier: &Simplifier) -> Grammar {
         SearchKind::Random => run.random(&mut rng, series, n_c),
         SearchKind::Anneal => run.anneal(
             &mut rng,
-            (series * n_c).max(20 * simplifier.eligible_classes().len()),
+            (4 * series * n_c).max(10 * simplifier.eligible_classes().len()),
         ),
     }
     let mut list = run.best.list;

@@ -258,7 +258,7 @@ fn simplify_writes_a_grammar_that_reads_back() {
     }
     let (graph, cuts, g) = tilekit::grammar::json::read_grammar(&grammar).unwrap();
     assert_eq!(graph.nodes.len(), g.initial.pieces.len());
-    assert_eq!(g.best.summary.n_cuts, 2);
+    assert_eq!(g.best.summary.n_cuts, 1, "the bridge's arch period");
     assert!(!cuts.pairs.is_empty());
 }
 

@@ -224,16 +224,32 @@ fn tower_keeps_its_rings() {
 }
 
 #[test]
-fn bridge_keeps_exactly_two_cut_pairs() {
-    let c = case("bridge");
+fn house_keeps_exactly_two_cut_pairs_and_the_bridge_its_one() {
+    // The house repeats along x (window columns) and z (floors): two non-redundant
+    // period pairs, both kept with --cuts 2 whatever the operations.
+    let house = case("house");
+    for ops in [Operations::default(), unsafe_ops()] {
+        let g = run(&house, config(SearchKind::Anneal, ops));
+        assert_eq!(g.initial.summary.n_cuts, 2);
+        assert_eq!(g.best.summary.n_cuts, 2);
+        assert_eq!(g.best.counted_pairs.len(), 2);
+    }
+    // The bridge repeats along x only (its arches; its other pairs are stretches,
+    // which a kit of printed pieces cannot build): one pair, which the hard
+    // constraint keeps with --cuts 2 even when the unsafe operations could kill it.
+    let bridge = case("bridge");
+    let g = run(&bridge, config(SearchKind::Anneal, unsafe_ops()));
+    assert_eq!(g.best.summary.n_cuts, 1);
+    assert_eq!(g.best.summary.cost.cuts, 1.0);
+    let period = bridge.cuts.pairs[g.best.counted_pairs[0] as usize].period();
     assert!(
-        c.cuts
-            .count_independent(&(0..c.cuts.pairs.len() as u32).collect::<Vec<_>>())
-            > 2
+        (period - 28.0).abs() < 1e-6,
+        "arch period 20 + 8 mm, got {period}"
     );
-    let g = run(&c, config(SearchKind::Anneal, unsafe_ops()));
-    assert_eq!(g.best.summary.n_cuts, 2);
-    assert_eq!(g.best.counted_pairs.len(), 2);
+    let mut no_target = config(SearchKind::Greedy, unsafe_ops());
+    no_target.cost.n_target = 0;
+    let g = run(&bridge, no_target);
+    assert_eq!(g.best.summary.n_cuts, 0, "with n_target 0 the pair may go");
 }
 
 #[test]
@@ -338,4 +354,28 @@ fn abstract_fig12_is_reduced_and_further_with_replacement() {
     assert!(plain.best.summary.rigid_pieces < 18);
     assert!(replaced.best.summary.rigid_types < plain.best.summary.rigid_types);
     assert!(replaced.best.summary.cost.total < plain.best.summary.cost.total);
+}
+
+#[test]
+fn anneal_does_at_least_as_well_as_random() {
+    // The default search must not lose to the paper's (DESIGN.md "Search"); the
+    // whole comparison, with times, is `cargo bench --bench simplify`.
+    for name in ["fence", "tower", "bridge", "window-wall-flawed"] {
+        let c = case(name);
+        for ops in [Operations::default(), unsafe_ops()] {
+            for seed in 1..=3 {
+                let mut random = config(SearchKind::Random, ops);
+                random.seed = seed;
+                let mut anneal = config(SearchKind::Anneal, ops);
+                anneal.seed = seed;
+                let (r, a) = (run(&c, random), run(&c, anneal));
+                assert!(
+                    a.best.summary.cost.total <= r.best.summary.cost.total + 1e-12,
+                    "{name} seed {seed}: anneal {} > random {}",
+                    a.best.summary.cost.total,
+                    r.best.summary.cost.total
+                );
+            }
+        }
+    }
 }
