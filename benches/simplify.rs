@@ -56,7 +56,7 @@ fn main() {
             radius,
             ApproxTolerances::for_diagonal(model.tolerances.diagonal),
         );
-        let run = |search, seed, ops, alpha_r| {
+        let run = |search, seed, ops, alpha_r: f64, alpha_sa: f64| {
             let mut config = GrammarConfig {
                 search,
                 seed,
@@ -64,6 +64,7 @@ fn main() {
                 ..Default::default()
             };
             config.cost.alpha_r = alpha_r;
+            config.cost.alpha_sa = alpha_sa;
             let started = Instant::now();
             let g = Simplifier::new(&a.tiling.graph, &cuts, Some(&matcher), config)
                 .expect("simplifier")
@@ -71,7 +72,7 @@ fn main() {
             (g, started.elapsed().as_secs_f64())
         };
         for (ops_name, ops) in [("safe", Operations::default()), ("unsafe", unsafe_ops)] {
-            let (g, seconds) = run(SearchKind::Anneal, 1, ops, 1.0);
+            let (g, seconds) = run(SearchKind::Anneal, 1, ops, 1.0, 0.05);
             let (i, b) = (&g.initial.summary, &g.best.summary);
             table1.push(format!(
                 "| {name} | {ops_name} | {} | {} | {:.1}× | {} | {} | {:.1}× | {:.2} | {:.2} | {:.1}× | {:.3}/{:.3}/{:.3}/{:.0} | {} → {} | {:.3} s |",
@@ -96,7 +97,7 @@ fn main() {
             for search in [SearchKind::Greedy, SearchKind::Random, SearchKind::Anneal] {
                 let (costs, times): (Vec<f64>, Vec<f64>) = (1..=5)
                     .map(|seed| {
-                        let (g, s) = run(search, seed, ops, 1.0);
+                        let (g, s) = run(search, seed, ops, 1.0, 0.05);
                         (g.best.summary.cost.total, s)
                     })
                     .unzip();
@@ -105,11 +106,13 @@ fn main() {
             searches.push(row);
         }
         if name == "castle" {
-            for alpha_r in [8.0, 4.0, 2.0, 1.0, 0.5, 0.25] {
-                let (g, _) = run(SearchKind::Anneal, 1, unsafe_ops, alpha_r);
+            // The sweep drops the α_SA floor, under which C_R sits on the fixtures
+            // (their rigid tiles are small next to their walls).
+            for alpha_r in [64.0, 16.0, 4.0, 1.0, 0.25] {
+                let (g, _) = run(SearchKind::Anneal, 1, unsafe_ops, alpha_r, 0.0);
                 let b = &g.best.summary;
                 sweep.push(format!(
-                    "| {alpha_r} | {:.3} | {:.3} | {:.3} | {} | {} |",
+                    "| {alpha_r:.2} | {:.3} | {:.3} | {:.3} | {} | {} |",
                     b.cost.redundancy,
                     b.cost.complexity,
                     b.cost.total,
@@ -136,7 +139,7 @@ fn main() {
     for r in &searches {
         println!("{r}");
     }
-    println!("\n## α_R sweep on the castle (unsafe operations, anneal, seed 1)\n");
+    println!("\n## α_R sweep on the castle (unsafe operations, α_SA = 0, anneal, seed 1)\n");
     println!("| α_R | C_R | C_C | cost | rigid pieces | rigid types |");
     println!("|---|---|---|---|---|---|");
     for r in &sweep {

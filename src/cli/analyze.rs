@@ -186,13 +186,25 @@ pub fn tile_picture(
     height: u32,
 ) -> Result<render::Image, render::RenderError> {
     let g = &a.tiling.graph;
-    let (fine, parent) = remesh::split_for_display(&a.model.mesh, a.symmetry.radius / 8.0);
+    let colours = kind_colours(g.types.iter().map(|t| t.kind));
+    picture_by_node(
+        &a.model,
+        &a.features,
+        &a.tiling,
+        a.symmetry.radius,
+        |node| colours[g.nodes[node as usize].tile_type as usize],
+        width,
+        height,
+    )
+}
+
+/// A colour per type: rigid types from the palette by index, each 1-slippable type its
+/// own neutral grey, 2-slippable types the lightest grey.
+pub fn kind_colours(kinds: impl Iterator<Item = TileKind>) -> Vec<[u8; 3]> {
     let mut grey = 0;
-    let type_colours: Vec<[u8; 3]> = g
-        .types
-        .iter()
+    kinds
         .enumerate()
-        .map(|(k, t)| match t.kind {
+        .map(|(k, kind)| match kind {
             TileKind::Rigid => palette::type_colour(k),
             TileKind::OneSlippable => {
                 grey += 1;
@@ -200,14 +212,28 @@ pub fn tile_picture(
             }
             TileKind::TwoSlippable => palette::neutral_grey(0),
         })
-        .collect();
+        .collect()
+}
+
+/// The model with every surface point coloured by `colour_of_node` of the tile that
+/// owns it.
+pub fn picture_by_node(
+    model: &Model,
+    features: &Features,
+    tiling: &Tiling,
+    radius: f64,
+    colour_of_node: impl Fn(u32) -> [u8; 3],
+    width: u32,
+    height: u32,
+) -> Result<render::Image, render::RenderError> {
+    let (fine, parent) = remesh::split_for_display(&model.mesh, radius / 8.0);
     let colours = (0..fine.triangles.len())
         .map(|t| {
             let [p, q, r] = fine.corners(t);
-            let region = a.features.region_of_triangle[parent[t] as usize];
-            a.tiling
+            let region = features.region_of_triangle[parent[t] as usize];
+            tiling
                 .node_at((p + q + r) / 3.0, region)
-                .map(|n| type_colours[g.nodes[n as usize].tile_type as usize])
+                .map(&colour_of_node)
                 .unwrap_or(palette::DEFAULT_MESH)
         })
         .collect();
@@ -220,7 +246,7 @@ pub fn tile_picture(
                 .outline(false)
                 .colour_edges(false),
         )
-        .with(SceneMesh::new(&a.model.mesh).surface(false));
+        .with(SceneMesh::new(&model.mesh).surface(false));
     render::render(&scene, &Camera::three_quarter(), width, height)
 }
 

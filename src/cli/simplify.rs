@@ -13,10 +13,10 @@ use crate::grammar::{
     self, ApproxTolerances, BoxMatcher, CostConfig, Grammar, GrammarConfig, Operations, SearchKind,
     ShapeMatcher, Simplifier, SurfaceMatcher,
 };
-use crate::mesh::{self, Model, remesh};
+use crate::mesh::{self, Model};
 use crate::pipeline;
-use crate::render::{self, Camera, Scene, SceneMesh, palette};
-use crate::tiles::{self, TileGraph, TileKind};
+use crate::render;
+use crate::tiles::{self, TileGraph};
 
 #[derive(Debug, Args)]
 pub struct SimplifyArgs {
@@ -318,11 +318,12 @@ fn print_report(args: &SimplifyArgs, s: &Simplification) {
         a.alive_pairs, b.alive_pairs, a.n_cuts, b.n_cuts, g.config.cost.n_target
     );
     println!(
-        "  collapsed classes   {:>10} of {} eligible",
+        "  collapsed classes   {:>10} of {} eligible ({} connection classes)",
         g.best.collapsed_classes.len(),
-        count_eligible(s)
+        g.search.eligible_classes,
+        s.graph.connection_classes.len()
     );
-    if !g.best.deviation.distance.is_nan() && g.best.types.iter().any(|t| !t.replaced.is_empty()) {
+    if g.best.types.iter().any(|t| !t.replaced.is_empty()) {
         let replaced: usize = g
             .best
             .types
@@ -343,12 +344,6 @@ fn print_report(args: &SimplifyArgs, s: &Simplification) {
         g.search.evaluations,
         g.search.seconds
     );
-}
-
-fn count_eligible(s: &Simplification) -> String {
-    // Recomputing the eligible set needs a simplifier; the number of classes is shown
-    // instead when none is at hand.
-    format!("{} classes", s.graph.connection_classes.len())
 }
 
 /// The model with every piece coloured by its simplified type (slippable pieces grey).
@@ -380,42 +375,15 @@ fn picture(
             piece_of_tile[m as usize] = k as u32;
         }
     }
-    let mut grey = 0;
-    let type_colours: Vec<[u8; 3]> = best
-        .types
-        .iter()
-        .enumerate()
-        .map(|(k, t)| match t.kind {
-            TileKind::Rigid => palette::type_colour(k),
-            TileKind::OneSlippable => {
-                grey += 1;
-                palette::neutral_grey(grey)
-            }
-            TileKind::TwoSlippable => palette::neutral_grey(0),
-        })
-        .collect();
-    let (fine, parent) = remesh::split_for_display(&source.model.mesh, radius / 8.0);
-    let colours = (0..fine.triangles.len())
-        .map(|t| {
-            let [p, q, r] = fine.corners(t);
-            let region = analysis.features.region_of_triangle[parent[t] as usize];
-            analysis
-                .tiling
-                .node_at((p + q + r) / 3.0, region)
-                .map(|n| {
-                    let piece = piece_of_tile[n as usize] as usize;
-                    type_colours[best.pieces[piece].piece_type as usize]
-                })
-                .unwrap_or(palette::DEFAULT_MESH)
-        })
-        .collect();
-    let scene = Scene::new()
-        .with(
-            SceneMesh::owned(fine)
-                .triangle_colours(colours)
-                .outline(false)
-                .colour_edges(false),
-        )
-        .with(SceneMesh::new(&source.model.mesh).surface(false));
-    render::render(&scene, &Camera::three_quarter(), width, height).map_err(CliError::Render)
+    let colours = super::analyze::kind_colours(best.types.iter().map(|t| t.kind));
+    super::analyze::picture_by_node(
+        &source.model,
+        &analysis.features,
+        &analysis.tiling,
+        radius,
+        |node| colours[best.pieces[piece_of_tile[node as usize] as usize].piece_type as usize],
+        width,
+        height,
+    )
+    .map_err(CliError::Render)
 }

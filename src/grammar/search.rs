@@ -53,6 +53,8 @@ pub struct SearchReport {
     pub evaluations: usize,
     /// Random search: series run.
     pub series: usize,
+    /// Classes the operations allowed the search to collapse.
+    pub eligible_classes: usize,
     pub seconds: f64,
 }
 
@@ -342,6 +344,7 @@ pub fn run(simplifier: &Simplifier) -> Grammar {
             } else {
                 0
             },
+            eligible_classes: simplifier.eligible_classes().len(),
             seconds: started.elapsed().as_secs_f64(),
         },
     }
