@@ -189,8 +189,41 @@ impl Run<'_, '_> {
         }
         let remaining = budget.saturating_sub(self.evaluations);
         let share = remaining / starts.len();
-        for start in starts {
-            self.chain(rng, start, share);
+        // The chains are independent: run them on every core, each with its own
+        // generator seeded from the search's, and merge their best lists in chain
+        // order, so the result does not depend on scheduling.
+        let seeds: Vec<u64> = starts.iter().map(|_| rng.random()).collect();
+        let simplifier = self.simplifier;
+        let keep = self.best.keep;
+        let results: Vec<(Best, usize)> = std::thread::scope(|scope| {
+            let handles: Vec<_> = starts
+                .into_iter()
+                .zip(seeds)
+                .map(|(start, seed)| {
+                    scope.spawn(move || {
+                        let mut run = Run {
+                            simplifier,
+                            best: Best {
+                                keep,
+                                list: Vec::new(),
+                            },
+                            evaluations: 0,
+                        };
+                        run.chain(&mut StdRng::seed_from_u64(seed), start, share);
+                        (run.best, run.evaluations)
+                    })
+                })
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| h.join().expect("an annealing chain panicked"))
+                .collect()
+        });
+        for (best, evaluations) in results {
+            self.evaluations += evaluations;
+            for (_, _, solution) in &best.list {
+                self.best.offer(solution);
+            }
         }
         self.polish();
     }
