@@ -436,9 +436,4 @@ impl GlobalCuts {
             });
         (0.5 * (p.offsets[0] + p.offsets[1]) - 0.5 * (lo + hi)).abs()
     }
-
-    /// `n_cuts`: the number of non-redundant pairs among `pairs`.
-    pub fn count_independent(&self, pairs: &[u32]) -> usize {
-        self.independent_pairs(pairs).len()
-    }
 }

@@ -186,13 +186,6 @@ pub struct Simplifier<'a> {
     box_thickness: f64,
 }
 
-/// What a state costs, without the full decomposition.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Score {
-    pub cost: CostTerms,
-    pub n_cuts: usize,
-}
-
 impl<'a> Simplifier<'a> {
     pub fn new(
         graph: &'a TileGraph,
@@ -363,15 +356,6 @@ impl<'a> Simplifier<'a> {
 
     pub fn classes(&self) -> usize {
         self.graph.connection_classes.len()
-    }
-
-    /// Score a state (the cost terms and n_cuts).
-    pub fn score(&self, collapsed: &[bool]) -> Score {
-        let simplified = self.evaluate(collapsed);
-        Score {
-            cost: simplified.summary.cost,
-            n_cuts: simplified.summary.n_cuts,
-        }
     }
 
     /// The microtile graph itself: nothing collapsed, nothing replaced.

@@ -12,7 +12,6 @@
 use std::collections::HashMap;
 use std::hash::{Hash, Hasher};
 
-use glam::DVec3;
 use rustc_hash::{FxHashMap, FxHasher};
 
 use crate::mesh::topology::UnionFind;
@@ -92,14 +91,6 @@ impl<'a> GraphShapes<'a> {
             tolerance,
             posed,
         }
-    }
-
-    pub fn graph(&self) -> &TileGraph {
-        self.graph
-    }
-
-    pub fn adjacency(&self, node: u32) -> &[(u32, u32)] {
-        &self.adjacency[node as usize]
     }
 
     /// A hash that congruent merged nodes share: member types refined three times by
@@ -300,15 +291,5 @@ impl ShapeRegistry {
         };
         self.by_members.insert(members.to_vec(), id);
         id
-    }
-}
-
-/// Centre of a member's element (for pictures and reports).
-pub fn member_position(graph: &TileGraph, node: u32) -> DVec3 {
-    let n = &graph.nodes[node as usize];
-    match n.source {
-        Some(TileSource::Corner { position, .. }) => position,
-        Some(TileSource::LineStretch { start, end, .. }) => 0.5 * (start + end),
-        _ => n.bounds.center(),
     }
 }
