@@ -13,6 +13,7 @@ pub mod files;
 pub mod fixtures;
 pub mod mesh;
 pub mod pipeline;
+pub mod printer;
 pub mod render;
 pub mod symmetry;
 pub mod tiles;

@@ -3,7 +3,10 @@
 mod analyze;
 mod fixture;
 mod inspect;
+mod print;
+mod printer_sim;
 mod render;
+mod x3g;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -32,6 +35,12 @@ pub enum Command {
     Render(render::RenderArgs),
     /// Build one of the bundled test models as a closed solid and write it to a file.
     Fixture(fixture::FixtureArgs),
+    /// Stream a G-code job to a printer over a serial port (Marlin or MakerBot s3g).
+    Print(print::PrintArgs),
+    /// Encode a G-code job as an x3g file for a MakerBot Replicator 2.
+    X3g(x3g::X3gArgs),
+    /// Run a simulated printer on a pseudo-terminal (prints its device path).
+    PrinterSim(printer_sim::PrinterSimArgs),
 }
 
 /// How to read a model; shared by every command that takes one.
@@ -89,6 +98,8 @@ pub enum CliError {
     Render(#[source] crate::render::RenderError),
     #[error("{0}")]
     Output(String),
+    #[error(transparent)]
+    Printer(crate::printer::PrintError),
 }
 
 impl CliError {
@@ -96,6 +107,7 @@ impl CliError {
     pub fn exit_code(&self) -> u8 {
         match self {
             CliError::Load { .. } => 2,
+            CliError::Printer(e) => e.exit_code(),
             _ => 1,
         }
     }
@@ -103,6 +115,7 @@ impl CliError {
     fn hint(&self) -> Option<&'static str> {
         match self {
             CliError::Load { source, .. } => source.hint(),
+            CliError::Printer(e) => e.hint(),
             _ => None,
         }
     }
@@ -127,5 +140,8 @@ pub fn run(cli: Cli) -> Result<ExitCode, CliError> {
         Command::Fixture(args) => fixture::run(args),
         Command::Analyze(args) => analyze::run(args),
         Command::Render(args) => render::run(args),
+        Command::Print(args) => print::run(args),
+        Command::X3g(args) => x3g::run(args),
+        Command::PrinterSim(args) => printer_sim::run(args),
     }
 }

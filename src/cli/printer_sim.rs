@@ -1,0 +1,84 @@
+//! `tilekit printer-sim`: a simulated printer on a pseudo-terminal. Prints the
+//! device to open on the first line of standard output, then runs until killed.
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+use clap::Args;
+
+use super::CliError;
+use crate::printer::PrintError;
+use crate::printer::profile::Protocol;
+use crate::printer::sim::{self, FaultSpec, SimOptions};
+
+#[derive(Debug, Args)]
+pub struct PrinterSimArgs {
+    /// Which firmware to simulate.
+    #[arg(long, value_enum, default_value = "marlin")]
+    pub protocol: Protocol,
+    /// Command buffer: lines (Marlin BUFSIZE) or packets (s3g) queued at once.
+    #[arg(long, default_value_t = 4)]
+    pub buffer: usize,
+    /// Serial receive buffer in bytes; what overflows it is lost.
+    #[arg(long, default_value_t = 128)]
+    pub rx_bytes: usize,
+    /// Limit the line rate to what this baud rate carries (10 bits a byte); 0: none.
+    #[arg(long, default_value_t = 0)]
+    pub baud: u32,
+    /// Simulated seconds per real second; 0 makes moves, dwells and heating instant.
+    #[arg(long, default_value_t = 1.0)]
+    pub time_scale: f64,
+    /// Answer `ok N.. P.. B..` (Marlin ADVANCED_OK).
+    #[arg(long)]
+    pub advanced_ok: bool,
+    /// Send an `ok` after each `Resend` (Marlin 1.1.x); 2.x sends none.
+    #[arg(long)]
+    pub resend_ok: bool,
+    /// Faults to inject: class=rate,…,seed=N (classes: corrupt, drop-ok, resend,
+    /// busy, reset, disconnect).
+    #[arg(long, value_name = "SPEC", default_value = "")]
+    pub faults: String,
+    /// Write every executed command here, in order.
+    #[arg(long, value_name = "FILE")]
+    pub log: Option<PathBuf>,
+    /// Keep this symbolic link pointing at the current device, so a host can open
+    /// the same path again after a simulated disconnect.
+    #[arg(long, value_name = "PATH")]
+    pub link: Option<PathBuf>,
+    /// Milliseconds the device stays away on a simulated disconnect.
+    #[arg(long, default_value_t = 300)]
+    pub reconnect_delay_ms: u64,
+    /// Exit after this many seconds without input (0: never).
+    #[arg(long, default_value_t = 0.0)]
+    pub idle_exit: f64,
+}
+
+pub fn run(args: PrinterSimArgs) -> Result<ExitCode, CliError> {
+    let faults: FaultSpec = args
+        .faults
+        .parse()
+        .map_err(|e| CliError::Printer(PrintError::FaultSpec(e)))?;
+    let opts = SimOptions {
+        protocol: args.protocol,
+        buffer: args.buffer.max(1),
+        rx_bytes: args.rx_bytes.max(1),
+        baud: args.baud,
+        time_scale: args.time_scale.max(0.0),
+        advanced_ok: args.advanced_ok,
+        resend_ok: args.resend_ok,
+        faults,
+        log: args.log,
+        link: args.link,
+        reconnect_delay: Duration::from_millis(args.reconnect_delay_ms),
+        idle_exit: Duration::from_secs_f64(args.idle_exit.max(0.0)),
+    };
+    let announce = Box::new(|path: &std::path::Path| {
+        let mut out = std::io::stdout().lock();
+        let _ = writeln!(out, "{}", path.display());
+        let _ = out.flush();
+    });
+    sim::run(opts, announce).map_err(|e| CliError::Printer(PrintError::Sim(e)))?;
+    Ok(ExitCode::SUCCESS)
+}

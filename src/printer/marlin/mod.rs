@@ -1,0 +1,659 @@
+//! Streaming a G-code job to a Marlin-family firmware: line numbers and XOR
+//! checksums, `M110` to reset the numbering, sending ahead within the firmware's
+//! command and receive buffers, `Resend` handling that never skips or repeats a
+//! line, `busy`/`wait` keep-alives, temperature reports, a silence timeout that
+//! re-synchronizes with `M105`, and resuming after a reset or a vanished port from
+//! the last acknowledged line with the job's state restored (no re-homing).
+//!
+//! The firmware's line-number check is what makes a resend safe: a line it already
+//! executed is refused with another `Resend`, so a host that rewinds exactly where it
+//! is told can never make a command run twice. The host's own bookkeeping (how many
+//! lines are in flight) only decides how fast it may send; the rules below keep it
+//! from running ahead after a resend, which is how resend storms start.
+
+pub mod reply;
+
+use std::collections::VecDeque;
+use std::io::Write;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use thiserror::Error;
+
+use super::gcode::{Job, MachineState, numbered};
+use super::port::{LineReader, Port, PortError, ReadLine};
+pub use reply::{Reply, Temperatures};
+
+/// How the link is driven; defaults are Marlin's (BUFSIZE 4, RX buffer 128 bytes).
+#[derive(Debug, Clone)]
+pub struct Options {
+    /// Most lines in flight (sent, not yet acknowledged).
+    pub window: usize,
+    /// Most bytes in flight: the firmware's serial receive buffer.
+    pub rx_bytes: usize,
+    /// Silence (no line at all from the printer) before re-synchronizing.
+    pub timeout: Duration,
+    /// Re-synchronizations in a row before giving up.
+    pub max_resyncs: u32,
+    /// How long to wait for the firmware after opening the port.
+    pub connect_timeout: Duration,
+    /// How long a vanished port may take to come back.
+    pub reconnect_grace: Duration,
+    /// G-code sent on cancel (one command a line).
+    pub cancel_gcode: Vec<String>,
+    /// Pulse DTR on connect (resets most boards).
+    pub reset_on_connect: bool,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            window: 4,
+            rx_bytes: 128,
+            timeout: Duration::from_secs(10),
+            max_resyncs: 3,
+            connect_timeout: Duration::from_secs(10),
+            reconnect_grace: Duration::from_secs(30),
+            cancel_gcode: vec![
+                "M104 S0".into(),
+                "M140 S0".into(),
+                "M107".into(),
+                "M84".into(),
+            ],
+            reset_on_connect: true,
+        }
+    }
+}
+
+/// What the progress display is told.
+#[derive(Debug, Clone, Default)]
+pub struct Status {
+    /// Job commands acknowledged so far (including those skipped by a resume).
+    pub done: usize,
+    pub total: usize,
+    pub temperatures: Temperatures,
+    pub resends: u64,
+    pub resyncs: u64,
+    pub reconnects: u64,
+}
+
+/// How a stream ended when it did not fail.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Outcome {
+    Completed,
+    /// Stopped by the user; the cancel G-code was sent. `last_line` is the last
+    /// acknowledged file line (0: none).
+    Cancelled { last_line: usize },
+}
+
+#[derive(Debug, Clone, Default)]
+pub struct Summary {
+    pub lines_sent: u64,
+    pub resends: u64,
+    pub resyncs: u64,
+    pub reconnects: u64,
+    pub firmware_errors: u64,
+}
+
+#[derive(Debug, Error)]
+pub enum StreamError {
+    #[error(transparent)]
+    Port(#[from] PortError),
+    #[error("the printer on {port} never answered (waited {waited_s:.1} s for `start` or an `ok`)")]
+    NeverAnswered { port: PathBuf, waited_s: f64 },
+    #[error(
+        "the printer stopped answering (nothing for {waited_s:.1} s, {resyncs} M105 re-synchronizations unanswered); {}",
+        where_stopped(*.last_line)
+    )]
+    Silent {
+        waited_s: f64,
+        resyncs: u32,
+        last_line: usize,
+    },
+    #[error("the printer reported an error: {message}; {}", where_stopped(*.last_line))]
+    Firmware { message: String, last_line: usize },
+    #[error("the port went away ({reason}) and did not come back within {grace_s:.0} s; {}", where_stopped(*.last_line))]
+    Disconnected {
+        reason: String,
+        grace_s: f64,
+        last_line: usize,
+    },
+    #[error("the printer asked to resend line {requested}, but only lines up to {sent} were sent; {}", where_stopped(*.last_line))]
+    ResendOutOfRange {
+        requested: u64,
+        sent: u64,
+        last_line: usize,
+    },
+    #[error("--resume-from {line}: the job has no command after file line {line}")]
+    ResumeBeyondEnd { line: usize },
+}
+
+fn where_stopped(last_line: usize) -> String {
+    if last_line == 0 {
+        "no line of the job was acknowledged; nothing ran".to_owned()
+    } else {
+        format!(
+            "the last acknowledged job line is file line {last_line}; continue with --resume-from {last_line}"
+        )
+    }
+}
+
+impl StreamError {
+    /// The last acknowledged file line, when the job got that far.
+    pub fn last_line(&self) -> Option<usize> {
+        match self {
+            StreamError::Silent { last_line, .. }
+            | StreamError::Firmware { last_line, .. }
+            | StreamError::Disconnected { last_line, .. }
+            | StreamError::ResendOutOfRange { last_line, .. } => Some(*last_line),
+            _ => None,
+        }
+    }
+}
+
+/// One line of a session: a job command or a restore command before it.
+struct Entry {
+    text: String,
+    /// Index of the job command, None for restore G-code and cancel G-code.
+    job_index: Option<usize>,
+}
+
+/// Opens (and re-opens) the port.
+pub type Opener = Box<dyn FnMut() -> Result<Box<dyn Port>, PortError>>;
+
+/// The host side of the Marlin protocol.
+pub struct Host {
+    opener: Opener,
+    port_name: PathBuf,
+    port: Box<dyn Port>,
+    reader: LineReader,
+    opts: Options,
+    cancel: Arc<AtomicBool>,
+    // Session: lines numbered from 1 after an M110 N0.
+    entries: Vec<Entry>,
+    /// Job commands before the session's first entry, already done.
+    session_base: usize,
+    next: u64,
+    acked: u64,
+    in_flight: VecDeque<(u64, usize)>,
+    bytes_in_flight: usize,
+    /// `ok`s that belong to a `Resend` (Marlin 1.1.x sends one), not to a line.
+    swallow_ok: u32,
+    /// Whether a `Resend` is followed by an `ok` on this firmware; None until seen.
+    resend_sends_ok: Option<bool>,
+    /// While set, a `Resend` has arrived and its `ok` may still follow: send nothing.
+    probe_until: Option<Instant>,
+    /// Repeats of the last resend request caused by lines already in flight then.
+    ignore_resend: Option<(u64, usize)>,
+    /// A re-synchronizing M105 is out.
+    sync_pending: bool,
+    resyncs_in_a_row: u32,
+    last_rx: Instant,
+    advanced_window: Option<usize>,
+    status: Status,
+    summary: Summary,
+    /// Job commands done before the whole stream started (a resume).
+    job_len: usize,
+    job_lines: Vec<usize>,
+    job_texts: Vec<String>,
+    job_ref: Option<Job>,
+    /// The last acknowledged file line when Ctrl-C came.
+    cancel_line: usize,
+}
+
+const POLL: Duration = Duration::from_millis(20);
+/// How long to wait for the `ok` that Marlin 1.1.x sends after a `Resend`, the
+/// first time a resend happens (after that the firmware's habit is known).
+const RESEND_PROBE: Duration = Duration::from_millis(150);
+
+impl Host {
+    /// Open the port and wait for the firmware. `opener` is called again to
+    /// re-open a port that vanished.
+    pub fn connect(
+        mut opener: Opener,
+        port_name: PathBuf,
+        opts: Options,
+        cancel: Arc<AtomicBool>,
+    ) -> Result<Host, StreamError> {
+        let port = opener()?;
+        let mut host = Host {
+            opener,
+            port_name,
+            port,
+            reader: LineReader::new(),
+            opts,
+            cancel,
+            entries: Vec::new(),
+            session_base: 0,
+            next: 1,
+            acked: 0,
+            in_flight: VecDeque::new(),
+            bytes_in_flight: 0,
+            swallow_ok: 0,
+            resend_sends_ok: None,
+            probe_until: None,
+            ignore_resend: None,
+            sync_pending: false,
+            resyncs_in_a_row: 0,
+            last_rx: Instant::now(),
+            advanced_window: None,
+            status: Status::default(),
+            summary: Summary::default(),
+            job_len: 0,
+            job_lines: Vec::new(),
+            job_texts: Vec::new(),
+            job_ref: None,
+            cancel_line: 0,
+        };
+        if host.opts.reset_on_connect {
+            let _ = host.port.pulse_reset();
+        }
+        host.handshake(host.opts.connect_timeout)?;
+        Ok(host)
+    }
+
+    /// Wait for the firmware, then reset its line numbers and ask for an M105
+    /// answer: the `ok T:` proves everything before it has been read.
+    fn handshake(&mut self, limit: Duration) -> Result<(), StreamError> {
+        let _ = self.port.set_timeout(POLL);
+        let started = Instant::now();
+        let mut heard = false;
+        // A board that resets on open prints `start` within about two seconds; one
+        // that does not reset stays silent, so ask anyway after a short wait.
+        let mut next_ask = started + Duration::from_millis(1500);
+        loop {
+            if started.elapsed() > limit {
+                return Err(StreamError::NeverAnswered {
+                    port: self.port_name.clone(),
+                    waited_s: limit.as_secs_f64(),
+                });
+            }
+            if Instant::now() >= next_ask {
+                self.write_raw("M110 N0\nM155 S2\nM105\n")?;
+                next_ask = Instant::now() + if heard { Duration::from_millis(500) } else { Duration::from_secs(2) };
+            }
+            match self.reader.read_line(self.port.as_mut()) {
+                ReadLine::Line(l) => {
+                    self.last_rx = Instant::now();
+                    match reply::parse(&l) {
+                        Reply::Ok { temps: Some(t), .. } => {
+                            self.status.temperatures = t;
+                            return Ok(());
+                        }
+                        Reply::Start | Reply::Ok { .. } | Reply::Wait | Reply::Busy => {
+                            if !heard {
+                                heard = true;
+                                next_ask = Instant::now();
+                            }
+                        }
+                        Reply::Error {
+                            message,
+                            recoverable: false,
+                        } => {
+                            return Err(StreamError::Firmware {
+                                message,
+                                last_line: 0,
+                            });
+                        }
+                        _ => {
+                            if !heard {
+                                heard = true;
+                                next_ask = Instant::now() + Duration::from_millis(300);
+                            }
+                        }
+                    }
+                }
+                ReadLine::TimedOut => {}
+                ReadLine::Disconnected(reason) => {
+                    return Err(StreamError::Disconnected {
+                        reason,
+                        grace_s: 0.0,
+                        last_line: 0,
+                    });
+                }
+            }
+        }
+    }
+
+    fn write_raw(&mut self, text: &str) -> Result<(), StreamError> {
+        match self.port.write_all(text.as_bytes()) {
+            Ok(()) => Ok(()),
+            Err(e) => Err(StreamError::Disconnected {
+                reason: e.to_string(),
+                grace_s: 0.0,
+                last_line: self.last_job_line(),
+            }),
+        }
+    }
+
+    /// The file line of the last acknowledged job command (0: none).
+    fn last_job_line(&self) -> usize {
+        let done = self.job_done();
+        if done == 0 { 0 } else { self.job_lines[done - 1] }
+    }
+
+    /// Job commands acknowledged so far.
+    fn job_done(&self) -> usize {
+        let mut done = self.session_base;
+        for e in self.entries.iter().take(self.acked as usize) {
+            if let Some(i) = e.job_index {
+                done = i + 1;
+            }
+        }
+        done
+    }
+
+    fn start_session(&mut self, from: usize, restore: bool) {
+        let job = self.job_ref.as_ref().expect("job set before a session");
+        let mut entries = Vec::new();
+        if restore {
+            for text in MachineState::after(&job.commands, from).restore_gcode() {
+                entries.push(Entry {
+                    text,
+                    job_index: None,
+                });
+            }
+        }
+        for (i, text) in self.job_texts.iter().enumerate().skip(from) {
+            entries.push(Entry {
+                text: text.clone(),
+                job_index: Some(i),
+            });
+        }
+        self.entries = entries;
+        self.session_base = from;
+        self.next = 1;
+        self.acked = 0;
+        self.in_flight.clear();
+        self.bytes_in_flight = 0;
+        self.swallow_ok = 0;
+        self.probe_until = None;
+        self.ignore_resend = None;
+        self.sync_pending = false;
+        self.resyncs_in_a_row = 0;
+    }
+
+    /// Stream `job`, starting after the first `skip` commands (a resume). `progress`
+    /// is called after every reply.
+    pub fn stream(
+        &mut self,
+        job: &Job,
+        skip: usize,
+        progress: &mut dyn FnMut(&Status),
+    ) -> Result<(Outcome, Summary), StreamError> {
+        self.job_len = job.commands.len();
+        self.job_lines = job.commands.iter().map(|c| c.line).collect();
+        self.job_texts = job.commands.iter().map(|c| c.text.clone()).collect();
+        self.job_ref = Some(job.clone());
+        self.status.total = self.job_len;
+        self.start_session(skip, skip > 0);
+        let mut cancelling = false;
+        loop {
+            if !cancelling && self.cancel.load(Ordering::SeqCst) {
+                cancelling = true;
+                self.begin_cancel()?;
+            }
+            if self.acked as usize == self.entries.len() {
+                let outcome = if cancelling {
+                    Outcome::Cancelled {
+                        last_line: self.cancel_line,
+                    }
+                } else {
+                    Outcome::Completed
+                };
+                self.status.done = self.job_done();
+                progress(&self.status);
+                return Ok((outcome, self.summary.clone()));
+            }
+            self.send_ahead()?;
+            match self.reader.read_line(self.port.as_mut()) {
+                ReadLine::Line(l) => {
+                    self.last_rx = Instant::now();
+                    self.handle(&l)?;
+                    self.status.done = self.job_done();
+                    progress(&self.status);
+                }
+                ReadLine::TimedOut => {
+                    if let Some(t) = self.probe_until {
+                        if Instant::now() >= t {
+                            // No `ok` came after the Resend: this firmware sends none.
+                            self.probe_until = None;
+                            self.resend_sends_ok = Some(false);
+                        }
+                    }
+                    self.check_silence()?;
+                }
+                ReadLine::Disconnected(reason) => self.reconnect(reason)?,
+            }
+        }
+    }
+
+    fn window(&self) -> usize {
+        self.advanced_window
+            .unwrap_or(self.opts.window)
+            .clamp(1, self.opts.window.max(1))
+    }
+
+    fn send_ahead(&mut self) -> Result<(), StreamError> {
+        if self.probe_until.is_some() || self.sync_pending {
+            return Ok(());
+        }
+        let mut out = String::new();
+        while (self.next as usize) <= self.entries.len() && self.in_flight.len() < self.window() {
+            let line = numbered(self.next, &self.entries[self.next as usize - 1].text) + "\n";
+            // A line longer than the whole buffer still goes, alone.
+            if !self.in_flight.is_empty() && self.bytes_in_flight + line.len() > self.opts.rx_bytes
+            {
+                break;
+            }
+            self.bytes_in_flight += line.len();
+            self.in_flight.push_back((self.next, line.len()));
+            self.next += 1;
+            self.summary.lines_sent += 1;
+            out.push_str(&line);
+        }
+        if !out.is_empty() {
+            if let Err(e) = self.port.write_all(out.as_bytes()) {
+                return self.reconnect(e.to_string());
+            }
+            let _ = self.port.flush();
+        }
+        Ok(())
+    }
+
+    fn ack_through(&mut self, n: u64) {
+        while let Some(&(m, len)) = self.in_flight.front() {
+            if m > n {
+                break;
+            }
+            self.in_flight.pop_front();
+            self.bytes_in_flight -= len;
+        }
+        self.acked = self.acked.max(n.min(self.next - 1));
+    }
+
+    fn handle(&mut self, line: &str) -> Result<(), StreamError> {
+        let r = reply::parse(line);
+        if !matches!(r, Reply::Temperature(_) | Reply::Busy | Reply::Wait | Reply::Other(_)) {
+            self.resyncs_in_a_row = 0;
+        }
+        match r {
+            Reply::Ok {
+                line,
+                buffer,
+                temps,
+                ..
+            } => {
+                if let Some(t) = temps {
+                    self.status.temperatures = t;
+                }
+                if self.probe_until.is_some() && temps.is_none() {
+                    // The `ok` right after a Resend belongs to the Resend.
+                    self.probe_until = None;
+                    self.resend_sends_ok = Some(true);
+                    return Ok(());
+                }
+                if self.swallow_ok > 0 && temps.is_none() {
+                    self.swallow_ok -= 1;
+                    return Ok(());
+                }
+                if temps.is_some() && self.sync_pending {
+                    // Everything sent before the M105 has been read: executed (its
+                    // `ok` lost) or refused (a Resend would have come first).
+                    self.sync_pending = false;
+                    let last = self.next - 1;
+                    self.ack_through(last);
+                    return Ok(());
+                }
+                if let Some(b) = buffer {
+                    // ADVANCED_OK: free command slots; the largest seen is the
+                    // firmware's buffer size.
+                    let seen = b as usize;
+                    self.advanced_window = Some(self.advanced_window.unwrap_or(0).max(seen));
+                }
+                match line {
+                    Some(n) if n >= 1 => {
+                        // ADVANCED_OK names the line: exact, even after a lost ok.
+                        self.ack_through(n);
+                    }
+                    _ => {
+                        if let Some(&(n, _)) = self.in_flight.front() {
+                            self.ack_through(n);
+                        }
+                    }
+                }
+                if let Some((n, _)) = self.ignore_resend {
+                    if self.acked >= n {
+                        self.ignore_resend = None;
+                    }
+                }
+            }
+            Reply::Resend(n) => self.on_resend(n)?,
+            Reply::Busy | Reply::Wait | Reply::Other(_) => {}
+            Reply::Temperature(t) => self.status.temperatures = t,
+            Reply::Start => {
+                // The firmware restarted: whatever it had queued is gone. Continue
+                // from the last acknowledged line with the job's state restored.
+                self.summary.reconnects += 1;
+                self.status.reconnects += 1;
+                let from = self.job_done();
+                self.handshake(self.opts.connect_timeout)?;
+                self.start_session(from, true);
+            }
+            Reply::Error {
+                recoverable: true, ..
+            } => {
+                self.summary.firmware_errors += 1;
+            }
+            Reply::Error {
+                message,
+                recoverable: false,
+            } => {
+                return Err(StreamError::Firmware {
+                    message,
+                    last_line: self.last_job_line(),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    fn on_resend(&mut self, n: u64) -> Result<(), StreamError> {
+        self.summary.resends += 1;
+        self.status.resends += 1;
+        if self.resend_sends_ok == Some(true) {
+            self.swallow_ok += 1;
+        }
+        if let Some((m, budget)) = self.ignore_resend {
+            if m == n && budget > 0 {
+                // One of the lines that were already on their way when the first
+                // request came is being refused too: nothing new to do.
+                self.ignore_resend = Some((m, budget - 1));
+                return Ok(());
+            }
+        }
+        if n == 0 || n > self.next {
+            return Err(StreamError::ResendOutOfRange {
+                requested: n,
+                sent: self.next - 1,
+                last_line: self.last_job_line(),
+            });
+        }
+        // The firmware has everything before n.
+        let stale = self.in_flight.iter().filter(|(m, _)| *m > n).count();
+        self.acked = self.acked.max(n - 1);
+        self.in_flight.clear();
+        self.bytes_in_flight = 0;
+        self.next = n;
+        self.ignore_resend = Some((n, stale));
+        if self.resend_sends_ok.is_none() {
+            self.probe_until = Some(Instant::now() + RESEND_PROBE);
+        }
+        Ok(())
+    }
+
+    fn check_silence(&mut self) -> Result<(), StreamError> {
+        let waiting = !self.in_flight.is_empty() || self.sync_pending;
+        if !waiting || self.last_rx.elapsed() < self.opts.timeout {
+            return Ok(());
+        }
+        if self.resyncs_in_a_row >= self.opts.max_resyncs {
+            return Err(StreamError::Silent {
+                waited_s: self.opts.timeout.as_secs_f64() * (self.resyncs_in_a_row + 1) as f64,
+                resyncs: self.resyncs_in_a_row,
+                last_line: self.last_job_line(),
+            });
+        }
+        self.resyncs_in_a_row += 1;
+        self.summary.resyncs += 1;
+        self.status.resyncs += 1;
+        self.sync_pending = true;
+        self.last_rx = Instant::now();
+        self.write_raw("M105\n")
+    }
+
+    fn reconnect(&mut self, reason: String) -> Result<(), StreamError> {
+        let from = self.job_done();
+        let started = Instant::now();
+        loop {
+            if self.cancel.load(Ordering::SeqCst) || started.elapsed() > self.opts.reconnect_grace
+            {
+                return Err(StreamError::Disconnected {
+                    reason,
+                    grace_s: self.opts.reconnect_grace.as_secs_f64(),
+                    last_line: self.last_job_line(),
+                });
+            }
+            std::thread::sleep(Duration::from_millis(100));
+            if let Ok(port) = (self.opener)() {
+                self.port = port;
+                self.reader.clear();
+                let remaining = self.opts.connect_timeout;
+                if self.handshake(remaining).is_ok() {
+                    break;
+                }
+            }
+        }
+        self.summary.reconnects += 1;
+        self.status.reconnects += 1;
+        self.start_session(from, true);
+        Ok(())
+    }
+
+    fn begin_cancel(&mut self) -> Result<(), StreamError> {
+        self.cancel_line = self.last_job_line();
+        // M108 breaks a heating wait at once (Marlin's emergency parser).
+        let _ = self.write_raw("M108\n");
+        let sent = (self.next - 1) as usize;
+        self.entries.truncate(sent.max(self.acked as usize));
+        for text in self.opts.cancel_gcode.clone() {
+            self.entries.push(Entry {
+                text,
+                job_index: None,
+            });
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,234 @@
+//! Streaming s3g packets to a MakerBot: one packet at a time, each answered by the
+//! printer. `Success` moves on; `buffer full` waits and sends the same packet
+//! again; a CRC mismatch or packet timeout sends it again. When no (readable)
+//! answer comes, the packet may or may not have been taken: the host then asks for
+//! the build statistics, whose command count tells which, so a packet is never run
+//! twice. A vanished port is re-opened within the grace period and the count
+//! decides where to go on.
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use super::{Response, S3gError, frame, query};
+use crate::printer::marlin::Outcome;
+use crate::printer::port::{Port, PortError, is_disconnect};
+
+#[derive(Debug, Clone)]
+pub struct Options {
+    /// How long to wait for an answer to one packet.
+    pub reply_timeout: Duration,
+    /// Unanswered tries of one packet before giving up.
+    pub max_tries: u32,
+    /// Pause before re-sending after `buffer full`.
+    pub buffer_full_wait: Duration,
+    pub reconnect_grace: Duration,
+    /// Packets sent on cancel (already encoded).
+    pub cancel_packets: Vec<Vec<u8>>,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            reply_timeout: Duration::from_millis(500),
+            max_tries: 8,
+            buffer_full_wait: Duration::from_millis(5),
+            reconnect_grace: Duration::from_secs(30),
+            cancel_packets: Vec::new(),
+        }
+    }
+}
+
+pub type Opener = Box<dyn FnMut() -> Result<Box<dyn Port>, PortError>>;
+
+struct Link {
+    port: Box<dyn Port>,
+    opener: Opener,
+    pending: Vec<u8>,
+    _name: PathBuf,
+}
+
+enum Got {
+    Reply(Vec<u8>),
+    Nothing,
+    Gone(String),
+}
+
+impl Link {
+    /// One reply packet (payload), or nothing within `timeout`. Garbage before a
+    /// start byte, and packets whose CRC fails, are skipped.
+    fn read_reply(&mut self, timeout: Duration) -> Got {
+        let deadline = Instant::now() + timeout;
+        loop {
+            while let Some(start) = self.pending.iter().position(|&b| b == super::START) {
+                self.pending.drain(..start);
+                if self.pending.len() < 2 {
+                    break;
+                }
+                let len = self.pending[1] as usize;
+                if self.pending.len() < len + 3 {
+                    break;
+                }
+                let payload = self.pending[2..2 + len].to_vec();
+                let crc = self.pending[2 + len];
+                self.pending.drain(..len + 3);
+                if super::crc8(&payload) == crc && !payload.is_empty() {
+                    return Got::Reply(payload);
+                }
+            }
+            if !self.pending.contains(&super::START) {
+                self.pending.clear();
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                return Got::Nothing;
+            }
+            let _ = self
+                .port
+                .set_timeout((deadline - now).min(Duration::from_millis(50)));
+            let mut buf = [0u8; 256];
+            match self.port.read(&mut buf) {
+                Ok(0) => return Got::Gone("end of file".into()),
+                Ok(n) => self.pending.extend_from_slice(&buf[..n]),
+                Err(e) if is_disconnect(&e) => return Got::Gone(e.to_string()),
+                Err(_) => {}
+            }
+        }
+    }
+
+    fn send(&mut self, payload: &[u8]) -> Result<(), String> {
+        self.port
+            .write_all(&frame(payload))
+            .and_then(|()| self.port.flush())
+            .map_err(|e| e.to_string())
+    }
+}
+
+/// Stream `packets` (x3g command payloads). `progress(done, total)` after each.
+pub fn stream(
+    port: Box<dyn Port>,
+    opener: Opener,
+    name: PathBuf,
+    packets: &[Vec<u8>],
+    opts: &Options,
+    cancel: Arc<AtomicBool>,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<Outcome, S3gError> {
+    let mut link = Link {
+        port,
+        opener,
+        pending: Vec::new(),
+        _name: name,
+    };
+    let base = commands_run(&mut link, opts, 0)?;
+    let mut index = 0usize;
+    let mut cancelled = false;
+    let mut list: Vec<Vec<u8>> = packets.to_vec();
+    while index < list.len() {
+        if !cancelled && cancel.load(Ordering::SeqCst) {
+            cancelled = true;
+            list.truncate(index);
+            list.extend(opts.cancel_packets.iter().cloned());
+            continue;
+        }
+        let packet = &list[index];
+        let mut tries = 0u32;
+        loop {
+            if let Err(reason) = link.send(packet) {
+                index = reconnect(&mut link, opts, base, index, reason)?;
+                break;
+            }
+            match link.read_reply(opts.reply_timeout) {
+                Got::Reply(r) => match Response::from_byte(r[0]) {
+                    Response::Success => {
+                        index += 1;
+                        break;
+                    }
+                    Response::BufferFull => std::thread::sleep(opts.buffer_full_wait),
+                    Response::CrcMismatch | Response::PacketTimeout | Response::GenericError => {
+                        tries += 1;
+                    }
+                    other => {
+                        return Err(S3gError::Refused {
+                            index,
+                            code: packet[0],
+                            response: other,
+                        });
+                    }
+                },
+                Got::Nothing => {
+                    // Taken or not? The command count says.
+                    tries += 1;
+                    let run = commands_run(&mut link, opts, index)?;
+                    if run >= base + index as u64 + 1 {
+                        index = (run - base) as usize;
+                        break;
+                    }
+                }
+                Got::Gone(reason) => {
+                    index = reconnect(&mut link, opts, base, index, reason)?;
+                    break;
+                }
+            }
+            if tries >= opts.max_tries {
+                return Err(S3gError::NoReply {
+                    index,
+                    code: packet[0],
+                    tries,
+                });
+            }
+        }
+        progress(index.min(packets.len()), packets.len());
+    }
+    Ok(if cancelled {
+        Outcome::Cancelled { last_line: 0 }
+    } else {
+        Outcome::Completed
+    })
+}
+
+/// Ask how many action commands the printer has taken (build statistics).
+fn commands_run(link: &mut Link, opts: &Options, index: usize) -> Result<u64, S3gError> {
+    for _ in 0..opts.max_tries {
+        if link.send(&[query::GET_BUILD_STATS]).is_err() {
+            break;
+        }
+        if let Got::Reply(r) = link.read_reply(opts.reply_timeout) {
+            if r[0] == Response::Success.byte() && r.len() >= 8 {
+                return Ok(u32::from_le_bytes([r[4], r[5], r[6], r[7]]) as u64);
+            }
+        }
+    }
+    Err(S3gError::NoReply {
+        index,
+        code: query::GET_BUILD_STATS,
+        tries: opts.max_tries,
+    })
+}
+
+fn reconnect(
+    link: &mut Link,
+    opts: &Options,
+    base: u64,
+    index: usize,
+    reason: String,
+) -> Result<usize, S3gError> {
+    let started = Instant::now();
+    while started.elapsed() < opts.reconnect_grace {
+        std::thread::sleep(Duration::from_millis(100));
+        if let Ok(port) = (link.opener)() {
+            link.port = port;
+            link.pending.clear();
+            if let Ok(run) = commands_run(link, opts, index) {
+                return Ok((run.saturating_sub(base)) as usize);
+            }
+        }
+    }
+    Err(S3gError::Disconnected {
+        reason,
+        index,
+        grace_s: opts.reconnect_grace.as_secs_f64(),
+    })
+}

@@ -1,0 +1,406 @@
+//! The simulated Marlin firmware: serial receive buffer (overruns drop bytes, as a
+//! UART does), line-number and checksum checks with `Error:` + `Resend:`, a command
+//! queue of `--buffer` lines, a planner that executes moves over simulated time,
+//! heaters, `M105`/`M155` temperature reports, `busy` while homing or heating.
+
+use std::collections::VecDeque;
+use std::time::Duration;
+
+use super::faults::{Fault, Faults};
+use super::{SimError, Wire};
+use crate::printer::gcode::{self, MachineState};
+
+/// Planner slots (Marlin's BLOCK_BUFFER_SIZE).
+const PLANNER: usize = 16;
+/// °C per simulated second while heating.
+const HEAT_RATE: f64 = 3.0;
+const AMBIENT: f64 = 25.0;
+
+struct Heater {
+    current: f64,
+    target: f64,
+}
+
+impl Heater {
+    fn step(&mut self, dt: f64) {
+        let goal = if self.target > 0.0 { self.target } else { AMBIENT };
+        let d = goal - self.current;
+        let max = HEAT_RATE * dt;
+        self.current += d.clamp(-max, max);
+    }
+    fn reached(&self) -> bool {
+        (self.current - self.target).abs() < 1.0 || self.target <= 0.0
+    }
+}
+
+enum Block {
+    /// Until simulated time t (homing, dwell).
+    Until(f64),
+    /// Until a heater reaches its target.
+    Heat { bed: bool },
+}
+
+pub struct Firmware {
+    wire: Wire,
+    faults: Faults,
+    rx: VecDeque<u8>,
+    queue: VecDeque<(Option<u64>, String)>,
+    last_n: u64,
+    state: MachineState,
+    nozzle: Heater,
+    bed: Heater,
+    /// Simulated end times of planned moves.
+    planner: VecDeque<f64>,
+    block: Option<(Block, Option<u64>, String)>,
+    auto_report: Option<f64>,
+    next_report: f64,
+    next_busy: f64,
+    last_tick: f64,
+    /// The last executed line's `ok` was dropped: a reset or disconnect now would
+    /// make it unknowable whether that line ran, for any host. Not injected then.
+    ok_lost: bool,
+}
+
+impl Firmware {
+    pub fn new(wire: Wire, faults: Faults) -> Firmware {
+        let now = wire.now();
+        Firmware {
+            wire,
+            faults,
+            rx: VecDeque::new(),
+            queue: VecDeque::new(),
+            last_n: 0,
+            state: MachineState::default(),
+            nozzle: Heater {
+                current: AMBIENT,
+                target: 0.0,
+            },
+            bed: Heater {
+                current: AMBIENT,
+                target: 0.0,
+            },
+            planner: VecDeque::new(),
+            block: None,
+            auto_report: None,
+            next_report: 0.0,
+            next_busy: 0.0,
+            last_tick: now,
+            ok_lost: false,
+        }
+    }
+
+    fn boot(&mut self) -> Result<(), SimError> {
+        self.rx.clear();
+        self.queue.clear();
+        self.planner.clear();
+        self.block = None;
+        self.last_n = 0;
+        self.nozzle.target = 0.0;
+        self.bed.target = 0.0;
+        self.auto_report = None;
+        self.wire.send("start\necho:Marlin (tilekit simulator)\necho: Last Updated: sim\n")
+    }
+
+    pub fn run(mut self) -> Result<(), SimError> {
+        self.boot()?;
+        loop {
+            if self.wire.idle_too_long() {
+                self.wire.flush_log();
+                return Ok(());
+            }
+            let now = self.wire.now();
+            let dt = now - self.last_tick;
+            self.last_tick = now;
+            self.nozzle.step(dt);
+            self.bed.step(dt);
+            let mut busy = false;
+            let input = self.wire.receive(4096)?;
+            for b in input {
+                // A full UART ring loses what arrives: an overrun.
+                if self.rx.len() < self.wire.opts.rx_bytes {
+                    self.rx.push_back(b);
+                }
+                busy = true;
+            }
+            while self.queue.len() < self.wire.opts.buffer {
+                let Some(pos) = self.rx.iter().position(|&b| b == b'\n' || b == b'\r') else {
+                    break;
+                };
+                let raw: Vec<u8> = self.rx.drain(..=pos).collect();
+                let text = String::from_utf8_lossy(&raw[..raw.len() - 1]).into_owned();
+                if !text.trim().is_empty() {
+                    self.receive_line(text)?;
+                }
+                busy = true;
+            }
+            busy |= self.execute(now)?;
+            self.report(now)?;
+            if !busy {
+                self.wire.flush_log();
+                self.wire.idle_wait(Duration::from_millis(2));
+            }
+        }
+    }
+
+    fn report(&mut self, now: f64) -> Result<(), SimError> {
+        if let Some(interval) = self.auto_report {
+            if now >= self.next_report {
+                self.next_report = now + interval;
+                let t = self.temps();
+                self.wire.send(&format!(" {t}\n"))?;
+            }
+        }
+        Ok(())
+    }
+
+    fn temps(&self) -> String {
+        format!(
+            "T:{:.2} /{:.2} B:{:.2} /{:.2} @:0 B@:0",
+            self.nozzle.current, self.nozzle.target, self.bed.current, self.bed.target
+        )
+    }
+
+    fn resend(&mut self, error: &str) -> Result<(), SimError> {
+        let msg = format!(
+            "Error:{error}, Last Line: {}\nResend: {}\n{}",
+            self.last_n,
+            self.last_n + 1,
+            if self.wire.opts.resend_ok { "ok\n" } else { "" }
+        );
+        // Marlin flushes its receive buffer after an error.
+        self.rx.clear();
+        self.wire.send(&msg)
+    }
+
+    /// Check one received line and queue it.
+    fn receive_line(&mut self, mut text: String) -> Result<(), SimError> {
+        let numbered = text.trim_start().starts_with('N');
+        if numbered && self.faults.roll(Fault::Corrupt) {
+            let mut bytes = text.into_bytes();
+            let i = self.faults.below(bytes.len());
+            bytes[i] = self.faults.corrupt_byte(bytes[i]);
+            text = String::from_utf8_lossy(&bytes).into_owned();
+        }
+        let text = text.trim().to_owned();
+        if !numbered {
+            let cmd = text.split(';').next().unwrap_or("").trim().to_owned();
+            // M108 is taken at once by the emergency parser, never queued.
+            if cmd.starts_with("M108") {
+                if self.block.as_ref().is_some_and(|(b, _, _)| matches!(b, Block::Heat { .. })) {
+                    if let Some((_, n, c)) = self.block.take() {
+                        self.finish(n, &c)?;
+                    }
+                }
+                self.wire.log("- M108");
+                return Ok(());
+            }
+            self.queue.push_back((None, cmd));
+            return Ok(());
+        }
+        let Some((body, cs)) = text.rsplit_once('*') else {
+            return self.resend("No Checksum with line number");
+        };
+        let Ok(cs) = cs.trim().parse::<u8>() else {
+            return self.resend("checksum mismatch");
+        };
+        if gcode::checksum(body) != cs {
+            return self.resend("checksum mismatch");
+        }
+        let rest = &body[1..];
+        let digits: String = rest.chars().take_while(|c| c.is_ascii_digit()).collect();
+        let Ok(n) = digits.parse::<u64>() else {
+            return self.resend("No Line Number with checksum");
+        };
+        let cmd = rest[digits.len()..].trim().to_owned();
+        if cmd.starts_with("M110") {
+            self.last_n = gcode::parse_command(0, &cmd)
+                .ok()
+                .and_then(|c| c.get('N'))
+                .map(|v| v as u64)
+                .unwrap_or(n);
+            return self.ok(Some(n));
+        }
+        if n != self.last_n + 1 {
+            return self.resend("Line Number is not Last Line Number+1");
+        }
+        self.last_n = n;
+        self.queue.push_back((Some(n), cmd));
+        Ok(())
+    }
+
+    fn ok(&mut self, n: Option<u64>) -> Result<(), SimError> {
+        if n.is_some() && self.faults.roll(Fault::DropOk) {
+            self.ok_lost = true;
+            return Ok(());
+        }
+        self.ok_lost = false;
+        if self.wire.opts.advanced_ok {
+            let free = self.wire.opts.buffer - self.queue.len();
+            let planner_free = PLANNER - self.planner.len();
+            self.wire
+                .send(&format!("ok N{} P{planner_free} B{free}\n", self.last_n))
+        } else {
+            self.wire.send("ok\n")
+        }
+    }
+
+    /// Run the head of the queue when the machine is free. True when it did work.
+    fn execute(&mut self, now: f64) -> Result<bool, SimError> {
+        while self.planner.front().is_some_and(|&t| t <= now) {
+            self.planner.pop_front();
+        }
+        if let Some((block, n, cmd)) = self.block.take() {
+            let done = match &block {
+                Block::Until(t) => now >= *t,
+                Block::Heat { bed } => {
+                    if *bed { self.bed.reached() } else { self.nozzle.reached() }
+                }
+            };
+            if done {
+                self.finish(n, &cmd)?;
+                return Ok(true);
+            }
+            if now >= self.next_busy {
+                self.next_busy = now + 1.0;
+                if matches!(block, Block::Heat { .. }) {
+                    let t = self.temps();
+                    self.wire.send(&format!(" {t} W:?\n"))?;
+                } else {
+                    self.wire.send("echo:busy: processing\n")?;
+                }
+            }
+            self.block = Some((block, n, cmd));
+            return Ok(false);
+        }
+        let Some((n, cmd)) = self.queue.front().cloned() else {
+            return Ok(false);
+        };
+        let Ok(c) = gcode::parse_command(0, &cmd) else {
+            self.queue.pop_front();
+            self.wire
+                .send(&format!("echo:Unknown command: \"{cmd}\"\n"))?;
+            self.log_command(n, &cmd);
+            return self.ok(n).map(|()| true);
+        };
+        let (letter, code) = c.code();
+        let instant = self.wire.opts.time_scale <= 0.0;
+        match (letter, code as i64) {
+            ('G', 0 | 1) => {
+                if self.planner.len() >= PLANNER {
+                    return Ok(false);
+                }
+                self.queue.pop_front();
+                let seconds = self.state.apply(&c);
+                let start = self.planner.back().copied().unwrap_or(now).max(now);
+                if !instant {
+                    self.planner.push_back(start + seconds);
+                }
+                self.log_command(n, &cmd);
+                self.ok(n)?;
+            }
+            ('G', 4) | ('G', 28) | ('M', 400) => {
+                // These wait for the planner to drain.
+                if !self.planner.is_empty() {
+                    return Ok(false);
+                }
+                self.queue.pop_front();
+                let seconds = match code as i64 {
+                    28 => 3.0,
+                    4 => c.get('P').map(|p| p / 1000.0).or(c.get('S')).unwrap_or(0.0),
+                    _ => 0.0,
+                };
+                self.state.apply(&c);
+                if instant || seconds <= 0.0 {
+                    self.finish(n, &cmd)?;
+                } else {
+                    self.next_busy = now + 1.0;
+                    self.block = Some((Block::Until(now + seconds), n, cmd));
+                }
+            }
+            ('M', 109 | 190) => {
+                self.queue.pop_front();
+                self.state.apply(&c);
+                let bed = code as i64 == 190;
+                let target = c.get('S').or(c.get('R')).unwrap_or(0.0);
+                if bed {
+                    self.bed.target = target;
+                } else {
+                    self.nozzle.target = target;
+                }
+                if instant {
+                    if bed {
+                        self.bed.current = target.max(AMBIENT);
+                    } else {
+                        self.nozzle.current = target.max(AMBIENT);
+                    }
+                    self.finish(n, &cmd)?;
+                } else {
+                    self.next_busy = now;
+                    self.block = Some((Block::Heat { bed }, n, cmd));
+                }
+            }
+            _ => {
+                self.queue.pop_front();
+                self.state.apply(&c);
+                match (letter, code as i64) {
+                    ('M', 104) => self.nozzle.target = c.get('S').unwrap_or(0.0),
+                    ('M', 140) => self.bed.target = c.get('S').unwrap_or(0.0),
+                    ('M', 155) => {
+                        self.auto_report = c.get('S').filter(|s| *s > 0.0);
+                        self.next_report = now;
+                    }
+                    _ => {}
+                }
+                if (letter, code as i64) == ('M', 105) {
+                    self.log_command(n, &cmd);
+                    let t = self.temps();
+                    self.wire.send(&format!("ok {t}\n"))?;
+                } else {
+                    self.finish(n, &cmd)?;
+                }
+            }
+        }
+        Ok(true)
+    }
+
+    fn finish(&mut self, n: Option<u64>, cmd: &str) -> Result<(), SimError> {
+        self.log_command(n, cmd);
+        self.ok(n)?;
+        if let Some(n) = n {
+            self.after_line(n)?;
+        }
+        Ok(())
+    }
+
+    fn log_command(&mut self, n: Option<u64>, cmd: &str) {
+        match n {
+            Some(n) => self.wire.log(&format!("N{n} {cmd}")),
+            None => self.wire.log(&format!("- {cmd}")),
+        }
+    }
+
+    /// Faults that strike between lines.
+    fn after_line(&mut self, n: u64) -> Result<(), SimError> {
+        if self.faults.roll(Fault::Resend) {
+            // A spurious request for the line just executed: the host resends it and
+            // the line-number check refuses the duplicate.
+            let ok = if self.wire.opts.resend_ok { "ok\n" } else { "" };
+            self.wire.send(&format!("Resend: {n}\n{ok}"))?;
+        }
+        if self.faults.roll(Fault::Busy) {
+            let count = 5 + self.faults.below(20);
+            self.wire.send(&"echo:busy: processing\n".repeat(count))?;
+        }
+        if !self.ok_lost && self.faults.roll(Fault::Reset) {
+            self.wire.log("# reset");
+            self.boot()?;
+            self.wire.pty.discard_input();
+        }
+        if !self.ok_lost && self.faults.roll(Fault::Disconnect) {
+            self.wire.disconnect()?;
+            // A USB reconnect resets the board.
+            self.boot()?;
+        }
+        Ok(())
+    }
+}

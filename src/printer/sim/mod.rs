@@ -1,0 +1,236 @@
+//! A simulated printer on a pseudo-terminal: what the printer-link tests talk to.
+//!
+//! `tilekit printer-sim` opens a pseudo-terminal, prints the device a host should
+//! open, and behaves like the firmware: a receive buffer, a command queue, replies,
+//! heaters that warm up over simulated time, moves with position and extrusion
+//! tracked, an optional line-rate limit from the baud rate, and injected faults. It
+//! logs every command it executed, in order, so a test can compare the log with the
+//! job file.
+//!
+//! Log format (one entry a line): `N<n> <command>` for a numbered Marlin line,
+//! `- <command>` for an unnumbered one, `P <hex>` for an s3g packet payload, and
+//! `# <event>` for a reset or a disconnect.
+
+pub mod faults;
+pub mod marlin;
+pub mod s3g;
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use thiserror::Error;
+
+pub use faults::{FaultSpec, Faults};
+
+use super::profile::Protocol;
+use super::pty::Pty;
+
+/// How the simulator behaves.
+#[derive(Debug, Clone)]
+pub struct SimOptions {
+    pub protocol: Protocol,
+    /// Command buffer size (Marlin BUFSIZE; s3g: packets queued before "buffer full").
+    pub buffer: usize,
+    /// Serial receive buffer in bytes.
+    pub rx_bytes: usize,
+    /// Line-rate limit: bytes per second = baud / 10. 0: no limit.
+    pub baud: u32,
+    /// Simulated seconds per real second; 0 makes moves, dwells and heating instant.
+    pub time_scale: f64,
+    /// Answer `ok N.. P.. B..` (Marlin's ADVANCED_OK).
+    pub advanced_ok: bool,
+    /// Follow each `Resend` with an `ok`, as Marlin 1.1.x does (2.x does not).
+    pub resend_ok: bool,
+    pub faults: FaultSpec,
+    /// Where the executed-command log goes.
+    pub log: Option<PathBuf>,
+    /// A symbolic link kept pointing at the current device, so a host can re-open
+    /// the same path after a simulated disconnect (like /dev/serial/by-id/…).
+    pub link: Option<PathBuf>,
+    /// How long the device is gone on a simulated disconnect.
+    pub reconnect_delay: Duration,
+    /// Stop after this many seconds without any input (0: run until killed).
+    pub idle_exit: Duration,
+}
+
+impl Default for SimOptions {
+    fn default() -> Self {
+        SimOptions {
+            protocol: Protocol::Marlin,
+            buffer: 4,
+            rx_bytes: 128,
+            baud: 0,
+            time_scale: 1.0,
+            advanced_ok: false,
+            resend_ok: false,
+            faults: FaultSpec::default(),
+            log: None,
+            link: None,
+            reconnect_delay: Duration::from_millis(300),
+            idle_exit: Duration::ZERO,
+        }
+    }
+}
+
+#[derive(Debug, Error)]
+pub enum SimError {
+    #[error("cannot open a pseudo-terminal")]
+    Pty(#[source] std::io::Error),
+    #[error("cannot write the simulator log {path}")]
+    Log {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("cannot point {path} at the simulated device")]
+    Link {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("the simulated serial line failed")]
+    Io(#[source] std::io::Error),
+}
+
+/// The link, the clock and the log shared by both firmwares.
+pub struct Wire {
+    pub pty: Pty,
+    pub opts: SimOptions,
+    log: Option<std::io::BufWriter<std::fs::File>>,
+    started: Instant,
+    /// Bytes the line-rate limit still lets through.
+    credit: f64,
+    last_credit: Instant,
+    last_input: Instant,
+    /// Announce the device path on stdout (once per pty).
+    announce: Box<dyn FnMut(&Path)>,
+}
+
+impl Wire {
+    pub fn new(opts: SimOptions, announce: Box<dyn FnMut(&Path)>) -> Result<Wire, SimError> {
+        let log = match &opts.log {
+            Some(path) => Some(std::io::BufWriter::new(
+                std::fs::File::create(path).map_err(|source| SimError::Log {
+                    path: path.clone(),
+                    source,
+                })?,
+            )),
+            None => None,
+        };
+        let pty = Pty::open().map_err(SimError::Pty)?;
+        let mut wire = Wire {
+            pty,
+            opts,
+            log,
+            started: Instant::now(),
+            credit: 0.0,
+            last_credit: Instant::now(),
+            last_input: Instant::now(),
+            announce,
+        };
+        wire.publish()?;
+        Ok(wire)
+    }
+
+    fn publish(&mut self) -> Result<(), SimError> {
+        let device = self.pty.path().clone();
+        if let Some(link) = &self.opts.link {
+            let temp = link.with_extension("tmp-link");
+            let _ = std::fs::remove_file(&temp);
+            std::os::unix::fs::symlink(&device, &temp)
+                .and_then(|()| std::fs::rename(&temp, link))
+                .map_err(|source| SimError::Link {
+                    path: link.clone(),
+                    source,
+                })?;
+        }
+        let shown = self.opts.link.clone().unwrap_or(device);
+        (self.announce)(&shown);
+        Ok(())
+    }
+
+    /// Simulated seconds since start.
+    pub fn now(&self) -> f64 {
+        self.started.elapsed().as_secs_f64() * self.opts.time_scale
+    }
+
+    /// Read what the line delivers now (all of it without a baud limit).
+    pub fn receive(&mut self, max: usize) -> Result<Vec<u8>, SimError> {
+        let mut allowed = max;
+        if self.opts.baud > 0 {
+            let now = Instant::now();
+            let rate = self.opts.baud as f64 / 10.0;
+            self.credit = (self.credit + now.duration_since(self.last_credit).as_secs_f64() * rate)
+                .min(rate * 0.05 + 64.0);
+            self.last_credit = now;
+            allowed = allowed.min(self.credit as usize);
+        }
+        if allowed == 0 {
+            return Ok(Vec::new());
+        }
+        let mut buf = vec![0u8; allowed];
+        let n = self.pty.read(&mut buf).map_err(SimError::Io)?;
+        buf.truncate(n);
+        if n > 0 {
+            self.credit -= n as f64;
+            self.last_input = Instant::now();
+        }
+        Ok(buf)
+    }
+
+    pub fn send(&mut self, text: &str) -> Result<(), SimError> {
+        self.pty.write_all(text.as_bytes()).map_err(SimError::Io)
+    }
+
+    pub fn send_bytes(&mut self, bytes: &[u8]) -> Result<(), SimError> {
+        self.pty.write_all(bytes).map_err(SimError::Io)
+    }
+
+    pub fn log(&mut self, entry: &str) {
+        if let Some(log) = &mut self.log {
+            let _ = writeln!(log, "{entry}");
+        }
+    }
+
+    pub fn flush_log(&mut self) {
+        if let Some(log) = &mut self.log {
+            let _ = log.flush();
+        }
+    }
+
+    /// Drop the device for a while, then come back on a new one (the link follows).
+    pub fn disconnect(&mut self) -> Result<(), SimError> {
+        self.log("# disconnect");
+        self.flush_log();
+        let old = std::mem::replace(&mut self.pty, Pty::open().map_err(SimError::Pty)?);
+        if let Some(link) = &self.opts.link {
+            let _ = std::fs::remove_file(link);
+        }
+        drop(old);
+        std::thread::sleep(self.opts.reconnect_delay);
+        self.publish()
+    }
+
+    /// Whether the simulator should stop for lack of input.
+    pub fn idle_too_long(&self) -> bool {
+        !self.opts.idle_exit.is_zero() && self.last_input.elapsed() > self.opts.idle_exit
+    }
+
+    /// Wait a little for input when there is nothing to do.
+    pub fn idle_wait(&self, max: Duration) {
+        self.pty.wait_readable(max);
+    }
+}
+
+/// Run a simulator until killed (or idle for `idle_exit`).
+pub fn run(opts: SimOptions, announce: Box<dyn FnMut(&Path)>) -> Result<(), SimError> {
+    let seed = opts.faults.seed;
+    let faults = Faults::new(opts.faults.clone(), seed);
+    let protocol = opts.protocol;
+    let wire = Wire::new(opts, announce)?;
+    match protocol {
+        Protocol::Marlin => marlin::Firmware::new(wire, faults).run(),
+        Protocol::S3g => s3g::Firmware::new(wire, faults).run(),
+    }
+}
