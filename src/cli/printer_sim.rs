@@ -53,6 +53,12 @@ pub struct PrinterSimArgs {
     /// Exit after this many seconds without input (0: never).
     #[arg(long, default_value_t = 0.0)]
     pub idle_exit: f64,
+    /// Vanish for good after executing this many lines (or packets).
+    #[arg(long, value_name = "N")]
+    pub exit_after: Option<u64>,
+    /// Stop answering, keeping the device open, after this many lines (or packets).
+    #[arg(long, value_name = "N")]
+    pub mute_after: Option<u64>,
 }
 
 pub fn run(args: PrinterSimArgs) -> Result<ExitCode, CliError> {
@@ -73,6 +79,8 @@ pub fn run(args: PrinterSimArgs) -> Result<ExitCode, CliError> {
         link: args.link,
         reconnect_delay: Duration::from_millis(args.reconnect_delay_ms),
         idle_exit: Duration::from_secs_f64(args.idle_exit.max(0.0)),
+        exit_after: args.exit_after,
+        mute_after: args.mute_after,
     };
     let announce = Box::new(|path: &std::path::Path| {
         let mut out = std::io::stdout().lock();

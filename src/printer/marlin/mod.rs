@@ -176,6 +176,8 @@ pub struct Host {
     /// Job commands before the session's first entry, already done.
     session_base: usize,
     next: u64,
+    /// Highest line number sent in this session (a rewind lowers `next`, not this).
+    max_sent: u64,
     acked: u64,
     in_flight: VecDeque<(u64, usize)>,
     bytes_in_flight: usize,
@@ -228,6 +230,7 @@ impl Host {
             entries: Vec::new(),
             session_base: 0,
             next: 1,
+            max_sent: 0,
             acked: 0,
             in_flight: VecDeque::new(),
             bytes_in_flight: 0,
@@ -365,6 +368,7 @@ impl Host {
         self.entries = entries;
         self.session_base = from;
         self.next = 1;
+        self.max_sent = 0;
         self.acked = 0;
         self.in_flight.clear();
         self.bytes_in_flight = 0;
@@ -450,6 +454,7 @@ impl Host {
             }
             self.bytes_in_flight += line.len();
             self.in_flight.push_back((self.next, line.len()));
+            self.max_sent = self.max_sent.max(self.next);
             self.next += 1;
             self.summary.lines_sent += 1;
             out.push_str(&line);
@@ -471,7 +476,7 @@ impl Host {
             self.in_flight.pop_front();
             self.bytes_in_flight -= len;
         }
-        self.acked = self.acked.max(n.min(self.next - 1));
+        self.acked = self.acked.max(n.min(self.max_sent));
     }
 
     fn handle(&mut self, line: &str) -> Result<(), StreamError> {
@@ -503,7 +508,7 @@ impl Host {
                     // Everything sent before the M105 has been read: executed (its
                     // `ok` lost) or refused (a Resend would have come first).
                     self.sync_pending = false;
-                    let last = self.next - 1;
+                    let last = self.max_sent;
                     self.ack_through(last);
                     return Ok(());
                 }
@@ -574,10 +579,12 @@ impl Host {
                 return Ok(());
             }
         }
-        if n == 0 || n > self.next {
+        // The firmware may be ahead of a rewound `next`: it can ask for any line up
+        // to one past the highest ever sent.
+        if n == 0 || n > self.max_sent + 1 {
             return Err(StreamError::ResendOutOfRange {
                 requested: n,
-                sent: self.next - 1,
+                sent: self.max_sent,
                 last_line: self.last_job_line(),
             });
         }
@@ -646,8 +653,9 @@ impl Host {
         self.cancel_line = self.last_job_line();
         // M108 breaks a heating wait at once (Marlin's emergency parser).
         let _ = self.write_raw("M108\n");
-        let sent = (self.next - 1) as usize;
+        let sent = self.max_sent as usize;
         self.entries.truncate(sent.max(self.acked as usize));
+        self.next = self.next.min(sent as u64 + 1);
         for text in self.opts.cancel_gcode.clone() {
             self.entries.push(Entry {
                 text,

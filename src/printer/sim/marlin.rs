@@ -115,6 +115,11 @@ impl Firmware {
             self.bed.step(dt);
             let mut busy = false;
             let input = self.wire.receive(4096)?;
+            if self.wire.muted() {
+                self.wire.flush_log();
+                self.wire.idle_wait(Duration::from_millis(5));
+                continue;
+            }
             for b in input {
                 // A full UART ring loses what arrives: an overrun.
                 if self.rx.len() < self.wire.opts.rx_bytes {
@@ -295,8 +300,7 @@ impl Firmware {
                 if !instant {
                     self.planner.push_back(start + seconds);
                 }
-                self.log_command(n, &cmd);
-                self.ok(n)?;
+                self.finish(n, &cmd)?;
             }
             ('G', 4) | ('G', 28) | ('M', 400) => {
                 // These wait for the planner to drain.
@@ -367,6 +371,7 @@ impl Firmware {
         self.log_command(n, cmd);
         self.ok(n)?;
         if let Some(n) = n {
+            self.wire.executed();
             self.after_line(n)?;
         }
         Ok(())

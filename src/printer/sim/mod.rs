@@ -52,6 +52,12 @@ pub struct SimOptions {
     pub reconnect_delay: Duration,
     /// Stop after this many seconds without any input (0: run until killed).
     pub idle_exit: Duration,
+    /// Exit (the device vanishes for good) after executing this many numbered
+    /// lines or packets.
+    pub exit_after: Option<u64>,
+    /// Stop answering (but keep the device) after this many numbered lines or
+    /// packets: a printer that hangs.
+    pub mute_after: Option<u64>,
 }
 
 impl Default for SimOptions {
@@ -69,6 +75,8 @@ impl Default for SimOptions {
             link: None,
             reconnect_delay: Duration::from_millis(300),
             idle_exit: Duration::ZERO,
+            exit_after: None,
+            mute_after: None,
         }
     }
 }
@@ -105,6 +113,8 @@ pub struct Wire {
     last_input: Instant,
     /// Announce the device path on stdout (once per pty).
     announce: Box<dyn FnMut(&Path)>,
+    executed: u64,
+    muted: bool,
 }
 
 impl Wire {
@@ -128,6 +138,8 @@ impl Wire {
             last_credit: Instant::now(),
             last_input: Instant::now(),
             announce,
+            executed: 0,
+            muted: false,
         };
         wire.publish()?;
         Ok(wire)
@@ -180,11 +192,27 @@ impl Wire {
     }
 
     pub fn send(&mut self, text: &str) -> Result<(), SimError> {
-        self.pty.write_all(text.as_bytes()).map_err(SimError::Io)
+        self.send_bytes(text.as_bytes())
     }
 
     pub fn send_bytes(&mut self, bytes: &[u8]) -> Result<(), SimError> {
+        if self.muted {
+            return Ok(());
+        }
         self.pty.write_all(bytes).map_err(SimError::Io)
+    }
+
+    /// Count one executed line or packet; applies `exit_after` and `mute_after`.
+    pub fn executed(&mut self) {
+        self.executed += 1;
+        if self.opts.mute_after.is_some_and(|n| self.executed >= n) {
+            self.muted = true;
+        }
+        if self.opts.exit_after.is_some_and(|n| self.executed >= n) {
+            self.log("# exit");
+            self.flush_log();
+            std::process::exit(0);
+        }
     }
 
     pub fn log(&mut self, entry: &str) {
@@ -210,6 +238,11 @@ impl Wire {
         drop(old);
         std::thread::sleep(self.opts.reconnect_delay);
         self.publish()
+    }
+
+    /// A hung printer reads its input and does nothing with it.
+    pub fn muted(&self) -> bool {
+        self.muted
     }
 
     /// Whether the simulator should stop for lack of input.

@@ -50,6 +50,11 @@ impl Firmware {
                 self.queue.pop_front();
             }
             let input = self.wire.receive(4096)?;
+            if self.wire.muted() {
+                self.wire.flush_log();
+                self.wire.idle_wait(Duration::from_millis(5));
+                continue;
+            }
             let worked = !input.is_empty();
             self.rx.extend(input);
             while self.packet(now)? {}
@@ -118,6 +123,7 @@ impl Firmware {
         }
         self.taken += 1;
         self.wire.log(&format!("P {}", s3g::hex(&payload)));
+        self.wire.executed();
         if self.faults.roll(Fault::DropOk) {
             self.reply_lost = true;
         } else {
