@@ -116,34 +116,42 @@ fn run_print(args: &PrintArgs) -> Result<ExitCode, PrintError> {
     // Fail on a missing or busy port before anything else happens.
     let first = SerialPort::open(&args.port, baud)?;
     if protocol == Protocol::S3g {
-        let machine = profile.s3g.clone().ok_or(profile::ProfileError::MissingS3g {
-            path: PathBuf::from(&args.printer),
-        })?;
+        let machine = profile
+            .s3g
+            .clone()
+            .ok_or(profile::ProfileError::MissingS3g {
+                path: PathBuf::from(&args.printer),
+            })?;
         let name = args
             .file
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_default();
-        let packets = s3g::x3g::encode(&job, &machine, &name).map_err(|source| PrintError::Encode {
-            path: args.file.clone(),
-            source,
-        })?;
+        let packets =
+            s3g::x3g::encode(&job, &machine, &name).map_err(|source| PrintError::Encode {
+                path: args.file.clone(),
+                source,
+            })?;
         let port: Box<dyn Port> = Box::new(first);
         let path = args.port.clone();
         let opener: s3g::host::Opener =
             Box::new(move || Ok(Box::new(SerialPort::open(&path, baud)?) as Box<dyn Port>));
         let cancel_job = gcode::parse_job("cancel G-code", &profile.gcode.cancel)?;
-        let mut cancel_packets = s3g::x3g::encode(&cancel_job, &machine, &name).map_err(|source| {
-            PrintError::Encode {
-                path: PathBuf::from(&args.printer),
-                source,
-            }
-        })?;
+        let mut cancel_packets =
+            s3g::x3g::encode(&cancel_job, &machine, &name).map_err(|source| {
+                PrintError::Encode {
+                    path: PathBuf::from(&args.printer),
+                    source,
+                }
+            })?;
         // The encoder closes every job with "build end"; the cancel G-code keeps it.
         cancel_packets.retain(|p| p[0] != 150);
         let opts = s3g::host::Options {
             reply_timeout: secs(args.timeout.unwrap_or(0.5)),
-            reconnect_grace: secs(args.reconnect_grace.unwrap_or(profile.marlin.reconnect_grace_s)),
+            reconnect_grace: secs(
+                args.reconnect_grace
+                    .unwrap_or(profile.marlin.reconnect_grace_s),
+            ),
             cancel_packets,
             ..Default::default()
         };
@@ -169,8 +177,14 @@ fn run_print(args: &PrintArgs) -> Result<ExitCode, PrintError> {
         window: args.window.unwrap_or(profile.marlin.buffer_lines),
         rx_bytes: profile.marlin.rx_buffer_bytes,
         timeout: secs(args.timeout.unwrap_or(profile.marlin.timeout_s)),
-        connect_timeout: secs(args.connect_timeout.unwrap_or(profile.marlin.connect_timeout_s)),
-        reconnect_grace: secs(args.reconnect_grace.unwrap_or(profile.marlin.reconnect_grace_s)),
+        connect_timeout: secs(
+            args.connect_timeout
+                .unwrap_or(profile.marlin.connect_timeout_s),
+        ),
+        reconnect_grace: secs(
+            args.reconnect_grace
+                .unwrap_or(profile.marlin.reconnect_grace_s),
+        ),
         reset_on_connect: !args.no_reset,
         ..Default::default()
     };
@@ -261,7 +275,11 @@ impl Bar {
         self.last_decile = decile;
         self.last_draw = Some(Instant::now());
         let total_est = self.cumulative.last().copied().unwrap_or(0.0);
-        let done_est = if s.done == 0 { 0.0 } else { self.cumulative[s.done - 1] };
+        let done_est = if s.done == 0 {
+            0.0
+        } else {
+            self.cumulative[s.done - 1]
+        };
         let mut temps = String::new();
         if let Some((c, t)) = s.temperatures.nozzle {
             temps += &format!("  T {c:.1}/{t:.0}");

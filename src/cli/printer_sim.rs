@@ -82,6 +82,12 @@ pub fn run(args: PrinterSimArgs) -> Result<ExitCode, CliError> {
         exit_after: args.exit_after,
         mute_after: args.mute_after,
     };
+    // The device is announced again after each simulated disconnect; a reader that
+    // went away must not kill the simulator (main restores the default SIGPIPE).
+    // SAFETY: setting a signal disposition before any other thread exists.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_IGN);
+    }
     let announce = Box::new(|path: &std::path::Path| {
         let mut out = std::io::stdout().lock();
         let _ = writeln!(out, "{}", path.display());

@@ -38,10 +38,11 @@ fn encode(args: &X3gArgs) -> Result<ExitCode, PrintError> {
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default();
-    let commands = s3g::x3g::encode(&job, &machine, &name).map_err(|source| PrintError::Encode {
-        path: args.file.clone(),
-        source,
-    })?;
+    let commands =
+        s3g::x3g::encode(&job, &machine, &name).map_err(|source| PrintError::Encode {
+            path: args.file.clone(),
+            source,
+        })?;
     let bytes = s3g::x3g::to_bytes(&commands);
     write_atomically(&args.output, &bytes).map_err(|source| PrintError::Write {
         path: args.output.clone(),

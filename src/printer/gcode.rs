@@ -145,7 +145,10 @@ pub fn parse_command(line: usize, text: &str) -> Result<Command, LineFault> {
             continue;
         }
         if !c.is_ascii_alphabetic() {
-            return Err(fault(format!("unexpected character {c:?} at column {}", i + 1)));
+            return Err(fault(format!(
+                "unexpected character {c:?} at column {}",
+                i + 1
+            )));
         }
         let letter = c.to_ascii_uppercase();
         i += 1;
@@ -173,10 +176,7 @@ pub fn parse_command(line: usize, text: &str) -> Result<Command, LineFault> {
         }
         words.push((letter, value));
         // A message command takes the rest of the line as text.
-        if words.len() == 1
-            && letter == 'M'
-            && value.is_some_and(|v| TEXT_COMMANDS.contains(&v))
-        {
+        if words.len() == 1 && letter == 'M' && value.is_some_and(|v| TEXT_COMMANDS.contains(&v)) {
             break;
         }
     }
@@ -268,7 +268,10 @@ pub fn read_job(path: &Path) -> Result<Job, GcodeError> {
     let name = path.display().to_string();
     let text = String::from_utf8(bytes).map_err(|e| GcodeError::NotGcode {
         path: name.clone(),
-        reason: format!("it is not text (invalid UTF-8 at byte {})", e.utf8_error().valid_up_to()),
+        reason: format!(
+            "it is not text (invalid UTF-8 at byte {})",
+            e.utf8_error().valid_up_to()
+        ),
     })?;
     let mut job = parse_job(&name, &text)?;
     job.path = Some(path.to_path_buf());
@@ -335,13 +338,17 @@ impl MachineState {
                     target(self.z, c.get('Z'), self.absolute),
                 );
                 let ne = target(self.e, c.get('E'), self.absolute && self.absolute_e);
-                let d = ((nx - self.x).powi(2) + (ny - self.y).powi(2) + (nz - self.z).powi(2))
-                    .sqrt();
+                let d =
+                    ((nx - self.x).powi(2) + (ny - self.y).powi(2) + (nz - self.z).powi(2)).sqrt();
                 let d = if d > 0.0 { d } else { (ne - self.e).abs() };
                 (self.x, self.y, self.z, self.e) = (nx, ny, nz, ne);
                 d / (self.feedrate / 60.0)
             }
-            ('G', 4) => c.get('P').map(|ms| ms / 1000.0).or(c.get('S')).unwrap_or(0.0),
+            ('G', 4) => c
+                .get('P')
+                .map(|ms| ms / 1000.0)
+                .or(c.get('S'))
+                .unwrap_or(0.0),
             ('G', 28 | 161 | 162) => {
                 self.homed = true;
                 for (axis, value) in [('X', &mut self.x), ('Y', &mut self.y), ('Z', &mut self.z)] {
@@ -454,7 +461,11 @@ impl MachineState {
 pub fn fmt(v: f64) -> String {
     let s = format!("{v:.5}");
     let s = s.trim_end_matches('0').trim_end_matches('.');
-    if s == "-0" { "0".to_owned() } else { s.to_owned() }
+    if s == "-0" {
+        "0".to_owned()
+    } else {
+        s.to_owned()
+    }
 }
 
 fn estimate_times(commands: &[Command]) -> Vec<f64> {
@@ -499,7 +510,10 @@ mod tests {
         let e = parse_job("t", "G1 X1\nG1 X1..2\nM999\nhello\n").unwrap_err();
         let s = e.to_string();
         assert!(s.contains("3 bad line(s)"), "{s}");
-        assert!(s.contains("line 2: malformed number \"1..2\" after X"), "{s}");
+        assert!(
+            s.contains("line 2: malformed number \"1..2\" after X"),
+            "{s}"
+        );
         assert!(s.contains("line 3: unknown command M999"), "{s}");
         assert!(s.contains("line 4: a command starts with G, M or T"), "{s}");
     }
@@ -520,7 +534,10 @@ mod tests {
         .unwrap();
         let s = MachineState::after(&job.commands, job.commands.len());
         assert_eq!((s.x, s.y, s.z, s.e), (15.0, 10.0, 0.2, 0.0));
-        assert_eq!((s.nozzle, s.bed, s.fan, s.feedrate), (210.0, 60.0, 128.0, 1200.0));
+        assert_eq!(
+            (s.nozzle, s.bed, s.fan, s.feedrate),
+            (210.0, 60.0, 128.0, 1200.0)
+        );
         assert!(s.homed && s.absolute);
     }
 }

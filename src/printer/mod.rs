@@ -81,7 +81,9 @@ impl PrintError {
             PrintError::Stream {
                 source: marlin::StreamError::NeverAnswered { .. },
                 ..
-            } => Some("check --baud and --protocol against the printer, and that it is switched on"),
+            } => {
+                Some("check --baud and --protocol against the printer, and that it is switched on")
+            }
             _ => None,
         }
     }

@@ -73,6 +73,7 @@ fn classify(path: &Path, e: serialport::Error) -> PortError {
             path: path.to_path_buf(),
         }
     } else if lower.contains("busy")
+        || lower.contains("lock")
         || lower.contains("would block")
         || lower.contains("resource temporarily unavailable")
     {

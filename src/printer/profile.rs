@@ -283,7 +283,12 @@ pub fn load_path(path: &Path) -> Result<Profile, ProfileError> {
         if !seen.insert(key.clone()) {
             let mut names: Vec<String> = chain
                 .iter()
-                .map(|(p, _)| p.file_stem().unwrap_or_default().to_string_lossy().into_owned())
+                .map(|(p, _)| {
+                    p.file_stem()
+                        .unwrap_or_default()
+                        .to_string_lossy()
+                        .into_owned()
+                })
                 .collect();
             names.push(key);
             return Err(ProfileError::Cycle {
@@ -297,7 +302,10 @@ pub fn load_path(path: &Path) -> Result<Profile, ProfileError> {
             Some(other) => {
                 return Err(ProfileError::Schema {
                     path: current,
-                    message: format!("`inherits` must be a profile name, not {}", other.type_str()),
+                    message: format!(
+                        "`inherits` must be a profile name, not {}",
+                        other.type_str()
+                    ),
                 });
             }
         };
@@ -322,7 +330,6 @@ pub fn load_path(path: &Path) -> Result<Profile, ProfileError> {
     for (_, table) in chain.iter().rev() {
         merge(&mut merged, table.clone());
     }
-    merged.remove("inherits");
     let profile: Profile =
         Profile::deserialize(toml::Value::Table(merged)).map_err(|e| ProfileError::Schema {
             path: path.to_path_buf(),
@@ -400,7 +407,11 @@ clearance = 0.15
         write(dir.path(), "base", &format!("{BASE}\nnozle = 0.6\n"));
         let e = load("base", dir.path()).unwrap_err().to_string();
         assert!(e.contains("nozle"), "{e}");
-        write(dir.path(), "orphan", "inherits = \"nobody\"\nname = \"x\"\n");
+        write(
+            dir.path(),
+            "orphan",
+            "inherits = \"nobody\"\nname = \"x\"\n",
+        );
         let e = load("orphan", dir.path()).unwrap_err().to_string();
         assert!(e.contains("\"nobody\", which does not exist"), "{e}");
         write(dir.path(), "a", "inherits = \"b\"\n");

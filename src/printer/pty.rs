@@ -98,8 +98,7 @@ impl Pty {
             let r = unsafe { libc::write(self.fd(), bytes.as_ptr().cast(), bytes.len()) };
             if r < 0 {
                 let e = io::Error::last_os_error();
-                if e.kind() == io::ErrorKind::WouldBlock || e.kind() == io::ErrorKind::Interrupted
-                {
+                if e.kind() == io::ErrorKind::WouldBlock || e.kind() == io::ErrorKind::Interrupted {
                     std::thread::sleep(Duration::from_millis(1));
                     continue;
                 }

@@ -16,6 +16,11 @@ mod tile_graph;
 mod tiles;
 // The command line: exit codes, messages, output.
 mod cli;
+// The printer link: Marlin and s3g streaming against the simulated printer over
+// pseudo-terminals, printer profiles, x3g against GPX.
+mod printer;
+// The protocol failures that hurt today's hosts, each against a scripted firmware.
+mod printer_protocol;
 // The symmetry stage: corner classes, poses, self-symmetries and their invariance.
 mod symmetry;
 // Shared helpers: small solids built in code.

@@ -85,7 +85,9 @@ pub enum Outcome {
     Completed,
     /// Stopped by the user; the cancel G-code was sent. `last_line` is the last
     /// acknowledged file line (0: none).
-    Cancelled { last_line: usize },
+    Cancelled {
+        last_line: usize,
+    },
 }
 
 #[derive(Debug, Clone, Default)]
@@ -209,6 +211,8 @@ const POLL: Duration = Duration::from_millis(20);
 /// How long to wait for the `ok` that Marlin 1.1.x sends after a `Resend`, the
 /// first time a resend happens (after that the firmware's habit is known).
 const RESEND_PROBE: Duration = Duration::from_millis(150);
+/// Silence after the firmware's last line before the handshake question goes out.
+const QUIET_BEFORE_ASK: Duration = Duration::from_millis(50);
 
 impl Host {
     /// Open the port and wait for the firmware. `opener` is called again to
@@ -262,7 +266,7 @@ impl Host {
     fn handshake(&mut self, limit: Duration) -> Result<(), StreamError> {
         let _ = self.port.set_timeout(POLL);
         let started = Instant::now();
-        let mut heard = false;
+        let mut asked = false;
         // A board that resets on open prints `start` within about two seconds; one
         // that does not reset stays silent, so ask anyway after a short wait.
         let mut next_ask = started + Duration::from_millis(1500);
@@ -275,7 +279,9 @@ impl Host {
             }
             if Instant::now() >= next_ask {
                 self.write_raw("M110 N0\nM155 S2\nM105\n")?;
-                next_ask = Instant::now() + if heard { Duration::from_millis(500) } else { Duration::from_secs(2) };
+                asked = true;
+                // Unanswered: ask again (an answer can be lost too).
+                next_ask = Instant::now() + Duration::from_secs(1);
             }
             match self.reader.read_line(self.port.as_mut()) {
                 ReadLine::Line(l) => {
@@ -285,10 +291,12 @@ impl Host {
                             self.status.temperatures = t;
                             return Ok(());
                         }
-                        Reply::Start | Reply::Ok { .. } | Reply::Wait | Reply::Busy => {
-                            if !heard {
-                                heard = true;
-                                next_ask = Instant::now();
+                        Reply::Error {
+                            recoverable: true, ..
+                        }
+                        | Reply::Resend(_) => {
+                            if !asked {
+                                next_ask = Instant::now() + QUIET_BEFORE_ASK;
                             }
                         }
                         Reply::Error {
@@ -301,9 +309,12 @@ impl Host {
                             });
                         }
                         _ => {
-                            if !heard {
-                                heard = true;
-                                next_ask = Instant::now() + Duration::from_millis(300);
+                            // The firmware is alive. Ask once it has been quiet for a
+                            // moment: lines sent before a reset are still being
+                            // refused, and the flush after each refusal would eat
+                            // the question.
+                            if !asked {
+                                next_ask = Instant::now() + QUIET_BEFORE_ASK;
                             }
                         }
                     }
@@ -334,7 +345,11 @@ impl Host {
     /// The file line of the last acknowledged job command (0: none).
     fn last_job_line(&self) -> usize {
         let done = self.job_done();
-        if done == 0 { 0 } else { self.job_lines[done - 1] }
+        if done == 0 {
+            0
+        } else {
+            self.job_lines[done - 1]
+        }
     }
 
     /// Job commands acknowledged so far.
@@ -476,12 +491,15 @@ impl Host {
             self.in_flight.pop_front();
             self.bytes_in_flight -= len;
         }
-        self.acked = self.acked.max(n.min(self.max_sent));
+        self.acked = self.acked.max(n.min(self.next - 1));
     }
 
     fn handle(&mut self, line: &str) -> Result<(), StreamError> {
         let r = reply::parse(line);
-        if !matches!(r, Reply::Temperature(_) | Reply::Busy | Reply::Wait | Reply::Other(_)) {
+        if !matches!(
+            r,
+            Reply::Temperature(_) | Reply::Busy | Reply::Wait | Reply::Other(_)
+        ) {
             self.resyncs_in_a_row = 0;
         }
         match r {
@@ -504,11 +522,15 @@ impl Host {
                     self.swallow_ok -= 1;
                     return Ok(());
                 }
+                if temps.is_some() && !self.sync_pending {
+                    // The answer to an M105 of ours, never a job line's go-ahead.
+                    return Ok(());
+                }
                 if temps.is_some() && self.sync_pending {
                     // Everything sent before the M105 has been read: executed (its
                     // `ok` lost) or refused (a Resend would have come first).
                     self.sync_pending = false;
-                    let last = self.max_sent;
+                    let last = self.next - 1;
                     self.ack_through(last);
                     return Ok(());
                 }
@@ -518,16 +540,11 @@ impl Host {
                     let seen = b as usize;
                     self.advanced_window = Some(self.advanced_window.unwrap_or(0).max(seen));
                 }
-                match line {
-                    Some(n) if n >= 1 => {
-                        // ADVANCED_OK names the line: exact, even after a lost ok.
-                        self.ack_through(n);
-                    }
-                    _ => {
-                        if let Some(&(n, _)) = self.in_flight.front() {
-                            self.ack_through(n);
-                        }
-                    }
+                // One `ok` per executed command, in order. ADVANCED_OK's N is the
+                // last line *received*, not executed, so it does not acknowledge.
+                let _ = line;
+                if let Some(&(n, _)) = self.in_flight.front() {
+                    self.ack_through(n);
                 }
                 if let Some((n, _)) = self.ignore_resend {
                     if self.acked >= n {
@@ -588,11 +605,13 @@ impl Host {
                 last_line: self.last_job_line(),
             });
         }
-        // The firmware has everything before n.
+        // The firmware has received everything before n (some of it may still be
+        // queued, its `ok`s to come); n and later are gone and go again.
         let stale = self.in_flight.iter().filter(|(m, _)| *m > n).count();
-        self.acked = self.acked.max(n - 1);
-        self.in_flight.clear();
-        self.bytes_in_flight = 0;
+        while self.in_flight.back().is_some_and(|(m, _)| *m >= n) {
+            let (_, len) = self.in_flight.pop_back().unwrap();
+            self.bytes_in_flight -= len;
+        }
         self.next = n;
         self.ignore_resend = Some((n, stale));
         if self.resend_sends_ok.is_none() {
@@ -625,15 +644,14 @@ impl Host {
         let from = self.job_done();
         let started = Instant::now();
         loop {
-            if self.cancel.load(Ordering::SeqCst) || started.elapsed() > self.opts.reconnect_grace
-            {
+            if self.cancel.load(Ordering::SeqCst) || started.elapsed() > self.opts.reconnect_grace {
                 return Err(StreamError::Disconnected {
                     reason,
                     grace_s: self.opts.reconnect_grace.as_secs_f64(),
                     last_line: self.last_job_line(),
                 });
             }
-            std::thread::sleep(Duration::from_millis(100));
+            std::thread::sleep(Duration::from_millis(20));
             if let Ok(port) = (self.opener)() {
                 self.port = port;
                 self.reader.clear();

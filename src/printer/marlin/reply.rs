@@ -197,16 +197,37 @@ mod tests {
             "Error: No Checksum with line number, Last Line: 41",
             "Error:No Line Number with checksum, Last Line: 41",
         ] {
-            assert!(matches!(parse(e), Reply::Error { recoverable: true, .. }), "{e}");
+            assert!(
+                matches!(
+                    parse(e),
+                    Reply::Error {
+                        recoverable: true,
+                        ..
+                    }
+                ),
+                "{e}"
+            );
         }
         for e in [
             "Error:Printer halted. kill() called!",
             "Error:MINTEMP triggered, system stopped! Heater_ID: 0",
             "!! Thermal runaway",
         ] {
-            assert!(matches!(parse(e), Reply::Error { recoverable: false, .. }), "{e}");
+            assert!(
+                matches!(
+                    parse(e),
+                    Reply::Error {
+                        recoverable: false,
+                        ..
+                    }
+                ),
+                "{e}"
+            );
         }
-        assert!(matches!(parse(" T:25.0 /210.0 B:24.0 /0.0 W:?"), Reply::Temperature(_)));
+        assert!(matches!(
+            parse(" T:25.0 /210.0 B:24.0 /0.0 W:?"),
+            Reply::Temperature(_)
+        ));
         assert!(matches!(parse("okay then"), Reply::Other(_)));
     }
 }

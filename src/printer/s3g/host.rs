@@ -217,7 +217,7 @@ fn reconnect(
 ) -> Result<usize, S3gError> {
     let started = Instant::now();
     while started.elapsed() < opts.reconnect_grace {
-        std::thread::sleep(Duration::from_millis(100));
+        std::thread::sleep(Duration::from_millis(20));
         if let Ok(port) = (link.opener)() {
             link.port = port;
             link.pending.clear();

@@ -23,7 +23,11 @@ pub fn crc8(bytes: &[u8]) -> u8 {
     for &b in bytes {
         crc ^= b;
         for _ in 0..8 {
-            crc = if crc & 1 != 0 { (crc >> 1) ^ 0x8C } else { crc >> 1 };
+            crc = if crc & 1 != 0 {
+                (crc >> 1) ^ 0x8C
+            } else {
+                crc >> 1
+            };
         }
     }
     crc
@@ -200,7 +204,9 @@ pub enum S3gError {
         code: u8,
         response: Response,
     },
-    #[error("the port went away ({reason}) at packet {index} and did not come back within {grace_s:.0} s")]
+    #[error(
+        "the port went away ({reason}) at packet {index} and did not come back within {grace_s:.0} s"
+    )]
     Disconnected {
         reason: String,
         index: usize,

@@ -51,6 +51,8 @@ struct Encoder<'m> {
     started: bool,
     ended: bool,
     name: String,
+    /// The nozzle's target temperature; M133 waits only when one is set.
+    nozzle: u16,
 }
 
 fn push_i32(p: &mut Vec<u8>, v: i32) {
@@ -83,6 +85,7 @@ pub fn encode(job: &Job, machine: &S3gMachine, name: &str) -> Result<Vec<Vec<u8>
         started: false,
         ended: false,
         name: name.chars().filter(|c| c.is_ascii()).take(24).collect(),
+        nozzle: 0,
     };
     for c in &job.commands {
         e.command(c)?;
@@ -239,6 +242,7 @@ impl Encoder<'_> {
             ('M', 104 | 109, true) => {
                 let t = tool(c)?;
                 let s = c.get('S').unwrap_or(0.0).max(0.0) as u16;
+                self.nozzle = s;
                 self.out.push(vec![136, t, 3, 2, s as u8, (s >> 8) as u8]);
                 if code as i64 == 109 {
                     let mut w = vec![135u8, t];
@@ -278,9 +282,22 @@ impl Encoder<'_> {
                 self.out.push(vec![144, named]);
                 Ok(())
             }
+            ('M', 133, true) => {
+                let t = tool(c)?;
+                if self.nozzle > 0 {
+                    let mut w = vec![135u8, t];
+                    push_u16(&mut w, 100);
+                    push_u16(&mut w, 0xFFFF);
+                    self.out.push(w);
+                }
+                Ok(())
+            }
             // Host-side or display commands that GPX ignores in an x3g file.
-            ('M', 110 | 117 | 118 | 133 | 201 | 202 | 203 | 204 | 205 | 220 | 221 | 486 | 900
-                | 907, _)
+            (
+                'M',
+                110 | 117 | 118 | 201 | 202 | 203 | 204 | 205 | 220 | 221 | 486 | 900 | 907,
+                _,
+            )
             | ('M', 862, _)
             | ('M', 115, _) => Ok(()),
             _ => Err(Self::unsupported(
@@ -414,9 +431,21 @@ impl Encoder<'_> {
         let m = self.m;
         let relative = self.relative;
         let delta = P5 {
-            x: if flag & X != 0 { target.x - self.current.x } else { 0.0 },
-            y: if flag & Y != 0 { target.y - self.current.y } else { 0.0 },
-            z: if flag & Z != 0 { target.z - self.current.z } else { 0.0 },
+            x: if flag & X != 0 {
+                target.x - self.current.x
+            } else {
+                0.0
+            },
+            y: if flag & Y != 0 {
+                target.y - self.current.y
+            } else {
+                0.0
+            },
+            z: if flag & Z != 0 {
+                target.z - self.current.z
+            } else {
+                0.0
+            },
             a: if flag & A != 0 {
                 (target.a - self.current.a) * 100.0 / 100.0
             } else {
@@ -425,10 +454,26 @@ impl Encoder<'_> {
         };
         let steps_of = |v: f64, axis: &S3gAxis| round(v.abs() * axis.steps_per_mm);
         let dsteps = P5 {
-            x: if flag & X != 0 { steps_of(delta.x, &m.x) } else { 0.0 },
-            y: if flag & Y != 0 { steps_of(delta.y, &m.y) } else { 0.0 },
-            z: if flag & Z != 0 { steps_of(delta.z, &m.z) } else { 0.0 },
-            a: if flag & A != 0 { steps_of(delta.a, &m.a) } else { 0.0 },
+            x: if flag & X != 0 {
+                steps_of(delta.x, &m.x)
+            } else {
+                0.0
+            },
+            y: if flag & Y != 0 {
+                steps_of(delta.y, &m.y)
+            } else {
+                0.0
+            },
+            z: if flag & Z != 0 {
+                steps_of(delta.z, &m.z)
+            } else {
+                0.0
+            },
+            a: if flag & A != 0 {
+                steps_of(delta.a, &m.a)
+            } else {
+                0.0
+            },
         };
         if magnitude(flag, &dsteps) <= 0.0 {
             return;
@@ -477,7 +522,11 @@ impl Encoder<'_> {
         push_i32(&mut p, a as i32);
         push_i32(&mut p, 0);
         push_u32(&mut p, dda_rate as u32);
-        p.push(if relative { MACHINE_AXES | B } else { still_unknown | A | B });
+        p.push(if relative {
+            MACHINE_AXES | B
+        } else {
+            still_unknown | A | B
+        });
         p.extend_from_slice(&(distance as f32).to_le_bytes());
         push_u16(&mut p, (feedrate * 64.0) as u32 as u16);
         self.out.push(p);
@@ -487,9 +536,14 @@ impl Encoder<'_> {
         let m = self.m;
         let mut feedrate = self.feedrate * (100.0 / 100.0);
         if feedrate == 0.0 {
-            feedrate = [m.x.max_feedrate, m.y.max_feedrate, m.z.max_feedrate, m.a.max_feedrate]
-                .into_iter()
-                .fold(0.0, f64::max);
+            feedrate = [
+                m.x.max_feedrate,
+                m.y.max_feedrate,
+                m.z.max_feedrate,
+                m.a.max_feedrate,
+            ]
+            .into_iter()
+            .fold(0.0, f64::max);
         }
         let distance = magnitude(flag & XYZ, d);
         for (bit, v, axis) in [(X, d.x, &m.x), (Y, d.y, &m.y), (Z, d.z, &m.z)] {

@@ -23,7 +23,11 @@ struct Heater {
 
 impl Heater {
     fn step(&mut self, dt: f64) {
-        let goal = if self.target > 0.0 { self.target } else { AMBIENT };
+        let goal = if self.target > 0.0 {
+            self.target
+        } else {
+            AMBIENT
+        };
         let d = goal - self.current;
         let max = HEAT_RATE * dt;
         self.current += d.clamp(-max, max);
@@ -56,9 +60,12 @@ pub struct Firmware {
     next_report: f64,
     next_busy: f64,
     last_tick: f64,
-    /// The last executed line's `ok` was dropped: a reset or disconnect now would
-    /// make it unknowable whether that line ran, for any host. Not injected then.
+    /// An `ok` was dropped and the host has not re-synchronized (M105) since: a
+    /// reset or disconnect now would make it unknowable, for any host, whether that
+    /// line ran. Neither is injected then.
     ok_lost: bool,
+    /// Refuse the next numbered line with a bare `Resend` (no `Error:` line).
+    spurious: bool,
 }
 
 impl Firmware {
@@ -86,6 +93,7 @@ impl Firmware {
             next_busy: 0.0,
             last_tick: now,
             ok_lost: false,
+            spurious: false,
         }
     }
 
@@ -98,7 +106,8 @@ impl Firmware {
         self.nozzle.target = 0.0;
         self.bed.target = 0.0;
         self.auto_report = None;
-        self.wire.send("start\necho:Marlin (tilekit simulator)\necho: Last Updated: sim\n")
+        self.wire
+            .send("start\necho:Marlin (tilekit simulator)\necho: Last Updated: sim\n")
     }
 
     pub fn run(mut self) -> Result<(), SimError> {
@@ -191,7 +200,11 @@ impl Firmware {
             let cmd = text.split(';').next().unwrap_or("").trim().to_owned();
             // M108 is taken at once by the emergency parser, never queued.
             if cmd.starts_with("M108") {
-                if self.block.as_ref().is_some_and(|(b, _, _)| matches!(b, Block::Heat { .. })) {
+                if self
+                    .block
+                    .as_ref()
+                    .is_some_and(|(b, _, _)| matches!(b, Block::Heat { .. }))
+                {
                     if let Some((_, n, c)) = self.block.take() {
                         self.finish(n, &c)?;
                     }
@@ -228,6 +241,12 @@ impl Firmware {
         if n != self.last_n + 1 {
             return self.resend("Line Number is not Last Line Number+1");
         }
+        if self.spurious {
+            self.spurious = false;
+            self.rx.clear();
+            let ok = if self.wire.opts.resend_ok { "ok\n" } else { "" };
+            return self.wire.send(&format!("Resend: {n}\n{ok}"));
+        }
         self.last_n = n;
         self.queue.push_back((Some(n), cmd));
         Ok(())
@@ -238,7 +257,6 @@ impl Firmware {
             self.ok_lost = true;
             return Ok(());
         }
-        self.ok_lost = false;
         if self.wire.opts.advanced_ok {
             let free = self.wire.opts.buffer - self.queue.len();
             let planner_free = PLANNER - self.planner.len();
@@ -258,7 +276,11 @@ impl Firmware {
             let done = match &block {
                 Block::Until(t) => now >= *t,
                 Block::Heat { bed } => {
-                    if *bed { self.bed.reached() } else { self.nozzle.reached() }
+                    if *bed {
+                        self.bed.reached()
+                    } else {
+                        self.nozzle.reached()
+                    }
                 }
             };
             if done {
@@ -356,6 +378,9 @@ impl Firmware {
                     _ => {}
                 }
                 if (letter, code as i64) == ('M', 105) {
+                    // Everything before this answer has been answered or refused:
+                    // the host's count is exact again.
+                    self.ok_lost = false;
                     self.log_command(n, &cmd);
                     let t = self.temps();
                     self.wire.send(&format!("ok {t}\n"))?;
@@ -370,9 +395,9 @@ impl Firmware {
     fn finish(&mut self, n: Option<u64>, cmd: &str) -> Result<(), SimError> {
         self.log_command(n, cmd);
         self.ok(n)?;
-        if let Some(n) = n {
+        if n.is_some() {
             self.wire.executed();
-            self.after_line(n)?;
+            self.after_line()?;
         }
         Ok(())
     }
@@ -385,12 +410,13 @@ impl Firmware {
     }
 
     /// Faults that strike between lines.
-    fn after_line(&mut self, n: u64) -> Result<(), SimError> {
+    fn after_line(&mut self) -> Result<(), SimError> {
         if self.faults.roll(Fault::Resend) {
-            // A spurious request for the line just executed: the host resends it and
-            // the line-number check refuses the duplicate.
-            let ok = if self.wire.opts.resend_ok { "ok\n" } else { "" };
-            self.wire.send(&format!("Resend: {n}\n{ok}"))?;
+            // A spurious resend request: the firmware asks again for the next line
+            // though nothing was wrong, and drops what it had received after this
+            // one (as after a real error).
+            self.rx.clear();
+            self.spurious = true;
         }
         if self.faults.roll(Fault::Busy) {
             let count = 5 + self.faults.below(20);
@@ -398,8 +424,9 @@ impl Firmware {
         }
         if !self.ok_lost && self.faults.roll(Fault::Reset) {
             self.wire.log("# reset");
-            self.boot()?;
+            // What was on its way is lost with the reset, then the banner comes.
             self.wire.pty.discard_input();
+            self.boot()?;
         }
         if !self.ok_lost && self.faults.roll(Fault::Disconnect) {
             self.wire.disconnect()?;

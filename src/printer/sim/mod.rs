@@ -211,6 +211,8 @@ impl Wire {
         if self.opts.exit_after.is_some_and(|n| self.executed >= n) {
             self.log("# exit");
             self.flush_log();
+            // Let the host read the last replies before the device goes.
+            std::thread::sleep(Duration::from_millis(300));
             std::process::exit(0);
         }
     }
@@ -231,6 +233,10 @@ impl Wire {
     pub fn disconnect(&mut self) -> Result<(), SimError> {
         self.log("# disconnect");
         self.flush_log();
+        // The replies already written reach the host before the line drops, so
+        // every executed line is acknowledged (what is lost in flight is covered by
+        // the host's resend and resume logic, not by luck).
+        std::thread::sleep(Duration::from_millis(30));
         let old = std::mem::replace(&mut self.pty, Pty::open().map_err(SimError::Pty)?);
         if let Some(link) = &self.opts.link {
             let _ = std::fs::remove_file(link);

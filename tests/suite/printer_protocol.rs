@@ -1,0 +1,246 @@
+//! The protocol failures that hurt today's hosts, each a test: the test plays the
+//! firmware on the master side of a real pseudo-terminal, line by line, and the
+//! library's Marlin host streams to the slave side through the real serial port.
+
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use tilekit::printer::gcode::{self, checksum};
+use tilekit::printer::marlin::{self, Host, Outcome, StreamError, Summary};
+use tilekit::printer::port::{Port, SerialPort};
+use tilekit::printer::pty::Pty;
+
+/// The firmware side of the link.
+struct Script {
+    pty: Pty,
+    pending: Vec<u8>,
+}
+
+impl Script {
+    fn new() -> Script {
+        Script {
+            pty: Pty::open().unwrap(),
+            pending: Vec::new(),
+        }
+    }
+
+    /// The next line from the host, or None after `wait`.
+    fn line(&mut self, wait: Duration) -> Option<String> {
+        let deadline = Instant::now() + wait;
+        loop {
+            if let Some(p) = self.pending.iter().position(|&b| b == b'\n') {
+                let l: Vec<u8> = self.pending.drain(..=p).collect();
+                return Some(String::from_utf8_lossy(&l[..l.len() - 1]).trim().to_owned());
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                return None;
+            }
+            self.pty.wait_readable(deadline - now);
+            let mut buf = [0u8; 512];
+            let n = self.pty.read(&mut buf).unwrap_or(0);
+            self.pending.extend_from_slice(&buf[..n]);
+        }
+    }
+
+    fn expect(&mut self) -> String {
+        self.line(Duration::from_secs(5))
+            .expect("the host sends a line")
+    }
+
+    /// Every line that arrives within `wait` (the host has nothing more to send).
+    fn quiet(&mut self, wait: Duration) -> Vec<String> {
+        let mut out = Vec::new();
+        while let Some(l) = self.line(wait) {
+            out.push(l);
+        }
+        out
+    }
+
+    fn send(&mut self, text: &str) {
+        self.pty.write_all(text.as_bytes()).unwrap();
+    }
+
+    /// Answer the handshake (M110, M155, M105).
+    fn handshake(&mut self) {
+        loop {
+            let l = self.expect();
+            if l == "M105" {
+                self.send("ok T:25.0 /0.0 B:25.0 /0.0\n");
+                return;
+            }
+            self.send("ok\n");
+        }
+    }
+}
+
+/// Split `N12 G1 X1*34` into (12, "G1 X1"), checking the checksum.
+fn numbered(line: &str) -> (u64, String) {
+    let (body, cs) = line.rsplit_once('*').expect("a checksum");
+    assert_eq!(
+        checksum(body),
+        cs.parse::<u8>().unwrap(),
+        "checksum of {line}"
+    );
+    let (n, cmd) = body[1..].split_once(' ').unwrap();
+    (n.parse().unwrap(), cmd.to_owned())
+}
+
+fn job(count: usize) -> gcode::Job {
+    let text: String = (1..=count).map(|i| format!("G1 X{i} F3000\n")).collect();
+    gcode::parse_job("test", &text).unwrap()
+}
+
+fn host(
+    script: &Script,
+    job: gcode::Job,
+    window: usize,
+) -> JoinHandle<Result<(Outcome, Summary), StreamError>> {
+    let path = script.pty.path().clone();
+    std::thread::spawn(move || {
+        let p = path.clone();
+        let opener: marlin::Opener =
+            Box::new(move || Ok(Box::new(SerialPort::open(&p, 115200)?) as Box<dyn Port>));
+        let opts = marlin::Options {
+            window,
+            timeout: Duration::from_secs(3),
+            reset_on_connect: false,
+            reconnect_grace: Duration::from_millis(200),
+            ..Default::default()
+        };
+        let mut host = Host::connect(opener, path, opts, Arc::new(AtomicBool::new(false)))?;
+        host.stream(&job, 0, &mut |_| {})
+    })
+}
+
+/// Play a correct firmware from here on: accept lines in order, answer `ok`.
+fn serve(script: &mut Script, executed: &mut Vec<String>, last: &mut u64, total: usize) {
+    while executed.len() < total {
+        let l = script.expect();
+        let (n, cmd) = numbered(&l);
+        if n == *last + 1 {
+            *last = n;
+            executed.push(cmd);
+            script.send("ok\n");
+        } else {
+            script.send(&format!(
+                "Error:Line Number is not Last Line Number+1, Last Line: {last}\nResend: {}\n",
+                *last + 1
+            ));
+        }
+    }
+}
+
+#[test]
+fn a_late_ok_after_a_resend_is_not_a_second_go_ahead() {
+    let mut s = Script::new();
+    let j = job(8);
+    let expected: Vec<String> = j.commands.iter().map(|c| c.text.clone()).collect();
+    let h = host(&s, j, 2);
+    s.handshake();
+    // Marlin 1.1.x: Error, Resend, then an ok that belongs to the Resend.
+    let (n1, _) = numbered(&s.expect());
+    let (n2, _) = numbered(&s.expect());
+    assert_eq!((n1, n2), (1, 2));
+    s.send("Error:checksum mismatch, Last Line: 0\nResend: 1\nok\n");
+    // The host re-sends exactly its window: lines 1 and 2, nothing more, because
+    // the ok acknowledged no line.
+    let resent = s.quiet(Duration::from_millis(400));
+    let numbers: Vec<u64> = resent.iter().map(|l| numbered(l).0).collect();
+    assert_eq!(numbers, [1, 2], "{resent:?}");
+    // Accept line 1, refuse line 2 (a second resend, now with the habit known).
+    let mut executed = vec![expected[0].clone()];
+    s.send("ok\nError:checksum mismatch, Last Line: 1\nResend: 2\nok\n");
+    let resent = s.quiet(Duration::from_millis(400));
+    let numbers: Vec<u64> = resent.iter().map(|l| numbered(l).0).collect();
+    // Line 3 went out on line 1's ok; after the Resend only 2 and 3 — a window of 2.
+    assert!(
+        numbers.ends_with(&[2, 3]) && numbers.len() <= 3,
+        "{resent:?}"
+    );
+    let mut last = 1;
+    for l in resent {
+        let (n, cmd) = numbered(&l);
+        if n == last + 1 {
+            last = n;
+            executed.push(cmd);
+            s.send("ok\n");
+        }
+    }
+    serve(&mut s, &mut executed, &mut last, expected.len());
+    let (outcome, summary) = h.join().unwrap().unwrap();
+    assert_eq!(outcome, Outcome::Completed);
+    assert_eq!(executed, expected);
+    assert_eq!(summary.resends, 2);
+}
+
+#[test]
+fn a_resend_without_ok_marlin_2_works() {
+    let mut s = Script::new();
+    let j = job(6);
+    let expected: Vec<String> = j.commands.iter().map(|c| c.text.clone()).collect();
+    let h = host(&s, j, 3);
+    s.handshake();
+    for want in 1..=3 {
+        assert_eq!(numbered(&s.expect()).0, want);
+    }
+    // No ok after the Resend: the host must re-send by itself.
+    s.send("Error:Line Number is not Last Line Number+1, Last Line: 0\nResend: 1\n");
+    let mut executed = Vec::new();
+    let mut last = 0;
+    serve(&mut s, &mut executed, &mut last, expected.len());
+    let (outcome, _) = h.join().unwrap().unwrap();
+    assert_eq!(outcome, Outcome::Completed);
+    assert_eq!(executed, expected);
+}
+
+#[test]
+fn reply_variants_from_the_wild_are_accepted() {
+    let mut s = Script::new();
+    let j = job(6);
+    let expected: Vec<String> = j.commands.iter().map(|c| c.text.clone()).collect();
+    let h = host(&s, j, 1);
+    s.handshake();
+    let mut executed = Vec::new();
+    // Line 1: ADVANCED_OK, with busy chatter and a temperature report first.
+    let (n, cmd) = numbered(&s.expect());
+    assert_eq!(n, 1);
+    executed.push(cmd);
+    s.send("echo:busy: processing\nbusy: processing\n T:200.0 /210.0 B:60.0 /60.0 @:127\nok N1 P15 B3\n");
+    // Line 2: refused with `Resend:2` (no space) and another wording.
+    assert_eq!(numbered(&s.expect()).0, 2);
+    s.send("Error: Checksum mismatch, Last Line: 1\nResend:2\n");
+    let (n, cmd) = numbered(&s.expect());
+    assert_eq!(n, 2);
+    executed.push(cmd);
+    s.send("ok\n");
+    // Line 3: `rs 3` (RepRap-style) after a wait.
+    assert_eq!(numbered(&s.expect()).0, 3);
+    s.send("wait\nError:No Checksum with line number, Last Line: 2\nrs 3\n");
+    let (n, cmd) = numbered(&s.expect());
+    assert_eq!(n, 3);
+    executed.push(cmd);
+    s.send("ok N3 P14 B3\n");
+    let mut last = 3;
+    serve(&mut s, &mut executed, &mut last, expected.len());
+    let (outcome, _) = h.join().unwrap().unwrap();
+    assert_eq!(outcome, Outcome::Completed);
+    assert_eq!(executed, expected);
+}
+
+#[test]
+fn a_fatal_firmware_error_stops_the_job_with_its_message() {
+    let mut s = Script::new();
+    let h = host(&s, job(6), 1);
+    s.handshake();
+    assert_eq!(numbered(&s.expect()).0, 1);
+    s.send("ok\n");
+    assert_eq!(numbered(&s.expect()).0, 2);
+    s.send("Error:Thermal Runaway, system stopped! Heater_ID: 0\n");
+    let e = h.join().unwrap().unwrap_err();
+    let msg = e.to_string();
+    assert!(msg.contains("Thermal Runaway"), "{msg}");
+    assert!(msg.contains("file line 1"), "{msg}");
+}
