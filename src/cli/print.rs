@@ -269,7 +269,14 @@ impl Bar {
         let due = self
             .last_draw
             .is_none_or(|t| t.elapsed() > Duration::from_millis(200));
-        if !(self.tty && due) && !(!self.tty && decile > self.last_decile) {
+        // A terminal gets a redrawn line five times a second; a log gets a line
+        // per tenth of the job.
+        let draw = if self.tty {
+            due
+        } else {
+            decile > self.last_decile
+        };
+        if !draw {
             return;
         }
         self.last_decile = decile;

@@ -322,10 +322,10 @@ impl MachineState {
         let (letter, code) = c.code();
         match (letter, code as i64) {
             ('G', 0 | 1) => {
-                if let Some(f) = c.get('F') {
-                    if f > 0.0 {
-                        self.feedrate = f;
-                    }
+                if let Some(f) = c.get('F')
+                    && f > 0.0
+                {
+                    self.feedrate = f;
                 }
                 let target = |cur: f64, v: Option<f64>, abs: bool| match v {
                     Some(v) if abs => v,

@@ -435,12 +435,12 @@ impl Host {
                     progress(&self.status);
                 }
                 ReadLine::TimedOut => {
-                    if let Some(t) = self.probe_until {
-                        if Instant::now() >= t {
-                            // No `ok` came after the Resend: this firmware sends none.
-                            self.probe_until = None;
-                            self.resend_sends_ok = Some(false);
-                        }
+                    if let Some(t) = self.probe_until
+                        && Instant::now() >= t
+                    {
+                        // No `ok` came after the Resend: this firmware sends none.
+                        self.probe_until = None;
+                        self.resend_sends_ok = Some(false);
                     }
                     self.check_silence()?;
                 }
@@ -546,10 +546,10 @@ impl Host {
                 if let Some(&(n, _)) = self.in_flight.front() {
                     self.ack_through(n);
                 }
-                if let Some((n, _)) = self.ignore_resend {
-                    if self.acked >= n {
-                        self.ignore_resend = None;
-                    }
+                if let Some((n, _)) = self.ignore_resend
+                    && self.acked >= n
+                {
+                    self.ignore_resend = None;
                 }
             }
             Reply::Resend(n) => self.on_resend(n)?,
@@ -588,13 +588,14 @@ impl Host {
         if self.resend_sends_ok == Some(true) {
             self.swallow_ok += 1;
         }
-        if let Some((m, budget)) = self.ignore_resend {
-            if m == n && budget > 0 {
-                // One of the lines that were already on their way when the first
-                // request came is being refused too: nothing new to do.
-                self.ignore_resend = Some((m, budget - 1));
-                return Ok(());
-            }
+        if let Some((m, budget)) = self.ignore_resend
+            && m == n
+            && budget > 0
+        {
+            // One of the lines that were already on their way when the first
+            // request came is being refused too: nothing new to do.
+            self.ignore_resend = Some((m, budget - 1));
+            return Ok(());
         }
         // The firmware may be ahead of a rewound `next`: it can ask for any line up
         // to one past the highest ever sent.

@@ -96,39 +96,38 @@ fn transmission_error(message: &str) -> bool {
 
 pub fn parse(line: &str) -> Reply {
     let s = line.trim();
-    if let Some(rest) = strip_prefix_ci(s, "ok") {
-        if rest.is_empty() || rest.starts_with([' ', ':']) {
-            let mut line = None;
-            let mut planner = None;
-            let mut buffer = None;
-            for tok in rest.split_whitespace() {
-                let (k, v) = tok.split_at(1);
-                match k {
-                    "N" => line = v.parse().ok().or(line),
-                    "P" => planner = v.parse().ok().or(planner),
-                    "B" if !v.starts_with(':') => buffer = v.parse().ok().or(buffer),
-                    _ => {}
-                }
-            }
-            return Reply::Ok {
-                line,
-                planner,
-                buffer,
-                temps: parse_temperatures(rest),
-            };
-        }
-    }
-    if let Some(rest) = strip_prefix_ci(s, "resend") {
-        if let Some(n) = leading_number(rest) {
-            return Reply::Resend(n);
-        }
-    }
-    if let Some(rest) = strip_prefix_ci(s, "rs") {
-        if rest.starts_with([' ', ':']) {
-            if let Some(n) = leading_number(rest) {
-                return Reply::Resend(n);
+    if let Some(rest) = strip_prefix_ci(s, "ok")
+        && (rest.is_empty() || rest.starts_with([' ', ':']))
+    {
+        let mut line = None;
+        let mut planner = None;
+        let mut buffer = None;
+        for tok in rest.split_whitespace() {
+            let (k, v) = tok.split_at(1);
+            match k {
+                "N" => line = v.parse().ok().or(line),
+                "P" => planner = v.parse().ok().or(planner),
+                "B" if !v.starts_with(':') => buffer = v.parse().ok().or(buffer),
+                _ => {}
             }
         }
+        return Reply::Ok {
+            line,
+            planner,
+            buffer,
+            temps: parse_temperatures(rest),
+        };
+    }
+    if let Some(rest) = strip_prefix_ci(s, "resend")
+        && let Some(n) = leading_number(rest)
+    {
+        return Reply::Resend(n);
+    }
+    if let Some(rest) = strip_prefix_ci(s, "rs")
+        && rest.starts_with([' ', ':'])
+        && let Some(n) = leading_number(rest)
+    {
+        return Reply::Resend(n);
     }
     if strip_prefix_ci(s, "echo:busy").is_some() || strip_prefix_ci(s, "busy:").is_some() {
         return Reply::Busy;
@@ -147,11 +146,13 @@ pub fn parse(line: &str) -> Reply {
             recoverable,
         };
     }
-    if let Some(t) = parse_temperatures(s) {
-        if s.starts_with("T:") || s.starts_with("T0:") || s.starts_with(" T:") || s.contains(" B:")
-        {
-            return Reply::Temperature(t);
-        }
+    if let Some(t) = parse_temperatures(s)
+        && (s.starts_with("T:")
+            || s.starts_with("T0:")
+            || s.starts_with(" T:")
+            || s.contains(" B:"))
+    {
+        return Reply::Temperature(t);
     }
     Reply::Other(s.to_owned())
 }

@@ -162,7 +162,7 @@ pub fn stream(
                     // Taken or not? The command count says.
                     tries += 1;
                     let run = commands_run(&mut link, opts, index)?;
-                    if run >= base + index as u64 + 1 {
+                    if run > base + index as u64 {
                         index = (run - base) as usize;
                         break;
                     }
@@ -195,10 +195,11 @@ fn commands_run(link: &mut Link, opts: &Options, index: usize) -> Result<u64, S3
         if link.send(&[query::GET_BUILD_STATS]).is_err() {
             break;
         }
-        if let Got::Reply(r) = link.read_reply(opts.reply_timeout) {
-            if r[0] == Response::Success.byte() && r.len() >= 8 {
-                return Ok(u32::from_le_bytes([r[4], r[5], r[6], r[7]]) as u64);
-            }
+        if let Got::Reply(r) = link.read_reply(opts.reply_timeout)
+            && r[0] == Response::Success.byte()
+            && r.len() >= 8
+        {
+            return Ok(u32::from_le_bytes([r[4], r[5], r[6], r[7]]) as u64);
         }
     }
     Err(S3gError::NoReply {

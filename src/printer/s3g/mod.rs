@@ -140,8 +140,8 @@ pub fn command_len(bytes: &[u8]) -> Option<usize> {
             return (bytes.len() > 3 + n).then_some(4 + n);
         }
         149 | 153 => {
-            // fixed header, then a NUL-terminated string
-            let header = if code == 149 { 5 } else { 5 };
+            // A 5-byte header (code and four fields), then a NUL-terminated string.
+            let header = 5;
             let end = bytes.get(header..)?.iter().position(|&b| b == 0)?;
             return Some(header + end + 1);
         }

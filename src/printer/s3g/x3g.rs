@@ -345,10 +345,10 @@ impl Encoder<'_> {
     }
 
     fn mov(&mut self, c: &Command) -> Result<(), EncodeError> {
-        if let Some(f) = c.get('F') {
-            if f > 0.0 {
-                self.feedrate = f;
-            }
+        if let Some(f) = c.get('F')
+            && f > 0.0
+        {
+            self.feedrate = f;
         }
         let e_word = c.get('E').or(c.get('A'));
         let mut flag = 0u8;
@@ -402,7 +402,8 @@ impl Encoder<'_> {
         let value = target.a * m.a.steps_per_mm + self.excess_a;
         let a = round(value);
         self.excess_a = value - a;
-        let feedrate = self.feedrate * (100.0 / 100.0);
+        // GPX scales by its speed factor, 100 %: a multiplication by 1.0, exact.
+        let feedrate = self.feedrate;
         if feedrate > 0.0 {
             for (steps, axis) in [(x, &m.x), (y, &m.y), (z, &m.z), (a, &m.a)] {
                 if steps != 0.0 {
@@ -534,7 +535,7 @@ impl Encoder<'_> {
 
     fn safe_feedrate(&self, flag: u8, d: &P5) -> f64 {
         let m = self.m;
-        let mut feedrate = self.feedrate * (100.0 / 100.0);
+        let mut feedrate = self.feedrate;
         if feedrate == 0.0 {
             feedrate = [
                 m.x.max_feedrate,
@@ -569,7 +570,7 @@ fn p_to_ms(p: f64) -> u32 {
 fn tool(c: &Command) -> Result<u8, EncodeError> {
     match c.get('T') {
         None => Ok(0),
-        Some(t) if t == 0.0 => Ok(0),
+        Some(0.0) => Ok(0),
         Some(_) => Err(Encoder::unsupported(c, "it has one extruder, T0")),
     }
 }

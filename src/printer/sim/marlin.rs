@@ -157,12 +157,12 @@ impl Firmware {
     }
 
     fn report(&mut self, now: f64) -> Result<(), SimError> {
-        if let Some(interval) = self.auto_report {
-            if now >= self.next_report {
-                self.next_report = now + interval;
-                let t = self.temps();
-                self.wire.send(&format!(" {t}\n"))?;
-            }
+        if let Some(interval) = self.auto_report
+            && now >= self.next_report
+        {
+            self.next_report = now + interval;
+            let t = self.temps();
+            self.wire.send(&format!(" {t}\n"))?;
         }
         Ok(())
     }
@@ -204,10 +204,9 @@ impl Firmware {
                     .block
                     .as_ref()
                     .is_some_and(|(b, _, _)| matches!(b, Block::Heat { .. }))
+                    && let Some((_, n, c)) = self.block.take()
                 {
-                    if let Some((_, n, c)) = self.block.take() {
-                        self.finish(n, &c)?;
-                    }
+                    self.finish(n, &c)?;
                 }
                 self.wire.log("- M108");
                 return Ok(());
