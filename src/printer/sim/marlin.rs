@@ -123,6 +123,7 @@ impl Firmware {
             self.nozzle.step(dt);
             self.bed.step(dt);
             let mut busy = false;
+            self.wire.pump()?;
             let input = self.wire.receive(4096)?;
             if self.wire.muted() {
                 self.wire.flush_log();

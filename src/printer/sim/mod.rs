@@ -58,6 +58,9 @@ pub struct SimOptions {
     /// Stop answering (but keep the device) after this many numbered lines or
     /// packets: a printer that hangs.
     pub mute_after: Option<u64>,
+    /// Delay of every reply, as a USB-serial adapter's latency timer adds (FTDI:
+    /// 16 ms by default, 1 ms tuned; CDC-ACM boards about 1 ms).
+    pub reply_latency: Duration,
 }
 
 impl Default for SimOptions {
@@ -77,6 +80,7 @@ impl Default for SimOptions {
             idle_exit: Duration::ZERO,
             exit_after: None,
             mute_after: None,
+            reply_latency: Duration::ZERO,
         }
     }
 }
@@ -115,6 +119,8 @@ pub struct Wire {
     announce: Box<dyn FnMut(&Path)>,
     executed: u64,
     muted: bool,
+    /// Replies held back by the simulated latency, with their due times.
+    outgoing: std::collections::VecDeque<(Instant, Vec<u8>)>,
 }
 
 impl Wire {
@@ -140,6 +146,7 @@ impl Wire {
             announce,
             executed: 0,
             muted: false,
+            outgoing: std::collections::VecDeque::new(),
         };
         wire.publish()?;
         Ok(wire)
@@ -199,7 +206,22 @@ impl Wire {
         if self.muted {
             return Ok(());
         }
-        self.pty.write_all(bytes).map_err(SimError::Io)
+        if self.opts.reply_latency.is_zero() {
+            return self.pty.write_all(bytes).map_err(SimError::Io);
+        }
+        self.outgoing
+            .push_back((Instant::now() + self.opts.reply_latency, bytes.to_vec()));
+        Ok(())
+    }
+
+    /// Write the held-back replies that are due.
+    pub fn pump(&mut self) -> Result<(), SimError> {
+        let now = Instant::now();
+        while self.outgoing.front().is_some_and(|(t, _)| *t <= now) {
+            let (_, bytes) = self.outgoing.pop_front().unwrap();
+            self.pty.write_all(&bytes).map_err(SimError::Io)?;
+        }
+        Ok(())
     }
 
     /// Count one executed line or packet; applies `exit_after` and `mute_after`.
@@ -233,6 +255,10 @@ impl Wire {
     pub fn disconnect(&mut self) -> Result<(), SimError> {
         self.log("# disconnect");
         self.flush_log();
+        while !self.outgoing.is_empty() {
+            std::thread::sleep(Duration::from_millis(1));
+            self.pump()?;
+        }
         // The replies already written reach the host before the line drops, so
         // every executed line is acknowledged (what is lost in flight is covered by
         // the host's resend and resume logic, not by luck).
@@ -256,9 +282,14 @@ impl Wire {
         !self.opts.idle_exit.is_zero() && self.last_input.elapsed() > self.opts.idle_exit
     }
 
-    /// Wait a little for input when there is nothing to do.
+    /// Wait a little for input when there is nothing to do (not past the next
+    /// held-back reply).
     pub fn idle_wait(&self, max: Duration) {
-        self.pty.wait_readable(max);
+        let wait = match self.outgoing.front() {
+            Some((t, _)) => max.min(t.saturating_duration_since(Instant::now())),
+            None => max,
+        };
+        self.pty.wait_readable(wait);
     }
 }
 

@@ -49,6 +49,7 @@ impl Firmware {
             while self.queue.front().is_some_and(|(t, _)| *t <= now) {
                 self.queue.pop_front();
             }
+            self.wire.pump()?;
             let input = self.wire.receive(4096)?;
             if self.wire.muted() {
                 self.wire.flush_log();
