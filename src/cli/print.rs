@@ -116,6 +116,9 @@ fn run_print(args: &PrintArgs) -> Result<ExitCode, PrintError> {
     // Fail on a missing or busy port before anything else happens.
     let first = SerialPort::open(&args.port, baud)?;
     if protocol == Protocol::S3g {
+        if args.resume_from.is_some() {
+            return Err(PrintError::ResumeS3g);
+        }
         let machine = profile
             .s3g
             .clone()

@@ -51,6 +51,8 @@ pub enum PrintError {
     FaultSpec(#[from] sim::faults::FaultSpecError),
     #[error("simulated printer")]
     Sim(#[source] sim::SimError),
+    #[error("--resume-from is not available for s3g printers (an x3g stream cannot restore the machine state yet)")]
+    ResumeS3g,
 }
 
 impl PrintError {
@@ -62,7 +64,8 @@ impl PrintError {
             | PrintError::Gcode(_)
             | PrintError::Port(_)
             | PrintError::Encode { .. }
-            | PrintError::FaultSpec(_) => 2,
+            | PrintError::FaultSpec(_)
+            | PrintError::ResumeS3g => 2,
             PrintError::Stream {
                 source: marlin::StreamError::Port(_) | marlin::StreamError::ResumeBeyondEnd { .. },
                 ..
