@@ -51,7 +51,9 @@ pub enum PrintError {
     FaultSpec(#[from] sim::faults::FaultSpecError),
     #[error("simulated printer")]
     Sim(#[source] sim::SimError),
-    #[error("--resume-from is not available for s3g printers (an x3g stream cannot restore the machine state yet)")]
+    #[error(
+        "--resume-from is not available for s3g printers (an x3g stream cannot restore the machine state yet)"
+    )]
     ResumeS3g,
 }
 

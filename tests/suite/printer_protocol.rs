@@ -16,13 +16,16 @@ use tilekit::printer::pty::Pty;
 struct Script {
     pty: Pty,
     pending: Vec<u8>,
+    /// Follow a Resend with an `ok`, as Marlin 1.1.x.
+    resend_ok: bool,
 }
 
 impl Script {
-    fn new() -> Script {
+    fn new(resend_ok: bool) -> Script {
         Script {
             pty: Pty::open().unwrap(),
             pending: Vec::new(),
+            resend_ok,
         }
     }
 
@@ -63,13 +66,21 @@ impl Script {
         self.pty.write_all(text.as_bytes()).unwrap();
     }
 
-    /// Answer the handshake (M110, M155, M105).
+    /// Answer the handshake: M110, a line with a wrong checksum (the host learns
+    /// how this firmware answers a resend), M155, M105.
     fn handshake(&mut self) {
         loop {
             let l = self.expect();
             if l == "M105" {
                 self.send("ok T:25.0 /0.0 B:25.0 /0.0\n");
                 return;
+            }
+            if l.starts_with('N') {
+                let ok = if self.resend_ok { "ok\n" } else { "" };
+                self.send(&format!(
+                    "Error:checksum mismatch, Last Line: 0\nResend: 1\n{ok}"
+                ));
+                continue;
             }
             self.send("ok\n");
         }
@@ -135,7 +146,7 @@ fn serve(script: &mut Script, executed: &mut Vec<String>, last: &mut u64, total:
 
 #[test]
 fn a_late_ok_after_a_resend_is_not_a_second_go_ahead() {
-    let mut s = Script::new();
+    let mut s = Script::new(true);
     let j = job(8);
     let expected: Vec<String> = j.commands.iter().map(|c| c.text.clone()).collect();
     let h = host(&s, j, 2);
@@ -178,7 +189,7 @@ fn a_late_ok_after_a_resend_is_not_a_second_go_ahead() {
 
 #[test]
 fn a_resend_without_ok_marlin_2_works() {
-    let mut s = Script::new();
+    let mut s = Script::new(false);
     let j = job(6);
     let expected: Vec<String> = j.commands.iter().map(|c| c.text.clone()).collect();
     let h = host(&s, j, 3);
@@ -198,7 +209,7 @@ fn a_resend_without_ok_marlin_2_works() {
 
 #[test]
 fn reply_variants_from_the_wild_are_accepted() {
-    let mut s = Script::new();
+    let mut s = Script::new(false);
     let j = job(6);
     let expected: Vec<String> = j.commands.iter().map(|c| c.text.clone()).collect();
     let h = host(&s, j, 1);
@@ -232,7 +243,7 @@ fn reply_variants_from_the_wild_are_accepted() {
 
 #[test]
 fn a_fatal_firmware_error_stops_the_job_with_its_message() {
-    let mut s = Script::new();
+    let mut s = Script::new(false);
     let h = host(&s, job(6), 1);
     s.handshake();
     assert_eq!(numbered(&s.expect()).0, 1);

@@ -263,10 +263,28 @@ impl Host {
 
     /// Wait for the firmware, then reset its line numbers and ask for an M105
     /// answer: the `ok T:` proves everything before it has been read.
+    ///
+    /// The first time, it also learns whether this firmware follows a `Resend` with
+    /// an `ok` (Marlin 1.1.x) or not (2.x): it sends one line with a wrong checksum,
+    /// waits for the Resend, then sends M155 and M105 and counts the plain `ok`s
+    /// before the `ok T:` — one for M155, one more if the Resend brought its own.
+    /// Knowing this up front means no `ok` is ever guessed at later.
     fn handshake(&mut self, limit: Duration) -> Result<(), StreamError> {
+        enum Phase {
+            Waiting,
+            /// M110 sent; its `ok` must come before the test line goes, or it
+            /// would be counted with the Resend's.
+            Numbering(Instant),
+            Provoked(Instant),
+            Counting {
+                oks: u32,
+                learn: bool,
+            },
+        }
         let _ = self.port.set_timeout(POLL);
         let started = Instant::now();
-        let mut asked = false;
+        let mut phase = Phase::Waiting;
+        let mut provoked = self.resend_sends_ok.is_some();
         // A board that resets on open prints `start` within about two seconds; one
         // that does not reset stays silent, so ask anyway after a short wait.
         let mut next_ask = started + Duration::from_millis(1500);
@@ -277,24 +295,72 @@ impl Host {
                     waited_s: limit.as_secs_f64(),
                 });
             }
-            if Instant::now() >= next_ask {
-                self.write_raw("M110 N0\nM155 S2\nM105\n")?;
-                asked = true;
+            let now = Instant::now();
+            if now >= next_ask {
+                if !provoked {
+                    provoked = true;
+                    self.write_raw("M110 N0\n")?;
+                    phase = Phase::Numbering(now);
+                } else {
+                    self.write_raw("M110 N0\nM155 S2\nM105\n")?;
+                    phase = Phase::Counting {
+                        oks: 0,
+                        learn: false,
+                    };
+                }
                 // Unanswered: ask again (an answer can be lost too).
-                next_ask = Instant::now() + Duration::from_secs(1);
+                next_ask = now + Duration::from_secs(1);
             }
+            if let Phase::Numbering(t) | Phase::Provoked(t) = phase {
+                if now.duration_since(t) > Duration::from_millis(500) {
+                    // No Resend came: ask without learning.
+                    self.write_raw("M155 S2\nM105\n")?;
+                    phase = Phase::Counting {
+                        oks: 0,
+                        learn: false,
+                    };
+                }
+            }
+            let asked = !matches!(phase, Phase::Waiting);
             match self.reader.read_line(self.port.as_mut()) {
                 ReadLine::Line(l) => {
                     self.last_rx = Instant::now();
                     match reply::parse(&l) {
                         Reply::Ok { temps: Some(t), .. } => {
-                            self.status.temperatures = t;
-                            return Ok(());
+                            if let Phase::Counting { oks, learn } = phase {
+                                if learn {
+                                    self.resend_sends_ok = Some(oks >= 2);
+                                }
+                                self.status.temperatures = t;
+                                return Ok(());
+                            }
+                        }
+                        Reply::Ok { .. } => match &mut phase {
+                            Phase::Counting { oks, .. } => *oks += 1,
+                            Phase::Numbering(_) => {
+                                let good = numbered(1, "M105");
+                                let (body, cs) = good.rsplit_once('*').unwrap_or((&good, "0"));
+                                let wrong = cs.parse::<u8>().unwrap_or(0).wrapping_add(1);
+                                self.write_raw(&format!("{body}*{wrong}\n"))?;
+                                phase = Phase::Provoked(Instant::now());
+                            }
+                            _ => {}
+                        },
+                        Reply::Resend(_) => {
+                            if let Phase::Provoked(_) = phase {
+                                self.write_raw("M155 S2\nM105\n")?;
+                                phase = Phase::Counting {
+                                    oks: 0,
+                                    learn: true,
+                                };
+                                next_ask = Instant::now() + Duration::from_secs(1);
+                            } else if !asked {
+                                next_ask = Instant::now() + QUIET_BEFORE_ASK;
+                            }
                         }
                         Reply::Error {
                             recoverable: true, ..
-                        }
-                        | Reply::Resend(_) => {
+                        } => {
                             if !asked {
                                 next_ask = Instant::now() + QUIET_BEFORE_ASK;
                             }
@@ -615,7 +681,9 @@ impl Host {
         }
         self.next = n;
         self.ignore_resend = Some((n, stale));
-        if self.resend_sends_ok.is_none() {
+        // Habit still unknown (the handshake could not learn it): the next `ok` is
+        // the Resend's only when no earlier line still waits for its own.
+        if self.resend_sends_ok.is_none() && self.in_flight.is_empty() {
             self.probe_until = Some(Instant::now() + RESEND_PROBE);
         }
         Ok(())

@@ -122,7 +122,11 @@ pub fn stream(
         pending: Vec::new(),
         _name: name,
     };
-    let base = commands_run(&mut link, opts, 0)?;
+    let base = commands_run(&mut link, opts, 0)?.ok_or_else(|| S3gError::Disconnected {
+        reason: "the port closed".into(),
+        index: 0,
+        grace_s: 0.0,
+    })?;
     let mut index = 0usize;
     let mut cancelled = false;
     let mut list: Vec<Vec<u8>> = packets.to_vec();
@@ -161,10 +165,16 @@ pub fn stream(
                 Got::Nothing => {
                     // Taken or not? The command count says.
                     tries += 1;
-                    let run = commands_run(&mut link, opts, index)?;
-                    if run > base + index as u64 {
-                        index = (run - base) as usize;
-                        break;
+                    match commands_run(&mut link, opts, index)? {
+                        Some(run) if run > base + index as u64 => {
+                            index = (run - base) as usize;
+                            break;
+                        }
+                        Some(_) => {}
+                        None => {
+                            index = reconnect(&mut link, opts, base, index, "no answer".into())?;
+                            break;
+                        }
                     }
                 }
                 Got::Gone(reason) => {
@@ -189,17 +199,19 @@ pub fn stream(
     })
 }
 
-/// Ask how many action commands the printer has taken (build statistics).
-fn commands_run(link: &mut Link, opts: &Options, index: usize) -> Result<u64, S3gError> {
+/// Ask how many action commands the printer has taken (build statistics). None
+/// when the link went away meanwhile.
+fn commands_run(link: &mut Link, opts: &Options, index: usize) -> Result<Option<u64>, S3gError> {
     for _ in 0..opts.max_tries {
         if link.send(&[query::GET_BUILD_STATS]).is_err() {
-            break;
+            return Ok(None);
         }
-        if let Got::Reply(r) = link.read_reply(opts.reply_timeout)
-            && r[0] == Response::Success.byte()
-            && r.len() >= 8
-        {
-            return Ok(u32::from_le_bytes([r[4], r[5], r[6], r[7]]) as u64);
+        match link.read_reply(opts.reply_timeout) {
+            Got::Reply(r) if r[0] == Response::Success.byte() && r.len() >= 8 => {
+                return Ok(Some(u32::from_le_bytes([r[4], r[5], r[6], r[7]]) as u64));
+            }
+            Got::Gone(_) => return Ok(None),
+            _ => {}
         }
     }
     Err(S3gError::NoReply {
@@ -222,7 +234,7 @@ fn reconnect(
         if let Ok(port) = (link.opener)() {
             link.port = port;
             link.pending.clear();
-            if let Ok(run) = commands_run(link, opts, index) {
+            if let Ok(Some(run)) = commands_run(link, opts, index) {
                 return Ok((run.saturating_sub(base)) as usize);
             }
         }

@@ -369,6 +369,7 @@ impl Firmware {
                 self.queue.pop_front();
                 self.state.apply(&c);
                 match (letter, code as i64) {
+                    ('M', 110) => self.last_n = c.get('N').unwrap_or(0.0) as u64,
                     ('M', 104) => self.nozzle.target = c.get('S').unwrap_or(0.0),
                     ('M', 140) => self.bed.target = c.get('S').unwrap_or(0.0),
                     ('M', 155) => {
