@@ -627,8 +627,12 @@ impl Host {
                 self.summary.reconnects += 1;
                 self.status.reconnects += 1;
                 let from = self.job_done();
-                self.handshake(self.opts.connect_timeout)?;
-                self.start_session(from, true);
+                match self.handshake(self.opts.connect_timeout) {
+                    Ok(()) => self.start_session(from, true),
+                    // The port dropped right after the restart: wait for it.
+                    Err(StreamError::Disconnected { reason, .. }) => self.reconnect(reason)?,
+                    Err(e) => return Err(e),
+                }
             }
             Reply::Error {
                 recoverable: true, ..

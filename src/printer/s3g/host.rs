@@ -144,7 +144,15 @@ pub fn stream(
                 index = reconnect(&mut link, opts, base, index, reason)?;
                 break;
             }
-            match link.read_reply(opts.reply_timeout) {
+            // A late answer to an earlier count query carries data (an action's
+            // answer is the code alone): it is not this packet's, skip it.
+            let got = loop {
+                match link.read_reply(opts.reply_timeout) {
+                    Got::Reply(r) if r.len() > 1 => continue,
+                    other => break other,
+                }
+            };
+            match got {
                 Got::Reply(r) => match Response::from_byte(r[0]) {
                     Response::Success => {
                         index += 1;
