@@ -311,15 +311,15 @@ impl Host {
                 // Unanswered: ask again (an answer can be lost too).
                 next_ask = now + Duration::from_secs(1);
             }
-            if let Phase::Numbering(t) | Phase::Provoked(t) = phase {
-                if now.duration_since(t) > Duration::from_millis(500) {
-                    // No Resend came: ask without learning.
-                    self.write_raw("M155 S2\nM105\n")?;
-                    phase = Phase::Counting {
-                        oks: 0,
-                        learn: false,
-                    };
-                }
+            if let Phase::Numbering(t) | Phase::Provoked(t) = phase
+                && now.duration_since(t) > Duration::from_millis(500)
+            {
+                // No Resend came: ask without learning.
+                self.write_raw("M155 S2\nM105\n")?;
+                phase = Phase::Counting {
+                    oks: 0,
+                    learn: false,
+                };
             }
             let asked = !matches!(phase, Phase::Waiting);
             match self.reader.read_line(self.port.as_mut()) {
