@@ -15,6 +15,7 @@ pub mod fixtures;
 pub mod grammar;
 pub mod mesh;
 pub mod pipeline;
+pub mod printer;
 pub mod render;
 pub mod symmetry;
 pub mod tiles;
