@@ -153,15 +153,32 @@ fn main() {
                 seconds + prepared.cut_seconds,
             ));
             let mut row = format!("| {name} | {ops_name} |");
+            let mut random_costs = Vec::new();
+            let mut to_match = Vec::new();
             for search in [SearchKind::Greedy, SearchKind::Random, SearchKind::Anneal] {
                 let (costs, times): (Vec<f64>, Vec<f64>) = (1..=5)
                     .map(|seed| {
                         let (g, s) = run.simplify(search, seed, ops, 1.0, 0.05);
+                        if search == SearchKind::Random {
+                            random_costs.push(g.best.summary.cost.total);
+                        }
+                        if search == SearchKind::Anneal {
+                            // How soon anneal was as good as random with the same seed.
+                            let target = random_costs[seed as usize - 1] + 1e-12;
+                            to_match.push(
+                                g.search
+                                    .trajectory
+                                    .iter()
+                                    .find(|&&(_, c)| c <= target)
+                                    .map_or(f64::INFINITY, |&(t, _)| t),
+                            );
+                        }
                         (g.best.summary.cost.total, s)
                     })
                     .unzip();
                 row.push_str(&format!(" {:.3} | {:.3} s |", median(costs), median(times)));
             }
+            row.push_str(&format!(" {:.3} s |", median(to_match)));
             searches.push(row);
         }
         if name == "castle" {

@@ -56,6 +56,9 @@ pub struct SearchReport {
     /// Classes the operations allowed the search to collapse.
     pub eligible_classes: usize,
     pub seconds: f64,
+    /// (seconds since the start, cost) each time the best cost so far fell: how
+    /// soon a search reached a given cost.
+    pub trajectory: Vec<(f64, f64)>,
 }
 
 /// The best few distinct solutions seen.
@@ -104,12 +107,20 @@ struct Run<'s, 'a> {
     simplifier: &'s Simplifier<'a>,
     best: Best,
     evaluations: usize,
+    /// When the search started, and (seconds since then, cost) at every new best.
+    started: Instant,
+    trajectory: Vec<(f64, f64)>,
 }
 
 impl Run<'_, '_> {
     fn evaluate(&mut self, collapsed: &[bool]) -> Simplified {
         self.evaluations += 1;
         let s = self.simplifier.evaluate(collapsed);
+        let total = s.summary.cost.total;
+        if self.trajectory.last().is_none_or(|&(_, best)| total < best) {
+            self.trajectory
+                .push((self.started.elapsed().as_secs_f64(), total));
+        }
         self.best.offer(&s);
         s
     }
@@ -195,7 +206,8 @@ impl Run<'_, '_> {
         let seeds: Vec<u64> = starts.iter().map(|_| rng.random()).collect();
         let simplifier = self.simplifier;
         let keep = self.best.keep;
-        let results: Vec<(Best, usize)> = std::thread::scope(|scope| {
+        let started = self.started;
+        let results: Vec<(Best, usize, Vec<(f64, f64)>)> = std::thread::scope(|scope| {
             let handles: Vec<_> = starts
                 .into_iter()
                 .zip(seeds)
@@ -208,9 +220,11 @@ impl Run<'_, '_> {
                                 list: Vec::new(),
                             },
                             evaluations: 0,
+                            started,
+                            trajectory: Vec::new(),
                         };
                         run.chain(&mut StdRng::seed_from_u64(seed), start, share);
-                        (run.best, run.evaluations)
+                        (run.best, run.evaluations, run.trajectory)
                     })
                 })
                 .collect();
@@ -219,12 +233,22 @@ impl Run<'_, '_> {
                 .map(|h| h.join().expect("an annealing chain panicked"))
                 .collect()
         });
-        for (best, evaluations) in results {
+        for (best, evaluations, trajectory) in results {
             self.evaluations += evaluations;
+            self.trajectory.extend(trajectory);
             for (_, _, solution) in &best.list {
                 self.best.offer(solution);
             }
         }
+        // Chains ran side by side: keep only the points that improved on everything
+        // found before them.
+        self.trajectory.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut best = f64::INFINITY;
+        self.trajectory.retain(|&(_, cost)| {
+            let better = cost < best;
+            best = best.min(cost);
+            better
+        });
         self.polish();
     }
 
@@ -342,6 +366,8 @@ pub fn run(simplifier: &Simplifier) -> Grammar {
             list: Vec::new(),
         },
         evaluations: 0,
+        started,
+        trajectory: Vec::new(),
     };
     let initial = simplifier.evaluate_initial();
     let mut rng = StdRng::seed_from_u64(config.seed);
@@ -379,6 +405,7 @@ pub fn run(simplifier: &Simplifier) -> Grammar {
             },
             eligible_classes: simplifier.eligible_classes().len(),
             seconds: started.elapsed().as_secs_f64(),
+            trajectory: run.trajectory,
         },
     }
 }

@@ -379,3 +379,17 @@ fn anneal_does_at_least_as_well_as_random() {
         }
     }
 }
+
+#[test]
+fn search_trajectory_falls_to_the_best_cost() {
+    let c = case("bridge");
+    for search in [SearchKind::Greedy, SearchKind::Random, SearchKind::Anneal] {
+        let g = run(&c, config(search, unsafe_ops()));
+        let t = &g.search.trajectory;
+        assert!(!t.is_empty(), "{search:?}");
+        for w in t.windows(2) {
+            assert!(w[0].0 <= w[1].0 && w[1].1 < w[0].1, "{search:?}: {w:?}");
+        }
+        assert_eq!(t.last().unwrap().1, g.best.summary.cost.total, "{search:?}");
+    }
+}
