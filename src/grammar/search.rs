@@ -207,7 +207,7 @@ impl Run<'_, '_> {
         let simplifier = self.simplifier;
         let keep = self.best.keep;
         let started = self.started;
-        let results: Vec<(Best, usize, Vec<(f64, f64)>)> = std::thread::scope(|scope| {
+        let chains: Vec<Run> = std::thread::scope(|scope| {
             let handles: Vec<_> = starts
                 .into_iter()
                 .zip(seeds)
@@ -224,7 +224,7 @@ impl Run<'_, '_> {
                             trajectory: Vec::new(),
                         };
                         run.chain(&mut StdRng::seed_from_u64(seed), start, share);
-                        (run.best, run.evaluations, run.trajectory)
+                        run
                     })
                 })
                 .collect();
@@ -233,10 +233,10 @@ impl Run<'_, '_> {
                 .map(|h| h.join().expect("an annealing chain panicked"))
                 .collect()
         });
-        for (best, evaluations, trajectory) in results {
-            self.evaluations += evaluations;
-            self.trajectory.extend(trajectory);
-            for (_, _, solution) in &best.list {
+        for chain in chains {
+            self.evaluations += chain.evaluations;
+            self.trajectory.extend(chain.trajectory);
+            for (_, _, solution) in &chain.best.list {
                 self.best.offer(solution);
             }
         }
