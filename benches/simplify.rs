@@ -202,9 +202,9 @@ fn main() {
     }
     println!("\n## Searches (median over seeds 1–5)\n");
     println!(
-        "| fixture | operations | greedy cost | time | random cost | time | anneal cost | time |"
+        "| fixture | operations | greedy cost | time | random cost | time | anneal cost | time | anneal at random's cost after |"
     );
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|");
     for r in &searches {
         println!("{r}");
     }
