@@ -74,16 +74,22 @@ fn run(c: &Case, config: GrammarConfig) -> tilekit::grammar::Grammar {
     simplifier.run()
 }
 
-#[test]
-fn collapse_order_does_not_change_the_partition_or_the_cost() {
-    let c = case("castle");
-    let simplifier = Simplifier::new(
+/// A simplifier with every operation allowed and no replacement matcher, for tests
+/// of the partition alone.
+fn exact_simplifier(c: &Case) -> Simplifier<'_> {
+    Simplifier::new(
         &c.graph,
         &c.cuts,
         None,
         config(SearchKind::Greedy, unsafe_ops()),
     )
-    .unwrap();
+    .unwrap()
+}
+
+#[test]
+fn collapse_order_does_not_change_the_partition_or_the_cost() {
+    let c = case("castle");
+    let simplifier = exact_simplifier(&c);
     let mut rng = StdRng::seed_from_u64(7);
     let eligible = simplifier.eligible_classes().to_vec();
     for _ in 0..5 {
@@ -116,13 +122,7 @@ fn collapse_order_does_not_change_the_partition_or_the_cost() {
 #[test]
 fn collapsing_never_changes_area_or_tiles() {
     let c = case("bridge");
-    let simplifier = Simplifier::new(
-        &c.graph,
-        &c.cuts,
-        None,
-        config(SearchKind::Greedy, unsafe_ops()),
-    )
-    .unwrap();
+    let simplifier = exact_simplifier(&c);
     let total: f64 = c.graph.nodes.iter().map(|n| n.area).sum();
     let mut rng = StdRng::seed_from_u64(3);
     for _ in 0..10 {
