@@ -160,6 +160,20 @@ impl LineReader {
         self.pending.clear();
     }
 
+    /// A complete line already received, without reading more.
+    pub fn buffered_line(&mut self) -> Option<String> {
+        while let Some(pos) = self.pending.iter().position(|&b| b == b'\n' || b == b'\r') {
+            let line: Vec<u8> = self.pending.drain(..=pos).collect();
+            let text = String::from_utf8_lossy(&line[..line.len() - 1])
+                .trim()
+                .to_owned();
+            if !text.is_empty() {
+                return Some(text);
+            }
+        }
+        None
+    }
+
     /// The next line (without its line ending), or a timeout after one read.
     pub fn read_line(&mut self, port: &mut dyn Port) -> ReadLine {
         loop {

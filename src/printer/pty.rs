@@ -109,6 +109,14 @@ impl Pty {
         Ok(())
     }
 
+    /// Bytes written to the host that it has not read yet.
+    pub fn unread_by_host(&self) -> usize {
+        let mut n: libc::c_int = 0;
+        // SAFETY: FIONREAD on our own slave descriptor writes one int.
+        let r = unsafe { libc::ioctl(self._slave.as_raw_fd(), libc::FIONREAD, &mut n) };
+        if r < 0 { 0 } else { n as usize }
+    }
+
     /// Throw away everything the host wrote that was not read yet (what a reset
     /// board's UART loses).
     pub fn discard_input(&self) {

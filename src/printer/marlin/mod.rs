@@ -714,6 +714,14 @@ impl Host {
     }
 
     fn reconnect(&mut self, reason: String) -> Result<(), StreamError> {
+        // Replies already read from the port still count: a failed write can notice
+        // the loss while `ok`s wait, unparsed, in the reader. Dropping them would
+        // resume before lines that ran, and run them twice.
+        while let Some(line) = self.reader.buffered_line() {
+            if !matches!(reply::parse(&line), Reply::Start) {
+                self.handle(&line)?;
+            }
+        }
         let from = self.job_done();
         let started = Instant::now();
         loop {

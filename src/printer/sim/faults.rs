@@ -118,6 +118,23 @@ impl Faults {
         hit
     }
 
+    /// `corrupt=N drop-ok=N …`: how often each class struck so far.
+    pub fn summary(&self) -> String {
+        [
+            "corrupt",
+            "drop-ok",
+            "resend",
+            "busy",
+            "reset",
+            "disconnect",
+        ]
+        .iter()
+        .zip(self.counts)
+        .map(|(k, n)| format!("{k}={n}"))
+        .collect::<Vec<_>>()
+        .join(" ")
+    }
+
     pub fn below(&mut self, n: usize) -> usize {
         self.rng.random_range(0..n.max(1))
     }

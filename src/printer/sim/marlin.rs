@@ -66,6 +66,10 @@ pub struct Firmware {
     ok_lost: bool,
     /// Refuse the next numbered line with a bare `Resend` (no `Error:` line).
     spurious: bool,
+    /// Resets and disconnects rolled but held back while `ok_lost`; one strikes
+    /// after each line once the host has re-synchronized.
+    pending_resets: u64,
+    pending_disconnects: u64,
 }
 
 impl Firmware {
@@ -94,6 +98,8 @@ impl Firmware {
             last_tick: now,
             ok_lost: false,
             spurious: false,
+            pending_resets: 0,
+            pending_disconnects: 0,
         }
     }
 
@@ -151,7 +157,7 @@ impl Firmware {
             busy |= self.execute(now)?;
             self.report(now)?;
             if !busy {
-                self.wire.flush_log();
+                self.wire.idle_log(&self.faults);
                 self.wire.idle_wait(Duration::from_millis(2));
             }
         }
@@ -423,13 +429,26 @@ impl Firmware {
             let count = 5 + self.faults.below(20);
             self.wire.send(&"echo:busy: processing\n".repeat(count))?;
         }
-        if !self.ok_lost && self.faults.roll(Fault::Reset) {
+        // Rolled on every line, so the rate asked for is the rate injected; but one
+        // that strikes while a dropped `ok` is unrecovered waits until the host's
+        // M105 has made its count exact again (see `ok_lost`), then strikes.
+        if self.faults.roll(Fault::Reset) {
+            self.pending_resets += 1;
+        }
+        if self.faults.roll(Fault::Disconnect) {
+            self.pending_disconnects += 1;
+        }
+        if self.ok_lost {
+            return Ok(());
+        }
+        if self.pending_resets > 0 {
+            self.pending_resets -= 1;
             self.wire.log("# reset");
             // What was on its way is lost with the reset, then the banner comes.
             self.wire.pty.discard_input();
             self.boot()?;
-        }
-        if !self.ok_lost && self.faults.roll(Fault::Disconnect) {
+        } else if self.pending_disconnects > 0 {
+            self.pending_disconnects -= 1;
             self.wire.disconnect()?;
             // A USB reconnect resets the board.
             self.boot()?;

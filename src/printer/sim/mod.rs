@@ -9,7 +9,8 @@
 //!
 //! Log format (one entry a line): `N<n> <command>` for a numbered Marlin line,
 //! `- <command>` for an unnumbered one, `P <hex>` for an s3g packet payload, and
-//! `# <event>` for a reset or a disconnect.
+//! `# <event>` for a reset, a disconnect, or (at idle moments) the fault counts so
+//! far, `# faults corrupt=N drop-ok=N …`.
 
 pub mod faults;
 pub mod marlin;
@@ -121,6 +122,7 @@ pub struct Wire {
     muted: bool,
     /// Replies held back by the simulated latency, with their due times.
     outgoing: std::collections::VecDeque<(Instant, Vec<u8>)>,
+    last_fault_summary: String,
 }
 
 impl Wire {
@@ -147,6 +149,7 @@ impl Wire {
             executed: 0,
             muted: false,
             outgoing: std::collections::VecDeque::new(),
+            last_fault_summary: String::new(),
         };
         wire.publish()?;
         Ok(wire)
@@ -167,6 +170,28 @@ impl Wire {
         let shown = self.opts.link.clone().unwrap_or(device);
         (self.announce)(&shown);
         Ok(())
+    }
+
+    /// Wait (up to 5 s) until the host has read everything sent to it: a closing
+    /// pseudo-terminal destroys what its slave side has not read, and an `ok` lost
+    /// that way would make it unknowable, for any host, whether its line ran.
+    fn wait_until_read(&mut self) {
+        let _ = self.pump();
+        let started = Instant::now();
+        // The kernel moves written bytes into the terminal's queue asynchronously,
+        // so an empty queue counts only when it stays empty for a moment.
+        let mut empty_since: Option<Instant> = None;
+        while started.elapsed() < Duration::from_secs(5) {
+            std::thread::sleep(Duration::from_millis(2));
+            let _ = self.pump();
+            if self.pty.unread_by_host() > 0 || !self.outgoing.is_empty() {
+                empty_since = None;
+            } else if empty_since.get_or_insert_with(Instant::now).elapsed()
+                > Duration::from_millis(30)
+            {
+                break;
+            }
+        }
     }
 
     /// Simulated seconds since start.
@@ -234,7 +259,7 @@ impl Wire {
             self.log("# exit");
             self.flush_log();
             // Let the host read the last replies before the device goes.
-            std::thread::sleep(Duration::from_millis(300));
+            self.wait_until_read();
             std::process::exit(0);
         }
     }
@@ -251,6 +276,16 @@ impl Wire {
         }
     }
 
+    /// At an idle moment: log the fault counts when they changed, and flush.
+    pub fn idle_log(&mut self, faults: &Faults) {
+        let summary = faults.summary();
+        if summary != self.last_fault_summary {
+            self.log(&format!("# faults {summary}"));
+            self.last_fault_summary = summary;
+        }
+        self.flush_log();
+    }
+
     /// Drop the device for a while, then come back on a new one (the link follows).
     pub fn disconnect(&mut self) -> Result<(), SimError> {
         self.log("# disconnect");
@@ -260,9 +295,8 @@ impl Wire {
             self.pump()?;
         }
         // The replies already written reach the host before the line drops, so
-        // every executed line is acknowledged (what is lost in flight is covered by
-        // the host's resend and resume logic, not by luck).
-        std::thread::sleep(Duration::from_millis(30));
+        // every executed line is acknowledged: wait until it has read them.
+        self.wait_until_read();
         let old = std::mem::replace(&mut self.pty, Pty::open().map_err(SimError::Pty)?);
         if let Some(link) = &self.opts.link {
             let _ = std::fs::remove_file(link);

@@ -60,7 +60,7 @@ impl Firmware {
             self.rx.extend(input);
             while self.packet(now)? {}
             if !worked {
-                self.wire.flush_log();
+                self.wire.idle_log(&self.faults);
                 self.wire.idle_wait(Duration::from_millis(2));
             }
         }
