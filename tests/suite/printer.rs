@@ -190,10 +190,37 @@ fn print(dev: &Path, file: &Path, extra: &[&str]) -> Output {
         .expect("tilekit print runs")
 }
 
-const MARLIN_FAULTS: &str = "corrupt=0.006,drop-ok=0.006,resend=0.006,busy=0.006";
-
+/// Every fault class at 0.6 % a line (about 1 in 167), seeded. Resets and
+/// disconnects rolled while a dropped `ok` is unrecovered are held back until the
+/// host's M105 and then injected, so they strike at the asked rate too.
 const ALL_FAULTS: &str =
     "corrupt=0.006,drop-ok=0.006,resend=0.006,busy=0.006,reset=0.006,disconnect=0.006";
+
+/// Each fault class struck at least once per 200 job lines, from the simulator's
+/// own count. With `events_in_log` (Marlin), resets and disconnects are counted
+/// where they happened instead (`#` entries): the count is of rolls, and one rolled
+/// at the very end may still be held back.
+fn assert_fault_rates(log: &[String], lines: usize, events_in_log: bool) {
+    let summary = log
+        .iter()
+        .rev()
+        .find_map(|l| l.strip_prefix("# faults "))
+        .expect("the simulator logs its fault counts");
+    for part in summary.split_whitespace() {
+        let (class, n) = part.split_once('=').unwrap();
+        let n = match class {
+            "reset" | "disconnect" if events_in_log => {
+                let entry = format!("# {class}");
+                log.iter().filter(|l| **l == entry).count()
+            }
+            _ => n.parse().unwrap(),
+        };
+        assert!(
+            n * 200 >= lines,
+            "{class} struck {n} times in {lines} lines: {summary}"
+        );
+    }
+}
 
 fn stream_with_faults(lines: usize, sim_args: &[&str], seed: u64) {
     let dir = tempfile::tempdir().unwrap();
@@ -201,12 +228,7 @@ fn stream_with_faults(lines: usize, sim_args: &[&str], seed: u64) {
     std::fs::write(&file, sliced_job(lines, seed)).unwrap();
     let job = gcode::read_job(&file).unwrap();
     assert!(job.commands.len() >= lines);
-    // KNOWN GAP: with reset and disconnect injected as well, the host sometimes
-    // resumes one line (or one window) early after a reset, so a command runs
-    // twice. It is timing-dependent and not fixed yet (work in progress on branch
-    // printer-wip); resets and disconnects are covered by the s3g stream and the
-    // resume test until then.
-    let faults = format!("{MARLIN_FAULTS},seed={seed}");
+    let faults = format!("{ALL_FAULTS},seed={seed}");
     let mut args = vec![
         "--time-scale",
         "0",
@@ -224,8 +246,8 @@ fn stream_with_faults(lines: usize, sim_args: &[&str], seed: u64) {
     );
     assert!(out.status.success(), "{}", text(&out.stderr));
     let log = sim.log_lines();
-    let events = check_marlin_log(&job, &[(log, false)]);
-    assert_eq!(events, 0, "no resets or disconnects were asked for");
+    check_marlin_log(&job, &[(log.clone(), false)]);
+    assert_fault_rates(&log, job.commands.len(), true);
 }
 
 #[test]
@@ -235,9 +257,9 @@ fn marlin_2_job_of_20000_lines_survives_every_fault_class() {
 
 #[test]
 fn marlin_1_1_resend_ok_and_advanced_ok_survive_every_fault_class() {
-    // The same faults against the other firmware habits, on a shorter job.
+    // The same faults against the other firmware habits.
     stream_with_faults(
-        6_000,
+        20_000,
         &["--resend-ok", "--advanced-ok", "--buffer", "8"],
         12,
     );
@@ -497,6 +519,7 @@ fn s3g_stream_of_20000_lines_survives_every_fault_class() {
     for (i, (a, b)) in executed.iter().zip(&expected).enumerate() {
         assert_eq!(a, b, "packet {i}");
     }
+    assert_fault_rates(&sim.log_lines(), packets.len(), false);
     let events = sim
         .log_lines()
         .iter()

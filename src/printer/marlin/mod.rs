@@ -193,6 +193,9 @@ pub struct Host {
     ignore_resend: Option<(u64, usize)>,
     /// A re-synchronizing M105 is out.
     sync_pending: bool,
+    /// Its `ok T:` came and the line-number probe is out: the Resend it draws names
+    /// the firmware's last line.
+    sync_probe: bool,
     resyncs_in_a_row: u32,
     last_rx: Instant,
     advanced_window: Option<usize>,
@@ -243,6 +246,7 @@ impl Host {
             probe_until: None,
             ignore_resend: None,
             sync_pending: false,
+            sync_probe: false,
             resyncs_in_a_row: 0,
             last_rx: Instant::now(),
             advanced_window: None,
@@ -457,6 +461,7 @@ impl Host {
         self.probe_until = None;
         self.ignore_resend = None;
         self.sync_pending = false;
+        self.sync_probe = false;
         self.resyncs_in_a_row = 0;
     }
 
@@ -592,13 +597,16 @@ impl Host {
                     // The answer to an M105 of ours, never a job line's go-ahead.
                     return Ok(());
                 }
-                if temps.is_some() && self.sync_pending {
-                    // Everything sent before the M105 has been read: executed (its
-                    // `ok` lost) or refused (a Resend would have come first).
-                    self.sync_pending = false;
-                    let last = self.next - 1;
-                    self.ack_through(last);
-                    return Ok(());
+                if temps.is_some() && self.sync_pending && !self.sync_probe {
+                    // Everything sent before the M105 has been read and run or
+                    // refused, but which: an `ok` may have been lost, and a refusal
+                    // may have been taken for a repeat and ignored. Ask the firmware:
+                    // a line numbered past anything sent is refused, always, with
+                    // `Resend: L+1`, L its last line; with the queue drained by the
+                    // M105, lines up to L ran and none after.
+                    self.sync_probe = true;
+                    let probe = numbered(self.max_sent + 2, "M105") + "\n";
+                    return self.write_raw(&probe);
                 }
                 if let Some(b) = buffer {
                     // ADVANCED_OK: free command slots; the largest seen is the
@@ -657,6 +665,27 @@ impl Host {
         self.status.resends += 1;
         if self.resend_sends_ok == Some(true) {
             self.swallow_ok += 1;
+        }
+        if self.sync_probe {
+            // The answer to the probe: exactly lines before n ran.
+            self.sync_probe = false;
+            self.sync_pending = false;
+            if n == 0 || n > self.max_sent + 1 {
+                return Err(StreamError::ResendOutOfRange {
+                    requested: n,
+                    sent: self.max_sent,
+                    last_line: self.last_job_line(),
+                });
+            }
+            self.in_flight.clear();
+            self.bytes_in_flight = 0;
+            self.acked = n - 1;
+            self.next = n;
+            self.ignore_resend = None;
+            if self.resend_sends_ok.is_none() {
+                self.probe_until = Some(Instant::now() + RESEND_PROBE);
+            }
+            return Ok(());
         }
         if let Some((m, budget)) = self.ignore_resend
             && m == n
