@@ -388,6 +388,7 @@ impl GlobalCuts {
     /// stands for, the one nearest the middle of the model represents it.
     pub fn independent_pairs(&self, pairs: &[u32]) -> Vec<u32> {
         let tolerance = self.length_tolerance;
+        let middles = self.direction_middles();
         let mut chosen: Vec<u32> = Vec::new();
         for k in 0..self.directions.len() as u32 {
             let mut of_direction: Vec<u32> = pairs
@@ -403,8 +404,8 @@ impl GlobalCuts {
                     .period()
                     .total_cmp(&self.pairs[b as usize].period())
                     .then(
-                        self.distance_from_middle(a)
-                            .total_cmp(&self.distance_from_middle(b)),
+                        self.distance_from_middle(a, &middles)
+                            .total_cmp(&self.distance_from_middle(b, &middles)),
                     )
                     .then(a.cmp(&b))
             });
@@ -425,15 +426,19 @@ impl GlobalCuts {
         chosen
     }
 
-    fn distance_from_middle(&self, pair: u32) -> f64 {
+    /// Per direction, the middle of its planes' offsets (computed once per count:
+    /// the count runs for every state the search evaluates).
+    fn direction_middles(&self) -> Vec<f64> {
+        let mut range = vec![(f64::INFINITY, f64::NEG_INFINITY); self.directions.len()];
+        for q in &self.planes {
+            let r = &mut range[q.direction as usize];
+            *r = (r.0.min(q.offset), r.1.max(q.offset));
+        }
+        range.into_iter().map(|(lo, hi)| 0.5 * (lo + hi)).collect()
+    }
+
+    fn distance_from_middle(&self, pair: u32, middles: &[f64]) -> f64 {
         let p = &self.pairs[pair as usize];
-        let (lo, hi) = self
-            .planes
-            .iter()
-            .filter(|q| q.direction == p.direction)
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), q| {
-                (lo.min(q.offset), hi.max(q.offset))
-            });
-        (0.5 * (p.offsets[0] + p.offsets[1]) - 0.5 * (lo + hi)).abs()
+        (0.5 * (p.offsets[0] + p.offsets[1]) - middles[p.direction as usize]).abs()
     }
 }
