@@ -190,11 +190,15 @@ fn print(dev: &Path, file: &Path, extra: &[&str]) -> Output {
         .expect("tilekit print runs")
 }
 
-/// Every fault class at 0.6 % a line (about 1 in 167), seeded. Resets and
-/// disconnects rolled while a dropped `ok` is unrecovered are held back until the
-/// host's M105 and then injected, so they strike at the asked rate too.
+/// Every fault class at 0.75 % a line (1 in 133), seeded. Resets and disconnects
+/// rolled while a dropped `ok` is unrecovered are held back until the host's M105
+/// and then injected, so they strike at the asked rate too. The asserted floor is 1
+/// in 200: at 0.6 % a class expected 120 times fell below 100 about once in 25 runs
+/// (a CI failure); at 0.75 % the floor is over four standard deviations away, and
+/// the classes rolled once per executed line (resend, busy, reset, disconnect) draw
+/// from their own seeded streams, so they strike the same lines on every run.
 const ALL_FAULTS: &str =
-    "corrupt=0.006,drop-ok=0.006,resend=0.006,busy=0.006,reset=0.006,disconnect=0.006";
+    "corrupt=0.0075,drop-ok=0.0075,resend=0.0075,busy=0.0075,reset=0.0075,disconnect=0.0075";
 
 /// Each fault class struck at least once per 200 job lines, from the simulator's
 /// own count. With `events_in_log` (Marlin), resets and disconnects are counted
@@ -206,6 +210,7 @@ fn assert_fault_rates(log: &[String], lines: usize, events_in_log: bool) {
         .rev()
         .find_map(|l| l.strip_prefix("# faults "))
         .expect("the simulator logs its fault counts");
+    eprintln!("faults in {lines} lines: {summary}");
     for part in summary.split_whitespace() {
         let (class, n) = part.split_once('=').unwrap();
         let n = match class {

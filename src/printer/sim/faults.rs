@@ -74,6 +74,12 @@ impl std::str::FromStr for FaultSpec {
 /// Draws faults from the spec.
 pub struct Faults {
     pub spec: FaultSpec,
+    /// One random stream per class, in spec order, so a class's rolls do not shift
+    /// when another class is rolled more or less often (corrupt and drop-ok are
+    /// rolled per line received or reply sent, which depends on timing): a class
+    /// rolled once per executed line then strikes the same lines on every run.
+    class_rngs: [StdRng; 6],
+    /// Everything else drawn at random (which byte, how many busy replies).
     rng: StdRng,
     /// How many of each were injected, in spec order.
     pub counts: [u64; 6],
@@ -93,6 +99,9 @@ impl Faults {
     pub fn new(spec: FaultSpec, seed: u64) -> Faults {
         Faults {
             spec,
+            class_rngs: std::array::from_fn(|class| {
+                StdRng::seed_from_u64(seed ^ ((class as u64 + 1) << 56))
+            }),
             rng: StdRng::seed_from_u64(seed),
             counts: [0; 6],
         }
@@ -111,7 +120,7 @@ impl Faults {
         if rate <= 0.0 {
             return false;
         }
-        let hit = self.rng.random::<f64>() < rate;
+        let hit = self.class_rngs[slot].random::<f64>() < rate;
         if hit {
             self.counts[slot] += 1;
         }
@@ -148,5 +157,39 @@ impl Faults {
                 return flipped;
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec() -> FaultSpec {
+        "corrupt=0.3,drop-ok=0.3,resend=0.3,busy=0.3,reset=0.3,disconnect=0.3,seed=5"
+            .parse()
+            .unwrap()
+    }
+
+    #[test]
+    fn a_class_strikes_the_same_rolls_however_often_the_others_are_rolled() {
+        let hits = |extra_corrupt_rolls: usize| {
+            let mut faults = Faults::new(spec(), 5);
+            (0..500)
+                .map(|i| {
+                    for _ in 0..(i % 3) * extra_corrupt_rolls {
+                        faults.roll(Fault::Corrupt);
+                        faults.below(10);
+                    }
+                    faults.roll(Fault::Resend)
+                })
+                .collect::<Vec<_>>()
+        };
+        let plain = hits(0);
+        assert_eq!(plain, hits(1));
+        assert_eq!(plain, hits(4));
+        // And the streams differ between classes.
+        let mut faults = Faults::new(spec(), 5);
+        let busy: Vec<bool> = (0..500).map(|_| faults.roll(Fault::Busy)).collect();
+        assert_ne!(plain, busy);
     }
 }
