@@ -60,3 +60,30 @@ pub fn analyze(model: &Model, radius: f64) -> Result<Analysis, PipelineError> {
         times,
     })
 }
+
+/// Global cuts and grammar simplification of a graph computed from `model` (stages
+/// 5–6), as `tilekit simplify` and `tilekit kit` run them.
+pub fn simplify(
+    model: &Model,
+    features: &Features,
+    graph: &crate::tiles::TileGraph,
+    config: crate::grammar::GrammarConfig,
+) -> Result<(crate::cuts::GlobalCuts, crate::grammar::Grammar), crate::grammar::GrammarError> {
+    use crate::grammar::{ApproxTolerances, ShapeMatcher, Simplifier, SurfaceMatcher};
+    let radius = graph
+        .model
+        .as_ref()
+        .map(|m| m.radius)
+        .unwrap_or(model.tolerances.diagonal * 0.02);
+    let cuts = crate::cuts::find_cuts(
+        &model.mesh,
+        features,
+        graph,
+        &model.tolerances,
+        &crate::cuts::CutConfig::with_radius(radius),
+    );
+    let tolerances = ApproxTolerances::for_diagonal(model.tolerances.diagonal);
+    let matcher = SurfaceMatcher::new(&model.mesh, features, radius, tolerances);
+    let grammar = Simplifier::new(graph, &cuts, Some(&matcher as &dyn ShapeMatcher), config)?.run();
+    Ok((cuts, grammar))
+}

@@ -3,6 +3,7 @@
 mod analyze;
 mod fixture;
 mod inspect;
+mod kit;
 mod print;
 mod printer_sim;
 mod render;
@@ -32,6 +33,9 @@ pub enum Command {
     /// Find the model's r-symmetric corners and cut its surface into r-microtiles:
     /// report the tiles, their types and the tile graph (paper Sec. 3).
     Analyze(analyze::AnalyzeArgs),
+    /// The whole job: turn a model into a checked construction kit in one folder
+    /// (pieces as STL and 3MF, assembly, OpenSCAD script, report, pictures).
+    Kit(kit::KitArgs),
     /// Simplify a tile graph into a few block types that keep the model's
     /// variability: global cuts, joint edge collapses, tile replacement and a search
     /// over the paper's cost (Sec. 4).
@@ -148,6 +152,7 @@ pub fn run(cli: Cli) -> Result<ExitCode, CliError> {
         Command::Inspect(args) => inspect::run(args),
         Command::Fixture(args) => fixture::run(args),
         Command::Analyze(args) => analyze::run(args),
+        Command::Kit(args) => kit::run(args),
         Command::Render(args) => render::run(args),
         Command::Simplify(args) => simplify::run(args),
         Command::Print(args) => print::run(args),

@@ -7,11 +7,11 @@ use std::process::ExitCode;
 use clap::Args;
 
 use super::{CliError, LoadArgs};
-use crate::cuts::{self, CutConfig, GlobalCuts};
+use crate::cuts::GlobalCuts;
 use crate::features::{self, Features};
 use crate::grammar::{
     self, ApproxTolerances, BoxMatcher, CostConfig, Grammar, GrammarConfig, Operations, SearchKind,
-    ShapeMatcher, Simplifier, SurfaceMatcher,
+    ShapeMatcher, Simplifier,
 };
 use crate::mesh::{self, Model};
 use crate::pipeline;
@@ -185,46 +185,28 @@ pub fn simplify(args: &SimplifyArgs) -> Result<Simplification, CliError> {
             })
         }
     };
-    let cuts = match (&source, &graph.model) {
-        (Some(s), Some(m)) => cuts::find_cuts(
-            &s.model.mesh,
-            &s.features,
-            &graph,
-            &s.model.tolerances,
-            &CutConfig::with_radius(m.radius),
-        ),
-        _ => GlobalCuts::default(),
-    };
     let config = args.config(graph.model.is_none());
-    let diagonal = graph.model.as_ref().map(|m| m.diagonal).unwrap_or_else(|| {
-        mesh::BoundingBox::around(
-            graph
-                .nodes
-                .iter()
-                .flat_map(|n| [n.bounds.min, n.bounds.max]),
-        )
-        .map_or(0.0, |b| b.diagonal())
-    });
-    let tolerances = ApproxTolerances::for_diagonal(diagonal);
-    let box_matcher = BoxMatcher { tolerances };
-    let surface_matcher = match (&source, &graph.model) {
-        (Some(s), Some(m)) => Some(SurfaceMatcher::new(
-            &s.model.mesh,
-            &s.features,
-            m.radius,
-            tolerances,
-        )),
-        _ => None,
-    };
-    let matcher: &dyn ShapeMatcher = match &surface_matcher {
-        Some(m) => m,
-        None => &box_matcher,
-    };
-    let simplifier =
-        Simplifier::new(&graph, &cuts, Some(matcher), config).map_err(CliError::Grammar)?;
-    let grammar = simplifier.run();
-    drop(simplifier);
-    drop(surface_matcher);
+    let (cuts, grammar) = match (&source, &graph.model) {
+        (Some(s), Some(_)) => pipeline::simplify(&s.model, &s.features, &graph, config),
+        _ => {
+            // An abstract graph: no cuts, and shapes compared by their boxes.
+            let cuts = GlobalCuts::default();
+            let diagonal = mesh::BoundingBox::around(
+                graph
+                    .nodes
+                    .iter()
+                    .flat_map(|n| [n.bounds.min, n.bounds.max]),
+            )
+            .map_or(0.0, |b| b.diagonal());
+            let matcher = BoxMatcher {
+                tolerances: ApproxTolerances::for_diagonal(diagonal),
+            };
+            Simplifier::new(&graph, &cuts, Some(&matcher as &dyn ShapeMatcher), config)
+                .map(|s| s.run())
+                .map(|g| (cuts, g))
+        }
+    }
+    .map_err(CliError::Grammar)?;
     Ok(Simplification {
         graph,
         source,

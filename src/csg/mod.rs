@@ -10,6 +10,7 @@ use manifold_rs::Manifold;
 use thiserror::Error;
 
 use crate::mesh::Mesh;
+use crate::symmetry::RigidMotion;
 
 #[derive(Debug, Error)]
 pub enum CsgError {
@@ -158,6 +159,24 @@ impl Solid {
                 .inner
                 .trim_by_plane(normal.x, normal.y, normal.z, offset),
         }
+    }
+
+    /// The solid moved by a rigid motion. Manifold's own rotation takes Euler angles;
+    /// going through our f64 mesh applies the exact matrix instead.
+    pub fn transformed(&self, motion: &RigidMotion) -> Solid {
+        if self.is_empty() {
+            return Solid::empty();
+        }
+        let mesh = self
+            .to_mesh()
+            .transformed(motion.rotation, motion.translation);
+        // A rigid motion keeps the topology Manifold already accepted.
+        Solid::from_mesh(&mesh).unwrap_or_else(|_| Solid::empty())
+    }
+
+    /// Enclosed volume, mm³.
+    pub fn volume(&self) -> f64 {
+        self.to_mesh().signed_volume()
     }
 
     /// The solid's boundary as our mesh type (shared vertices, outward triangles).

@@ -131,6 +131,15 @@ impl<'a> GraphShapes<'a> {
             // classes are all there is, and the colour refinement compared those.
             return true;
         }
+        self.motion_between(a, b).is_some()
+    }
+
+    /// The rigid motion that carries merged node `a` onto `b`, member by member
+    /// (graphs from a mesh only).
+    pub fn motion_between(&self, a: &[u32], b: &[u32]) -> Option<RigidMotion> {
+        if a.len() != b.len() || !self.posed {
+            return None;
+        }
         let nodes = &self.graph.nodes;
         let type_of = |m: u32| nodes[m as usize].tile_type;
         // Anchor: the member of the rarest type (then the lowest index) among rigid ones.
@@ -143,9 +152,9 @@ impl<'a> GraphShapes<'a> {
             .filter(|&&m| nodes[m as usize].pose.is_some())
             .min_by_key(|&&m| (count[&type_of(m)], m))
         else {
-            return false;
+            return None;
         };
-        let anchor_pose = nodes[anchor as usize].pose.expect("posed anchor");
+        let anchor_pose = nodes[anchor as usize].pose?;
         let symmetries = self.symmetries(type_of(anchor));
         for &candidate in b.iter().filter(|&&m| type_of(m) == type_of(anchor)) {
             let Some(candidate_pose) = nodes[candidate as usize].pose else {
@@ -154,11 +163,11 @@ impl<'a> GraphShapes<'a> {
             for s in &symmetries {
                 let motion = candidate_pose.after(s).after(&anchor_pose.inverse());
                 if self.carries(&motion, a, b) {
-                    return true;
+                    return Some(motion);
                 }
             }
         }
-        false
+        None
     }
 
     fn symmetries(&self, tile_type: u32) -> Vec<RigidMotion> {

@@ -1,0 +1,1020 @@
+//! Stage 7, blocks: the simplified grammar made physical (paper Sec. 5; DESIGN.md
+//! "Blocks"). Every piece of the simplified graph becomes a solid: the union of its
+//! tiles' regions ([`regions`]) intersected with the model, cut in-process by
+//! Manifold. Slippable pieces (bars, plates) are split by the chosen global cuts.
+//! Mating surfaces are moved back by the printer's clearance. Pieces that are the same
+//! up to a rigid motion form one printed type, with a pose per instance.
+//!
+//! `--pieces cuts` (the paper's church and asylum mode) instead splits the whole
+//! model along the global cuts only.
+
+pub mod congruence;
+pub mod regions;
+pub mod shape;
+
+use std::time::Instant;
+
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::csg::{CsgError, Solid};
+use crate::cuts::GlobalCuts;
+use crate::features::Features;
+use crate::grammar::Simplified;
+use crate::grammar::partition::GraphShapes;
+use crate::mesh::Mesh;
+use crate::mesh::topology::{bodies, edge_uses};
+use crate::symmetry::RigidMotion;
+use crate::tiles::{TileGraph, TileKind};
+use congruence::{Signature, find_motion};
+use regions::{Element, ElementError, Elements};
+use shape::{Resolution, Shape};
+
+/// How the model is divided into pieces.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum PieceMode {
+    /// One piece per piece of the simplified grammar (Sec. 5).
+    Tiles,
+    /// Split the model along its global cuts only (the paper's Fig. 16 and 18).
+    Cuts,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BlockConfig {
+    pub mode: PieceMode,
+    /// Plate thickness t: how deep planar patches reach into the solid, mm. `None`:
+    /// the neighbourhood radius r, so that corners, lines and faces reach equally deep.
+    pub thickness: Option<f64>,
+    /// Gap per side at mating surfaces, mm (the printer profile's).
+    pub clearance: f64,
+    pub resolution: Resolution,
+}
+
+impl Default for BlockConfig {
+    fn default() -> Self {
+        BlockConfig {
+            mode: PieceMode::Tiles,
+            thickness: None,
+            clearance: 0.15,
+            resolution: Resolution::default(),
+        }
+    }
+}
+
+#[derive(Debug, Error)]
+pub enum BlockError {
+    #[error(transparent)]
+    Elements(#[from] ElementError),
+    #[error("the model cannot be handed to Manifold: {0}")]
+    Csg(#[from] CsgError),
+    #[error("the grammar has no geometry (abstract graph): blocks need a graph from `tilekit analyze`")]
+    Abstract,
+    #[error("plate thickness {0} mm: must be positive and finite")]
+    Thickness(f64),
+    #[error("clearance {0} mm: must be at least 0 and below the neighbourhood radius {1} mm")]
+    Clearance(f64, f64),
+}
+
+/// What a printed type is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BlockKind {
+    /// Built from rigid tiles: its shape is fixed by the grammar.
+    Rigid,
+    /// A slippable piece along a feature line (1-slippable tiles only).
+    Bar,
+    /// A slippable piece containing planar (2-slippable) tiles.
+    Plate,
+    /// A cell of the model between global cuts (`--pieces cuts`).
+    Cell,
+}
+
+impl BlockKind {
+    pub fn prefix(self) -> &'static str {
+        match self {
+            BlockKind::Rigid => "R",
+            BlockKind::Bar => "B",
+            BlockKind::Plate => "P",
+            BlockKind::Cell => "C",
+        }
+    }
+}
+
+/// One printed type.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BlockType {
+    /// `R1`, `B2`, `P3`, `C1`: kind prefix and a number per kind.
+    pub name: String,
+    pub kind: BlockKind,
+    /// The simplified grammar's type this comes from (rigid types).
+    pub grammar_type: Option<u32>,
+    /// The solid in the type's own frame (its representative, centred on its box).
+    #[serde(skip)]
+    pub solid: Mesh,
+    pub volume: f64,
+    pub area: f64,
+    /// Size of the solid's axis-aligned box in its frame, mm.
+    pub size: DVec3,
+    /// Indices into [`Kit::instances`], the representative first.
+    pub instances: Vec<usize>,
+}
+
+/// How an instance was found to be its type's solid at its pose.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Congruence {
+    /// Hausdorff distance between the instance's own cut and its type's solid at its
+    /// pose, mm.
+    pub distance: f64,
+    /// The bound it was held to: ε, or the replacement tolerance for instances that
+    /// tile replacement made of this type.
+    pub tolerance: f64,
+    pub replaced: bool,
+}
+
+impl Congruence {
+    pub fn holds(&self) -> bool {
+        self.distance <= self.tolerance
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Instance {
+    /// Index into [`Kit::types`].
+    pub block_type: usize,
+    /// Tile-graph nodes it was cut from (empty for `--pieces cuts`).
+    pub members: Vec<u32>,
+    /// Index into the grammar's pieces (none for `--pieces cuts`).
+    pub grammar_piece: Option<usize>,
+    /// Type frame → world.
+    pub pose: RigidMotion,
+    /// The CSG expression of this instance (world coordinates, with clearance).
+    #[serde(skip)]
+    pub shape: Shape,
+    /// Its own cut, with clearance, in world coordinates.
+    #[serde(skip)]
+    pub solid: Mesh,
+    /// Volume of its cut without clearance, mm³ (the partition identity).
+    pub exact_volume: f64,
+    #[serde(skip)]
+    pub exact: Mesh,
+    pub volume: f64,
+    /// `None` when the motion could not be found (a failed check).
+    pub congruence: Option<Congruence>,
+}
+
+/// Volumes for the partition identity.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct KitVolumes {
+    pub model: f64,
+    /// The part of the model the pieces are cut from: all tile regions together
+    /// (tiles mode; the interior deeper than r and t is left hollow), or the whole
+    /// model (cuts mode). Computed independently, as one union.
+    pub covered: f64,
+    /// Σ piece volumes without clearance.
+    pub pieces_exact: f64,
+    /// Σ piece volumes with clearance.
+    pub pieces: f64,
+    /// Σ pairwise intersection volumes of the pieces without clearance.
+    pub overlaps: f64,
+    /// Σ piece surface areas without clearance (bounds the clearance loss).
+    pub exact_area: f64,
+}
+
+/// The global cut planes pieces were split along.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SplitPlane {
+    pub normal: DVec3,
+    pub offset: f64,
+    /// Index into the cuts' pairs it belongs to.
+    pub pair: u32,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Kit {
+    pub config: BlockConfig,
+    pub radius: f64,
+    pub thickness: f64,
+    pub epsilon: f64,
+    /// The replacement tolerance instances of replaced shapes are held to, mm.
+    pub replacement_tolerance: f64,
+    pub types: Vec<BlockType>,
+    pub instances: Vec<Instance>,
+    pub planes: Vec<SplitPlane>,
+    pub volumes: KitVolumes,
+    /// Slippable variants the chosen cut pairs allow: 2^n for n pairs (Sec. 6).
+    pub slippable_variants: u64,
+    pub seconds: f64,
+}
+
+impl Kit {
+    pub fn count_types(&self, kind: BlockKind) -> usize {
+        self.types.iter().filter(|t| t.kind == kind).count()
+    }
+
+    pub fn count_instances(&self, kind: BlockKind) -> usize {
+        self.types
+            .iter()
+            .filter(|t| t.kind == kind)
+            .map(|t| t.instances.len())
+            .sum()
+    }
+
+    /// The instance's type solid at its pose (what is printed, where it goes).
+    pub fn placed(&self, instance: usize) -> Mesh {
+        let i = &self.instances[instance];
+        self.types[i.block_type]
+            .solid
+            .transformed(i.pose.rotation, i.pose.translation)
+    }
+}
+
+/// Everything the blocks stage reads.
+pub struct KitInput<'a> {
+    pub mesh: &'a Mesh,
+    pub features: &'a Features,
+    pub graph: &'a TileGraph,
+    pub cuts: &'a GlobalCuts,
+    pub simplified: &'a Simplified,
+}
+
+/// Progress of a long stage: what, how far, out of how many.
+pub type Progress<'a> = &'a mut dyn FnMut(&str, usize, usize);
+
+/// A piece before typing: its shapes and solids.
+struct Cut {
+    kind: BlockKind,
+    members: Vec<u32>,
+    grammar_piece: Option<usize>,
+    grammar_type: Option<u32>,
+    shape: Shape,
+    /// Connected bodies of the solid with clearance (1 unless it falls apart).
+    bodies: usize,
+    exact: Mesh,
+    solid: Mesh,
+}
+
+pub fn build_kit(
+    input: &KitInput,
+    config: &BlockConfig,
+    progress: Progress,
+) -> Result<Kit, BlockError> {
+    let started = Instant::now();
+    let model_info = input.graph.model.as_ref().ok_or(BlockError::Abstract)?;
+    let radius = model_info.radius;
+    let thickness = config.thickness.unwrap_or(radius);
+    if !(thickness.is_finite() && thickness > 0.0) {
+        return Err(BlockError::Thickness(thickness));
+    }
+    if !(config.clearance >= 0.0 && config.clearance < radius) {
+        return Err(BlockError::Clearance(config.clearance, radius));
+    }
+    let model = Solid::from_mesh(input.mesh)?;
+    let bbox = input.mesh.bounding_box().ok_or(BlockError::Abstract)?;
+    let margin = DVec3::splat(bbox.diagonal() + 1.0);
+    let world = (bbox.min - margin, bbox.max + margin);
+    let res = config.resolution;
+    let planes = split_planes(input);
+
+    let trace = std::env::var_os("TILEKIT_TRACE").is_some();
+    let mut lap = Instant::now();
+    let mut mark = |what: &str| {
+        if trace {
+            eprintln!("\n  blocks: {what} {:.2} s", lap.elapsed().as_secs_f64());
+        }
+        lap = Instant::now();
+    };
+    let cuts = match config.mode {
+        PieceMode::Tiles => tile_pieces(input, config, thickness, &model, &world, &planes, progress)?,
+        PieceMode::Cuts => cut_cells(config, &model, &planes),
+    };
+
+    mark("pieces");
+    let covered = match config.mode {
+        PieceMode::Cuts => model.volume(),
+        PieceMode::Tiles => {
+            progress("covered volume", 0, 1);
+            let elements = Elements::new(
+                input.graph,
+                input.features,
+                input.mesh,
+                radius,
+                thickness,
+                0.0,
+            )?;
+            let raw = Solid::union_all(
+                (0..input.graph.nodes.len()).map(|n| elements.primitive(n).evaluate(&model, &world, res)),
+            );
+            raw.intersection(&model).volume()
+        }
+    };
+
+    mark("covered");
+    // A piece the clearance (or the cut planes) left empty is no piece at all.
+    let cuts: Vec<Cut> = cuts
+        .into_iter()
+        .filter(|c| !c.solid.triangles.is_empty() && c.solid.signed_volume() > 0.0)
+        .collect();
+    progress("types", 0, cuts.len());
+    let tolerances = Tolerances {
+        epsilon: model_info.epsilon.max(1e-3),
+        replacement: crate::grammar::replace::ApproxTolerances::for_diagonal(model_info.diagonal)
+            .offset,
+    };
+    let (types, instances) = group_types(input, &cuts, &tolerances, progress);
+
+    let pieces_exact = instances.iter().map(|i| i.exact_volume).sum();
+    let pieces = instances.iter().map(|i| i.volume).sum();
+    let exact_area = cuts.iter().map(|c| c.exact.surface_area()).sum();
+    mark("types");
+    let overlaps = overlap_volume(&cuts);
+    mark("overlaps");
+    let counted = input.simplified.counted_pairs.len() as u32;
+    Ok(Kit {
+        config: config.clone(),
+        radius,
+        thickness,
+        epsilon: tolerances.epsilon,
+        replacement_tolerance: tolerances.replacement,
+        types,
+        instances,
+        planes,
+        volumes: KitVolumes {
+            model: model.volume(),
+            covered,
+            pieces_exact,
+            pieces,
+            overlaps,
+            exact_area,
+        },
+        slippable_variants: 1u64 << counted.min(63),
+        seconds: started.elapsed().as_secs_f64(),
+    })
+}
+
+struct Tolerances {
+    epsilon: f64,
+    replacement: f64,
+}
+
+/// The planes of the chosen (counted) cut pairs, without repeats.
+fn split_planes(input: &KitInput) -> Vec<SplitPlane> {
+    let mut out: Vec<SplitPlane> = Vec::new();
+    for &pair in &input.simplified.counted_pairs {
+        let p = &input.cuts.pairs[pair as usize];
+        let normal = input.cuts.directions[p.direction as usize];
+        for offset in p.offsets {
+            let tol = input.cuts.length_tolerance.max(1e-9);
+            if !out
+                .iter()
+                .any(|q| q.normal == normal && (q.offset - offset).abs() <= tol)
+            {
+                out.push(SplitPlane {
+                    normal,
+                    offset,
+                    pair,
+                });
+            }
+        }
+    }
+    out
+}
+
+/// Nodes whose boxes overlap, per node (a sweep along x).
+fn neighbours(elements: &Elements, count: usize) -> Vec<Vec<usize>> {
+    let mut order: Vec<usize> = (0..count).collect();
+    order.sort_by(|&a, &b| elements.bounds(a).0.x.total_cmp(&elements.bounds(b).0.x));
+    let mut near = vec![Vec::new(); count];
+    for (i, &a) in order.iter().enumerate() {
+        let max_x = elements.bounds(a).1.x;
+        for &b in &order[i + 1..] {
+            if elements.bounds(b).0.x > max_x {
+                break;
+            }
+            if elements.boxes_overlap(a, b) {
+                near[a].push(b);
+                near[b].push(a);
+            }
+        }
+    }
+    for list in &mut near {
+        list.sort_unstable();
+    }
+    near
+}
+
+/// Half-spaces keeping the box `lo`..`hi` grown by `grow`.
+fn box_clip(lo: DVec3, hi: DVec3, grow: f64) -> Vec<Shape> {
+    let mut out = Vec::with_capacity(6);
+    for axis in [DVec3::X, DVec3::Y, DVec3::Z] {
+        out.push(Shape::HalfSpace {
+            normal: axis,
+            offset: axis.dot(lo) - grow,
+        });
+        out.push(Shape::HalfSpace {
+            normal: -axis,
+            offset: -axis.dot(hi) - grow,
+        });
+    }
+    out
+}
+
+/// Split a mesh into its connected bodies (cavity shells stay with the body around
+/// them).
+pub fn split_bodies(mesh: &Mesh) -> Vec<Mesh> {
+    if mesh.triangles.is_empty() {
+        return Vec::new();
+    }
+    let edges = edge_uses(mesh);
+    let (body_of, count) = bodies(mesh, &edges);
+    if count <= 1 {
+        return vec![mesh.clone()];
+    }
+    let mut parts: Vec<Mesh> = (0..count)
+        .map(|b| {
+            let triangles = mesh
+                .triangles
+                .iter()
+                .zip(&body_of)
+                .filter(|(_, o)| **o == b as u32)
+                .map(|(t, _)| *t)
+                .collect();
+            Mesh::new(mesh.positions.clone(), triangles).compacted()
+        })
+        .collect();
+    // Inside-out shells are cavities: give each to the smallest outer body whose box
+    // holds it.
+    let (mut outer, cavities): (Vec<Mesh>, Vec<Mesh>) =
+        parts.drain(..).partition(|m| m.signed_volume() >= 0.0);
+    for cavity in cavities {
+        let cb = cavity.bounding_box().expect("non-empty");
+        let host = outer
+            .iter_mut()
+            .filter(|m| {
+                let b = m.bounding_box().expect("non-empty");
+                b.min.cmple(cb.min).all() && cb.max.cmple(b.max).all()
+            })
+            .min_by(|a, b| a.signed_volume().total_cmp(&b.signed_volume()));
+        match host {
+            Some(m) => m.append(&cavity),
+            None => outer.push(cavity),
+        }
+    }
+    outer
+}
+
+#[allow(clippy::too_many_arguments)]
+fn tile_pieces(
+    input: &KitInput,
+    config: &BlockConfig,
+    thickness: f64,
+    model: &Solid,
+    world: &(DVec3, DVec3),
+    planes: &[SplitPlane],
+    progress: Progress,
+) -> Result<Vec<Cut>, BlockError> {
+    let graph = input.graph;
+    let radius = graph.model.as_ref().ok_or(BlockError::Abstract)?.radius;
+    let clearance = config.clearance;
+    let res = config.resolution;
+    let elements = Elements::new(
+        graph,
+        input.features,
+        input.mesh,
+        radius,
+        thickness,
+        clearance,
+    )?;
+    let n = graph.nodes.len();
+    let near = neighbours(&elements, n);
+    let pieces = &input.simplified.pieces;
+    let mut piece_of = vec![usize::MAX; n];
+    for (p, piece) in pieces.iter().enumerate() {
+        for &m in &piece.members {
+            piece_of[m as usize] = p;
+        }
+    }
+
+    // Regions whose parts belong to different pieces: each part keeps only its own
+    // component of the region, selected by the component's box.
+    let mut parts_of_region: Vec<Vec<usize>> = vec![Vec::new(); input.features.regions.len()];
+    for (node, e) in elements.elements.iter().enumerate() {
+        if let Element::Part { region } = e {
+            parts_of_region[*region as usize].push(node);
+        }
+    }
+    let mut part_box: Vec<Option<(DVec3, DVec3)>> = vec![None; n];
+    for parts in parts_of_region.iter().filter(|p| p.len() > 1) {
+        let first = piece_of[parts[0]];
+        if parts.iter().all(|&p| piece_of[p] == first) {
+            continue;
+        }
+        let whole = elements
+            .region(parts[0], &near[parts[0]], 0.0)
+            .evaluate(model, world, res)
+            .intersection(model)
+            .to_mesh();
+        for component in split_bodies(&whole) {
+            let Some(b) = component.bounding_box() else {
+                continue;
+            };
+            // The part whose surface box lies nearest, measured in the plane.
+            let normal = match &elements.elements[parts[0]] {
+                Element::Part { region } => input.features.regions[*region as usize].normal,
+                _ => unreachable!("parts only"),
+            };
+            let flat = |p: DVec3| p - normal * normal.dot(p);
+            let owner = *parts
+                .iter()
+                .min_by(|&&a, &&b2| {
+                    let da = flat(graph.nodes[a].bounds.center() - b.center()).length();
+                    let db = flat(graph.nodes[b2].bounds.center() - b.center()).length();
+                    da.total_cmp(&db)
+                })
+                .expect("parts");
+            part_box[owner] = Some(match part_box[owner] {
+                None => (b.min, b.max),
+                Some((lo, hi)) => (lo.min(b.min), hi.max(b.max)),
+            });
+        }
+    }
+    let member_region = |node: usize, delta: f64| -> Shape {
+        let region = elements.region(node, &near[node], delta);
+        match part_box[node] {
+            Some((lo, hi)) => {
+                let mut clip = vec![region];
+                clip.extend(box_clip(lo, hi, SELECTION_MARGIN + delta));
+                Shape::intersection(clip)
+            }
+            None => region,
+        }
+    };
+    // Every region is evaluated once, exact and grown, however many pieces use it.
+    let mut cache: Vec<[Option<Solid>; 2]> = vec![[None, None]; n];
+    let region_seconds = std::cell::Cell::new(0.0);
+    let mut region_solid = |node: usize, grown: bool| -> Solid {
+        let slot = &mut cache[node][grown as usize];
+        if slot.is_none() {
+            let t = Instant::now();
+            let delta = if grown { clearance } else { 0.0 };
+            let solid = member_region(node, delta).evaluate(model, world, res);
+            // Force the evaluation (Manifold is lazy) so the time lands here.
+            let _ = solid.is_empty();
+            *slot = Some(solid);
+            region_seconds.set(region_seconds.get() + t.elapsed().as_secs_f64());
+        }
+        slot.clone().expect("just filled")
+    };
+    let mut piece_seconds = [0.0f64; 4];
+
+    let mut out = Vec::new();
+    for (p, piece) in pieces.iter().enumerate() {
+        progress("cutting pieces", p, pieces.len());
+        let grammar_type = &input.simplified.types[piece.piece_type as usize];
+        let kind = match grammar_type.kind {
+            TileKind::Rigid => BlockKind::Rigid,
+            _ if piece
+                .members
+                .iter()
+                .all(|&m| matches!(elements.elements[m as usize], Element::Line { .. })) =>
+            {
+                BlockKind::Bar
+            }
+            _ => BlockKind::Plate,
+        };
+        // Members' regions; parts that share a region without a selection box all
+        // stand for the same (whole-region) solid, which is taken once.
+        let mut members = Vec::new();
+        let mut regions_done: Vec<u32> = Vec::new();
+        for &m in &piece.members {
+            let m = m as usize;
+            if let Element::Part { region } = elements.elements[m] {
+                if part_box[m].is_none() {
+                    if regions_done.contains(&region) {
+                        continue;
+                    }
+                    regions_done.push(region);
+                }
+            }
+            members.push(m);
+        }
+        let shapes = members.iter().map(|&m| member_region(m, 0.0)).collect();
+        let member_solids: Vec<Solid> = members.iter().map(|&m| region_solid(m, false)).collect();
+        let t = Instant::now();
+        let base_solid = model.intersection(&Solid::union_all(member_solids));
+        let _ = base_solid.is_empty();
+        piece_seconds[0] += t.elapsed().as_secs_f64();
+        // Neighbours' grown regions, subtracted for clearance.
+        let mut others = Vec::new();
+        if clearance > 0.0 {
+            let mut near_others: Vec<usize> = piece
+                .members
+                .iter()
+                .flat_map(|&m| near[m as usize].iter().copied())
+                .filter(|&q| piece_of[q] != p)
+                .collect();
+            near_others.sort_unstable();
+            near_others.dedup();
+            let mut grown_regions: Vec<u32> = Vec::new();
+            for q in near_others {
+                if let Element::Part { region } = elements.elements[q] {
+                    if part_box[q].is_none() {
+                        if grown_regions.contains(&region) {
+                            continue;
+                        }
+                        grown_regions.push(region);
+                    }
+                }
+                others.push(q);
+            }
+        }
+        let grown_solids: Vec<Solid> = others.iter().map(|&q| region_solid(q, true)).collect();
+        let t = Instant::now();
+        let grown_solid = Solid::union_all(grown_solids);
+        let _ = grown_solid.is_empty();
+        piece_seconds[1] += t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let whole = CutSpec {
+            base: vec![Shape::Model, Shape::union(shapes)],
+            cell: Vec::new(),
+            selection: None,
+            grown: others.iter().map(|&q| member_region(q, clearance)).collect(),
+        };
+        let whole_mesh = base_solid.to_mesh();
+        let parts: Vec<(CutSpec, Mesh)> = if kind == BlockKind::Rigid {
+            // A rigid piece stays one piece even if it falls apart (reported).
+            vec![(whole, whole_mesh)]
+        } else {
+            let cells = cells_crossing(&whole_mesh, planes);
+            if cells.len() == 1 {
+                whole.per_body(whole_mesh)
+            } else {
+                cells
+                    .into_iter()
+                    .flat_map(|cell| {
+                        let spec = CutSpec {
+                            cell,
+                            ..whole.clone()
+                        };
+                        let mesh = spec.solid(&base_solid, &grown_solid, 0.0).to_mesh();
+                        spec.per_body(mesh)
+                    })
+                    .collect()
+            }
+        };
+        piece_seconds[2] += t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        for (spec, exact) in parts {
+            out.push(make_cut(
+                kind,
+                piece.members.clone(),
+                Some(p),
+                Some(piece.piece_type),
+                spec,
+                exact,
+                (&base_solid, &grown_solid),
+                clearance,
+            ));
+        }
+        piece_seconds[3] += t.elapsed().as_secs_f64();
+    }
+    progress("cutting pieces", pieces.len(), pieces.len());
+    if std::env::var_os("TILEKIT_TRACE").is_some() {
+        eprintln!(
+            "\n  regions {:.2} s, model ∩ members {:.2} s, grown union {:.2} s, cells {:.2} s, clearance {:.2} s",
+            region_seconds.get(),
+            piece_seconds[0],
+            piece_seconds[1],
+            piece_seconds[2],
+            piece_seconds[3]
+        );
+    }
+    Ok(out)
+}
+
+/// A piece's CSG, kept in parts so that clearance moves only mating surfaces.
+#[derive(Clone)]
+struct CutSpec {
+    /// The model and the union of the members' regions (or the model alone).
+    base: Vec<Shape>,
+    /// Sides of the cut planes the piece lies on: (normal, offset), normal · x ≥ offset.
+    cell: Vec<(DVec3, f64)>,
+    /// A box selecting one body where the cut falls apart into several.
+    selection: Option<(DVec3, DVec3)>,
+    /// Neighbours' regions grown by the clearance.
+    grown: Vec<Shape>,
+}
+
+impl CutSpec {
+    fn shape(&self, clearance: f64) -> Shape {
+        let mut of = self.base.clone();
+        for &(normal, offset) in &self.cell {
+            // A cut plane is a mating surface: each side moves back by the clearance.
+            of.push(Shape::HalfSpace {
+                normal,
+                offset: offset + clearance,
+            });
+        }
+        if let Some((lo, hi)) = self.selection {
+            of.extend(box_clip(lo, hi, SELECTION_MARGIN));
+        }
+        let cut = Shape::intersection(of);
+        if clearance > 0.0 {
+            Shape::difference(cut, self.grown.clone())
+        } else {
+            cut
+        }
+    }
+
+    /// The same cut from evaluated parts: `base` is the model ∩ the members' union,
+    /// `grown` the union of the neighbours' grown regions.
+    fn solid(&self, base: &Solid, grown: &Solid, clearance: f64) -> Solid {
+        let mut solid = base.clone();
+        for &(normal, offset) in &self.cell {
+            solid = solid.trim_by_plane(normal, offset + clearance);
+        }
+        if let Some((lo, hi)) = self.selection {
+            for axis in [DVec3::X, DVec3::Y, DVec3::Z] {
+                solid = solid
+                    .trim_by_plane(axis, axis.dot(lo) - SELECTION_MARGIN)
+                    .trim_by_plane(-axis, -axis.dot(hi) - SELECTION_MARGIN);
+            }
+        }
+        if clearance > 0.0 && !grown.is_empty() {
+            solid = solid.difference(grown);
+        }
+        solid
+    }
+
+    /// Split into one spec per body of `mesh` (the spec's exact solid).
+    fn per_body(&self, mesh: Mesh) -> Vec<(CutSpec, Mesh)> {
+        let bodies = split_bodies(&mesh);
+        if bodies.len() <= 1 {
+            return bodies.into_iter().map(|b| (self.clone(), b)).collect();
+        }
+        bodies
+            .into_iter()
+            .map(|b| {
+                let bb = b.bounding_box().expect("non-empty body");
+                let mut spec = self.clone();
+                spec.selection = Some((bb.min, bb.max));
+                (spec, b)
+            })
+            .collect()
+    }
+}
+
+/// How far a selection box reaches beyond the body it selects, mm: enough for
+/// rounding, far less than any gap between bodies.
+const SELECTION_MARGIN: f64 = 1e-3;
+
+/// The cells of `planes` that a piece's solid reaches into: for every plane that
+/// crosses it, one side or the other (each cell a list of half-spaces).
+fn cells_crossing(mesh: &Mesh, planes: &[SplitPlane]) -> Vec<Vec<(DVec3, f64)>> {
+    let crossing: Vec<&SplitPlane> = planes
+        .iter()
+        .filter(|pl| {
+            let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+            for p in &mesh.positions {
+                let h = pl.normal.dot(*p) - pl.offset;
+                lo = lo.min(h);
+                hi = hi.max(h);
+            }
+            lo < -SELECTION_MARGIN && hi > SELECTION_MARGIN
+        })
+        .collect();
+    let mut cells = vec![Vec::new()];
+    for pl in crossing {
+        let mut next = Vec::with_capacity(cells.len() * 2);
+        for cell in cells {
+            let mut above: Vec<(DVec3, f64)> = cell.clone();
+            above.push((pl.normal, pl.offset));
+            let mut below = cell;
+            below.push((-pl.normal, -pl.offset));
+            next.push(above);
+            next.push(below);
+        }
+        cells = next;
+    }
+    cells
+}
+
+/// `--pieces cuts`: the model split along every chosen cut plane.
+fn cut_cells(config: &BlockConfig, model: &Solid, planes: &[SplitPlane]) -> Vec<Cut> {
+    let mesh = model.to_mesh();
+    let nothing = Solid::empty();
+    let mut out = Vec::new();
+    for cell in cells_crossing(&mesh, planes) {
+        let spec = CutSpec {
+            base: vec![Shape::Model],
+            cell,
+            selection: None,
+            grown: Vec::new(),
+        };
+        let cell_mesh = spec.solid(model, &nothing, 0.0).to_mesh();
+        for (spec, body) in spec.per_body(cell_mesh) {
+            out.push(make_cut(
+                BlockKind::Cell,
+                Vec::new(),
+                None,
+                None,
+                spec,
+                body,
+                (model, &nothing),
+                config.clearance,
+            ));
+        }
+    }
+    out
+}
+
+#[allow(clippy::too_many_arguments)]
+fn make_cut(
+    kind: BlockKind,
+    members: Vec<u32>,
+    grammar_piece: Option<usize>,
+    grammar_type: Option<u32>,
+    spec: CutSpec,
+    exact: Mesh,
+    (base, grown): (&Solid, &Solid),
+    clearance: f64,
+) -> Cut {
+    let solid = if clearance > 0.0 {
+        spec.solid(base, grown, clearance).to_mesh()
+    } else {
+        exact.clone()
+    };
+    Cut {
+        kind,
+        members,
+        grammar_piece,
+        grammar_type,
+        shape: spec.shape(clearance),
+        bodies: split_bodies(&solid).len(),
+        exact,
+        solid,
+    }
+}
+
+/// Σ pairwise intersection volumes of the exact cuts whose boxes overlap.
+fn overlap_volume(cuts: &[Cut]) -> f64 {
+    let boxes: Vec<_> = cuts.iter().map(|c| c.exact.bounding_box()).collect();
+    let solids: Vec<Option<Solid>> = cuts.iter().map(|c| Solid::from_mesh(&c.exact).ok()).collect();
+    let mut total = 0.0;
+    for i in 0..cuts.len() {
+        for j in i + 1..cuts.len() {
+            let (Some(a), Some(b)) = (boxes[i], boxes[j]) else {
+                continue;
+            };
+            if !(a.min.cmplt(b.max).all() && b.min.cmplt(a.max).all()) {
+                continue;
+            }
+            if let (Some(x), Some(y)) = (&solids[i], &solids[j]) {
+                total += x.intersection(y).volume().max(0.0);
+            }
+        }
+    }
+    total
+}
+
+/// Printed types and instance poses.
+fn group_types(
+    input: &KitInput,
+    cuts: &[Cut],
+    tolerances: &Tolerances,
+    progress: Progress,
+) -> (Vec<BlockType>, Vec<Instance>) {
+    let shapes = GraphShapes::new(input.graph);
+    let signatures: Vec<Signature> = cuts.iter().map(|c| Signature::of(&c.solid)).collect();
+    let mut types: Vec<BlockType> = Vec::new();
+    let mut instances: Vec<Option<Instance>> = vec![None; cuts.len()];
+    // Representatives of the types so far: (type, cut index).
+    let mut representatives: Vec<usize> = Vec::new();
+
+    // Rigid cuts by grammar type, the grammar's representative first.
+    let mut order: Vec<usize> = (0..cuts.len()).collect();
+    let is_rep = |c: &Cut| {
+        c.grammar_type
+            .map(|t| input.simplified.types[t as usize].representative == c.members)
+            .unwrap_or(false)
+    };
+    order.sort_by_key(|&i| (cuts[i].kind != BlockKind::Rigid, !is_rep(&cuts[i]), i));
+
+    for (done, &i) in order.iter().enumerate() {
+        progress("types", done, cuts.len());
+        let cut = &cuts[i];
+        let mut placed = None;
+        for (t, &rep) in representatives.iter().enumerate() {
+            let rc = &cuts[rep];
+            if types[t].kind != cut.kind {
+                continue;
+            }
+            if cut.kind == BlockKind::Rigid && rc.grammar_type != cut.grammar_type {
+                continue;
+            }
+            // The grammar's motion, for rigid pieces.
+            let hint = if cut.kind == BlockKind::Rigid {
+                shapes.motion_between(&rc.members, &cut.members)
+            } else {
+                None
+            };
+            let replaced = cut.kind == BlockKind::Rigid && hint.is_none();
+            let tolerance = if replaced {
+                tolerances.replacement
+            } else {
+                tolerances.epsilon
+            };
+            if hint.is_none() && !signatures[rep].compatible(&signatures[i], 0.02_f64.max(1e-4)) {
+                if cut.kind == BlockKind::Rigid {
+                    // Same grammar type, shapes disagree: keep it as a failed
+                    // congruence rather than a new type.
+                    placed = Some((t, RigidMotion::IDENTITY, None));
+                    break;
+                }
+                continue;
+            }
+            match find_motion(
+                &rc.solid,
+                &signatures[rep],
+                &cut.solid,
+                &signatures[i],
+                hint,
+                tolerance,
+            ) {
+                Some((motion, distance)) => {
+                    placed = Some((
+                        t,
+                        motion,
+                        Some(Congruence {
+                            distance,
+                            tolerance,
+                            replaced,
+                        }),
+                    ));
+                    break;
+                }
+                None if cut.kind == BlockKind::Rigid => {
+                    placed = Some((t, hint.unwrap_or(RigidMotion::IDENTITY), None));
+                    break;
+                }
+                None => {}
+            }
+        }
+        let (t, motion, congruence) = match placed {
+            Some(p) => p,
+            None => {
+                let t = types.len();
+                let number = types.iter().filter(|x| x.kind == cut.kind).count() + 1;
+                let bb = cut.solid.bounding_box().expect("non-empty piece");
+                let centre = bb.center();
+                types.push(BlockType {
+                    name: format!("{}{number}", cut.kind.prefix()),
+                    kind: cut.kind,
+                    grammar_type: cut.grammar_type,
+                    solid: cut.solid.translated(-centre),
+                    volume: signatures[i].volume,
+                    area: signatures[i].area,
+                    size: bb.size(),
+                    instances: Vec::new(),
+                });
+                representatives.push(i);
+                (
+                    t,
+                    RigidMotion::IDENTITY,
+                    Some(Congruence {
+                        distance: 0.0,
+                        tolerance: tolerances.epsilon,
+                        replaced: false,
+                    }),
+                )
+            }
+        };
+        // Type frame → world: the representative's centring, then its motion.
+        let rep_centre = cuts[representatives[t]]
+            .solid
+            .bounding_box()
+            .expect("non-empty")
+            .center();
+        let pose = motion.after(&RigidMotion {
+            rotation: glam::DMat3::IDENTITY,
+            translation: rep_centre,
+        });
+        types[t].instances.push(i);
+        instances[i] = Some(Instance {
+            block_type: t,
+            members: cut.members.clone(),
+            grammar_piece: cut.grammar_piece,
+            pose,
+            shape: cut.shape.clone(),
+            solid: cut.solid.clone(),
+            exact_volume: cut.exact.signed_volume(),
+            exact: cut.exact.clone(),
+            volume: signatures[i].volume,
+            congruence,
+        });
+    }
+    // Instances in cut order; types list instance indices in that order.
+    let instances: Vec<Instance> = instances.into_iter().map(|i| i.expect("every cut typed")).collect();
+    (types, instances)
+}

@@ -1,0 +1,479 @@
+//! The volumetric region of every tile (paper Sec. 5, Fig. 11; DESIGN.md "Blocks"):
+//! a ball of radius r around a corner, a cylinder of radius r along a line stretch,
+//! the planar patch extruded inward by the plate thickness t. Overlaps are resolved
+//! by fixed rules, so that a tile's region depends only on the elements near it and
+//! congruent tiles get congruent regions:
+//!
+//! - corner before line before face: a line's region loses the balls, a face's
+//!   region loses the balls and the cylinders;
+//! - between two elements of the same rank, the bisector plane: the mid-plane of two
+//!   corners (this splits a rigid edge 1:1), of two lines (through their crossing
+//!   point, or half-way along their common perpendicular), of two planes (the plane
+//!   of points equally deep below both).
+//!
+//! Regions are built with a growth δ: δ = 0 gives the exact partition; δ = the
+//! clearance gives the slightly larger region that is subtracted from every
+//! neighbouring piece, which moves each mating surface back by the clearance.
+
+use glam::{DMat3, DVec3};
+
+use super::shape::{Shape, rotation_onto};
+use crate::features::Features;
+use crate::mesh::Mesh;
+use crate::tiles::grid::segment_distance_squared;
+use crate::tiles::{TileGraph, TileSource};
+
+/// What a tile is, geometrically.
+#[derive(Debug, Clone)]
+pub enum Element {
+    Corner {
+        center: DVec3,
+    },
+    /// The cylinder's segment: the stretch extended by r at both ends (clipped to the
+    /// line), so that it reaches into the balls that end it.
+    Line {
+        from: DVec3,
+        to: DVec3,
+    },
+    /// A part of planar region `region` (several parts may share one region).
+    Part {
+        region: u32,
+    },
+}
+
+/// The elements of every tile-graph node and what the rules need to know about them.
+pub struct Elements<'a> {
+    pub elements: Vec<Element>,
+    pub radius: f64,
+    pub thickness: f64,
+    features: &'a Features,
+    mesh: &'a Mesh,
+    /// Axis-aligned box of each element's largest region (grown by the largest δ).
+    boxes: Vec<(DVec3, DVec3)>,
+    /// Region planes: outward normal and offset.
+    planes: Vec<(DVec3, f64)>,
+    /// The frame each ball or cylinder is tessellated in, from the tile's pose.
+    frames: Vec<Option<DMat3>>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ElementError {
+    #[error("tile-graph node {node} has no geometry (an abstract graph cannot be cut into blocks)")]
+    Abstract { node: usize },
+    #[error("tile-graph node {node} refers to {what} {index}, which the model's features do not have (was the graph computed from another model or radius?)")]
+    Missing {
+        node: usize,
+        what: &'static str,
+        index: u32,
+    },
+}
+
+impl<'a> Elements<'a> {
+    pub fn new(
+        graph: &TileGraph,
+        features: &'a Features,
+        mesh: &'a Mesh,
+        radius: f64,
+        thickness: f64,
+        max_growth: f64,
+    ) -> Result<Elements<'a>, ElementError> {
+        let mut elements = Vec::with_capacity(graph.nodes.len());
+        for (node, n) in graph.nodes.iter().enumerate() {
+            let element = match &n.source {
+                None => return Err(ElementError::Abstract { node }),
+                Some(TileSource::Corner { position, .. }) => Element::Corner { center: *position },
+                Some(TileSource::LineStretch { line, start, end }) => {
+                    let l = features
+                        .lines
+                        .get(*line as usize)
+                        .ok_or(ElementError::Missing {
+                            node,
+                            what: "feature line",
+                            index: *line,
+                        })?;
+                    let d = l.direction;
+                    let clamp = |p: DVec3| {
+                        let along = (p - l.start).dot(d).clamp(0.0, l.length);
+                        l.start + d * along
+                    };
+                    let (a, b) = if (*end - *start).dot(d) >= 0.0 {
+                        (*start, *end)
+                    } else {
+                        (*end, *start)
+                    };
+                    Element::Line {
+                        from: clamp(a - d * radius),
+                        to: clamp(b + d * radius),
+                    }
+                }
+                Some(TileSource::RegionPart { region }) => {
+                    if features.regions.get(*region as usize).is_none() {
+                        return Err(ElementError::Missing {
+                            node,
+                            what: "planar region",
+                            index: *region,
+                        });
+                    }
+                    Element::Part { region: *region }
+                }
+            };
+            elements.push(element);
+        }
+        let planes: Vec<(DVec3, f64)> = features
+            .regions
+            .iter()
+            .map(|r| (r.normal, r.offset))
+            .collect();
+        let region_boxes: Vec<(DVec3, DVec3)> = features
+            .regions
+            .iter()
+            .map(|r| {
+                let mut lo = DVec3::splat(f64::INFINITY);
+                let mut hi = DVec3::splat(f64::NEG_INFINITY);
+                for &t in &r.triangles {
+                    for p in mesh.corners(t as usize) {
+                        for q in [p, p - r.normal * thickness] {
+                            lo = lo.min(q);
+                            hi = hi.max(q);
+                        }
+                    }
+                }
+                (lo, hi)
+            })
+            .collect();
+        let grow = DVec3::splat(radius + max_growth);
+        let boxes = elements
+            .iter()
+            .map(|e| match e {
+                Element::Corner { center } => (*center - grow, *center + grow),
+                Element::Line { from, to } => (from.min(*to) - grow, from.max(*to) + grow),
+                Element::Part { region } => {
+                    let (lo, hi) = region_boxes[*region as usize];
+                    (lo - DVec3::splat(max_growth), hi + DVec3::splat(max_growth))
+                }
+            })
+            .collect();
+        let frames = graph
+            .nodes
+            .iter()
+            .zip(&elements)
+            .map(|(n, e)| {
+                let rotation = n.pose?.rotation;
+                match e {
+                    Element::Corner { .. } => Some(rotation),
+                    Element::Line { from, to } => {
+                        // The representative's direction, with a fixed sign, carried
+                        // by the pose: congruent stretches get congruent polygons.
+                        let mut local = rotation.transpose() * (*to - *from).normalize();
+                        if local.dot(DVec3::new(1.0, 1e-3, 1e-6)) < 0.0 {
+                            local = -local;
+                        }
+                        Some(rotation * rotation_onto(local))
+                    }
+                    Element::Part { .. } => None,
+                }
+            })
+            .collect();
+        Ok(Elements {
+            frames,
+            elements,
+            radius,
+            thickness,
+            features,
+            mesh,
+            boxes,
+            planes,
+        })
+    }
+
+    /// The node's primitive alone (ball, cylinder or prism), before any rule: the
+    /// covered volume is the union of these.
+    pub fn primitive(&self, node: usize) -> Shape {
+        self.grown_primitive(node, 0.0)
+    }
+
+    fn prism(&self, region: u32, delta: f64) -> Shape {
+        let (normal, _) = self.planes[region as usize];
+        Shape::Prism {
+            triangles: self.features.regions[region as usize]
+                .triangles
+                .iter()
+                .map(|&t| self.mesh.corners(t as usize))
+                .collect(),
+            normal,
+            depth: self.thickness + delta,
+        }
+    }
+
+    pub fn bounds(&self, node: usize) -> (DVec3, DVec3) {
+        self.boxes[node]
+    }
+
+    pub fn boxes_overlap(&self, a: usize, b: usize) -> bool {
+        let (a, b) = (self.boxes[a], self.boxes[b]);
+        a.0.cmple(b.1).all() && b.0.cmple(a.1).all()
+    }
+
+    /// The region of `node` with growth `delta`, before intersecting with the model.
+    /// `near` lists the nodes whose boxes overlap this one's (the only ones whose
+    /// rules can matter).
+    pub fn region(&self, node: usize, near: &[usize], delta: f64) -> Shape {
+        let r = self.radius;
+        // What the element itself reaches, grown by delta.
+        let own = self.grown_primitive(node, delta);
+        // What higher-rank elements own (all of their primitives) and what
+        // same-rank elements win (their primitive on their side of the bisector),
+        // both shrunk by delta so that the grown region reaches past them.
+        let mut minus = Vec::new();
+        let mut seen_regions = Vec::new();
+        if let Element::Part { region } = &self.elements[node] {
+            seen_regions.push(*region);
+        }
+        for &other in near {
+            if other == node {
+                continue;
+            }
+            let this = &self.elements[node];
+            let that = &self.elements[other];
+            match (this, that) {
+                (Element::Corner { center: a }, Element::Corner { center: b }) => {
+                    let gap = a.distance(*b);
+                    if gap < 2.0 * r && gap > 0.0 {
+                        minus.push(Shape::intersection(vec![
+                            self.grown_primitive(other, -delta),
+                            bisector(*b, *a, -delta),
+                        ]));
+                    }
+                }
+                (Element::Line { from, to }, Element::Corner { center }) => {
+                    if segment_distance_squared(*center, *from, *to) < (2.0 * r).powi(2) {
+                        minus.push(self.grown_primitive(other, -delta));
+                    }
+                }
+                (Element::Line { from, to }, Element::Line { from: f2, to: t2 }) => {
+                    if let Some(plane) = line_bisector((*f2, *t2), (*from, *to), r, -delta) {
+                        minus.push(Shape::intersection(vec![
+                            self.grown_primitive(other, -delta),
+                            plane,
+                        ]));
+                    }
+                }
+                (Element::Part { .. }, Element::Corner { .. } | Element::Line { .. }) => {
+                    minus.push(self.grown_primitive(other, -delta));
+                }
+                (Element::Part { region: f }, Element::Part { region: g }) => {
+                    if seen_regions.contains(g) {
+                        continue;
+                    }
+                    seen_regions.push(*g);
+                    let (a, b) = (self.planes[*f as usize], self.planes[*g as usize]);
+                    match face_bisector(b, a, -delta) {
+                        Some(plane) => minus.push(Shape::intersection(vec![
+                            self.prism(*g, -delta),
+                            plane,
+                        ])),
+                        // Parallel planes facing the same way: the shallower face
+                        // (the one nearer any point below both) wins outright.
+                        None if b.1 < a.1 => minus.push(self.prism(*g, -delta)),
+                        None => {}
+                    }
+                }
+                // Lower ranks never take from higher ones.
+                _ => {}
+            }
+        }
+        Shape::difference(own, minus)
+    }
+
+    /// The node's primitive with its radius (or depth) grown by `delta`.
+    fn grown_primitive(&self, node: usize, delta: f64) -> Shape {
+        let r = self.radius + delta;
+        match &self.elements[node] {
+            Element::Corner { center } => Shape::Ball {
+                center: *center,
+                radius: r,
+                frame: self.frames[node],
+            },
+            Element::Line { from, to } => Shape::Cylinder {
+                from: *from,
+                to: *to,
+                radius: r,
+                frame: self.frames[node],
+            },
+            Element::Part { region } => self.prism(*region, delta),
+        }
+    }
+}
+
+/// Points nearer `a` than `b`, grown by `delta`.
+fn bisector(a: DVec3, b: DVec3, delta: f64) -> Shape {
+    let normal = (a - b).normalize();
+    Shape::HalfSpace {
+        normal,
+        offset: normal.dot((a + b) * 0.5) - delta,
+    }
+}
+
+/// Closest points of segments (a0, a1) and (b0, b1) (Ericson 5.1.9).
+fn closest_points(a: (DVec3, DVec3), b: (DVec3, DVec3)) -> (DVec3, DVec3) {
+    let (d1, d2) = (a.1 - a.0, b.1 - b.0);
+    let r = a.0 - b.0;
+    let (aa, ee, f) = (d1.dot(d1), d2.dot(d2), d2.dot(r));
+    let (s, t);
+    if aa <= 1e-18 && ee <= 1e-18 {
+        return (a.0, b.0);
+    }
+    if aa <= 1e-18 {
+        s = 0.0;
+        t = (f / ee).clamp(0.0, 1.0);
+    } else {
+        let c = d1.dot(r);
+        if ee <= 1e-18 {
+            t = 0.0;
+            s = (-c / aa).clamp(0.0, 1.0);
+        } else {
+            let bb = d1.dot(d2);
+            let denom = aa * ee - bb * bb;
+            let mut s0 = if denom > 1e-12 * aa * ee {
+                ((bb * f - c * ee) / denom).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let mut t0 = (bb * s0 + f) / ee;
+            if t0 < 0.0 {
+                t0 = 0.0;
+                s0 = (-c / aa).clamp(0.0, 1.0);
+            } else if t0 > 1.0 {
+                t0 = 1.0;
+                s0 = ((bb - c) / aa).clamp(0.0, 1.0);
+            }
+            s = s0;
+            t = t0;
+        }
+    }
+    (a.0 + d1 * s, b.0 + d2 * t)
+}
+
+/// The plane between two line segments whose cylinders of radius `r` (grown by
+/// `delta`) overlap, as the half-space on `a`'s side; `None` when they do not.
+fn line_bisector(a: (DVec3, DVec3), b: (DVec3, DVec3), r: f64, delta: f64) -> Option<Shape> {
+    let (p, q) = closest_points(a, b);
+    let gap = p.distance(q);
+    if gap >= 2.0 * (r + delta.abs()) {
+        return None;
+    }
+    let (da, db) = ((a.1 - a.0).normalize(), (b.1 - b.0).normalize());
+    let tiny = 1e-9 * (1.0 + a.0.length() + b.0.length());
+    let normal = if gap > tiny {
+        let mut n = p - q;
+        if da.cross(db).length() < 1e-6 {
+            // Parallel: the plane half-way between the axes, unless they are
+            // collinear (then half-way along the line).
+            let across = n - da * n.dot(da);
+            if across.length() > tiny {
+                n = across;
+            }
+        }
+        n.normalize()
+    } else {
+        // Crossing at p: the plane bisecting the angle between the two halves that
+        // carry each segment's middle.
+        let ua = ((a.0 + a.1) * 0.5 - p).normalize_or_zero();
+        let ub = ((b.0 + b.1) * 0.5 - p).normalize_or_zero();
+        let n = ua - ub;
+        if n.length() < 1e-9 {
+            return None;
+        }
+        n.normalize()
+    };
+    let middle = (p + q) * 0.5;
+    Some(Shape::HalfSpace {
+        normal,
+        offset: normal.dot(middle) - delta,
+    })
+}
+
+/// Among points below both planes, those nearer plane `a` than plane `b`, grown by
+/// `delta`. Signed heights s_i = n_i·x − d_i
+/// are negative inside; nearer plane 1 means s1 ≥ s2, i.e. (n1 − n2)·x ≥ d1 − d2.
+/// Parallel planes facing the same way have no such plane (`None`).
+fn face_bisector(a: (DVec3, f64), b: (DVec3, f64), delta: f64) -> Option<Shape> {
+    let m = a.0 - b.0;
+    let len = m.length();
+    if len < 1e-6 {
+        return None;
+    }
+    Some(Shape::HalfSpace {
+        normal: m / len,
+        offset: (a.1 - b.1) / len - delta,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn side(shape: &Shape, p: DVec3) -> bool {
+        match shape {
+            Shape::HalfSpace { normal, offset } => normal.dot(p) >= *offset,
+            _ => panic!("not a half-space"),
+        }
+    }
+
+    #[test]
+    fn corner_bisector_is_the_mid_plane() {
+        let (a, b) = (DVec3::ZERO, DVec3::new(4.0, 0.0, 0.0));
+        let h = bisector(a, b, 0.0);
+        assert!(side(&h, DVec3::new(1.99, 5.0, 1.0)));
+        assert!(!side(&h, DVec3::new(2.01, -3.0, 0.0)));
+        // Grown by 0.5 it reaches 0.5 past the middle.
+        assert!(side(&bisector(a, b, 0.5), DVec3::new(2.45, 0.0, 0.0)));
+    }
+
+    #[test]
+    fn crossing_lines_split_at_the_angle_bisector() {
+        // Two lines leaving the origin along +x and +y.
+        let a = (DVec3::ZERO, DVec3::new(10.0, 0.0, 0.0));
+        let b = (DVec3::ZERO, DVec3::new(0.0, 10.0, 0.0));
+        let h = line_bisector(a, b, 2.0, 0.0).unwrap();
+        assert!(side(&h, DVec3::new(3.0, 2.9, 0.0)));
+        assert!(!side(&h, DVec3::new(2.9, 3.0, 0.0)));
+        let g = line_bisector(b, a, 2.0, 0.0).unwrap();
+        assert!(side(&g, DVec3::new(2.9, 3.0, 0.0)));
+    }
+
+    #[test]
+    fn parallel_lines_split_half_way_between_the_axes() {
+        // Offset along their length too: the plane must still be the mid-plane.
+        let a = (DVec3::ZERO, DVec3::new(10.0, 0.0, 0.0));
+        let b = (DVec3::new(12.0, 3.0, 0.0), DVec3::new(20.0, 3.0, 0.0));
+        assert!(line_bisector(a, b, 2.0, 0.0).is_none(), "too far apart");
+        let b = (DVec3::new(8.0, 3.0, 0.0), DVec3::new(20.0, 3.0, 0.0));
+        let h = line_bisector(a, b, 2.0, 0.0).unwrap();
+        assert!(side(&h, DVec3::new(100.0, 1.49, 7.0)));
+        assert!(!side(&h, DVec3::new(-100.0, 1.51, 7.0)));
+        // Collinear stretches split half-way along the line.
+        let c = (DVec3::new(12.0, 0.0, 0.0), DVec3::new(20.0, 0.0, 0.0));
+        let h = line_bisector(a, c, 2.0, 0.0).unwrap();
+        assert!(side(&h, DVec3::new(10.99, 1.0, 1.0)));
+        assert!(!side(&h, DVec3::new(11.01, 1.0, 1.0)));
+    }
+
+    #[test]
+    fn face_bisector_of_a_convex_edge_and_of_a_thin_wall() {
+        // Top face z = 10 (normal +z) and side face x = 10 (normal +x) of a box.
+        let top = (DVec3::Z, 10.0);
+        let side_face = (DVec3::X, 10.0);
+        let h = face_bisector(top, side_face, 0.0).unwrap();
+        // Just below the top, far from the side: the top's.
+        assert!(side(&h, DVec3::new(5.0, 0.0, 9.5)));
+        assert!(!side(&h, DVec3::new(9.5, 0.0, 5.0)));
+        // Opposite faces of a wall 0 ≤ y ≤ 4: the mid-plane.
+        let front = (-DVec3::Y, 0.0);
+        let back = (DVec3::Y, 4.0);
+        let h = face_bisector(front, back, 0.0).unwrap();
+        assert!(side(&h, DVec3::new(0.0, 1.99, 0.0)));
+        assert!(!side(&h, DVec3::new(0.0, 2.01, 0.0)));
+        assert!(face_bisector(top, (DVec3::Z, 3.0), 0.0).is_none());
+    }
+}
