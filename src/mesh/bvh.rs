@@ -1,6 +1,7 @@
 //! A bounding-volume hierarchy over a mesh's triangles: "which triangles come within
-//! distance d of this point" and closest-point queries. Symmetry verification (Sec. 3)
-//! asks these questions thousands of times per corner pair.
+//! distance d of this point", closest-point queries and first hits along a ray.
+//! Symmetry verification (Sec. 3) asks the first two thousands of times per corner
+//! pair; the kit checks (wall thickness, assembly motions) cast rays.
 //!
 //! Written here rather than taken from a crate because we need every triangle within a
 //! distance (to test normals at creases, where the closest triangle alone is
@@ -74,6 +75,70 @@ pub fn closest_point_on_triangle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> DVec
     let v = vb * denom;
     let w = vc * denom;
     a + ab * v + ac * w
+}
+
+/// Where a ray first meets a triangle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RayHit {
+    pub triangle: u32,
+    /// Distance from the ray origin, in the units of the mesh.
+    pub distance: f64,
+    pub point: DVec3,
+}
+
+/// Distance along the unit `direction` from `origin` at which the ray meets triangle
+/// (a, b, c), if it does (Möller–Trumbore). Edges count as part of the triangle so a
+/// ray through an edge shared by two triangles cannot slip between them; a ray in the
+/// triangle's plane never hits it.
+pub fn ray_triangle(origin: DVec3, direction: DVec3, a: DVec3, b: DVec3, c: DVec3) -> Option<f64> {
+    let ab = b - a;
+    let ac = c - a;
+    let p = direction.cross(ac);
+    let det = ab.dot(p);
+    // Relative threshold: parallel up to rounding, whatever the triangle's size.
+    if det.abs() <= 1e-12 * ab.length() * ac.length() {
+        return None;
+    }
+    let inv = 1.0 / det;
+    let s = origin - a;
+    let u = s.dot(p) * inv;
+    if !(0.0..=1.0).contains(&u) {
+        return None;
+    }
+    let q = s.cross(ab);
+    let v = direction.dot(q) * inv;
+    if v < 0.0 || u + v > 1.0 {
+        return None;
+    }
+    let t = ac.dot(q) * inv;
+    (t >= 0.0).then_some(t)
+}
+
+/// Entry distance of the ray into box `b` if it enters within `[0, max_distance]`.
+fn ray_box_entry(
+    b: &BoundingBox,
+    origin: DVec3,
+    direction: DVec3,
+    max_distance: f64,
+) -> Option<f64> {
+    let (mut near, mut far) = (0.0f64, max_distance);
+    for k in 0..3 {
+        let (o, d) = (origin[k], direction[k]);
+        if d == 0.0 {
+            // Parallel to this slab: inside it or never.
+            if o < b.min[k] || o > b.max[k] {
+                return None;
+            }
+            continue;
+        }
+        let (t1, t2) = ((b.min[k] - o) / d, (b.max[k] - o) / d);
+        near = near.max(t1.min(t2));
+        far = far.min(t1.max(t2));
+        if near > far {
+            return None;
+        }
+    }
+    Some(near)
 }
 
 impl Bvh {
@@ -209,6 +274,65 @@ impl Bvh {
             !(closest_point_on_triangle(p, a, b, c).distance_squared(p) <= r2 && accept(t))
         })
     }
+
+    /// The nearest hit along the ray from `origin` in `direction` (any length, not
+    /// zero) within `max_distance` (may be infinite), among the triangles for which
+    /// `accept(triangle, distance)` holds; the filter lets a caller skip the triangle
+    /// a ray starts on.
+    pub fn first_hit(
+        &self,
+        mesh: &Mesh,
+        origin: DVec3,
+        direction: DVec3,
+        max_distance: f64,
+        mut accept: impl FnMut(u32, f64) -> bool,
+    ) -> Option<RayHit> {
+        let direction = direction.normalize_or_zero();
+        if self.order.is_empty() || direction == DVec3::ZERO {
+            return None;
+        }
+        let mut best: Option<(u32, f64)> = None;
+        let mut limit = max_distance;
+        let mut stack = vec![0u32];
+        while let Some(i) = stack.pop() {
+            let node = &self.nodes[i as usize];
+            if ray_box_entry(&node.bounds, origin, direction, limit).is_none() {
+                continue;
+            }
+            if node.count > 0 {
+                for &t in &self.order[node.first as usize..(node.first + node.count) as usize] {
+                    let [a, b, c] = mesh.corners(t as usize);
+                    if let Some(d) = ray_triangle(origin, direction, a, b, c)
+                        && d <= limit
+                        && accept(t, d)
+                    {
+                        // Ties go to the lower triangle index, independent of tree order.
+                        if best.is_none_or(|(bt, bd)| d < bd || (d == bd && t < bt)) {
+                            best = Some((t, d));
+                            limit = d;
+                        }
+                    }
+                }
+            } else {
+                // Visit the child the ray enters first first: hits there prune the other.
+                let (l, r) = (node.first, node.first + 1);
+                let el = ray_box_entry(&self.nodes[l as usize].bounds, origin, direction, limit);
+                let er = ray_box_entry(&self.nodes[r as usize].bounds, origin, direction, limit);
+                match (el, er) {
+                    (Some(x), Some(y)) if x <= y => stack.extend([r, l]),
+                    (Some(_), Some(_)) => stack.extend([l, r]),
+                    (Some(_), None) => stack.push(l),
+                    (None, Some(_)) => stack.push(r),
+                    (None, None) => {}
+                }
+            }
+        }
+        best.map(|(triangle, distance)| RayHit {
+            triangle,
+            distance,
+            point: origin + direction * distance,
+        })
+    }
 }
 
 #[cfg(test)]
@@ -266,5 +390,87 @@ mod tests {
             closest_point_on_triangle(DVec3::new(2.0, 2.0, 0.0), a, b, c),
             DVec3::new(0.5, 0.5, 0.0)
         );
+    }
+
+    #[test]
+    fn first_hit_matches_brute_force() {
+        let mesh = Solid::sphere(5.0, 24)
+            .union(&Solid::cuboid(DVec3::new(4.0, 4.0, 9.0)))
+            .to_mesh();
+        let bvh = Bvh::new(&mesh);
+        let mut seed = 987654321u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        let mut hits = 0;
+        for round in 0..300 {
+            let origin = DVec3::new(next(), next(), next()) * 8.0;
+            let direction = DVec3::new(next(), next(), next());
+            // Half the rays limited to 3 mm, so the max distance is exercised too.
+            let max_distance = if round % 2 == 0 { f64::INFINITY } else { 3.0 };
+            let fast = bvh.first_hit(&mesh, origin, direction, max_distance, |_, _| true);
+            let unit = direction.normalize();
+            let slow = (0..mesh.triangles.len() as u32)
+                .filter_map(|t| {
+                    let [a, b, c] = mesh.corners(t as usize);
+                    ray_triangle(origin, unit, a, b, c).map(|d| (t, d))
+                })
+                .filter(|&(_, d)| d <= max_distance)
+                .min_by(|x, y| x.1.total_cmp(&y.1).then(x.0.cmp(&y.0)));
+            assert_eq!(fast.map(|h| (h.triangle, h.distance)), slow);
+            if let Some(hit) = fast {
+                hits += 1;
+                let [a, b, c] = mesh.corners(hit.triangle as usize);
+                assert!(closest_point_on_triangle(hit.point, a, b, c).distance(hit.point) < 1e-9);
+            }
+        }
+        // Both outcomes occur, so the comparison above tested something.
+        assert!(hits > 30 && hits < 270, "{hits} hits");
+    }
+
+    #[test]
+    fn ray_hits_cube_faces_at_known_distances() {
+        let mesh = Solid::cuboid(DVec3::splat(2.0)).to_mesh();
+        let bvh = Bvh::new(&mesh);
+        // From the centre each axis ray meets a face at distance 1.
+        for direction in [DVec3::X, -DVec3::Y, DVec3::Z] {
+            let hit = bvh
+                .first_hit(&mesh, DVec3::ONE, direction * 5.0, f64::INFINITY, |_, _| {
+                    true
+                })
+                .unwrap();
+            assert!((hit.distance - 1.0).abs() < 1e-12);
+        }
+        // From outside the first face met is the near one (distance 2, not 4).
+        let outside = DVec3::new(-1.0, 0.5, 1.5);
+        let hit = bvh
+            .first_hit(&mesh, outside, DVec3::X, f64::INFINITY, |_, _| true)
+            .unwrap();
+        assert!((hit.distance - 1.0).abs() < 1e-12);
+        // Too short a ray, a ray pointing away, and a filter skipping the near face.
+        assert!(
+            bvh.first_hit(&mesh, outside, DVec3::X, 0.5, |_, _| true)
+                .is_none()
+        );
+        assert!(
+            bvh.first_hit(&mesh, outside, -DVec3::X, f64::INFINITY, |_, _| true)
+                .is_none()
+        );
+        let far = bvh
+            .first_hit(&mesh, outside, DVec3::X, f64::INFINITY, |_, d| d > 1.5)
+            .unwrap();
+        assert!((far.distance - 3.0).abs() < 1e-12);
+        // A ray sliding along a face plane (y = 0) does not hit that face.
+        let grazing = bvh.first_hit(
+            &mesh,
+            DVec3::new(-1.0, 0.0, 1.0),
+            DVec3::X,
+            f64::INFINITY,
+            |t, _| mesh.triangle_normal(t as usize).y.abs() > 0.5,
+        );
+        assert!(grazing.is_none());
     }
 }
