@@ -5,6 +5,7 @@
 //! returning plain data; the command line in [`cli`] only parses arguments and composes
 //! stages. See `docs/` for the user guide and the design choices.
 
+pub mod check;
 pub mod cli;
 pub mod config;
 pub mod csg;
