@@ -14,11 +14,9 @@ mod sampling;
 pub mod solid;
 pub mod thickness;
 
-
-
-
+pub use distance::hausdorff;
 pub use solid::{SolidCheck, solid_check};
-
+pub use thickness::{WallThickness, wall_thickness};
 
 use thiserror::Error;
 

@@ -22,7 +22,11 @@ pub(crate) fn surface_samples(mesh: &Mesh, count: usize) -> Vec<SurfaceSample> {
         .map(|t| mesh.triangle_area(t))
         .collect();
     let total: f64 = areas.iter().sum();
-    let per_area = if total > 0.0 { count as f64 / total } else { 0.0 };
+    let per_area = if total > 0.0 {
+        count as f64 / total
+    } else {
+        0.0
+    };
     let mut samples = Vec::with_capacity(count + mesh.triangles.len());
     // Running total, so rounding never loses or gains samples over the whole surface.
     let mut cumulative = 0.0;
@@ -38,7 +42,11 @@ pub(crate) fn surface_samples(mesh: &Mesh, count: usize) -> Vec<SurfaceSample> {
             } else {
                 let u = (0.5 + k as f64 * 0.754_877_666_246_692_7).fract();
                 let v = (0.5 + k as f64 * 0.569_840_290_998_053_2).fract();
-                if u + v > 1.0 { (1.0 - u, 1.0 - v) } else { (u, v) }
+                if u + v > 1.0 {
+                    (1.0 - u, 1.0 - v)
+                } else {
+                    (u, v)
+                }
             };
             samples.push(SurfaceSample {
                 point: a + (b - a) * u + (c - a) * v,

@@ -52,7 +52,11 @@ impl SolidCheck {
             problems.push(format!("volume is not positive ({:.4} mm³)", self.volume));
         }
         if self.self_intersecting_pairs > 0 {
-            let s = if self.self_intersecting_pairs == 1 { "" } else { "s" };
+            let s = if self.self_intersecting_pairs == 1 {
+                ""
+            } else {
+                "s"
+            };
             let mut text = format!(
                 "{} self-intersecting triangle pair{s}",
                 self.self_intersecting_pairs
@@ -83,12 +87,12 @@ pub fn solid_check(mesh: &Mesh, epsilon: f64) -> SolidCheck {
         DefectKind::InsideOutBody,
     ]);
     // Non-finite coordinates make every geometric test meaningless.
-    let (self_intersecting_pairs, first_self_intersection) =
-        if has(&[DefectKind::NonFiniteVertex]) {
-            (0, None)
-        } else {
-            self_intersections(mesh, epsilon)
-        };
+    let (self_intersecting_pairs, first_self_intersection) = if has(&[DefectKind::NonFiniteVertex])
+    {
+        (0, None)
+    } else {
+        self_intersections(mesh, epsilon)
+    };
     SolidCheck {
         closed_manifold,
         consistently_oriented,
@@ -122,7 +126,8 @@ pub fn self_intersections(mesh: &Mesh, epsilon: f64) -> (usize, Option<DVec3>) {
                 return;
             }
             let Some(bu) = boxes[u] else { return };
-            if (bt.min - bu.max).max_element() > epsilon || (bu.min - bt.max).max_element() > epsilon
+            if (bt.min - bu.max).max_element() > epsilon
+                || (bu.min - bt.max).max_element() > epsilon
             {
                 return;
             }
@@ -293,8 +298,8 @@ mod tests {
         // The reported location is the midpoint of one of the removed triangle's edges.
         let location = check.defects[0].location.unwrap();
         let corners = removed.map(|v| mesh.positions[v as usize]);
-        let on_removed = (0..3)
-            .any(|k| ((corners[k] + corners[(k + 1) % 3]) * 0.5).distance(location) < 1e-9);
+        let on_removed =
+            (0..3).any(|k| ((corners[k] + corners[(k + 1) % 3]) * 0.5).distance(location) < 1e-9);
         assert!(on_removed);
     }
 
@@ -332,7 +337,11 @@ mod tests {
     #[test]
     fn a_single_crossing_pair_is_counted_once() {
         // One triangle piercing another.
-        let p = [DVec3::ZERO, DVec3::new(2.0, 0.0, 0.0), DVec3::new(0.0, 2.0, 0.0)];
+        let p = [
+            DVec3::ZERO,
+            DVec3::new(2.0, 0.0, 0.0),
+            DVec3::new(0.0, 2.0, 0.0),
+        ];
         let q = [
             DVec3::new(0.5, 0.5, -1.0),
             DVec3::new(0.5, 0.5, 1.0),

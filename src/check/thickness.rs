@@ -1,0 +1,138 @@
+//! Wall thickness: walls thinner than two nozzle widths print badly or not at all
+//! (DESIGN.md, "Checks"). Local thickness at a surface point is the distance along
+//! the inward normal to the next surface of the same piece (the ray method).
+
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+
+use super::sampling::surface_samples;
+use super::{CheckError, positive};
+use crate::mesh::Mesh;
+use crate::mesh::bvh::Bvh;
+
+/// The result of [`wall_thickness`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WallThickness {
+    /// The smallest thickness measured, mm; `None` when no inward ray met the surface
+    /// (no triangles, or an open surface).
+    pub min_found: Option<f64>,
+    /// Surface area whose local thickness is below the minimum, mm².
+    pub thin_area: f64,
+    /// `thin_area` over the whole surface area (0 for an empty surface).
+    pub thin_fraction: f64,
+    /// The first thin sample point, in triangle order.
+    pub first_thin_at: Option<DVec3>,
+    /// How many surface points were measured.
+    pub samples: usize,
+}
+
+/// Measure local wall thickness at about `samples` surface points (at least one per
+/// triangle), stratified by area and the same on every run; thin means below
+/// `min_thickness` (the caller passes two nozzle widths).
+pub fn wall_thickness(
+    mesh: &Mesh,
+    min_thickness: f64,
+    samples: usize,
+) -> Result<WallThickness, CheckError> {
+    positive("min_thickness", min_thickness)?;
+    let bvh = Bvh::new(mesh);
+    let diagonal = mesh.bounding_box().map_or(0.0, |b| b.diagonal());
+    // Hits closer than this are the ray's own start (rounding at shared edges).
+    let self_hit = 1e-9 * diagonal.max(1.0);
+    let points = surface_samples(mesh, samples);
+    let total_area: f64 = points.iter().map(|s| s.area).sum();
+    let mut report = WallThickness {
+        min_found: None,
+        thin_area: 0.0,
+        thin_fraction: 0.0,
+        first_thin_at: None,
+        samples: points.len(),
+    };
+    for sample in &points {
+        let inward = -mesh.triangle_normal(sample.triangle as usize);
+        if inward == DVec3::ZERO {
+            continue;
+        }
+        let hit = bvh.first_hit(mesh, sample.point, inward, f64::INFINITY, |t, d| {
+            t != sample.triangle && d > self_hit
+        });
+        let Some(hit) = hit else { continue };
+        let thickness = hit.distance;
+        report.min_found = Some(report.min_found.map_or(thickness, |m| m.min(thickness)));
+        if thickness < min_thickness {
+            report.thin_area += sample.area;
+            report.first_thin_at.get_or_insert(sample.point);
+        }
+    }
+    if total_area > 0.0 {
+        report.thin_fraction = report.thin_area / total_area;
+    }
+    Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::csg::Solid;
+
+    #[test]
+    fn a_plate_is_thin_exactly_on_its_big_faces() {
+        let plate = Solid::cuboid(DVec3::new(10.0, 10.0, 1.0)).to_mesh();
+        let report = wall_thickness(&plate, 1.5, 2000).unwrap();
+        assert!((report.min_found.unwrap() - 1.0).abs() < 1e-9);
+        // Big faces 2 × 100 mm² are 1 mm thick; the rims (4 × 10 mm²) are 10 mm.
+        assert!(
+            (report.thin_area - 200.0).abs() < 1e-6,
+            "{}",
+            report.thin_area
+        );
+        assert!((report.thin_fraction - 200.0 / 240.0).abs() < 1e-9);
+        let at = report.first_thin_at.unwrap();
+        assert!(at.z.abs() < 1e-9 || (at.z - 1.0).abs() < 1e-9);
+        // Just below the plate's thickness nothing is thin.
+        let report = wall_thickness(&plate, 0.99, 2000).unwrap();
+        assert_eq!((report.thin_area, report.first_thin_at), (0.0, None));
+    }
+
+    #[test]
+    fn a_cube_has_no_thin_area() {
+        let cube = Solid::cuboid(DVec3::splat(10.0)).to_mesh();
+        let report = wall_thickness(&cube, 2.0, 500).unwrap();
+        assert!((report.min_found.unwrap() - 10.0).abs() < 1e-9);
+        assert_eq!(report.thin_area, 0.0);
+        assert_eq!(report.first_thin_at, None);
+    }
+
+    #[test]
+    fn a_thin_wall_on_a_base_is_found_and_located() {
+        // Base 10 × 10 × 2 with a 0.8 mm wall at x ∈ [0, 0.8] rising to z = 10: the
+        // wall's two 8 × 10 mm² faces are 0.8 thick; the base (2 mm) is not thin.
+        let piece = Solid::cuboid(DVec3::new(10.0, 10.0, 2.0))
+            .union(&Solid::cuboid(DVec3::new(0.8, 10.0, 10.0)))
+            .to_mesh();
+        let report = wall_thickness(&piece, 1.6, 20_000).unwrap();
+        assert!((report.min_found.unwrap() - 0.8).abs() < 1e-6);
+        assert!(
+            (report.thin_area - 160.0).abs() < 4.0,
+            "{}",
+            report.thin_area
+        );
+        let at = report.first_thin_at.unwrap();
+        assert!(at.x < 0.8 + 1e-6 && at.z > 2.0 - 1e-6, "{at}");
+        // Deterministic: the same report twice.
+        assert_eq!(report, wall_thickness(&piece, 1.6, 20_000).unwrap());
+    }
+
+    #[test]
+    fn bad_parameters_and_open_surfaces() {
+        let cube = Solid::cuboid(DVec3::ONE).to_mesh();
+        assert!(matches!(
+            wall_thickness(&cube, 0.0, 10),
+            Err(CheckError::NotPositive { .. })
+        ));
+        let single = Mesh::new(vec![DVec3::ZERO, DVec3::X, DVec3::Y], vec![[0, 1, 2]]);
+        let report = wall_thickness(&single, 1.0, 10).unwrap();
+        assert_eq!(report.min_found, None);
+        assert_eq!(report.thin_area, 0.0);
+    }
+}
