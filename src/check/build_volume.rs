@@ -1,1 +1,301 @@
+//! Does a piece fit the printer's build volume in some orientation (DESIGN.md,
+//! "Checks", printability)? Tries the piece as it is, the 24 rotations that map axes
+//! to axes, and then the same 24 applied to its principal-axis frame, which catches
+//! long pieces lying diagonally.
 
+use glam::{DMat3, DVec3};
+use serde::{Deserialize, Serialize};
+
+use super::{CheckError, positive};
+use crate::mesh::Mesh;
+
+/// A rotation about the origin to apply to the piece before placing it in the build
+/// volume.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Orientation {
+    pub rotation: DMat3,
+    /// Whether the rotation starts from the piece's principal axes (not axis-aligned).
+    pub from_principal_axes: bool,
+}
+
+/// The result of [`fits_build_volume`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BuildFit {
+    pub fits: bool,
+    /// The first orientation that fits, in the order tried.
+    pub orientation: Option<Orientation>,
+    /// Axis-aligned size of the piece in that orientation, or as it is when none fits.
+    pub extents: DVec3,
+}
+
+/// The 24 rotations mapping coordinate axes to coordinate axes, the identity first.
+pub fn axis_rotations() -> Vec<DMat3> {
+    let permutations = [
+        [0, 1, 2],
+        [0, 2, 1],
+        [1, 0, 2],
+        [1, 2, 0],
+        [2, 0, 1],
+        [2, 1, 0],
+    ];
+    let mut rotations = Vec::with_capacity(24);
+    for perm in permutations {
+        for signs in 0..8 {
+            let column = |k: usize| {
+                let sign = if signs & (1 << k) == 0 { 1.0 } else { -1.0 };
+                DVec3::AXES[perm[k]] * sign
+            };
+            let m = DMat3::from_cols(column(0), column(1), column(2));
+            // Sign flips with determinant −1 are mirrors, which would not print the piece.
+            if m.determinant() > 0.0 {
+                rotations.push(m);
+            }
+        }
+    }
+    rotations
+}
+
+/// First orientation in which `mesh`'s axis-aligned extents fit within `build_size`.
+pub fn fits_build_volume(mesh: &Mesh, build_size: DVec3) -> Result<BuildFit, CheckError> {
+    for (name, value) in [
+        ("build width", build_size.x),
+        ("build depth", build_size.y),
+        ("build height", build_size.z),
+    ] {
+        positive(name, value)?;
+    }
+    if mesh.is_empty() {
+        return Err(CheckError::EmptyMesh);
+    }
+    let used: Vec<DVec3> = mesh
+        .triangles
+        .iter()
+        .flatten()
+        .map(|&v| mesh.positions[v as usize])
+        .collect();
+    let extents_under = |rotation: DMat3| {
+        let (lo, hi) = used.iter().fold(
+            (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+            |(lo, hi), &p| {
+                let q = rotation * p;
+                (lo.min(q), hi.max(q))
+            },
+        );
+        hi - lo
+    };
+    let frames = [(DMat3::IDENTITY, false), (principal_frame(mesh), true)];
+    for (frame, from_principal_axes) in frames {
+        for turn in axis_rotations() {
+            let rotation = turn * frame;
+            let extents = extents_under(rotation);
+            if extents.cmple(build_size).all() {
+                return Ok(BuildFit {
+                    fits: true,
+                    orientation: Some(Orientation {
+                        rotation,
+                        from_principal_axes,
+                    }),
+                    extents,
+                });
+            }
+        }
+    }
+    Ok(BuildFit {
+        fits: false,
+        orientation: None,
+        extents: extents_under(DMat3::IDENTITY),
+    })
+}
+
+/// Rotation taking the principal axes of the surface (area-weighted second moments
+/// about the area centroid) to x, y, z, largest spread first.
+fn principal_frame(mesh: &Mesh) -> DMat3 {
+    let mut area = 0.0;
+    let mut first = DVec3::ZERO;
+    let mut second = DMat3::ZERO;
+    let outer = |u: DVec3, v: DVec3| DMat3::from_cols(u * v.x, u * v.y, u * v.z);
+    for t in 0..mesh.triangles.len() {
+        let [a, b, c] = mesh.corners(t);
+        let w = mesh.triangle_area(t);
+        let sum = a + b + c;
+        area += w;
+        first += sum * (w / 3.0);
+        // ∫ x xᵀ dA over a triangle = A/12 · (Σ vᵢvᵢᵀ + (Σ vᵢ)(Σ vᵢ)ᵀ).
+        second += (outer(a, a) + outer(b, b) + outer(c, c) + outer(sum, sum)) * (w / 12.0);
+    }
+    if area <= 0.0 {
+        return DMat3::IDENTITY;
+    }
+    let mean = first / area;
+    let covariance = second * (1.0 / area) - outer(mean, mean);
+    let (values, vectors) = symmetric_eigen(covariance);
+    let mut order = [0, 1, 2];
+    order.sort_by(|&i, &j| values[j].total_cmp(&values[i]));
+    let x = vectors.col(order[0]);
+    let y = vectors.col(order[1]);
+    // Rows are the axes; z = x × y keeps it a rotation.
+    DMat3::from_cols(x, y, x.cross(y)).transpose()
+}
+
+/// Eigenvalues and eigenvectors (columns) of a symmetric 3×3 matrix by cyclic Jacobi
+/// rotations; converges in a handful of sweeps for 3×3.
+fn symmetric_eigen(m: DMat3) -> ([f64; 3], DMat3) {
+    let mut a = [[0.0; 3]; 3];
+    for (i, row) in a.iter_mut().enumerate() {
+        for (j, value) in row.iter_mut().enumerate() {
+            *value = m.col(j)[i];
+        }
+    }
+    let mut v = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    for _ in 0..50 {
+        let off = a[0][1].abs() + a[0][2].abs() + a[1][2].abs();
+        let scale = a[0][0].abs() + a[1][1].abs() + a[2][2].abs();
+        if off <= 1e-15 * scale.max(f64::MIN_POSITIVE) {
+            break;
+        }
+        for (p, q) in [(0, 1), (0, 2), (1, 2)] {
+            if a[p][q] == 0.0 {
+                continue;
+            }
+            let theta = (a[q][q] - a[p][p]) / (2.0 * a[p][q]);
+            let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
+            let t = if theta == 0.0 { 1.0 } else { t };
+            let c = 1.0 / (t * t + 1.0).sqrt();
+            let s = t * c;
+            // a ← Jᵀ a J with the rotation J in the (p, q) plane.
+            for k in 0..3 {
+                let (akp, akq) = (a[k][p], a[k][q]);
+                a[k][p] = c * akp - s * akq;
+                a[k][q] = s * akp + c * akq;
+            }
+            for k in 0..3 {
+                let (apk, aqk) = (a[p][k], a[q][k]);
+                a[p][k] = c * apk - s * aqk;
+                a[q][k] = s * apk + c * aqk;
+            }
+            for row in &mut v {
+                let (vp, vq) = (row[p], row[q]);
+                row[p] = c * vp - s * vq;
+                row[q] = s * vp + c * vq;
+            }
+        }
+    }
+    let vectors = DMat3::from_cols(
+        DVec3::new(v[0][0], v[1][0], v[2][0]),
+        DVec3::new(v[0][1], v[1][1], v[2][1]),
+        DVec3::new(v[0][2], v[1][2], v[2][2]),
+    );
+    ([a[0][0], a[1][1], a[2][2]], vectors)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::csg::Solid;
+
+    fn extents(mesh: &Mesh) -> DVec3 {
+        mesh.bounding_box().unwrap().size()
+    }
+
+    #[test]
+    fn there_are_24_distinct_proper_rotations() {
+        let rotations = axis_rotations();
+        assert_eq!(rotations.len(), 24);
+        assert_eq!(rotations[0], DMat3::IDENTITY);
+        for (i, r) in rotations.iter().enumerate() {
+            assert!((r.determinant() - 1.0).abs() < 1e-12);
+            assert!(rotations[..i].iter().all(|s| s != r));
+        }
+    }
+
+    #[test]
+    fn a_piece_that_fits_as_it_is_keeps_its_orientation() {
+        let mesh = Solid::cuboid(DVec3::new(10.0, 20.0, 30.0)).to_mesh();
+        let fit = fits_build_volume(&mesh, DVec3::splat(30.0)).unwrap();
+        assert!(fit.fits);
+        assert_eq!(fit.orientation.unwrap().rotation, DMat3::IDENTITY);
+        assert!(
+            (fit.extents - DVec3::new(10.0, 20.0, 30.0))
+                .abs()
+                .max_element()
+                < 1e-9
+        );
+    }
+
+    #[test]
+    fn a_tall_piece_is_laid_down_to_fit() {
+        let mesh = Solid::cuboid(DVec3::new(10.0, 20.0, 30.0)).to_mesh();
+        let build = DVec3::new(35.0, 25.0, 15.0);
+        let fit = fits_build_volume(&mesh, build).unwrap();
+        assert!(fit.fits);
+        let orientation = fit.orientation.unwrap();
+        assert!(!orientation.from_principal_axes);
+        // The only fit: 30 along x, 20 along y, 10 up.
+        assert!(
+            (fit.extents - DVec3::new(30.0, 20.0, 10.0))
+                .abs()
+                .max_element()
+                < 1e-9
+        );
+        // The reported extents are those of the rotated piece.
+        let turned = mesh.transformed(orientation.rotation, DVec3::ZERO);
+        assert!((extents(&turned) - fit.extents).abs().max_element() < 1e-9);
+    }
+
+    #[test]
+    fn a_diagonal_bar_fits_along_its_principal_axis() {
+        // 100 × 10 × 10 turned 45° about z: its box is about 77.8 × 77.8 × 10, which no
+        // axis rotation gets into 105 × 20 × 20, while lying straight it fits.
+        let bar = Solid::cuboid(DVec3::new(100.0, 10.0, 10.0))
+            .rotate_degrees(DVec3::new(0.0, 0.0, 45.0))
+            .to_mesh();
+        let build = DVec3::new(105.0, 20.0, 20.0);
+        let fit = fits_build_volume(&bar, build).unwrap();
+        assert!(fit.fits);
+        let orientation = fit.orientation.unwrap();
+        assert!(orientation.from_principal_axes);
+        assert!(
+            (fit.extents - DVec3::new(100.0, 10.0, 10.0))
+                .abs()
+                .max_element()
+                < 1e-4
+        );
+        assert!((orientation.rotation.determinant() - 1.0).abs() < 1e-9);
+        let turned = bar.transformed(orientation.rotation, DVec3::ZERO);
+        assert!(extents(&turned).cmple(build).all());
+    }
+
+    #[test]
+    fn a_piece_too_big_every_way_does_not_fit() {
+        let mesh = Solid::cuboid(DVec3::new(10.0, 20.0, 30.0)).to_mesh();
+        let fit = fits_build_volume(&mesh, DVec3::new(25.0, 25.0, 25.0)).unwrap();
+        assert!(!fit.fits && fit.orientation.is_none());
+        assert!(
+            (fit.extents - DVec3::new(10.0, 20.0, 30.0))
+                .abs()
+                .max_element()
+                < 1e-9
+        );
+        assert!(fits_build_volume(&mesh, DVec3::new(0.0, 1.0, 1.0)).is_err());
+        assert_eq!(
+            fits_build_volume(&Mesh::default(), DVec3::ONE),
+            Err(CheckError::EmptyMesh)
+        );
+    }
+
+    #[test]
+    fn jacobi_diagonalizes() {
+        let m = DMat3::from_cols(
+            DVec3::new(4.0, 1.0, 2.0),
+            DVec3::new(1.0, 3.0, 0.5),
+            DVec3::new(2.0, 0.5, 5.0),
+        );
+        let (values, vectors) = symmetric_eigen(m);
+        for k in 0..3 {
+            let v = vectors.col(k);
+            assert!((m * v - v * values[k]).length() < 1e-12);
+            assert!((v.length() - 1.0).abs() < 1e-12);
+        }
+        assert!((values.iter().sum::<f64>() - 12.0).abs() < 1e-12);
+    }
+}
