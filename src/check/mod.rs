@@ -14,6 +14,7 @@ mod sampling;
 pub mod solid;
 pub mod thickness;
 
+pub use assembly::{AssemblyOrder, AssemblyStep, assembly_order};
 pub use build_volume::{BuildFit, Orientation, fits_build_volume};
 pub use distance::hausdorff;
 pub use solid::{SolidCheck, solid_check};

@@ -15,7 +15,7 @@ pub(crate) struct SurfaceSample {
 
 /// About `count` samples spread over the surface in proportion to area, plus at least
 /// one per triangle (its centroid) so that small triangles, often on thin features,
-/// are never skipped. Within a triangle the points follow the R2 low-discrepancy
+/// are never skipped. Every point lies strictly inside its triangle. Within a triangle the points follow the R2 low-discrepancy
 /// sequence (Roberts 2018), folded into the triangle.
 pub(crate) fn surface_samples(mesh: &Mesh, count: usize) -> Vec<SurfaceSample> {
     let areas: Vec<f64> = (0..mesh.triangles.len())
@@ -40,8 +40,11 @@ pub(crate) fn surface_samples(mesh: &Mesh, count: usize) -> Vec<SurfaceSample> {
             let (u, v) = if n == 1 {
                 (1.0 / 3.0, 1.0 / 3.0)
             } else {
-                let u = (0.5 + k as f64 * 0.754_877_666_246_692_7).fract();
-                let v = (0.5 + k as f64 * 0.569_840_290_998_053_2).fract();
+                // From k = 1: irrational multiples are never 0 and never sum to 1,
+                // so no point falls on an edge (where rays would start on a neighbour).
+                let j = (k + 1) as f64;
+                let u = (j * 0.754_877_666_246_692_7).fract();
+                let v = (j * 0.569_840_290_998_053_2).fract();
                 if u + v > 1.0 {
                     (1.0 - u, 1.0 - v)
                 } else {
@@ -74,6 +77,11 @@ mod tests {
             let [a, b, c] = mesh.corners(s.triangle as usize);
             let q = crate::mesh::bvh::closest_point_on_triangle(s.point, a, b, c);
             assert!(q.distance(s.point) < 1e-12);
+            // Strictly inside: off every edge line.
+            let n = mesh.triangle_normal(s.triangle as usize);
+            for (u, v) in [(a, b), (b, c), (c, a)] {
+                assert!((v - u).cross(s.point - u).dot(n) > 1e-9);
+            }
         }
         // The same input gives the same samples.
         let again = surface_samples(&mesh, 500);
