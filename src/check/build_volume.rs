@@ -163,16 +163,14 @@ fn symmetric_eigen(m: DMat3) -> ([f64; 3], DMat3) {
             let c = 1.0 / (t * t + 1.0).sqrt();
             let s = t * c;
             // a ← Jᵀ a J with the rotation J in the (p, q) plane.
-            for k in 0..3 {
-                let (akp, akq) = (a[k][p], a[k][q]);
-                a[k][p] = c * akp - s * akq;
-                a[k][q] = s * akp + c * akq;
+            for row in &mut a {
+                let (akp, akq) = (row[p], row[q]);
+                row[p] = c * akp - s * akq;
+                row[q] = s * akp + c * akq;
             }
-            for k in 0..3 {
-                let (apk, aqk) = (a[p][k], a[q][k]);
-                a[p][k] = c * apk - s * aqk;
-                a[q][k] = s * apk + c * aqk;
-            }
+            let (row_p, row_q) = (a[p], a[q]);
+            a[p] = std::array::from_fn(|k| c * row_p[k] - s * row_q[k]);
+            a[q] = std::array::from_fn(|k| s * row_p[k] + c * row_q[k]);
             for row in &mut v {
                 let (vp, vq) = (row[p], row[q]);
                 row[p] = c * vp - s * vq;
@@ -291,9 +289,9 @@ mod tests {
             DVec3::new(2.0, 0.5, 5.0),
         );
         let (values, vectors) = symmetric_eigen(m);
-        for k in 0..3 {
+        for (k, &value) in values.iter().enumerate() {
             let v = vectors.col(k);
-            assert!((m * v - v * values[k]).length() < 1e-12);
+            assert!((m * v - v * value).length() < 1e-12);
             assert!((v.length() - 1.0).abs() < 1e-12);
         }
         assert!((values.iter().sum::<f64>() - 12.0).abs() < 1e-12);
