@@ -431,6 +431,24 @@ mod tests {
     }
 
     #[test]
+    fn a_needle_too_thin_for_the_plate_samples_is_caught_from_its_side() {
+        // A coarse plate slid in along +x past a 0.1 mm needle standing in its path.
+        let plate = block([0.0, 0.0, 0.0], [10.0, 10.0, 1.0]).to_mesh();
+        let needle = block([-2.0, 5.0, 0.3], [-1.9, 5.1, 0.7]).to_mesh();
+        let pieces = vec![plate, needle];
+        let probes: Vec<Probe> = pieces.iter().map(|m| Probe::new(m, 0.025)).collect();
+        // The plate's own rays (leaving along −x) all miss the needle...
+        assert!(!probes[0].rays_hit(DVec3::NEG_X, &probes[1], &pieces[1]));
+        // ...but the needle's rays along +x meet the plate, so the needle blocks it.
+        let blocking = Blocking::compute(&pieces, &[DVec3::X], 0.05);
+        assert_eq!(blocking.blockers[0], vec![vec![1]]);
+        assert_eq!(blocking.blockers[1], vec![Vec::<usize>::new()]);
+        // The plate goes first, then the needle, which comes from −x and stops short.
+        let order = assembly_order(&pieces, &[DVec3::X], 0.05).unwrap();
+        assert_eq!(steps(&order), vec![(0, DVec3::X), (1, DVec3::X)]);
+    }
+
+    #[test]
     fn bad_arguments_are_errors() {
         let pieces = cup_and_box();
         assert_eq!(

@@ -10,9 +10,9 @@ use crate::mesh::bvh::{Bvh, closest_point_on_triangle};
 
 /// Symmetric Hausdorff distance estimate between the surfaces of `a` and `b`: every
 /// vertex plus about `samples` area-proportional points of each surface, each measured
-/// to the other surface exactly, and the largest of both directions. Exact for
-/// surfaces whose farthest points are vertices (e.g. flat pieces); otherwise a lower
-/// bound that tightens with `samples`.
+/// to the other surface exactly, and the largest of both directions. A lower bound of
+/// the true distance that tightens with `samples`; exact when the farthest point is a
+/// vertex.
 pub fn hausdorff(a: &Mesh, b: &Mesh, samples: usize) -> Result<f64, CheckError> {
     if a.is_empty() || b.is_empty() {
         return Err(CheckError::EmptyMesh);
