@@ -5,8 +5,10 @@
 //! Blocking is decided once per (piece, direction, other piece) by casting rays: the
 //! insertion of piece i along d, run backwards, is i leaving along −d; it collides
 //! with a placed piece j when a ray from i along −d meets j, or a ray from j along d
-//! meets i (rays from both sides catch thin features of either piece). The order is
-//! then built on these relations alone, so ~500 pieces cost one pass of ray casts.
+//! meets i (rays from both sides catch thin features of either piece). Rays start at
+//! every vertex and inside every triangle, so only an edge-against-edge collision
+//! between features smaller than a triangle can slip between them. The order is then
+//! built on these relations alone, so ~500 pieces cost one pass of ray casts.
 
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
