@@ -165,7 +165,9 @@ pub fn find_motion(
             continue;
         }
         let moved = a.transformed(motion.rotation, motion.translation);
-        let d = hausdorff(&moved, b, HAUSDORFF_SAMPLES);
+        let Ok(d) = hausdorff(&moved, b, HAUSDORFF_SAMPLES) else {
+            return None;
+        };
         if d <= tolerance {
             return Some((motion, d));
         }
