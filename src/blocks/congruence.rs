@@ -148,7 +148,8 @@ pub fn candidate_motions(a: &Signature, b: &Signature) -> Vec<RigidMotion> {
 }
 
 /// A motion taking `a` onto `b` within `tolerance` (Hausdorff), if one of the
-/// candidates does. Tries `hint` first.
+/// candidates does; tries `hint` first. Otherwise the smallest distance measured (if
+/// any candidate got as far as a distance test), for the report.
 pub fn find_motion(
     a: &Mesh,
     sa: &Signature,
@@ -156,23 +157,38 @@ pub fn find_motion(
     sb: &Signature,
     hint: Option<RigidMotion>,
     tolerance: f64,
-) -> Option<(RigidMotion, f64)> {
+) -> Result<(RigidMotion, f64), Option<f64>> {
     let mut candidates: Vec<RigidMotion> = hint.into_iter().collect();
     candidates.extend(candidate_motions(sa, sb));
-    for motion in candidates {
-        // Cheap rejection: the moved centroid must land on the other's.
-        if motion.apply(sa.centroid).distance(sb.centroid) > tolerance * 4.0 + 1e-9 {
+    let Some(bb) = b.bounding_box() else {
+        return Err(None);
+    };
+    let mut best: Option<f64> = None;
+    for (k, motion) in candidates.into_iter().enumerate() {
+        let is_hint = hint.is_some() && k == 0;
+        // Cheap rejections (never for the hint, whose distance the report wants):
+        // the moved centroid and box must land on the other's.
+        if !is_hint && motion.apply(sa.centroid).distance(sb.centroid) > tolerance * 4.0 + 1e-9 {
             continue;
         }
         let moved = a.transformed(motion.rotation, motion.translation);
+        let Some(mb) = moved.bounding_box() else {
+            continue;
+        };
+        if !is_hint
+            && (mb.min.distance(bb.min) > 2.0 * tolerance || mb.max.distance(bb.max) > 2.0 * tolerance)
+        {
+            continue;
+        }
         let Ok(d) = hausdorff(&moved, b, HAUSDORFF_SAMPLES) else {
-            return None;
+            continue;
         };
         if d <= tolerance {
-            return Some((motion, d));
+            return Ok((motion, d));
         }
+        best = Some(best.map_or(d, |x: f64| x.min(d)));
     }
-    None
+    Err(best)
 }
 
 #[cfg(test)]
@@ -228,6 +244,6 @@ mod tests {
         // Its mirror image is not congruent.
         let mirror = l.transformed(DMat3::from_diagonal(DVec3::new(-1.0, 1.0, 1.0)), DVec3::ZERO);
         let sm = Signature::of(&mirror);
-        assert!(find_motion(&l, &sa, &mirror, &sm, None, 1e-3).is_none());
+        assert!(find_motion(&l, &sa, &mirror, &sm, None, 1e-3).is_err());
     }
 }

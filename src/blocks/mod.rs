@@ -73,7 +73,7 @@ pub enum BlockError {
     Abstract,
     #[error("plate thickness {0} mm: must be positive and finite")]
     Thickness(f64),
-    #[error("clearance {0} mm: must be at least 0 and below the neighbourhood radius {1} mm")]
+    #[error("clearance {0} mm: must be at least 0 and below the balls' radius r/2 = {1} mm")]
     Clearance(f64, f64),
 }
 
@@ -110,9 +110,13 @@ pub struct BlockType {
     pub kind: BlockKind,
     /// The simplified grammar's type this comes from (rigid types).
     pub grammar_type: Option<u32>,
-    /// The solid in the type's own frame (its representative, centred on its box).
+    /// The printed solid in the type's own frame (its representative's box centred
+    /// on the origin): every instance's clearance cut, intersected.
     #[serde(skip)]
     pub solid: Mesh,
+    /// The representative's exact cut (no clearance) in the same frame.
+    #[serde(skip)]
+    pub exact: Mesh,
     pub volume: f64,
     pub area: f64,
     /// Size of the solid's axis-aligned box in its frame, mm.
@@ -160,8 +164,14 @@ pub struct Instance {
     #[serde(skip)]
     pub exact: Mesh,
     pub volume: f64,
-    /// `None` when the motion could not be found (a failed check).
-    pub congruence: Option<Congruence>,
+    /// Exact cut against its type's exact solid at its pose.
+    pub congruence: Congruence,
+    /// Hausdorff distance between the printed solid at its pose and this instance's
+    /// own clearance cut, mm: up to the clearance where a neighbour of another
+    /// instance needed a gap that this one does not.
+    pub fit_distance: f64,
+    /// Connected bodies of its own clearance cut (1 unless it falls apart).
+    pub bodies: usize,
 }
 
 /// Volumes for the partition identity.
@@ -263,12 +273,13 @@ pub fn build_kit(
     let started = Instant::now();
     let model_info = input.graph.model.as_ref().ok_or(BlockError::Abstract)?;
     let radius = model_info.radius;
+    let reach = primitive_radius(radius);
     let thickness = config.thickness.unwrap_or(radius);
     if !(thickness.is_finite() && thickness > 0.0) {
         return Err(BlockError::Thickness(thickness));
     }
-    if !(config.clearance >= 0.0 && config.clearance < radius) {
-        return Err(BlockError::Clearance(config.clearance, radius));
+    if !(config.clearance >= 0.0 && config.clearance < reach) {
+        return Err(BlockError::Clearance(config.clearance, reach));
     }
     let model = Solid::from_mesh(input.mesh)?;
     let bbox = input.mesh.bounding_box().ok_or(BlockError::Abstract)?;
@@ -299,7 +310,7 @@ pub fn build_kit(
                 input.graph,
                 input.features,
                 input.mesh,
-                radius,
+                reach,
                 thickness,
                 0.0,
             )?;
@@ -317,8 +328,11 @@ pub fn build_kit(
         .filter(|c| !c.solid.triangles.is_empty() && c.solid.signed_volume() > 0.0)
         .collect();
     progress("types", 0, cuts.len());
+    // Congruent pieces agree within ε plus what tessellating their curved
+    // primitives can move a surface: the sagitta of a regular n-gon of radius r.
+    let sagitta = reach * (1.0 - (std::f64::consts::PI / res.segments as f64).cos());
     let tolerances = Tolerances {
-        epsilon: model_info.epsilon.max(1e-3),
+        epsilon: model_info.epsilon.max(1e-3) + sagitta,
         replacement: crate::grammar::replace::ApproxTolerances::for_diagonal(model_info.diagonal)
             .offset,
     };
@@ -351,6 +365,17 @@ pub fn build_kit(
         slippable_variants: 1u64 << counted.min(63),
         seconds: started.elapsed().as_secs_f64(),
     })
+}
+
+/// The radius of the balls and cylinders: half the neighbourhood radius r.
+///
+/// DESIGN.md says balls of radius r. But two corners 1–2 r apart then have balls
+/// that overlap, and splitting the overlap needs to know the other corner, which lies
+/// outside either corner's r-neighbourhood: instances that r-symmetry makes
+/// congruent got different pieces (on the fence, by up to 1.5 mm). With r/2 every
+/// rule involves only elements within r of the tile, which r-symmetry makes equal.
+pub fn primitive_radius(r: f64) -> f64 {
+    r * 0.5
 }
 
 struct Tolerances {
@@ -402,6 +427,28 @@ fn neighbours(elements: &Elements, count: usize) -> Vec<Vec<usize>> {
         list.sort_unstable();
     }
     near
+}
+
+/// The side of `a` of a plane between boxes `a` and `b`: across the axis with the
+/// widest gap between them, half-way. `None` when the boxes overlap on every axis.
+fn separating_side(
+    a: &crate::mesh::BoundingBox,
+    b: &crate::mesh::BoundingBox,
+) -> Option<(DVec3, f64)> {
+    let mut best: Option<(f64, DVec3, f64)> = None;
+    for axis in [DVec3::X, DVec3::Y, DVec3::Z] {
+        let (a_lo, a_hi) = (axis.dot(a.min), axis.dot(a.max));
+        let (b_lo, b_hi) = (axis.dot(b.min), axis.dot(b.max));
+        let (gap, normal, middle) = if b_lo - a_hi >= a_lo - b_hi {
+            (b_lo - a_hi, -axis, (a_hi + b_lo) * 0.5)
+        } else {
+            (a_lo - b_hi, axis, (b_hi + a_lo) * 0.5)
+        };
+        if gap > 0.0 && best.is_none_or(|(g, _, _)| gap > g) {
+            best = Some((gap, normal, normal.dot(axis) * middle));
+        }
+    }
+    best.map(|(_, normal, offset)| (normal, offset))
 }
 
 /// Half-spaces keeping the box `lo`..`hi` grown by `grow`.
@@ -475,7 +522,7 @@ fn tile_pieces(
     progress: Progress,
 ) -> Result<Vec<Cut>, BlockError> {
     let graph = input.graph;
-    let radius = graph.model.as_ref().ok_or(BlockError::Abstract)?.radius;
+    let radius = primitive_radius(graph.model.as_ref().ok_or(BlockError::Abstract)?.radius);
     let clearance = config.clearance;
     let res = config.resolution;
     let elements = Elements::new(
@@ -496,59 +543,43 @@ fn tile_pieces(
         }
     }
 
-    // Regions whose parts belong to different pieces: each part keeps only its own
-    // component of the region, selected by the component's box.
+    // Regions whose parts belong to different pieces: the parts are separate on the
+    // surface, but the prism under them is one solid (it reaches deeper than the
+    // balls and cylinders that separate them). Each part keeps its side of a plane
+    // between its surface box and each other part's: across the widest gap between
+    // the boxes, half-way.
     let mut parts_of_region: Vec<Vec<usize>> = vec![Vec::new(); input.features.regions.len()];
     for (node, e) in elements.elements.iter().enumerate() {
         if let Element::Part { region } = e {
             parts_of_region[*region as usize].push(node);
         }
     }
-    let mut part_box: Vec<Option<(DVec3, DVec3)>> = vec![None; n];
+    let mut part_sides: Vec<Vec<(DVec3, f64)>> = vec![Vec::new(); n];
     for parts in parts_of_region.iter().filter(|p| p.len() > 1) {
-        let first = piece_of[parts[0]];
-        if parts.iter().all(|&p| piece_of[p] == first) {
-            continue;
-        }
-        let whole = elements
-            .region(parts[0], &near[parts[0]], 0.0)
-            .evaluate(model, world, res)
-            .intersection(model)
-            .to_mesh();
-        for component in split_bodies(&whole) {
-            let Some(b) = component.bounding_box() else {
-                continue;
-            };
-            // The part whose surface box lies nearest, measured in the plane.
-            let normal = match &elements.elements[parts[0]] {
-                Element::Part { region } => input.features.regions[*region as usize].normal,
-                _ => unreachable!("parts only"),
-            };
-            let flat = |p: DVec3| p - normal * normal.dot(p);
-            let owner = *parts
-                .iter()
-                .min_by(|&&a, &&b2| {
-                    let da = flat(graph.nodes[a].bounds.center() - b.center()).length();
-                    let db = flat(graph.nodes[b2].bounds.center() - b.center()).length();
-                    da.total_cmp(&db)
-                })
-                .expect("parts");
-            part_box[owner] = Some(match part_box[owner] {
-                None => (b.min, b.max),
-                Some((lo, hi)) => (lo.min(b.min), hi.max(b.max)),
-            });
+        for &a in parts {
+            for &b in parts {
+                if a == b || piece_of[a] == piece_of[b] {
+                    continue;
+                }
+                if let Some(side) = separating_side(&graph.nodes[a].bounds, &graph.nodes[b].bounds)
+                {
+                    part_sides[a].push(side);
+                }
+            }
         }
     }
+    let mut primitives = regions::PrimitiveCache::default();
     let member_region = |node: usize, delta: f64| -> Shape {
         let region = elements.region(node, &near[node], delta);
-        match part_box[node] {
-            Some((lo, hi)) => {
-                let mut clip = vec![region];
-                clip.extend(box_clip(lo, hi, SELECTION_MARGIN + delta));
-                Shape::intersection(clip)
-            }
-            None => region,
+        if part_sides[node].is_empty() {
+            return region;
         }
+        let mut clip = vec![region];
+        clip.extend(part_sides[node].iter().map(|&(normal, offset)| Shape::HalfSpace {
+            normal,
+            offset: offset - delta,
+        }));
+        Shape::intersection(clip)
     };
     // Every region is evaluated once, exact and grown, however many pieces use it.
     let mut cache: Vec<[Option<Solid>; 2]> = vec![[None, None]; n];
@@ -558,7 +589,10 @@ fn tile_pieces(
         if slot.is_none() {
             let t = Instant::now();
             let delta = if grown { clearance } else { 0.0 };
-            let solid = member_region(node, delta).evaluate(model, world, res);
+            let region = elements.region_solid(node, &near[node], delta, &mut primitives, res);
+            let solid = part_sides[node]
+                .iter()
+                .fold(region, |s, &(normal, offset)| s.trim_by_plane(normal, offset - delta));
             // Force the evaluation (Manifold is lazy) so the time lands here.
             let _ = solid.is_empty();
             *slot = Some(solid);
@@ -590,7 +624,7 @@ fn tile_pieces(
         for &m in &piece.members {
             let m = m as usize;
             if let Element::Part { region } = elements.elements[m] {
-                if part_box[m].is_none() {
+                if part_sides[m].is_empty() {
                     if regions_done.contains(&region) {
                         continue;
                     }
@@ -619,7 +653,7 @@ fn tile_pieces(
             let mut grown_regions: Vec<u32> = Vec::new();
             for q in near_others {
                 if let Element::Part { region } = elements.elements[q] {
-                    if part_box[q].is_none() {
+                    if part_sides[q].is_empty() {
                         if grown_regions.contains(&region) {
                             continue;
                         }
@@ -871,7 +905,14 @@ fn overlap_volume(cuts: &[Cut]) -> f64 {
                 continue;
             }
             if let (Some(x), Some(y)) = (&solids[i], &solids[j]) {
-                total += x.intersection(y).volume().max(0.0);
+                let v = x.intersection(y).volume().max(0.0);
+                if v > 1.0 && std::env::var_os("TILEKIT_TRACE").is_some() {
+                    eprintln!(
+                        "  overlap {v:.2} mm³: {:?} {:?} / {:?} {:?}",
+                        cuts[i].kind, cuts[i].members, cuts[j].kind, cuts[j].members
+                    );
+                }
+                total += v;
             }
         }
     }
@@ -886,7 +927,9 @@ fn group_types(
     progress: Progress,
 ) -> (Vec<BlockType>, Vec<Instance>) {
     let shapes = GraphShapes::new(input.graph);
-    let signatures: Vec<Signature> = cuts.iter().map(|c| Signature::of(&c.solid)).collect();
+    // Congruence is decided on the exact cuts: with clearance, an instance at the end
+    // of a row has one mating face fewer than one in the middle.
+    let signatures: Vec<Signature> = cuts.iter().map(|c| Signature::of(&c.exact)).collect();
     let mut types: Vec<BlockType> = Vec::new();
     let mut instances: Vec<Option<Instance>> = vec![None; cuts.len()];
     // Representatives of the types so far: (type, cut index).
@@ -910,55 +953,60 @@ fn group_types(
             if types[t].kind != cut.kind {
                 continue;
             }
-            if cut.kind == BlockKind::Rigid && rc.grammar_type != cut.grammar_type {
+            let rigid = cut.kind == BlockKind::Rigid;
+            if rigid && rc.grammar_type != cut.grammar_type {
                 continue;
             }
-            // The grammar's motion, for rigid pieces.
-            let hint = if cut.kind == BlockKind::Rigid {
+            // The grammar's motion, for rigid pieces; none for replaced shapes.
+            let hint = if rigid {
                 shapes.motion_between(&rc.members, &cut.members)
             } else {
                 None
             };
-            let replaced = cut.kind == BlockKind::Rigid && hint.is_none();
+            let replaced = rigid && hint.is_none();
             let tolerance = if replaced {
                 tolerances.replacement
             } else {
                 tolerances.epsilon
             };
-            if hint.is_none() && !signatures[rep].compatible(&signatures[i], 0.02_f64.max(1e-4)) {
-                if cut.kind == BlockKind::Rigid {
-                    // Same grammar type, shapes disagree: keep it as a failed
-                    // congruence rather than a new type.
-                    placed = Some((t, RigidMotion::IDENTITY, None));
-                    break;
-                }
+            if !rigid && !signatures[rep].compatible(&signatures[i], 1e-3) {
                 continue;
             }
             match find_motion(
-                &rc.solid,
+                &rc.exact,
                 &signatures[rep],
-                &cut.solid,
+                &cut.exact,
                 &signatures[i],
                 hint,
                 tolerance,
             ) {
-                Some((motion, distance)) => {
+                Ok((motion, distance)) => {
                     placed = Some((
                         t,
                         motion,
-                        Some(Congruence {
+                        Congruence {
                             distance,
                             tolerance,
                             replaced,
-                        }),
+                        },
                     ));
                     break;
                 }
-                None if cut.kind == BlockKind::Rigid => {
-                    placed = Some((t, hint.unwrap_or(RigidMotion::IDENTITY), None));
+                // Same grammar type, but the solids disagree: a failed check, kept
+                // in its type so that the report names it.
+                Err(best) if rigid => {
+                    placed = Some((
+                        t,
+                        hint.unwrap_or(RigidMotion::IDENTITY),
+                        Congruence {
+                            distance: best.unwrap_or(f64::INFINITY),
+                            tolerance,
+                            replaced,
+                        },
+                    ));
                     break;
                 }
-                None => {}
+                Err(_) => {}
             }
         }
         let (t, motion, congruence) = match placed {
@@ -966,13 +1014,15 @@ fn group_types(
             None => {
                 let t = types.len();
                 let number = types.iter().filter(|x| x.kind == cut.kind).count() + 1;
-                let bb = cut.solid.bounding_box().expect("non-empty piece");
+                let bb = cut.exact.bounding_box().expect("non-empty piece");
                 let centre = bb.center();
                 types.push(BlockType {
                     name: format!("{}{number}", cut.kind.prefix()),
                     kind: cut.kind,
                     grammar_type: cut.grammar_type,
-                    solid: cut.solid.translated(-centre),
+                    // Filled in below, from all instances.
+                    solid: Mesh::default(),
+                    exact: cut.exact.translated(-centre),
                     volume: signatures[i].volume,
                     area: signatures[i].area,
                     size: bb.size(),
@@ -982,17 +1032,17 @@ fn group_types(
                 (
                     t,
                     RigidMotion::IDENTITY,
-                    Some(Congruence {
+                    Congruence {
                         distance: 0.0,
                         tolerance: tolerances.epsilon,
                         replaced: false,
-                    }),
+                    },
                 )
             }
         };
         // Type frame → world: the representative's centring, then its motion.
         let rep_centre = cuts[representatives[t]]
-            .solid
+            .exact
             .bounding_box()
             .expect("non-empty")
             .center();
@@ -1010,11 +1060,38 @@ fn group_types(
             solid: cut.solid.clone(),
             exact_volume: cut.exact.signed_volume(),
             exact: cut.exact.clone(),
-            volume: signatures[i].volume,
+            volume: cut.solid.signed_volume(),
             congruence,
+            fit_distance: 0.0,
+            bodies: cut.bodies,
         });
     }
     // Instances in cut order; types list instance indices in that order.
-    let instances: Vec<Instance> = instances.into_iter().map(|i| i.expect("every cut typed")).collect();
+    let mut instances: Vec<Instance> = instances.into_iter().map(|i| i.expect("every cut typed")).collect();
+    // The printed solid must fit every place it goes: the intersection of all its
+    // instances' clearance cuts, brought into the type's frame.
+    for t in &mut types {
+        let mut solid: Option<Solid> = None;
+        for &i in &t.instances {
+            let pose = instances[i].pose.inverse();
+            let local = instances[i].solid.transformed(pose.rotation, pose.translation);
+            let Ok(local) = Solid::from_mesh(&local) else {
+                continue;
+            };
+            solid = Some(match solid {
+                None => local,
+                Some(acc) => acc.intersection(&local),
+            });
+        }
+        t.solid = solid.map(|s| s.to_mesh()).unwrap_or_default();
+        t.volume = t.solid.signed_volume();
+        t.area = t.solid.surface_area();
+    }
+    for inst in &mut instances {
+        let placed = types[inst.block_type]
+            .solid
+            .transformed(inst.pose.rotation, inst.pose.translation);
+        inst.fit_distance = crate::check::hausdorff(&placed, &inst.solid, 300).unwrap_or(f64::INFINITY);
+    }
     (types, instances)
 }

@@ -17,7 +17,8 @@
 
 use glam::{DMat3, DVec3};
 
-use super::shape::{Shape, rotation_onto};
+use super::shape::{Resolution, Shape, rotation_onto};
+use crate::csg::Solid;
 use crate::features::Features;
 use crate::mesh::Mesh;
 use crate::tiles::grid::segment_distance_squared;
@@ -157,21 +158,15 @@ impl<'a> Elements<'a> {
             .nodes
             .iter()
             .zip(&elements)
-            .map(|(n, e)| {
-                let rotation = n.pose?.rotation;
-                match e {
-                    Element::Corner { .. } => Some(rotation),
-                    Element::Line { from, to } => {
-                        // The representative's direction, with a fixed sign, carried
-                        // by the pose: congruent stretches get congruent polygons.
-                        let mut local = rotation.transpose() * (*to - *from).normalize();
-                        if local.dot(DVec3::new(1.0, 1e-3, 1e-6)) < 0.0 {
-                            local = -local;
-                        }
-                        Some(rotation * rotation_onto(local))
-                    }
-                    Element::Part { .. } => None,
+            .map(|(n, e)| match (e, &n.source) {
+                // The corner's pose: congruent corners get congruent balls (the
+                // ball's own symmetry absorbs the corner's self-symmetries when they
+                // are the cube's, as on every axis-aligned model).
+                (Element::Corner { .. }, _) => n.pose.map(|p| p.rotation),
+                (Element::Line { from, to }, Some(TileSource::LineStretch { line, .. })) => {
+                    line_frame(features, mesh, *line, (*from + *to) * 0.5)
                 }
+                _ => None,
             })
             .collect();
         Ok(Elements {
@@ -218,9 +213,70 @@ impl<'a> Elements<'a> {
     /// `near` lists the nodes whose boxes overlap this one's (the only ones whose
     /// rules can matter).
     pub fn region(&self, node: usize, near: &[usize], delta: f64) -> Shape {
+        let recipe = self.recipe(node, near, delta);
+        let minus = recipe
+            .minus
+            .iter()
+            .map(|(key, plane)| {
+                let prim = self.key_shape(*key);
+                match plane {
+                    Some(h) => Shape::intersection(vec![prim, h.clone()]),
+                    None => prim,
+                }
+            })
+            .collect();
+        Shape::difference(self.key_shape(recipe.own), minus)
+    }
+
+    /// The same region evaluated with Manifold, every primitive built once across
+    /// calls (`cache`). Equal to `region(..).evaluate(..)`: the same operations.
+    pub fn region_solid(
+        &self,
+        node: usize,
+        near: &[usize],
+        delta: f64,
+        cache: &mut PrimitiveCache,
+        res: Resolution,
+    ) -> Solid {
+        let recipe = self.recipe(node, near, delta);
+        let own = cache.get(self, recipe.own, res);
+        let minus: Vec<Solid> = recipe
+            .minus
+            .iter()
+            .map(|(key, plane)| {
+                let prim = cache.get(self, *key, res);
+                match plane {
+                    Some(Shape::HalfSpace { normal, offset }) => {
+                        prim.trim_by_plane(*normal, *offset)
+                    }
+                    _ => prim,
+                }
+            })
+            .collect();
+        if minus.is_empty() {
+            own
+        } else {
+            own.difference(&Solid::union_all(minus))
+        }
+    }
+
+    fn key_shape(&self, key: PrimitiveKey) -> Shape {
+        match key.element {
+            KeyElement::Node(n) => self.grown_primitive(n, key.delta()),
+            KeyElement::Region(g) => self.prism(g, key.delta()),
+        }
+    }
+
+    fn recipe(&self, node: usize, near: &[usize], delta: f64) -> Recipe {
         let r = self.radius;
-        // What the element itself reaches, grown by delta.
-        let own = self.grown_primitive(node, delta);
+        let key = |element: KeyElement, d: f64| PrimitiveKey {
+            element,
+            delta_bits: d.to_bits(),
+        };
+        let own = match &self.elements[node] {
+            Element::Part { region } => key(KeyElement::Region(*region), delta),
+            _ => key(KeyElement::Node(node), delta),
+        };
         // What higher-rank elements own (all of their primitives) and what
         // same-rank elements win (their primitive on their side of the bisector),
         // both shrunk by delta so that the grown region reaches past them.
@@ -235,46 +291,39 @@ impl<'a> Elements<'a> {
             }
             let this = &self.elements[node];
             let that = &self.elements[other];
+            let theirs = key(KeyElement::Node(other), -delta);
             match (this, that) {
                 (Element::Corner { center: a }, Element::Corner { center: b }) => {
                     let gap = a.distance(*b);
                     if gap < 2.0 * r && gap > 0.0 {
-                        minus.push(Shape::intersection(vec![
-                            self.grown_primitive(other, -delta),
-                            bisector(*b, *a, -delta),
-                        ]));
+                        minus.push((theirs, Some(bisector(*b, *a, -delta))));
                     }
                 }
                 (Element::Line { from, to }, Element::Corner { center }) => {
                     if segment_distance_squared(*center, *from, *to) < (2.0 * r).powi(2) {
-                        minus.push(self.grown_primitive(other, -delta));
+                        minus.push((theirs, None));
                     }
                 }
                 (Element::Line { from, to }, Element::Line { from: f2, to: t2 }) => {
                     if let Some(plane) = line_bisector((*f2, *t2), (*from, *to), r, -delta) {
-                        minus.push(Shape::intersection(vec![
-                            self.grown_primitive(other, -delta),
-                            plane,
-                        ]));
+                        minus.push((theirs, Some(plane)));
                     }
                 }
                 (Element::Part { .. }, Element::Corner { .. } | Element::Line { .. }) => {
-                    minus.push(self.grown_primitive(other, -delta));
+                    minus.push((theirs, None));
                 }
                 (Element::Part { region: f }, Element::Part { region: g }) => {
                     if seen_regions.contains(g) {
                         continue;
                     }
                     seen_regions.push(*g);
+                    let prism = key(KeyElement::Region(*g), -delta);
                     let (a, b) = (self.planes[*f as usize], self.planes[*g as usize]);
                     match face_bisector(b, a, -delta) {
-                        Some(plane) => minus.push(Shape::intersection(vec![
-                            self.prism(*g, -delta),
-                            plane,
-                        ])),
+                        Some(plane) => minus.push((prism, Some(plane))),
                         // Parallel planes facing the same way: the shallower face
                         // (the one nearer any point below both) wins outright.
-                        None if b.1 < a.1 => minus.push(self.prism(*g, -delta)),
+                        None if b.1 < a.1 => minus.push((prism, None)),
                         None => {}
                     }
                 }
@@ -282,7 +331,7 @@ impl<'a> Elements<'a> {
                 _ => {}
             }
         }
-        Shape::difference(own, minus)
+        Recipe { own, minus }
     }
 
     /// The node's primitive with its radius (or depth) grown by `delta`.
@@ -303,6 +352,83 @@ impl<'a> Elements<'a> {
             Element::Part { region } => self.prism(*region, delta),
         }
     }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+enum KeyElement {
+    /// A corner's ball or a line's cylinder.
+    Node(usize),
+    /// A planar region's prism (shared by all its parts).
+    Region(u32),
+}
+
+/// A primitive: which element, grown by how much.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct PrimitiveKey {
+    element: KeyElement,
+    delta_bits: u64,
+}
+
+impl PrimitiveKey {
+    fn delta(self) -> f64 {
+        f64::from_bits(self.delta_bits)
+    }
+}
+
+/// A region as its own primitive minus others' (each optionally on one side of a
+/// plane).
+struct Recipe {
+    own: PrimitiveKey,
+    minus: Vec<(PrimitiveKey, Option<Shape>)>,
+}
+
+/// Evaluated primitives, so that each ball, cylinder and prism is built once.
+#[derive(Default)]
+pub struct PrimitiveCache {
+    solids: std::collections::HashMap<PrimitiveKey, Solid>,
+    world: Option<(DVec3, DVec3)>,
+}
+
+impl PrimitiveCache {
+    fn get(&mut self, elements: &Elements, key: PrimitiveKey, res: Resolution) -> Solid {
+        if let Some(s) = self.solids.get(&key) {
+            return s.clone();
+        }
+        let world = *self
+            .world
+            .get_or_insert((DVec3::splat(-1e6), DVec3::splat(1e6)));
+        // Primitives never refer to the model, so any solid stands in for it.
+        let solid = elements
+            .key_shape(key)
+            .evaluate(&Solid::empty(), &world, res);
+        self.solids.insert(key, solid.clone());
+        solid
+    }
+}
+
+/// A cylinder's frame from the geometry around its line: the third axis along the
+/// line, the first half-way between the normals of the two regions the line
+/// separates (at `at`). A regular polygon with a vertex there is symmetric under the
+/// flips that map such a stretch onto a congruent one, so congruent stretches get
+/// congruent cylinders whatever their poses.
+fn line_frame(features: &Features, mesh: &Mesh, line: u32, at: DVec3) -> Option<DMat3> {
+    let l = features.lines.get(line as usize)?;
+    let edge = l.edges.iter().min_by(|a, b| {
+        let mid = |e: &crate::features::LineEdge| {
+            (mesh.positions[e.vertices[0] as usize] + mesh.positions[e.vertices[1] as usize]) * 0.5
+        };
+        mid(a).distance(at).total_cmp(&mid(b).distance(at))
+    })?;
+    let z = l.direction;
+    let n1 = features.regions.get(edge.regions[0] as usize)?.normal;
+    let n2 = features.regions.get(edge.regions[1] as usize)?.normal;
+    let x = n1 + n2;
+    let x = x - z * z.dot(x);
+    if x.length() < 1e-6 {
+        return Some(rotation_onto(z));
+    }
+    let x = x.normalize();
+    Some(DMat3::from_cols(x, z.cross(x), z))
 }
 
 /// Points nearer `a` than `b`, grown by `delta`.

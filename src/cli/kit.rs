@@ -299,7 +299,7 @@ fn print_summary(kit: &Kit) {
         .instances
         .iter()
         .enumerate()
-        .filter(|(_, i)| !i.congruence.as_ref().is_some_and(|c| c.holds()))
+        .filter(|(_, i)| !i.congruence.holds())
         .collect();
     println!(
         "congruence: {} of {} instances hold",
