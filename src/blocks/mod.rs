@@ -9,6 +9,7 @@
 //! model along the global cuts only.
 
 pub mod congruence;
+pub mod folder;
 pub mod regions;
 pub mod shape;
 
@@ -192,6 +193,20 @@ pub struct KitVolumes {
     pub exact_area: f64,
 }
 
+/// A chosen pair of global cuts (Sec. 4.5): the model between its two planes is one
+/// period that can be removed or repeated.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct KitCutPair {
+    /// Index into the cuts' pairs.
+    pub pair: u32,
+    /// Unit normal of both planes.
+    pub normal: DVec3,
+    /// Plane offsets along the normal, ascending.
+    pub offsets: [f64; 2],
+    /// The translation taking the first plane's neighbourhood onto the second's.
+    pub translation: DVec3,
+}
+
 /// The global cut planes pieces were split along.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SplitPlane {
@@ -212,6 +227,7 @@ pub struct Kit {
     pub types: Vec<BlockType>,
     pub instances: Vec<Instance>,
     pub planes: Vec<SplitPlane>,
+    pub pairs: Vec<KitCutPair>,
     pub volumes: KitVolumes,
     /// Slippable variants the chosen cut pairs allow: 2^n for n pairs (Sec. 6).
     pub slippable_variants: u64,
@@ -354,6 +370,26 @@ pub fn build_kit(
         types,
         instances,
         planes,
+        pairs: input
+            .simplified
+            .counted_pairs
+            .iter()
+            .map(|&pair| {
+                let p = &input.cuts.pairs[pair as usize];
+                let normal = input.cuts.directions[p.direction as usize];
+                let (a, b) = (p.offsets[0].min(p.offsets[1]), p.offsets[0].max(p.offsets[1]));
+                let mut translation = p.translation;
+                if translation.dot(normal) < 0.0 {
+                    translation = -translation;
+                }
+                KitCutPair {
+                    pair,
+                    normal,
+                    offsets: [a, b],
+                    translation,
+                }
+            })
+            .collect(),
         volumes: KitVolumes {
             model: model.volume(),
             covered,
@@ -517,7 +553,7 @@ fn tile_pieces(
     config: &BlockConfig,
     thickness: f64,
     model: &Solid,
-    world: &(DVec3, DVec3),
+    _world: &(DVec3, DVec3),
     planes: &[SplitPlane],
     progress: Progress,
 ) -> Result<Vec<Cut>, BlockError> {

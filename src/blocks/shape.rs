@@ -64,8 +64,11 @@ pub struct Resolution {
 }
 
 impl Default for Resolution {
+    /// 16: a ball of radius ρ then deviates from the true sphere by at most
+    /// ρ (1 − cos(π/16)) ≈ 0.02 ρ, 0.04 mm at the fence's ρ = 2.2 mm, below what FDM
+    /// prints; 32 segments cut 3× slower (docs/performance.md).
     fn default() -> Self {
-        Resolution { segments: 32 }
+        Resolution { segments: 16 }
     }
 }
 

@@ -3,14 +3,14 @@
 //! table, and the kit folder written at once (a temporary folder renamed into place).
 
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
 use clap::Args;
 
 use super::{CliError, LoadArgs};
-use crate::blocks::{self, BlockConfig, BlockKind, Kit, KitInput, PieceMode};
+use crate::blocks::{self, BlockConfig, BlockKind, Kit, KitInput, PieceMode, folder};
 use crate::grammar::{CostConfig, GrammarConfig, Operations, SearchKind};
 use crate::mesh;
 use crate::pipeline;
@@ -64,6 +64,10 @@ pub struct KitArgs {
     /// Gap per side at mating surfaces, mm [default: the printer profile's].
     #[arg(long, value_name = "MM")]
     pub clearance: Option<f64>,
+    /// Segments around the balls and cylinders the pieces are cut with (more: smoother
+    /// mating surfaces, slower cutting).
+    #[arg(long, value_name = "N", default_value_t = blocks::shape::Resolution::default().segments)]
+    pub segments: u32,
     /// No progress lines.
     #[arg(long, short)]
     pub quiet: bool,
@@ -133,7 +137,7 @@ impl Stages {
 }
 
 pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
-    check_output(&args.output, args.force)?;
+    folder::check_destination(&args.output, args.force).map_err(kit_folder)?;
     let printer = profile::load(&args.printer, &profile::default_dir())
         .map_err(|e| CliError::Output(format!("printer profile: {e}")))?;
     let mut stages = Stages::new(args.quiet, 9);
@@ -208,7 +212,9 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
         mode: args.pieces,
         thickness: args.thickness,
         clearance: args.clearance.unwrap_or(printer.clearance),
-        ..BlockConfig::default()
+        resolution: blocks::shape::Resolution {
+            segments: args.segments.max(8),
+        },
     };
     let input = KitInput {
         mesh: &model.mesh,
@@ -227,45 +233,22 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
         &format!("{} pieces of {} types", kit.instances.len(), kit.types.len()),
     );
 
-    write_kit(&args.output, &kit)?;
+    // Everything goes into a staging folder first, renamed into place at the end.
+    let staging = folder::staging_folder(&args.output).map_err(kit_folder)?;
+    let written = folder::write_kit_files(
+        &staging,
+        &kit,
+        &model.mesh,
+        Some(&args.model.display().to_string()),
+    )
+    .and_then(|()| folder::publish(&staging, &args.output, args.force));
+    if let Err(e) = written {
+        let _ = std::fs::remove_dir_all(&staging);
+        return Err(kit_folder(e));
+    }
     print_summary(&kit);
+    println!("wrote {}", args.output.display());
     Ok(ExitCode::SUCCESS)
-}
-
-/// Refuse to overwrite a kit unless asked.
-fn check_output(dir: &Path, force: bool) -> Result<(), CliError> {
-    if dir.exists() {
-        if !dir.is_dir() {
-            return Err(CliError::Output(format!(
-                "{} exists and is not a folder",
-                dir.display()
-            )));
-        }
-        let empty = std::fs::read_dir(dir)
-            .map(|mut d| d.next().is_none())
-            .unwrap_or(false);
-        if !empty && !force {
-            return Err(CliError::Output(format!(
-                "{} exists and is not empty; pass --force to replace it",
-                dir.display()
-            )));
-        }
-    }
-    Ok(())
-}
-
-fn write_kit(dir: &Path, kit: &Kit) -> Result<(), CliError> {
-    let pieces = dir.join("pieces");
-    std::fs::create_dir_all(&pieces)
-        .map_err(|e| CliError::Output(format!("cannot create {}: {e}", pieces.display())))?;
-    for t in &kit.types {
-        let path = pieces.join(format!("{}.stl", t.name));
-        mesh::io::write_file(&path, &t.solid).map_err(|source| CliError::Write {
-            path: path.clone(),
-            source,
-        })?;
-    }
-    Ok(())
 }
 
 fn print_summary(kit: &Kit) {
@@ -313,4 +296,8 @@ fn print_summary(kit: &Kit) {
         );
     }
     let _ = BlockKind::Rigid;
+}
+
+fn kit_folder(e: folder::KitFolderError) -> CliError {
+    CliError::Output(format!("kit folder: {e}"))
 }
