@@ -226,9 +226,11 @@ mod tests {
 
     #[test]
     fn finds_the_motion_between_a_solid_and_its_rotated_copy() {
-        // An L-shaped solid (no symmetry but the identity), turned and moved.
-        let l = Solid::box_between(DVec3::ZERO, DVec3::new(6.0, 2.0, 1.0))
-            .union(&Solid::box_between(DVec3::ZERO, DVec3::new(2.0, 4.0, 1.0)))
+        // Three arms of different lengths along x, y and z: no symmetry but the
+        // identity, and chiral (its mirror image is no rotation of it).
+        let l = Solid::box_between(DVec3::ZERO, DVec3::new(6.0, 1.0, 1.0))
+            .union(&Solid::box_between(DVec3::ZERO, DVec3::new(1.0, 4.0, 1.0)))
+            .union(&Solid::box_between(DVec3::ZERO, DVec3::new(1.0, 1.0, 2.5)))
             .to_mesh();
         let turn = RigidMotion::mapping_point(
             DMat3::from_axis_angle(DVec3::new(1.0, 2.0, 0.5).normalize(), 1.1),

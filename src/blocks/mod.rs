@@ -112,7 +112,7 @@ pub struct BlockType {
     /// The simplified grammar's type this comes from (rigid types).
     pub grammar_type: Option<u32>,
     /// The printed solid in the type's own frame (its representative's box centred
-    /// on the origin): every instance's clearance cut, intersected.
+    /// on the origin): the representative's clearance cut.
     #[serde(skip)]
     pub solid: Mesh,
     /// The representative's exact cut (no clearance) in the same frame.
@@ -1104,22 +1104,17 @@ fn group_types(
     }
     // Instances in cut order; types list instance indices in that order.
     let mut instances: Vec<Instance> = instances.into_iter().map(|i| i.expect("every cut typed")).collect();
-    // The printed solid must fit every place it goes: the intersection of all its
-    // instances' clearance cuts, brought into the type's frame.
+    // The printed solid is the representative's clearance cut. At an instance whose
+    // neighbours differ (the end of a row), its own cut has clearance where the
+    // representative has none, or the other way round; the printed piece still lies
+    // inside that instance's exact region (the exact cuts are congruent), so it never
+    // overlaps a neighbour, it only fits tighter there (`fit_distance`). Intersecting
+    // the instances' cuts instead would intersect copies that coincide up to rounding
+    // after a rotation, which leaves slivers and crumbs.
     for t in &mut types {
-        let mut solid: Option<Solid> = None;
-        for &i in &t.instances {
-            let pose = instances[i].pose.inverse();
-            let local = instances[i].solid.transformed(pose.rotation, pose.translation);
-            let Ok(local) = Solid::from_mesh(&local) else {
-                continue;
-            };
-            solid = Some(match solid {
-                None => local,
-                Some(acc) => acc.intersection(&local),
-            });
-        }
-        t.solid = solid.map(|s| s.to_mesh()).unwrap_or_default();
+        let rep = &instances[t.instances[0]];
+        let back = rep.pose.inverse();
+        t.solid = rep.solid.transformed(back.rotation, back.translation);
         t.volume = t.solid.signed_volume();
         t.area = t.solid.surface_area();
     }

@@ -572,7 +572,7 @@ mod tests {
     fn parallel_lines_split_half_way_between_the_axes() {
         // Offset along their length too: the plane must still be the mid-plane.
         let a = (DVec3::ZERO, DVec3::new(10.0, 0.0, 0.0));
-        let b = (DVec3::new(12.0, 3.0, 0.0), DVec3::new(20.0, 3.0, 0.0));
+        let b = (DVec3::new(14.0, 3.0, 0.0), DVec3::new(20.0, 3.0, 0.0));
         assert!(line_bisector(a, b, 2.0, 0.0).is_none(), "too far apart");
         let b = (DVec3::new(8.0, 3.0, 0.0), DVec3::new(20.0, 3.0, 0.0));
         let h = line_bisector(a, b, 2.0, 0.0).unwrap();

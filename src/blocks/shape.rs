@@ -134,11 +134,7 @@ impl Shape {
                 triangles,
                 normal,
                 depth,
-            } => Solid::union_all(
-                triangles
-                    .iter()
-                    .map(|t| triangular_prism(t, *normal, *depth)),
-            ),
+            } => prism(triangles, *normal, *depth),
             Shape::HalfSpace { normal, offset } => {
                 Solid::box_between(world.0, world.1).trim_by_plane(*normal, *offset)
             }
@@ -244,6 +240,66 @@ pub fn cylinder(
         translation: from,
     };
     Solid::cylinder(radius, radius, length, res.segments).transformed(&motion)
+}
+
+/// The union of the triangles' prisms, built as one extrusion of the patch's outline
+/// (outer loops and holes) in its plane. A union of one prism per triangle is the same
+/// solid, but after rounding its shared side walls can leave zero-thickness sheets
+/// inside; it is the fallback when the outline is ambiguous (loops touching at a
+/// vertex).
+pub fn prism(triangles: &[[DVec3; 3]], normal: DVec3, depth: f64) -> Solid {
+    let union_of_prisms = || {
+        Solid::union_all(triangles.iter().map(|t| triangular_prism(t, normal, depth)))
+    };
+    if triangles.is_empty() || depth <= 0.0 {
+        return Solid::empty();
+    }
+    // Shared corners are bit-identical (they come from one mesh's vertices).
+    let mut index: std::collections::HashMap<[u64; 3], u32> = std::collections::HashMap::new();
+    let mut positions: Vec<DVec3> = Vec::new();
+    let mut faces = Vec::with_capacity(triangles.len());
+    for t in triangles {
+        faces.push(t.map(|p| {
+            *index
+                .entry([p.x.to_bits(), p.y.to_bits(), p.z.to_bits()])
+                .or_insert_with(|| {
+                    positions.push(p);
+                    (positions.len() - 1) as u32
+                })
+        }));
+    }
+    let patch = Mesh::new(positions, faces);
+    let edges = crate::mesh::topology::edge_uses(&patch);
+    let boundary = edges.values().filter(|u| u.len() == 1).count();
+    let loops = crate::mesh::topology::boundary_loops(&edges);
+    if loops.iter().map(Vec::len).sum::<usize>() != boundary || loops.is_empty() {
+        return union_of_prisms();
+    }
+    let frame = rotation_onto(normal);
+    let origin = patch.positions[0];
+    let (u, v) = (frame.x_axis, frame.y_axis);
+    // The loops run as a hole filling would (reversed); the patch's own outline runs
+    // the other way: outer loops counter-clockwise seen from outside.
+    let outlines: Vec<Vec<DVec2>> = loops
+        .iter()
+        .map(|l| {
+            l.iter()
+                .rev()
+                .map(|&i| in_plane(patch.positions[i as usize], origin, u, v))
+                .collect()
+        })
+        .collect();
+    let solid = Solid::extrude(&outlines, depth);
+    let placed = solid.transformed(&RigidMotion {
+        rotation: frame,
+        translation: origin - frame.z_axis * depth,
+    });
+    // A wrong outline shows in the volume: fall back then.
+    let area: f64 = (0..patch.triangles.len()).map(|t| patch.triangle_area(t)).sum();
+    if (placed.volume() - area * depth).abs() > 1e-6 * (area * depth).max(1e-9) + 1e-9 {
+        return union_of_prisms();
+    }
+    placed
 }
 
 /// The prism between triangle `t` and its copy moved by `-depth · normal`.

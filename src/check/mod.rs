@@ -10,6 +10,7 @@
 pub mod assembly;
 pub mod build_volume;
 pub mod distance;
+pub mod kit;
 mod sampling;
 pub mod solid;
 pub mod thickness;
@@ -17,6 +18,7 @@ pub mod thickness;
 pub use assembly::{AssemblyOrder, AssemblyStep, assembly_order};
 pub use build_volume::{BuildFit, Orientation, fits_build_volume};
 pub use distance::hausdorff;
+pub use kit::{CheckConfig, KitReport, check_kit};
 pub use solid::{SolidCheck, solid_check};
 pub use thickness::{WallThickness, wall_thickness};
 

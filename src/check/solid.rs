@@ -112,9 +112,17 @@ pub fn self_intersections(mesh: &Mesh, epsilon: f64) -> (usize, Option<DVec3>) {
     let boxes: Vec<Option<BoundingBox>> = (0..mesh.triangles.len())
         .map(|t| BoundingBox::around(mesh.corners(t)))
         .collect();
+    // A needle or sliver (smallest height within epsilon) has no meaningful plane:
+    // booleans leave such triangles along seams, and their "crossings" are rounding.
+    let sliver: Vec<bool> = (0..mesh.triangles.len())
+        .map(|t| crate::mesh::validate::smallest_height(mesh, t) <= epsilon)
+        .collect();
     let mut count = 0;
     let mut first = None;
     for t in 0..mesh.triangles.len() {
+        if sliver[t] {
+            continue;
+        }
         let Some(bt) = boxes[t] else { continue };
         let tri = mesh.triangles[t];
         let corners = mesh.corners(t);
@@ -122,7 +130,16 @@ pub fn self_intersections(mesh: &Mesh, epsilon: f64) -> (usize, Option<DVec3>) {
         let radius = 0.5 * bt.diagonal() + epsilon;
         bvh.for_each_near(bt.center(), radius, |u| {
             let u = u as usize;
-            if u <= t || mesh.triangles[u].iter().any(|v| tri.contains(v)) {
+            if u <= t || sliver[u] || mesh.triangles[u].iter().any(|v| tri.contains(v)) {
+                return;
+            }
+            // Corners within epsilon are the same point up to rounding (Manifold keeps
+            // such points as separate vertices): the pair is adjacent, not crossing.
+            let other = mesh.corners(u);
+            if corners
+                .iter()
+                .any(|a| other.iter().any(|b| a.distance_squared(*b) <= epsilon * epsilon))
+            {
                 return;
             }
             let Some(bu) = boxes[u] else { return };

@@ -251,7 +251,7 @@ pub fn picture_by_node(
 }
 
 /// Peak resident memory of this process so far, MiB (Linux and other Unixes).
-fn peak_memory_mib() -> Option<f64> {
+pub(super) fn peak_memory_mib() -> Option<f64> {
     #[cfg(unix)]
     {
         // SAFETY: getrusage only writes into the struct passed to it.

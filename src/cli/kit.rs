@@ -10,7 +10,10 @@ use std::time::Instant;
 use clap::Args;
 
 use super::{CliError, LoadArgs};
+use serde::Serialize;
+
 use crate::blocks::{self, BlockConfig, BlockKind, Kit, KitInput, PieceMode, folder};
+use crate::check::{self, CheckConfig, KitReport};
 use crate::grammar::{CostConfig, GrammarConfig, Operations, SearchKind};
 use crate::mesh;
 use crate::pipeline;
@@ -136,11 +139,94 @@ impl Stages {
     }
 }
 
+/// One stage's figures for the report.
+#[derive(Debug, Clone, Serialize)]
+struct StageFigures {
+    stage: &'static str,
+    seconds: f64,
+    /// Peak resident memory of the process when the stage ended, MiB.
+    peak_mib: Option<f64>,
+}
+
+/// `report.json`: DESIGN.md "Figures every run reports", and the checks.
+#[derive(Debug, Serialize)]
+struct Report<'a> {
+    format: &'static str,
+    version: u32,
+    model: String,
+    radius: f64,
+    printer: &'a str,
+    passed: bool,
+    grammar: GrammarFigures<'a>,
+    kit: KitFigures,
+    checks: &'a KitReport,
+    stages: &'a [StageFigures],
+}
+
+#[derive(Debug, Serialize)]
+struct GrammarFigures<'a> {
+    initial: &'a crate::grammar::Summary,
+    best: &'a crate::grammar::Summary,
+}
+
+#[derive(Debug, Serialize)]
+struct KitFigures {
+    rigid_pieces: usize,
+    rigid_types: usize,
+    slippable_pieces: usize,
+    slippable_types: usize,
+    cut_pairs: usize,
+    slippable_variants: u64,
+    volumes: blocks::KitVolumes,
+    types: Vec<TypeFigures>,
+}
+
+#[derive(Debug, Serialize)]
+struct TypeFigures {
+    name: String,
+    kind: BlockKind,
+    count: usize,
+    volume: f64,
+    size: [f64; 3],
+}
+
+fn kit_figures(kit: &Kit) -> KitFigures {
+    let slippable = [BlockKind::Bar, BlockKind::Plate, BlockKind::Cell];
+    KitFigures {
+        rigid_pieces: kit.count_instances(BlockKind::Rigid),
+        rigid_types: kit.count_types(BlockKind::Rigid),
+        slippable_pieces: slippable.iter().map(|&k| kit.count_instances(k)).sum(),
+        slippable_types: slippable.iter().map(|&k| kit.count_types(k)).sum(),
+        cut_pairs: kit.pairs.len(),
+        slippable_variants: kit.slippable_variants,
+        volumes: kit.volumes.clone(),
+        types: kit
+            .types
+            .iter()
+            .map(|t| TypeFigures {
+                name: t.name.clone(),
+                kind: t.kind,
+                count: t.instances.len(),
+                volume: t.volume,
+                size: t.size.to_array(),
+            })
+            .collect(),
+    }
+}
+
 pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
     folder::check_destination(&args.output, args.force).map_err(kit_folder)?;
     let printer = profile::load(&args.printer, &profile::default_dir())
         .map_err(|e| CliError::Output(format!("printer profile: {e}")))?;
-    let mut stages = Stages::new(args.quiet, 9);
+    let mut stages = Stages::new(args.quiet, 6);
+    let mut figures: Vec<StageFigures> = Vec::new();
+    let mut record = |stage: &'static str, seconds: f64| {
+        figures.push(StageFigures {
+            stage,
+            seconds,
+            peak_mib: super::analyze::peak_memory_mib(),
+        })
+    };
 
     stages.begin("load");
     let model =
@@ -148,12 +234,15 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
             path: args.model.clone(),
             source,
         })?;
-    stages.end(
+    record(
         "load",
-        &format!(
-            "{} triangles, {:.1} mm diagonal",
-            model.mesh.triangles.len(),
-            model.tolerances.diagonal
+        stages.end(
+            "load",
+            &format!(
+                "{} triangles, {:.1} mm diagonal",
+                model.mesh.triangles.len(),
+                model.tolerances.diagonal
+            ),
         ),
     );
     let radius = args
@@ -167,12 +256,15 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
     if let Some(m) = graph.model.as_mut() {
         m.file = Some(args.model.display().to_string());
     }
-    stages.end(
-        "analysis",
-        &format!(
-            "r = {radius:.2} mm, {} tiles, {} rigid types",
-            graph.nodes.len(),
-            graph.count_types(crate::tiles::TileKind::Rigid)
+    record(
+        "features, symmetry, tiles",
+        stages.end(
+            "analysis",
+            &format!(
+                "r = {radius:.2} mm, {} tiles, {} rigid types",
+                graph.nodes.len(),
+                graph.count_types(crate::tiles::TileKind::Rigid)
+            ),
         ),
     );
 
@@ -199,11 +291,14 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
     let (cuts, grammar) = pipeline::simplify(&model, &analysis.features, &graph, config)
         .map_err(CliError::Grammar)?;
     let best = &grammar.best.summary;
-    stages.end(
-        "simplify",
-        &format!(
-            "{} rigid pieces of {} types, cost {:.3}, {} cut pairs",
-            best.rigid_pieces, best.rigid_types, best.cost.total, best.n_cuts
+    record(
+        "cuts, simplify",
+        stages.end(
+            "simplify",
+            &format!(
+                "{} rigid pieces of {} types, cost {:.3}, {} cut pairs",
+                best.rigid_pieces, best.rigid_types, best.cost.total, best.n_cuts
+            ),
         ),
     );
 
@@ -228,37 +323,98 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
         blocks::build_kit(&input, &block_config, &mut progress)
     }
     .map_err(|e| CliError::Output(format!("cutting blocks: {e}")))?;
-    stages.end(
+    record(
         "blocks",
-        &format!("{} pieces of {} types", kit.instances.len(), kit.types.len()),
+        stages.end(
+            "blocks",
+            &format!("{} pieces of {} types", kit.instances.len(), kit.types.len()),
+        ),
+    );
+
+    stages.begin("check");
+    let check_config = CheckConfig::for_printer(printer.nozzle_diameter, printer.build_volume);
+    let report = {
+        let mut progress = |done: usize, of: usize| stages.step("checking types", done, of);
+        check::check_kit(&kit, &check_config, &mut progress)
+    };
+    record(
+        "check",
+        stages.end(
+            "check",
+            &format!(
+                "{} failures, {} warnings",
+                report.failures.len(),
+                report.warnings.len()
+            ),
+        ),
     );
 
     // Everything goes into a staging folder first, renamed into place at the end.
+    stages.begin("write");
     let staging = folder::staging_folder(&args.output).map_err(kit_folder)?;
-    let written = folder::write_kit_files(
-        &staging,
-        &kit,
-        &model.mesh,
-        Some(&args.model.display().to_string()),
-    )
-    .and_then(|()| folder::publish(&staging, &args.output, args.force));
+    let source = args.model.display().to_string();
+    let written = folder::write_kit_files(&staging, &kit, &model.mesh, Some(&source))
+        .and_then(|()| {
+            let figures_now = figures.clone();
+            let document = Report {
+                format: "tilekit-report",
+                version: 1,
+                model: source.clone(),
+                radius,
+                printer: &printer.name,
+                passed: report.passed(),
+                grammar: GrammarFigures {
+                    initial: &grammar.initial.summary,
+                    best: &grammar.best.summary,
+                },
+                kit: kit_figures(&kit),
+                checks: &report,
+                stages: &figures_now,
+            };
+            let path = staging.join("report.json");
+            let text = serde_json::to_string_pretty(&document).expect("a report serializes");
+            crate::files::write_atomically(&path, text.as_bytes())
+                .map_err(|source| folder::KitFolderError::Io { path, source })
+        })
+        .and_then(|()| folder::publish(&staging, &args.output, args.force));
     if let Err(e) = written {
         let _ = std::fs::remove_dir_all(&staging);
         return Err(kit_folder(e));
     }
-    print_summary(&kit);
-    println!("wrote {}", args.output.display());
-    Ok(ExitCode::SUCCESS)
+    stages.end("write", &args.output.display().to_string());
+
+    print_summary(&kit, &report);
+    if report.passed() {
+        println!("kit written to {}: every check passed", args.output.display());
+        Ok(ExitCode::SUCCESS)
+    } else {
+        eprintln!(
+            "kit written to {}, but {} check(s) failed:",
+            args.output.display(),
+            report.failures.len()
+        );
+        for f in &report.failures {
+            eprintln!("  {f}");
+        }
+        Ok(ExitCode::from(1))
+    }
 }
 
-fn print_summary(kit: &Kit) {
+fn print_summary(kit: &Kit, report: &KitReport) {
     println!(
-        "{:<6} {:<6} {:>5} {:>10} {:>26}",
+        "{:<6} {:<6} {:>5} {:>9} {:>22}  checks",
         "type", "kind", "count", "volume", "size (mm)"
     );
-    for t in &kit.types {
+    for (t, r) in kit.types.iter().zip(&report.types) {
+        let verdict = if !r.failures.is_empty() {
+            format!("FAIL: {}", r.failures.join("; "))
+        } else if !r.warnings.is_empty() {
+            format!("ok ({})", r.warnings.join("; "))
+        } else {
+            "ok".to_owned()
+        };
         println!(
-            "{:<6} {:<6} {:>5} {:>10.1} {:>8.1} × {:>5.1} × {:>5.1}",
+            "{:<6} {:<6} {:>5} {:>9.1} {:>6.1} × {:>5.1} × {:>5.1}  {verdict}",
             t.name,
             format!("{:?}", t.kind).to_lowercase(),
             t.instances.len(),
@@ -268,34 +424,38 @@ fn print_summary(kit: &Kit) {
             t.size.z
         );
     }
-    let v = &kit.volumes;
+    let f = kit_figures(kit);
     println!(
-        "volumes: model {:.1}, covered {:.1}, pieces exact {:.1} ({:+.3} %), with clearance {:.1}, overlaps {:.3}",
-        v.model,
-        v.covered,
-        v.pieces_exact,
-        (v.pieces_exact - v.covered) / v.covered * 100.0,
-        v.pieces,
-        v.overlaps
+        "pieces: {} rigid of {} types, {} slippable of {} types; {} cut pairs ({} slippable variants)",
+        f.rigid_pieces,
+        f.rigid_types,
+        f.slippable_pieces,
+        f.slippable_types,
+        f.cut_pairs,
+        f.slippable_variants
     );
-    let failed: Vec<_> = kit
-        .instances
-        .iter()
-        .enumerate()
-        .filter(|(_, i)| !i.congruence.holds())
-        .collect();
+    let p = &report.partition;
     println!(
-        "congruence: {} of {} instances hold",
-        kit.instances.len() - failed.len(),
+        "partition: pieces {:+.3} % of the covered volume ({:.0} % of the model), overlaps {:.4} %, clearance loss {:.1} mm³ — {}",
+        p.identity_error * 100.0,
+        p.coverage * 100.0,
+        p.overlap_fraction * 100.0,
+        p.clearance_loss,
+        if p.holds { "holds" } else { "FAILS" }
+    );
+    let congruent = kit.instances.iter().filter(|i| i.congruence.holds()).count();
+    println!(
+        "congruence: {congruent} of {} instances are their type",
         kit.instances.len()
     );
-    for (i, inst) in failed.iter().take(10) {
-        println!(
-            "  instance {i} of {}: {:?}",
-            kit.types[inst.block_type].name, inst.congruence
-        );
+    match &report.assembly {
+        Some(a) => println!(
+            "assembly: {} of {} pieces go in by a straight motion",
+            a.steps.len(),
+            kit.instances.len()
+        ),
+        None => println!("assembly: not computed"),
     }
-    let _ = BlockKind::Rigid;
 }
 
 fn kit_folder(e: folder::KitFolderError) -> CliError {

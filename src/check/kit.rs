@@ -1,0 +1,264 @@
+//! Stage 8: every check on a whole kit (DESIGN.md "Checks"), per piece type and per
+//! instance, as the report `tilekit kit` prints and writes into `report.json`.
+//!
+//! Failures stop the kit (non-zero exit): a piece that is not a closed solid, a
+//! partition that does not add up, an instance that is not its type, no assembly
+//! order, a piece that fits no build volume. Warnings are reported and do not stop
+//! it: walls thinner than two nozzle widths, a cut that falls apart into bodies.
+
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+
+use super::{
+    AssemblyOrder, BuildFit, SolidCheck, WallThickness, assembly_order, fits_build_volume,
+    solid_check, wall_thickness,
+};
+use crate::blocks::Kit;
+
+/// What the checks need to know about the printer.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CheckConfig {
+    pub nozzle_diameter: f64,
+    /// Printable box, mm.
+    pub build_volume: DVec3,
+    /// Partition identity tolerance, relative (0.005: the 0.5 %).
+    pub volume_tolerance: f64,
+    /// Surface samples per piece for the wall-thickness rays.
+    pub thickness_samples: usize,
+}
+
+impl CheckConfig {
+    pub fn for_printer(nozzle_diameter: f64, build_volume: [f64; 3]) -> CheckConfig {
+        CheckConfig {
+            nozzle_diameter,
+            build_volume: DVec3::from_array(build_volume),
+            volume_tolerance: 0.005,
+            thickness_samples: 1500,
+        }
+    }
+}
+
+/// Checks of one printed type.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TypeReport {
+    pub name: String,
+    pub solid: SolidCheck,
+    pub walls: Option<WallThickness>,
+    pub build: Option<BuildFit>,
+    /// Connected bodies of the printed solid.
+    pub bodies: usize,
+    /// Instances whose exact cut is not the type's solid at their pose.
+    pub incongruent: Vec<usize>,
+    /// Largest congruence distance over the instances, mm, and its bound.
+    pub worst_congruence: f64,
+    pub congruence_tolerance: f64,
+    pub failures: Vec<String>,
+    pub warnings: Vec<String>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PartitionReport {
+    /// Σ exact piece volumes against the covered volume, relative.
+    pub identity_error: f64,
+    /// Σ pairwise overlaps against the covered volume, relative.
+    pub overlap_fraction: f64,
+    /// Volume lost to clearance, mm³, and the bound clearance × Σ exact areas.
+    pub clearance_loss: f64,
+    pub clearance_bound: f64,
+    /// Covered volume against the model's (tiles mode leaves the deep interior
+    /// hollow).
+    pub coverage: f64,
+    pub holds: bool,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct KitReport {
+    pub types: Vec<TypeReport>,
+    pub partition: PartitionReport,
+    pub assembly: Option<AssemblyOrder>,
+    /// Every failure, naming the piece: what stops the kit.
+    pub failures: Vec<String>,
+    pub warnings: Vec<String>,
+}
+
+impl KitReport {
+    pub fn passed(&self) -> bool {
+        self.failures.is_empty()
+    }
+}
+
+/// Insertion directions, in order of preference: lowered from above first, then
+/// sideways along the axes, then the diagonals (a corner piece sits in the dent of
+/// its neighbours and leaves along the corner's diagonal), from below last.
+pub fn insertion_directions() -> Vec<DVec3> {
+    let mut all: Vec<DVec3> = Vec::with_capacity(26);
+    for x in -1..=1 {
+        for y in -1..=1 {
+            for z in -1..=1 {
+                if (x, y, z) != (0, 0, 0) {
+                    all.push(DVec3::new(x as f64, y as f64, z as f64).normalize());
+                }
+            }
+        }
+    }
+    // Downward first, then by how many axes are involved, then upward.
+    all.sort_by(|a, b| {
+        let key = |d: &DVec3| {
+            let axes = [d.x, d.y, d.z].iter().filter(|c| c.abs() > 1e-9).count();
+            (d.z > 1e-9, !(d.z < -0.99), axes)
+        };
+        key(a).cmp(&key(b))
+    });
+    all
+}
+
+/// Run every check. `progress(done, of)` is called per type.
+pub fn check_kit(
+    kit: &Kit,
+    config: &CheckConfig,
+    progress: &mut dyn FnMut(usize, usize),
+) -> KitReport {
+    let mut failures = Vec::new();
+    let mut warnings = Vec::new();
+    let min_wall = 2.0 * config.nozzle_diameter;
+    let mut types = Vec::with_capacity(kit.types.len());
+    for (t, ty) in kit.types.iter().enumerate() {
+        progress(t, kit.types.len());
+        // Manifold computes in single precision: the geometric tests use that
+        // precision (1e-5 of the model's size, r / 2000), not ε, which would call every
+        // sliver of a boolean's output degenerate or intersecting.
+        let precision = kit.radius / 2000.0;
+        let solid = solid_check(&ty.solid, precision);
+        let walls = wall_thickness(&ty.solid, min_wall, config.thickness_samples).ok();
+        let build = fits_build_volume(&ty.solid, config.build_volume).ok();
+        let bodies = crate::blocks::split_bodies(&ty.solid).len();
+        let mut report = TypeReport {
+            name: ty.name.clone(),
+            solid,
+            walls,
+            build,
+            bodies,
+            incongruent: Vec::new(),
+            worst_congruence: 0.0,
+            congruence_tolerance: 0.0,
+            failures: Vec::new(),
+            warnings: Vec::new(),
+        };
+        for &i in &ty.instances {
+            let c = &kit.instances[i].congruence;
+            report.worst_congruence = report.worst_congruence.max(c.distance);
+            report.congruence_tolerance = report.congruence_tolerance.max(c.tolerance);
+            if !c.holds() {
+                report.incongruent.push(i);
+            }
+        }
+        // Zero-area slivers along boolean seams do not stop a slicer: a warning. An
+        // open, non-manifold, inside-out or self-intersecting piece does: a failure.
+        let s = &report.solid;
+        for d in &s.defects {
+            let line = format!("{d}");
+            if d.kind == crate::mesh::validate::DefectKind::DegenerateTriangle {
+                report.warnings.push(line);
+            } else {
+                report.failures.push(format!("not a printable solid: {line}"));
+            }
+        }
+        if s.volume <= 0.0 {
+            report
+                .failures
+                .push(format!("not a printable solid: volume {:.3} mm³", s.volume));
+        }
+        if s.self_intersecting_pairs > 0 {
+            let at = s.first_self_intersection.unwrap_or_default();
+            report.failures.push(format!(
+                "not a printable solid: {} self-intersecting triangle pairs, first at ({:.3}, {:.3}, {:.3})",
+                s.self_intersecting_pairs, at.x, at.y, at.z
+            ));
+        }
+        if !report.incongruent.is_empty() {
+            report.failures.push(format!(
+                "{} of {} instances are not this type (worst {:.3} mm, allowed {:.3} mm), first instance {}",
+                report.incongruent.len(),
+                ty.instances.len(),
+                report.worst_congruence,
+                report.congruence_tolerance,
+                report.incongruent[0]
+            ));
+        }
+        match &report.build {
+            Some(fit) if !fit.fits => report.failures.push(format!(
+                "fits the build volume in no orientation ({:.1} × {:.1} × {:.1} mm)",
+                fit.extents.x, fit.extents.y, fit.extents.z
+            )),
+            None => report
+                .failures
+                .push("its build-volume fit could not be checked".to_owned()),
+            _ => {}
+        }
+        if let Some(w) = &report.walls {
+            if w.thin_area > 0.0 {
+                report.warnings.push(format!(
+                    "walls thinner than {min_wall:.2} mm over {:.0} % of its surface (thinnest {:.2} mm)",
+                    w.thin_fraction * 100.0,
+                    w.min_found.unwrap_or(0.0)
+                ));
+            }
+        }
+        if report.bodies > 1 {
+            report
+                .warnings
+                .push(format!("falls apart into {} bodies", report.bodies));
+        }
+        failures.extend(report.failures.iter().map(|f| format!("{}: {f}", ty.name)));
+        warnings.extend(report.warnings.iter().map(|w| format!("{}: {w}", ty.name)));
+        types.push(report);
+    }
+    progress(kit.types.len(), kit.types.len());
+
+    let v = &kit.volumes;
+    let covered = v.covered.max(1e-12);
+    let partition = PartitionReport {
+        identity_error: (v.pieces_exact - v.covered) / covered,
+        overlap_fraction: v.overlaps / covered,
+        clearance_loss: v.pieces_exact - v.pieces,
+        clearance_bound: kit.config.clearance * v.exact_area,
+        coverage: v.covered / v.model.max(1e-12),
+        holds: false,
+    };
+    let holds = partition.identity_error.abs() <= config.volume_tolerance
+        && partition.overlap_fraction <= config.volume_tolerance
+        && partition.clearance_loss >= -config.volume_tolerance * covered
+        && partition.clearance_loss <= partition.clearance_bound + config.volume_tolerance * covered;
+    let partition = PartitionReport { holds, ..partition };
+    if !partition.holds {
+        failures.push(format!(
+            "partition: pieces add up to {:+.3} % of the covered volume, overlaps {:.3} %, clearance loss {:.1} mm³ (bound {:.1} mm³)",
+            partition.identity_error * 100.0,
+            partition.overlap_fraction * 100.0,
+            partition.clearance_loss,
+            partition.clearance_bound
+        ));
+    }
+
+    // Assembly: the printed pieces at their poses, with their clearance gaps.
+    let placed: Vec<_> = (0..kit.instances.len()).map(|i| kit.placed(i)).collect();
+    let tolerance = (kit.config.clearance * 0.5).max(kit.epsilon);
+    let assembly = assembly_order(&placed, &insertion_directions(), tolerance).ok();
+    match &assembly {
+        Some(order) if !order.stuck.is_empty() => failures.push(format!(
+            "assembly: {} pieces cannot be put in by a straight motion, first instance {} ({})",
+            order.stuck.len(),
+            order.stuck[0],
+            kit.types[kit.instances[order.stuck[0]].block_type].name
+        )),
+        None => failures.push("assembly: the order could not be computed".to_owned()),
+        _ => {}
+    }
+    KitReport {
+        types,
+        partition,
+        assembly,
+        failures,
+        warnings,
+    }
+}
