@@ -87,3 +87,51 @@ pub fn simplify(
     let grammar = Simplifier::new(graph, &cuts, Some(&matcher as &dyn ShapeMatcher), config)?.run();
     Ok((cuts, grammar))
 }
+
+/// Everything from a loaded model to its kit (stages 2–7), for tests and benchmarks;
+/// `tilekit kit` runs the same stages one by one to report each.
+pub struct KitRun {
+    pub features: Features,
+    pub graph: crate::tiles::TileGraph,
+    pub cuts: crate::cuts::GlobalCuts,
+    pub grammar: crate::grammar::Grammar,
+    pub kit: crate::blocks::Kit,
+}
+
+#[derive(Debug, Error)]
+pub enum KitRunError {
+    #[error(transparent)]
+    Pipeline(#[from] PipelineError),
+    #[error("grammar simplification failed")]
+    Grammar(#[source] crate::grammar::GrammarError),
+    #[error("cutting blocks failed")]
+    Blocks(#[source] crate::blocks::BlockError),
+}
+
+pub fn kit(
+    model: &Model,
+    radius: f64,
+    grammar: crate::grammar::GrammarConfig,
+    blocks: &crate::blocks::BlockConfig,
+) -> Result<KitRun, KitRunError> {
+    let analysis = analyze(model, radius)?;
+    let graph = analysis.tiling.graph;
+    let (cuts, grammar) =
+        simplify(model, &analysis.features, &graph, grammar).map_err(KitRunError::Grammar)?;
+    let input = crate::blocks::KitInput {
+        mesh: &model.mesh,
+        features: &analysis.features,
+        graph: &graph,
+        cuts: &cuts,
+        simplified: &grammar.best,
+    };
+    let kit = crate::blocks::build_kit(&input, blocks, &mut |_, _, _| {})
+        .map_err(KitRunError::Blocks)?;
+    Ok(KitRun {
+        features: analysis.features,
+        graph,
+        cuts,
+        grammar,
+        kit,
+    })
+}

@@ -911,7 +911,25 @@ fn make_cut(
     clearance: f64,
 ) -> Cut {
     let solid = if clearance > 0.0 {
-        spec.solid(base, grown, clearance).to_mesh()
+        let mesh = spec.solid(base, grown, clearance).to_mesh();
+        if spec.selection.is_some() {
+            // A selection box may reach into another body of the same cut: keep only
+            // what lies within this body's box.
+            let b = exact.bounding_box().expect("non-empty body");
+            let inside = |m: &Mesh| {
+                m.bounding_box().is_some_and(|mb| {
+                    (b.min - mb.min).max_element() <= SELECTION_MARGIN
+                        && (mb.max - b.max).max_element() <= SELECTION_MARGIN
+                })
+            };
+            let mut kept = Mesh::default();
+            for part in split_bodies(&mesh).iter().filter(|m| inside(m)) {
+                kept.append(part);
+            }
+            kept
+        } else {
+            mesh
+        }
     } else {
         exact.clone()
     };

@@ -16,6 +16,8 @@ mod tile_graph;
 mod tiles;
 // Global cuts and grammar simplification: identities, constraints, fixtures.
 mod grammar;
+// Volumetric blocks and kit checks: partition, congruence, invariance, the kit folder.
+mod blocks;
 // The command line: exit codes, messages, output.
 mod cli;
 // The printer link: Marlin and s3g streaming against the simulated printer over

@@ -1,0 +1,259 @@
+//! Volumetric blocks and kit checks (paper Sec. 5): the pieces partition the covered
+//! part of the model, every instance is its type at its pose, clearance only removes
+//! material, the cells of `--pieces cuts` partition the whole model, the kit does not
+//! depend on where the model stands, and `tilekit kit` writes a folder or nothing.
+
+use std::path::Path;
+use std::process::Command;
+
+use glam::{DMat3, DVec3};
+use tilekit::blocks::{BlockConfig, BlockKind, Kit, PieceMode};
+use tilekit::grammar::GrammarConfig;
+use tilekit::mesh::{self, Model};
+use tilekit::pipeline;
+
+fn fixture(name: &str) -> Model {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("fixtures/{name}.stl"));
+    mesh::load_model(&path, &Default::default()).expect("fixture loads")
+}
+
+fn kit_of(model: &Model, config: &BlockConfig) -> Kit {
+    pipeline::kit(
+        model,
+        model.tolerances.radius,
+        GrammarConfig::default(),
+        config,
+    )
+    .expect("kit")
+    .kit
+}
+
+fn coarse() -> BlockConfig {
+    // Coarse balls keep the test quick; the identities do not depend on it.
+    BlockConfig {
+        resolution: tilekit::blocks::shape::Resolution { segments: 12 },
+        ..BlockConfig::default()
+    }
+}
+
+/// Every instance is its type at its pose.
+fn assert_congruence(kit: &Kit) {
+    for (i, inst) in kit.instances.iter().enumerate() {
+        assert!(
+            inst.congruence.holds(),
+            "instance {i} of {}: {:?}",
+            kit.types[inst.block_type].name,
+            inst.congruence
+        );
+    }
+}
+
+/// The identities every kit must satisfy.
+fn assert_partition(kit: &Kit) {
+    let v = &kit.volumes;
+    assert!(v.covered > 0.0 && v.covered <= v.model * (1.0 + 1e-6), "{v:?}");
+    // Σ exact pieces = the union of all tile regions ∩ model, computed on its own.
+    let identity = (v.pieces_exact - v.covered).abs() / v.covered;
+    assert!(identity < 0.005, "pieces add up to {identity:.4} off: {v:?}");
+    assert!(v.overlaps < 1e-3 * v.covered, "overlaps {v:?}");
+    // Clearance only removes, and at most clearance × area.
+    let loss = v.pieces_exact - v.pieces;
+    assert!(loss > 0.0, "clearance removed nothing: {v:?}");
+    assert!(loss <= kit.config.clearance * v.exact_area, "{v:?}");
+    // Every instance belongs to exactly one type, and is it.
+    let mut seen = vec![0usize; kit.instances.len()];
+    for (t, ty) in kit.types.iter().enumerate() {
+        assert!(!ty.instances.is_empty());
+        for &i in &ty.instances {
+            seen[i] += 1;
+            assert_eq!(kit.instances[i].block_type, t);
+        }
+        // The printed solid is the representative's cut, moved into the type frame.
+        let rep = &kit.instances[ty.instances[0]];
+        let placed = kit.placed(ty.instances[0]);
+        let d = tilekit::check::hausdorff(&placed, &rep.solid, 200).unwrap();
+        assert!(d < 1e-3, "{}: printed solid is {d} mm off its cut", ty.name);
+    }
+    assert!(seen.iter().all(|&n| n == 1));
+    for inst in &kit.instances {
+        // Its own clearance cut lies within its exact cut.
+        assert!(
+            inst.volume <= inst.exact_volume + 1e-6,
+            "{} > {}",
+            inst.volume,
+            inst.exact_volume
+        );
+    }
+}
+
+#[test]
+fn fence_pieces_partition_the_covered_model_and_instances_are_their_types() {
+    let model = fixture("fence");
+    let kit = kit_of(&model, &coarse());
+    assert_partition(&kit);
+    assert_congruence(&kit);
+    // The fence's two rigid tile types (post tops and rail ends) survive as types.
+    assert!(kit.count_types(BlockKind::Rigid) >= 2);
+    assert_eq!(
+        kit.count_instances(BlockKind::Rigid),
+        kit.instances
+            .iter()
+            .filter(|i| kit.types[i.block_type].kind == BlockKind::Rigid)
+            .count()
+    );
+    // Rigid pieces never cross a chosen cut plane; slippable ones were split there.
+    for inst in &kit.instances {
+        let b = inst.exact.bounding_box().unwrap();
+        for plane in &kit.planes {
+            let corners = [b.min, b.max];
+            let lo = corners.iter().map(|c| plane.normal.dot(*c)).fold(f64::MAX, f64::min);
+            let hi = corners.iter().map(|c| plane.normal.dot(*c)).fold(f64::MIN, f64::max);
+            let crosses = lo < plane.offset - 0.01 && hi > plane.offset + 0.01;
+            if crosses {
+                // The box may straddle; the solid itself must not.
+                let below = inst
+                    .exact
+                    .positions
+                    .iter()
+                    .any(|p| plane.normal.dot(*p) < plane.offset - 0.01);
+                let above = inst
+                    .exact
+                    .positions
+                    .iter()
+                    .any(|p| plane.normal.dot(*p) > plane.offset + 0.01);
+                assert!(!(below && above), "a piece crosses cut plane {plane:?}");
+            }
+        }
+    }
+}
+
+#[test]
+fn the_kit_does_not_depend_on_where_the_model_stands() {
+    let model = fixture("window-wall");
+    let turned = {
+        // A quarter turn about z and a shift: the same model, elsewhere.
+        let r = DMat3::from_cols(DVec3::Y, -DVec3::X, DVec3::Z);
+        let mesh = model
+            .mesh
+            .transformed(r, DVec3::new(40.0, -13.0, 7.5));
+        mesh::model_from_mesh(mesh, &Default::default()).expect("turned model")
+    };
+    let a = kit_of(&model, &coarse());
+    let b = kit_of(&turned, &coarse());
+    // (Congruence does not hold for every instance here yet: docs/results.md.)
+    assert_partition(&a);
+    assert_partition(&b);
+    for kind in [BlockKind::Rigid, BlockKind::Bar, BlockKind::Plate] {
+        assert_eq!(a.count_instances(kind), b.count_instances(kind), "{kind:?}");
+    }
+    let volumes = |k: &Kit| {
+        let mut v: Vec<f64> = k.instances.iter().map(|i| i.exact_volume).collect();
+        v.sort_by(f64::total_cmp);
+        v
+    };
+    for (x, y) in volumes(&a).iter().zip(volumes(&b)) {
+        assert!((x - y).abs() <= 1e-3 * x.max(1.0), "{x} vs {y}");
+    }
+    assert!((a.volumes.covered - b.volumes.covered).abs() < 1e-4 * a.volumes.covered);
+}
+
+#[test]
+fn cut_cells_partition_the_whole_model() {
+    let model = fixture("bridge");
+    let config = BlockConfig {
+        mode: PieceMode::Cuts,
+        ..coarse()
+    };
+    let kit = kit_of(&model, &config);
+    let v = &kit.volumes;
+    assert!((v.covered - v.model).abs() < 1e-6 * v.model);
+    assert!((v.pieces_exact - v.model).abs() < 0.005 * v.model, "{v:?}");
+    assert!(kit.types.iter().all(|t| t.kind == BlockKind::Cell));
+    // Every chosen plane cuts the model once more.
+    assert!(!kit.planes.is_empty());
+    assert!(kit.instances.len() > kit.planes.len(), "{} cells", kit.instances.len());
+    assert!(kit.types.len() <= kit.instances.len());
+    assert_congruence(&kit);
+}
+
+fn tilekit() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_tilekit"))
+}
+
+#[test]
+fn kit_refuses_a_non_empty_folder_and_leaves_nothing_half_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("kit");
+    std::fs::create_dir(&out).unwrap();
+    std::fs::write(out.join("keep.txt"), "mine").unwrap();
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/window-wall.stl");
+    let run = tilekit()
+        .arg("kit")
+        .arg(&model)
+        .arg("-o")
+        .arg(&out)
+        .arg("--quiet")
+        .output()
+        .unwrap();
+    assert_eq!(run.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(stderr.contains("not empty") && stderr.contains("--force"), "{stderr}");
+    assert_eq!(std::fs::read_to_string(out.join("keep.txt")).unwrap(), "mine");
+    // A bad printer stops before anything is written, and no staging folder stays.
+    let fresh = dir.path().join("fresh");
+    let run = tilekit()
+        .arg("kit")
+        .arg(&model)
+        .arg("-o")
+        .arg(&fresh)
+        .args(["--printer", "no-such-printer", "--quiet"])
+        .output()
+        .unwrap();
+    assert_ne!(run.status.code(), Some(0));
+    assert!(String::from_utf8_lossy(&run.stderr).contains("no-such-printer"));
+    assert!(!fresh.exists());
+    let leftovers: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().contains("partial"))
+        .collect();
+    assert!(leftovers.is_empty());
+}
+
+#[test]
+fn kit_writes_a_folder_that_reads_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("kit");
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/window-wall.stl");
+    let run = tilekit()
+        .arg("kit")
+        .arg(&model)
+        .arg("-o")
+        .arg(&out)
+        .args(["--segments", "12", "--quiet"])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(stdout.contains("partition:"), "{stdout}");
+    for file in ["kit.json", "report.json", "model.stl"] {
+        assert!(out.join(file).is_file(), "{file} missing");
+    }
+    let (kit, model_mesh, source) = tilekit::blocks::folder::read_kit(&out).expect("reads back");
+    assert!(source.unwrap().ends_with("window-wall.stl"));
+    assert!(!model_mesh.triangles.is_empty());
+    for t in &kit.types {
+        assert!(out.join("pieces").join(format!("{}.stl", t.name)).is_file());
+        // The STL holds the printed solid: same volume as recorded.
+        let v = t.solid.signed_volume();
+        assert!((v - t.volume).abs() < 1e-3 * t.volume.max(1.0), "{}: {v} vs {}", t.name, t.volume);
+    }
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["format"], "tilekit-report");
+    assert_eq!(
+        report["kit"]["rigid_pieces"].as_u64().unwrap() as usize,
+        kit.count_instances(BlockKind::Rigid)
+    );
+    // Exit status agrees with the report.
+    assert_eq!(run.status.success(), report["passed"].as_bool().unwrap());
+}
