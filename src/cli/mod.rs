@@ -8,6 +8,7 @@ mod print;
 mod printer_sim;
 mod render;
 mod simplify;
+mod variants;
 mod x3g;
 
 use std::path::PathBuf;
@@ -36,6 +37,10 @@ pub enum Command {
     /// The whole job: turn a model into a checked construction kit in one folder
     /// (pieces as STL and 3MF, assembly, OpenSCAD script, report, pictures).
     Kit(kit::KitArgs),
+    /// Build the shape variations a kit folder allows from its own pieces: each cut
+    /// pair shortened and lengthened by whole periods, and swaps of rigid types with
+    /// congruent mating faces (Sec. 4.5, 6); STL, pictures and variants.json.
+    Variants(variants::VariantsArgs),
     /// Simplify a tile graph into a few block types that keep the model's
     /// variability: global cuts, joint edge collapses, tile replacement and a search
     /// over the paper's cost (Sec. 4).
@@ -111,6 +116,9 @@ pub enum CliError {
     Render(#[source] crate::render::RenderError),
     #[error("{0}")]
     Output(String),
+    /// Input the user must fix (e.g. a folder that is not a kit).
+    #[error("{0}")]
+    Input(String),
     #[error(transparent)]
     Printer(crate::printer::PrintError),
 }
@@ -119,7 +127,7 @@ impl CliError {
     /// Exit status: 2 for input the user must fix, 1 for everything else.
     pub fn exit_code(&self) -> u8 {
         match self {
-            CliError::Load { .. } => 2,
+            CliError::Load { .. } | CliError::Input(_) => 2,
             CliError::Printer(e) => e.exit_code(),
             _ => 1,
         }
@@ -153,6 +161,7 @@ pub fn run(cli: Cli) -> Result<ExitCode, CliError> {
         Command::Fixture(args) => fixture::run(args),
         Command::Analyze(args) => analyze::run(args),
         Command::Kit(args) => kit::run(args),
+        Command::Variants(args) => variants::run(args),
         Command::Render(args) => render::run(args),
         Command::Simplify(args) => simplify::run(args),
         Command::Print(args) => print::run(args),

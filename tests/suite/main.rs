@@ -25,6 +25,8 @@ mod printer;
 mod printer_protocol;
 // The symmetry stage: corner classes, poses, self-symmetries and their invariance.
 mod symmetry;
+// Shape variations of a kit: periods added and removed, swaps, the command.
+mod variants;
 // Shared helpers: small solids built in code.
 mod common;
 // Shared helpers: mesh files (STL, OBJ, 3MF) built in code.

@@ -1,0 +1,256 @@
+//! Shape variations of a kit (paper Sec. 4.5, 6): each chosen cut pair lengthened and
+//! shortened by one period from the kit's own types, against the geometric variant
+//! cut from the model; swaps of rigid types; the command's refusal of a non-kit.
+
+use std::collections::HashMap;
+use std::path::Path;
+use std::process::Command;
+use std::sync::OnceLock;
+
+use tilekit::blocks::variants::{self, Side, Variant, VariantKind, Variants};
+use tilekit::blocks::{self, BlockConfig, Kit, KitInput};
+use tilekit::grammar::{CostConfig, GrammarConfig, Operations, SearchKind};
+use tilekit::mesh::{self, Mesh};
+use tilekit::pipeline;
+
+struct Case {
+    kit: Kit,
+    model: Mesh,
+    found: Variants,
+}
+
+/// The kit `tilekit kit` makes of a fixture (default options), and its variants
+/// lengthened by one period: built once per test run.
+fn build(name: &str) -> Case {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("fixtures/{name}.stl"));
+    let model = mesh::load_model(&path, &Default::default()).expect("fixture loads");
+    let radius = model.tolerances.radius;
+    let analysis = pipeline::analyze(&model, radius).expect("analysis");
+    let graph = analysis.tiling.graph.clone();
+    let config = GrammarConfig {
+        cost: CostConfig {
+            alpha_r: 1.0,
+            alpha_sa: 0.05,
+            n_target: 2,
+            overlap: true,
+            cuts: true,
+        },
+        operations: Operations {
+            replace: true,
+            merge_same_type: false,
+            collapse_cycles: false,
+            collapse_lines: false,
+        },
+        search: SearchKind::Anneal,
+        seed: 1,
+        keep: 5,
+        series: None,
+    };
+    let (cuts, grammar) =
+        pipeline::simplify(&model, &analysis.features, &graph, config).expect("simplify");
+    let input = KitInput {
+        mesh: &model.mesh,
+        features: &analysis.features,
+        graph: &graph,
+        cuts: &cuts,
+        simplified: &grammar.best,
+    };
+    let kit = blocks::build_kit(&input, &BlockConfig::default(), &mut |_, _, _| {}).expect("kit");
+    let found = variants::variants(&kit, &model.mesh, 1, &mut |_| {}).expect("variants");
+    Case {
+        kit,
+        model: model.mesh,
+        found,
+    }
+}
+
+fn bridge() -> &'static Case {
+    static CASE: OnceLock<Case> = OnceLock::new();
+    CASE.get_or_init(|| build("bridge"))
+}
+
+fn house() -> &'static Case {
+    static CASE: OnceLock<Case> = OnceLock::new();
+    CASE.get_or_init(|| build("house"))
+}
+
+fn variant<'a>(case: &'a Case, name: &str) -> &'a Variant {
+    case.found
+        .variants
+        .iter()
+        .find(|v| v.name == name)
+        .unwrap_or_else(|| panic!("no variant {name}"))
+}
+
+/// Extent of a mesh along a direction.
+fn extent(mesh: &Mesh, n: glam::DVec3) -> f64 {
+    let d: Vec<f64> = mesh.positions.iter().map(|p| n.dot(*p)).collect();
+    d.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
+        - d.iter().cloned().fold(f64::INFINITY, f64::min)
+}
+
+fn counts(types: impl Iterator<Item = usize>) -> HashMap<usize, usize> {
+    let mut out = HashMap::new();
+    for t in types {
+        *out.entry(t).or_default() += 1;
+    }
+    out
+}
+
+/// Every chosen pair: lengthened by one it is the kit plus one copy of each instance
+/// in the period, its volume is the model's plus the period's, its box is longer by
+/// the period along the normal, it is one closed solid, and every placement uses a
+/// kit type; shortened by one it has the period's instances removed.
+fn check_periods(case: &Case) {
+    let kit = &case.kit;
+    assert!(!kit.pairs.is_empty(), "the fixture has chosen cut pairs");
+    let model_volume = case.model.signed_volume();
+    for (pair, p) in kit.pairs.iter().enumerate() {
+        let sides = variants::classify(kit, pair).expect("no instance straddles a plane");
+        let kit_counts = counts(kit.instances.iter().map(|i| i.block_type));
+        let m_counts = counts(
+            kit.instances
+                .iter()
+                .zip(&sides)
+                .filter(|(_, s)| **s == Side::Between)
+                .map(|(i, _)| i.block_type),
+        );
+        assert!(!m_counts.is_empty(), "pair {pair}: the period holds pieces");
+        let step = p.translation.dot(p.normal);
+
+        let longer = variant(case, &format!("pair{pair}-longer-1"));
+        assert!(
+            longer.checks.passed(),
+            "{}: {:?}",
+            longer.name,
+            longer.checks.problems
+        );
+        assert_eq!(longer.checks.bodies, 1);
+        assert!(longer.checks.closed_manifold && longer.checks.consistently_oriented);
+        assert!(
+            longer
+                .placements
+                .iter()
+                .all(|pl| pl.block_type < kit.types.len())
+        );
+        let got = counts(longer.placements.iter().map(|pl| pl.block_type));
+        for t in 0..kit.types.len() {
+            let want =
+                kit_counts.get(&t).copied().unwrap_or(0) + m_counts.get(&t).copied().unwrap_or(0);
+            assert_eq!(
+                got.get(&t).copied().unwrap_or(0),
+                want,
+                "{}: type {t}",
+                longer.name
+            );
+            assert_eq!(
+                longer.counts[t].extra,
+                m_counts.get(&t).copied().unwrap_or(0) as i64
+            );
+        }
+        let VariantKind::Period { offsets, .. } = &longer.kind else {
+            panic!("a period variant")
+        };
+        let [o1, o2] = *offsets;
+        let slab = tilekit::csg::Solid::from_mesh(&case.model)
+            .unwrap()
+            .trim_by_plane(p.normal, o1)
+            .trim_by_plane(-p.normal, -o2)
+            .volume();
+        let want = model_volume + slab;
+        assert!(
+            (longer.volumes.solid - want).abs() <= 1e-3 * want,
+            "{}: {} vs {want}",
+            longer.name,
+            longer.volumes.solid
+        );
+        let grown = extent(&longer.solid, p.normal) - extent(&case.model, p.normal);
+        assert!(
+            (grown - step).abs() <= 1e-3 * step.max(1.0),
+            "{}: longer by {grown} mm, period {step} mm",
+            longer.name
+        );
+
+        let shorter = variant(case, &format!("pair{pair}-shorter-1"));
+        assert!(
+            shorter.checks.passed(),
+            "{}: {:?}",
+            shorter.name,
+            shorter.checks.problems
+        );
+        let got = counts(shorter.placements.iter().map(|pl| pl.block_type));
+        for t in 0..kit.types.len() {
+            let want =
+                kit_counts.get(&t).copied().unwrap_or(0) - m_counts.get(&t).copied().unwrap_or(0);
+            assert_eq!(
+                got.get(&t).copied().unwrap_or(0),
+                want,
+                "{}: type {t}",
+                shorter.name
+            );
+        }
+        let want = model_volume - slab;
+        assert!((shorter.volumes.solid - want).abs() <= 1e-3 * want);
+        let shrunk = extent(&case.model, p.normal) - extent(&shorter.solid, p.normal);
+        assert!(
+            (shrunk - step).abs() <= 1e-3 * step.max(1.0),
+            "shorter by {shrunk}"
+        );
+    }
+}
+
+/// Any swap found passes its checks and replaces every instance of its type.
+fn check_swaps(case: &Case) {
+    for v in &case.found.variants {
+        if let VariantKind::Swap { from, to, .. } = &v.kind {
+            assert!(v.checks.passed(), "{}: {:?}", v.name, v.checks.problems);
+            let c = |name: &str| v.counts.iter().find(|c| c.name == name).unwrap().clone();
+            assert_eq!(c(from).variant, 0);
+            assert_eq!(c(to).extra, c(from).kit as i64);
+        }
+    }
+}
+
+#[test]
+fn bridge_period_variants_add_and_remove_one_period() {
+    check_periods(bridge());
+}
+
+#[test]
+fn bridge_swaps_pass_their_checks() {
+    check_swaps(bridge());
+}
+
+#[test]
+fn house_period_variants_add_and_remove_one_period() {
+    check_periods(house());
+}
+
+#[test]
+fn house_swaps_pass_their_checks() {
+    check_swaps(house());
+}
+
+#[test]
+fn variants_refuses_a_folder_that_is_not_a_kit() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_tilekit"))
+        .args(["variants", &dir.path().display().to_string()])
+        .output()
+        .expect("tilekit runs");
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("is not a kit folder"), "{stderr}");
+    assert!(stderr.contains("kit.json is missing"), "{stderr}");
+    // Nothing was written.
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+
+    let file = dir.path().join("model.stl");
+    std::fs::write(&file, b"solid x\nendsolid x\n").unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_tilekit"))
+        .args(["variants", &file.display().to_string()])
+        .output()
+        .expect("tilekit runs");
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("is not a folder"));
+}
