@@ -28,6 +28,10 @@
 //! its solid is (model − A's exact pieces) ∪ B's exact pieces, checked the same way.
 //! Types whose mating faces differ cannot be swapped after printing (Sec. 6: "only
 //! possible if both pieces have the same silhouette"); finding no pair is a result.
+//! Two types whose exact solids are congruent as a whole (the kit tells them apart by
+//! their clearance cuts) swap without changing the shape: that variant's solid is
+//! the model itself, since the boolean of surfaces that agree only within ε leaves
+//! degenerate fins.
 
 use std::time::Instant;
 
@@ -35,9 +39,9 @@ use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use super::congruence::{Signature, find_motion};
+use super::congruence::{HAUSDORFF_SAMPLES, Signature, candidate_motions};
 use super::{BlockKind, Kit, KitCutPair};
-use crate::check::solid_check;
+use crate::check::{hausdorff, solid_check};
 use crate::csg::{CsgError, Solid};
 use crate::mesh::Mesh;
 use crate::mesh::bvh::Bvh;
@@ -122,6 +126,8 @@ pub enum VariantKind {
         motion: RigidMotion,
         /// Hausdorff distance between the moved mating faces, mm.
         distance: f64,
+        /// The two types' exact solids are congruent as a whole: no change of shape.
+        same_shape: bool,
     },
 }
 
@@ -159,6 +165,9 @@ pub struct VariantVolumes {
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct VariantChecks {
+    /// Bodies thinner than ε dropped from the boolean result ([`drop_slivers`]).
+    pub slivers_dropped: usize,
+    pub sliver_volume: f64,
     pub closed_manifold: bool,
     pub consistently_oriented: bool,
     pub self_intersecting_pairs: usize,
@@ -202,6 +211,9 @@ pub struct SwapPair {
     /// `to`'s type frame → `from`'s type frame.
     pub motion: RigidMotion,
     pub distance: f64,
+    /// The whole exact solids are congruent too: the swap changes no shape (the kit
+    /// tells the types apart by their neighbours or their clearance cuts).
+    pub same_shape: bool,
 }
 
 /// What the swap search looked at.
@@ -375,6 +387,41 @@ pub fn type_counts(kit: &Kit, placements: &[Placement]) -> Vec<TypeCount> {
         .collect()
 }
 
+/// Drop the bodies of `mesh` thinner than `epsilon` (volume below area × ε / 2): the
+/// slivers a boolean leaves between surfaces that agree only within ε (a swapped
+/// piece against its neighbours' cuts). Returns the mesh, how many bodies went and
+/// their total volume.
+pub fn drop_slivers(mesh: &Mesh, epsilon: f64) -> (Mesh, usize, f64) {
+    let (body_of, count) = bodies(mesh, &edge_uses(mesh));
+    if count <= 1 {
+        return (mesh.clone(), 0, 0.0);
+    }
+    let mut volume = vec![0.0; count];
+    let mut area = vec![0.0; count];
+    let origin = mesh.bounding_box().map_or(DVec3::ZERO, |b| b.center());
+    for (t, &b) in body_of.iter().enumerate() {
+        volume[b as usize] += mesh.signed_volume_of([t], origin);
+        area[b as usize] += mesh.triangle_area(t);
+    }
+    let sliver: Vec<bool> = (0..count)
+        .map(|b| volume[b].abs() < area[b] * epsilon * 0.5)
+        .collect();
+    let triangles = mesh
+        .triangles
+        .iter()
+        .zip(&body_of)
+        .filter(|(_, b)| !sliver[**b as usize])
+        .map(|(t, _)| *t)
+        .collect();
+    let dropped = sliver.iter().filter(|s| **s).count();
+    let dropped_volume = (0..count).filter(|&b| sliver[b]).map(|b| volume[b]).sum();
+    (
+        Mesh::new(mesh.positions.clone(), triangles).compacted(),
+        dropped,
+        dropped_volume,
+    )
+}
+
 /// The checks shared by every variant.
 fn check_variant(
     prepared: &Prepared,
@@ -384,8 +431,11 @@ fn check_variant(
     covered_expected: f64,
 ) -> (Mesh, VariantVolumes, VariantChecks) {
     let kit = prepared.kit;
-    let mesh = solid.to_mesh();
-    let weld = (kit.epsilon * 1e-3).max(1e-9);
+    let (mesh, slivers, sliver_volume) = drop_slivers(&solid.to_mesh(), kit.epsilon);
+    // The model's weld distance ε, as every other solid check uses.
+    let weld = mesh.bounding_box().map_or(1e-6, |b| {
+        b.diagonal() * crate::config::ToleranceConfig::default().epsilon_rel
+    });
     let check = solid_check(&mesh, weld);
     let (_, body_count) = bodies(&mesh, &edge_uses(&mesh));
     let volume = mesh.signed_volume();
@@ -429,6 +479,8 @@ fn check_variant(
         ));
     }
     let checks = VariantChecks {
+        slivers_dropped: slivers,
+        sliver_volume,
         closed_manifold: check.closed_manifold,
         consistently_oriented: check.consistently_oriented,
         self_intersecting_pairs: check.self_intersecting_pairs,
@@ -523,6 +575,34 @@ pub fn mating_faces(
     Mesh::new(exact.positions.clone(), triangles).compacted()
 }
 
+/// Of the candidate motions taking `a` onto `b`, the one with the smallest Hausdorff
+/// distance, if that is within `tolerance`. Not the first within tolerance (as
+/// [`find_motion`](super::congruence::find_motion) returns): mating faces of small, nearly symmetric pieces have
+/// nearly degenerate principal axes, and a motion tilted by a degree can pass ε while
+/// leaving slivers where the swapped piece meets its neighbours.
+pub fn best_motion(
+    a: &Mesh,
+    sa: &Signature,
+    b: &Mesh,
+    sb: &Signature,
+    tolerance: f64,
+) -> Option<(RigidMotion, f64)> {
+    let mut best: Option<(RigidMotion, f64)> = None;
+    for motion in candidate_motions(sa, sb) {
+        if motion.apply(sa.centroid).distance(sb.centroid) > tolerance * 4.0 + 1e-9 {
+            continue;
+        }
+        let moved = a.transformed(motion.rotation, motion.translation);
+        let Ok(d) = hausdorff(&moved, b, HAUSDORFF_SAMPLES) else {
+            continue;
+        };
+        if d <= tolerance && best.is_none_or(|(_, e)| d < e) {
+            best = Some((motion, d));
+        }
+    }
+    best
+}
+
 /// Pairs of rigid types with congruent mating faces (both orders).
 pub fn swappable_pairs(kit: &Kit, model: &Mesh) -> SwapSearch {
     let started = Instant::now();
@@ -562,13 +642,22 @@ pub fn swappable_pairs(kit: &Kit, model: &Mesh) -> SwapSearch {
                 continue;
             }
             tried += 1;
-            // A motion taking b's mating faces onto a's, in the type frames.
-            if let Ok((motion, distance)) = find_motion(mb, sb, ma, sa, None, eps) {
+            // The motion taking b's mating faces closest onto a's, in the type frames.
+            if let Some((motion, distance)) = best_motion(mb, sb, ma, sa, eps) {
+                let whole = hausdorff(
+                    &kit.types[b]
+                        .exact
+                        .transformed(motion.rotation, motion.translation),
+                    &kit.types[a].exact,
+                    HAUSDORFF_SAMPLES,
+                )
+                .unwrap_or(f64::INFINITY);
                 pairs.push(SwapPair {
                     from: a,
                     to: b,
                     motion,
                     distance,
+                    same_shape: whole <= eps,
                 });
             }
         }
@@ -622,7 +711,14 @@ pub fn swap_variant(prepared: &Prepared, swap: &SwapPair) -> Variant {
             })
             .map(|p| prepared.placed_exact(p)),
     );
-    let solid = prepared.model_solid.difference(&removed).union(&added);
+    // Types congruent as a whole change no shape: the variant is the model. The
+    // boolean would only add fins where surfaces agree within ε but not exactly
+    // (on the bridge: hundreds of degenerate and crossing triangles).
+    let solid = if swap.same_shape {
+        prepared.model_solid.clone()
+    } else {
+        prepared.model_solid.difference(&removed).union(&added)
+    };
     let n = from.instances.len() as f64;
     let delta = n * (prepared.exact_volume[swap.to] - prepared.exact_volume[swap.from]);
     let expected = prepared.model_solid.volume() + delta;
@@ -636,6 +732,7 @@ pub fn swap_variant(prepared: &Prepared, swap: &SwapPair) -> Variant {
             to: to.name.clone(),
             motion: swap.motion,
             distance: swap.distance,
+            same_shape: swap.same_shape,
         },
         counts: type_counts(kit, &placements),
         placements,

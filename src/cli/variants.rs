@@ -12,7 +12,7 @@ use clap::Args;
 use serde::Serialize;
 
 use super::CliError;
-use crate::blocks::variants::{self, Variant, Variants};
+use crate::blocks::variants::{self, Variant, VariantKind, Variants};
 use crate::blocks::{Kit, folder};
 use crate::mesh::{self, Mesh};
 use crate::render::{self, Camera, Scene, SceneMesh, palette};
@@ -193,6 +193,12 @@ fn print_table(kit: &Kit, found: &Variants) {
                 extra.join(" ")
             }
         );
+        if let VariantKind::Swap {
+            same_shape: true, ..
+        } = v.kind
+        {
+            println!("  the two types' exact solids are congruent: this swap changes no shape");
+        }
         for p in &v.checks.problems {
             println!("  {p}");
         }
