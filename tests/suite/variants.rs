@@ -19,7 +19,8 @@ struct Case {
     found: Variants,
 }
 
-/// The kit `tilekit kit` makes of a fixture (default options), and its variants
+/// The kit `tilekit kit` makes of a fixture (default options but `--segments 8`),
+/// and its variants
 /// lengthened by one period: built once per test run.
 fn build(name: &str) -> Case {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("fixtures/{name}.stl"));
@@ -55,7 +56,13 @@ fn build(name: &str) -> Case {
         cuts: &cuts,
         simplified: &grammar.best,
     };
-    let kit = blocks::build_kit(&input, &BlockConfig::default(), &mut |_, _, _| {}).expect("kit");
+    // 8 segments instead of 16 around the balls and cylinders: the same pieces,
+    // coarser, cut about twice as fast (the tests run at opt-level 1).
+    let block_config = BlockConfig {
+        resolution: blocks::shape::Resolution { segments: 8 },
+        ..BlockConfig::default()
+    };
+    let kit = blocks::build_kit(&input, &block_config, &mut |_, _, _| {}).expect("kit");
     let found = variants::variants(&kit, &model.mesh, 1, &mut |_| {}).expect("variants");
     Case {
         kit,
