@@ -261,3 +261,63 @@ fn variants_refuses_a_folder_that_is_not_a_kit() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("is not a folder"));
 }
+
+#[test]
+fn variants_command_writes_the_bridge_variants_and_names_a_missing_piece() {
+    let case = bridge();
+    let dir = tempfile::tempdir().unwrap();
+    let kit_dir = dir.path().join("kit");
+    std::fs::create_dir(&kit_dir).unwrap();
+    blocks::folder::write_kit_files(&kit_dir, &case.kit, &case.model, None).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_tilekit"))
+        .args([
+            "variants",
+            &kit_dir.display().to_string(),
+            "--max-periods",
+            "1",
+        ])
+        .output()
+        .expect("tilekit runs");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("pair0-longer-1"), "{stdout}");
+    let written = kit_dir.join("variants");
+    for name in ["pair0-shorter-1", "pair0-longer-1"] {
+        assert!(written.join(format!("{name}.stl")).is_file(), "{name}.stl");
+        assert!(written.join(format!("{name}.png")).is_file(), "{name}.png");
+    }
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(written.join("variants.json")).unwrap())
+            .unwrap();
+    assert_eq!(json["format"], "tilekit-variants");
+    assert_eq!(
+        json["variants"].as_array().unwrap().len(),
+        case.found.variants.len()
+    );
+    // No staging folder is left behind.
+    let leftovers: Vec<_> = std::fs::read_dir(&kit_dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().ends_with(".partial"))
+        .collect();
+    assert!(leftovers.is_empty());
+
+    let piece = kit_dir
+        .join("pieces")
+        .join("exact")
+        .join(format!("{}.stl", case.kit.types[0].name));
+    std::fs::remove_file(&piece).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_tilekit"))
+        .args(["variants", &kit_dir.display().to_string(), "-o"])
+        .arg(dir.path().join("again"))
+        .output()
+        .expect("tilekit runs");
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains(&piece.display().to_string()), "{stderr}");
+    assert!(!dir.path().join("again").exists());
+}
