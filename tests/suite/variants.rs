@@ -124,6 +124,11 @@ fn check_periods(case: &Case) {
         );
         assert!(!m_counts.is_empty(), "pair {pair}: the period holds pieces");
         let step = p.translation.dot(p.normal);
+        // On these fixtures the period is along the normal: n·T = |T|.
+        assert!(
+            (p.translation.length() - step).abs() < 1e-9,
+            "pair {pair}: {p:?}"
+        );
 
         let longer = variant(case, &format!("pair{pair}-longer-1"));
         assert!(
