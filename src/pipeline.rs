@@ -125,8 +125,8 @@ pub fn kit(
         cuts: &cuts,
         simplified: &grammar.best,
     };
-    let kit = crate::blocks::build_kit(&input, blocks, &mut |_, _, _| {})
-        .map_err(KitRunError::Blocks)?;
+    let kit =
+        crate::blocks::build_kit(&input, blocks, &mut |_, _, _| {}).map_err(KitRunError::Blocks)?;
     Ok(KitRun {
         features: analysis.features,
         graph,

@@ -43,10 +43,20 @@ pub enum Shape {
         depth: f64,
     },
     /// The points x with `normal · x ≥ offset`.
-    HalfSpace { normal: DVec3, offset: f64 },
-    Union { of: Vec<Shape> },
-    Intersection { of: Vec<Shape> },
-    Difference { base: Box<Shape>, minus: Vec<Shape> },
+    HalfSpace {
+        normal: DVec3,
+        offset: f64,
+    },
+    Union {
+        of: Vec<Shape>,
+    },
+    Intersection {
+        of: Vec<Shape>,
+    },
+    Difference {
+        base: Box<Shape>,
+        minus: Vec<Shape>,
+    },
 }
 
 /// The empty union: nothing.
@@ -157,8 +167,7 @@ impl Shape {
                         }
                     }
                 }
-                let mut solid =
-                    solid.unwrap_or_else(|| Solid::box_between(world.0, world.1));
+                let mut solid = solid.unwrap_or_else(|| Solid::box_between(world.0, world.1));
                 for (normal, offset) in planes {
                     if solid.is_empty() {
                         break;
@@ -248,9 +257,8 @@ pub fn cylinder(
 /// inside; it is the fallback when the outline is ambiguous (loops touching at a
 /// vertex).
 pub fn prism(triangles: &[[DVec3; 3]], normal: DVec3, depth: f64) -> Solid {
-    let union_of_prisms = || {
-        Solid::union_all(triangles.iter().map(|t| triangular_prism(t, normal, depth)))
-    };
+    let union_of_prisms =
+        || Solid::union_all(triangles.iter().map(|t| triangular_prism(t, normal, depth)));
     if triangles.is_empty() || depth <= 0.0 {
         return Solid::empty();
     }
@@ -295,7 +303,9 @@ pub fn prism(triangles: &[[DVec3; 3]], normal: DVec3, depth: f64) -> Solid {
         translation: origin - frame.z_axis * depth,
     });
     // A wrong outline shows in the volume: fall back then.
-    let area: f64 = (0..patch.triangles.len()).map(|t| patch.triangle_area(t)).sum();
+    let area: f64 = (0..patch.triangles.len())
+        .map(|t| patch.triangle_area(t))
+        .sum();
     if (placed.volume() - area * depth).abs() > 1e-6 * (area * depth).max(1e-9) + 1e-9 {
         return union_of_prisms();
     }

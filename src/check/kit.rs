@@ -160,7 +160,9 @@ pub fn check_kit(
             if d.kind == crate::mesh::validate::DefectKind::DegenerateTriangle {
                 report.warnings.push(line);
             } else {
-                report.failures.push(format!("not a printable solid: {line}"));
+                report
+                    .failures
+                    .push(format!("not a printable solid: {line}"));
             }
         }
         if s.volume <= 0.0 {
@@ -228,7 +230,8 @@ pub fn check_kit(
     let holds = partition.identity_error.abs() <= config.volume_tolerance
         && partition.overlap_fraction <= config.volume_tolerance
         && partition.clearance_loss >= -config.volume_tolerance * covered
-        && partition.clearance_loss <= partition.clearance_bound + config.volume_tolerance * covered;
+        && partition.clearance_loss
+            <= partition.clearance_bound + config.volume_tolerance * covered;
     let partition = PartitionReport { holds, ..partition };
     if !partition.holds {
         failures.push(format!(

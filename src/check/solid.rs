@@ -136,10 +136,11 @@ pub fn self_intersections(mesh: &Mesh, epsilon: f64) -> (usize, Option<DVec3>) {
             // Corners within epsilon are the same point up to rounding (Manifold keeps
             // such points as separate vertices): the pair is adjacent, not crossing.
             let other = mesh.corners(u);
-            if corners
-                .iter()
-                .any(|a| other.iter().any(|b| a.distance_squared(*b) <= epsilon * epsilon))
-            {
+            if corners.iter().any(|a| {
+                other
+                    .iter()
+                    .any(|b| a.distance_squared(*b) <= epsilon * epsilon)
+            }) {
                 return;
             }
             let Some(bu) = boxes[u] else { return };

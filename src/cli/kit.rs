@@ -327,7 +327,11 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
         "blocks",
         stages.end(
             "blocks",
-            &format!("{} pieces of {} types", kit.instances.len(), kit.types.len()),
+            &format!(
+                "{} pieces of {} types",
+                kit.instances.len(),
+                kit.types.len()
+            ),
         ),
     );
 
@@ -385,7 +389,10 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
 
     print_summary(&kit, &report);
     if report.passed() {
-        println!("kit written to {}: every check passed", args.output.display());
+        println!(
+            "kit written to {}: every check passed",
+            args.output.display()
+        );
         Ok(ExitCode::SUCCESS)
     } else {
         eprintln!(
@@ -443,7 +450,11 @@ fn print_summary(kit: &Kit, report: &KitReport) {
         p.clearance_loss,
         if p.holds { "holds" } else { "FAILS" }
     );
-    let congruent = kit.instances.iter().filter(|i| i.congruence.holds()).count();
+    let congruent = kit
+        .instances
+        .iter()
+        .filter(|i| i.congruence.holds())
+        .count();
     println!(
         "congruence: {congruent} of {} instances are their type",
         kit.instances.len()

@@ -51,10 +51,16 @@ fn assert_congruence(kit: &Kit) {
 /// The identities every kit must satisfy.
 fn assert_partition(kit: &Kit) {
     let v = &kit.volumes;
-    assert!(v.covered > 0.0 && v.covered <= v.model * (1.0 + 1e-6), "{v:?}");
+    assert!(
+        v.covered > 0.0 && v.covered <= v.model * (1.0 + 1e-6),
+        "{v:?}"
+    );
     // Σ exact pieces = the union of all tile regions ∩ model, computed on its own.
     let identity = (v.pieces_exact - v.covered).abs() / v.covered;
-    assert!(identity < 0.005, "pieces add up to {identity:.4} off: {v:?}");
+    assert!(
+        identity < 0.005,
+        "pieces add up to {identity:.4} off: {v:?}"
+    );
     assert!(v.overlaps < 1e-3 * v.covered, "overlaps {v:?}");
     // Clearance only removes, and at most clearance × area.
     let loss = v.pieces_exact - v.pieces;
@@ -106,8 +112,14 @@ fn fence_pieces_partition_the_covered_model_and_instances_are_their_types() {
         let b = inst.exact.bounding_box().unwrap();
         for plane in &kit.planes {
             let corners = [b.min, b.max];
-            let lo = corners.iter().map(|c| plane.normal.dot(*c)).fold(f64::MAX, f64::min);
-            let hi = corners.iter().map(|c| plane.normal.dot(*c)).fold(f64::MIN, f64::max);
+            let lo = corners
+                .iter()
+                .map(|c| plane.normal.dot(*c))
+                .fold(f64::MAX, f64::min);
+            let hi = corners
+                .iter()
+                .map(|c| plane.normal.dot(*c))
+                .fold(f64::MIN, f64::max);
             let crosses = lo < plane.offset - 0.01 && hi > plane.offset + 0.01;
             if crosses {
                 // The box may straddle; the solid itself must not.
@@ -133,9 +145,7 @@ fn the_kit_does_not_depend_on_where_the_model_stands() {
     let turned = {
         // A quarter turn about z and a shift: the same model, elsewhere.
         let r = DMat3::from_cols(DVec3::Y, -DVec3::X, DVec3::Z);
-        let mesh = model
-            .mesh
-            .transformed(r, DVec3::new(40.0, -13.0, 7.5));
+        let mesh = model.mesh.transformed(r, DVec3::new(40.0, -13.0, 7.5));
         mesh::model_from_mesh(mesh, &Default::default()).expect("turned model")
     };
     let a = kit_of(&model, &coarse());
@@ -171,7 +181,11 @@ fn cut_cells_partition_the_whole_model() {
     assert!(kit.types.iter().all(|t| t.kind == BlockKind::Cell));
     // Every chosen plane cuts the model once more.
     assert!(!kit.planes.is_empty());
-    assert!(kit.instances.len() > kit.planes.len(), "{} cells", kit.instances.len());
+    assert!(
+        kit.instances.len() > kit.planes.len(),
+        "{} cells",
+        kit.instances.len()
+    );
     assert!(kit.types.len() <= kit.instances.len());
     assert_congruence(&kit);
 }
@@ -197,8 +211,14 @@ fn kit_refuses_a_non_empty_folder_and_leaves_nothing_half_written() {
         .unwrap();
     assert_eq!(run.status.code(), Some(1));
     let stderr = String::from_utf8_lossy(&run.stderr);
-    assert!(stderr.contains("not empty") && stderr.contains("--force"), "{stderr}");
-    assert_eq!(std::fs::read_to_string(out.join("keep.txt")).unwrap(), "mine");
+    assert!(
+        stderr.contains("not empty") && stderr.contains("--force"),
+        "{stderr}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(out.join("keep.txt")).unwrap(),
+        "mine"
+    );
     // A bad printer stops before anything is written, and no staging folder stays.
     let fresh = dir.path().join("fresh");
     let run = tilekit()
@@ -245,7 +265,12 @@ fn kit_writes_a_folder_that_reads_back() {
         assert!(out.join("pieces").join(format!("{}.stl", t.name)).is_file());
         // The STL holds the printed solid: same volume as recorded.
         let v = t.solid.signed_volume();
-        assert!((v - t.volume).abs() < 1e-3 * t.volume.max(1.0), "{}: {v} vs {}", t.name, t.volume);
+        assert!(
+            (v - t.volume).abs() < 1e-3 * t.volume.max(1.0),
+            "{}: {v} vs {}",
+            t.name,
+            t.volume
+        );
     }
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
