@@ -940,13 +940,19 @@ fn make_cut(
         let mesh = spec.solid(base, grown, clearance).to_mesh();
         if spec.selection.is_some() {
             // A selection box may reach into another body of the same cut: keep only
-            // what lies within this body's box.
-            let b = exact.bounding_box().expect("non-empty body");
+            // the parts that lie inside this body (a point just inside a part's
+            // largest face, tested against the exact body by its winding number).
             let inside = |m: &Mesh| {
-                m.bounding_box().is_some_and(|mb| {
-                    (b.min - mb.min).max_element() <= SELECTION_MARGIN
-                        && (mb.max - b.max).max_element() <= SELECTION_MARGIN
-                })
+                let Some(t) = (0..m.triangles.len())
+                    .max_by(|&a, &b| m.triangle_area(a).total_cmp(&m.triangle_area(b)))
+                else {
+                    return false;
+                };
+                let [a, b, c] = m.corners(t);
+                let probe = (a + b + c) / 3.0 - m.triangle_normal(t) * (SELECTION_MARGIN * 0.1);
+                crate::mesh::validate::winding_number(&exact, 0..exact.triangles.len(), probe)
+                    .abs()
+                    > 0.5
             };
             let mut kept = Mesh::default();
             for part in split_bodies(&mesh).iter().filter(|m| inside(m)) {
