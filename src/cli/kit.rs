@@ -230,7 +230,11 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
     .map_err(|e| CliError::Output(format!("cutting blocks: {e}")))?;
     stages.end(
         "blocks",
-        &format!("{} pieces of {} types", kit.instances.len(), kit.types.len()),
+        &format!(
+            "{} pieces of {} types",
+            kit.instances.len(),
+            kit.types.len()
+        ),
     );
 
     // Everything goes into a staging folder first, renamed into place at the end.
@@ -241,10 +245,15 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
         &model.mesh,
         Some(&args.model.display().to_string()),
     )
-    .and_then(|()| folder::publish(&staging, &args.output, args.force));
+    .map_err(kit_folder)
+    .and_then(|()| {
+        blocks::export::write_exports(&staging, &kit, &model.mesh)
+            .map_err(|e| CliError::Output(format!("kit exports: {e}")))
+    })
+    .and_then(|()| folder::publish(&staging, &args.output, args.force).map_err(kit_folder));
     if let Err(e) = written {
         let _ = std::fs::remove_dir_all(&staging);
-        return Err(kit_folder(e));
+        return Err(e);
     }
     print_summary(&kit);
     println!("wrote {}", args.output.display());

@@ -675,33 +675,148 @@ fn line_of(xml: &[u8], position: u64) -> usize {
 
 /// A 3MF package with one object and build item per `(name, mesh)`, unit millimetre.
 pub fn write_objects(objects: &[(&str, &Mesh)]) -> Result<Vec<u8>, WriteError> {
-    for (_, mesh) in objects {
-        super::check_writable(mesh)?;
+    let objects: Vec<PackageObject> = objects
+        .iter()
+        .map(|&(name, mesh)| PackageObject::new(name, mesh))
+        .collect();
+    let items: Vec<BuildItem> = (0..objects.len())
+        .map(|object| BuildItem {
+            object,
+            transform: None,
+        })
+        .collect();
+    write_package(&objects, &items)
+}
+
+/// Namespace of tilekit's own metadata names (`tilekit:count`). The core
+/// specification requires names that are not among its well-known ones to be
+/// namespace-qualified; the URN only has to be unique, not resolvable.
+pub const TILEKIT_NAMESPACE: &str = "urn:x-tilekit:kit:2026";
+
+/// One object of a package written by [`write_package`].
+#[derive(Debug, Clone)]
+pub struct PackageObject<'a> {
+    pub name: &'a str,
+    pub mesh: &'a Mesh,
+    /// Object metadata (a core `metadatagroup`): names under the `tilekit:` prefix
+    /// ([`TILEKIT_NAMESPACE`]), e.g. `("count", "16")` for `tilekit:count`.
+    pub metadata: Vec<(String, String)>,
+    /// Display colour, sRGB: one `base` of the package's `basematerials` group.
+    pub colour: Option<[u8; 3]>,
+}
+
+impl<'a> PackageObject<'a> {
+    pub fn new(name: &'a str, mesh: &'a Mesh) -> PackageObject<'a> {
+        PackageObject {
+            name,
+            mesh,
+            metadata: Vec::new(),
+            colour: None,
+        }
+    }
+}
+
+/// A build item: an object (index into the objects) placed by `transform`
+/// (identity when `None`).
+#[derive(Debug, Clone, Copy)]
+pub struct BuildItem {
+    pub object: usize,
+    pub transform: Option<DAffine3>,
+}
+
+/// XML 1.0 cannot carry most control characters, even escaped.
+fn xml_text(text: &str) -> String {
+    let clean: String = text
+        .chars()
+        .filter(|c| !c.is_control() || *c == '\t')
+        .collect();
+    quick_xml::escape::escape(clean.as_str()).into_owned()
+}
+
+/// The 3MF `transform` attribute of `m`: 3MF multiplies row vectors from the left,
+/// p' = [x y z 1]·M with M 4×3, so its rows are the images of the axes and then the
+/// translation, i.e. glam's columns (the inverse of [`parse_transform`]).
+pub fn transform_attribute(m: &DAffine3) -> String {
+    let a = m.matrix3;
+    let t = m.translation;
+    [
+        a.x_axis.x, a.x_axis.y, a.x_axis.z, a.y_axis.x, a.y_axis.y, a.y_axis.z, a.z_axis.x,
+        a.z_axis.y, a.z_axis.z, t.x, t.y, t.z,
+    ]
+    .iter()
+    .map(|v| format!("{v}"))
+    .collect::<Vec<_>>()
+    .join(" ")
+}
+
+/// A 3MF package of `objects` and `items`, unit millimetre. Objects with a colour
+/// reference one `basematerials` group (core specification, chapter 5), which
+/// slicers and viewers show as the object's colour.
+pub fn write_package(
+    objects: &[PackageObject],
+    items: &[BuildItem],
+) -> Result<Vec<u8>, WriteError> {
+    for o in objects {
+        super::check_writable(o.mesh)?;
     }
     use std::fmt::Write as _;
+    let metadata = objects.iter().any(|o| !o.metadata.is_empty());
     let mut model = String::new();
     model.push_str(concat!(
         r#"<?xml version="1.0" encoding="UTF-8"?>"#,
         "\n",
-        r#"<model unit="millimeter" xml:lang="en-US" xmlns="http://schemas.microsoft.com/3dmanufacturing/core/2015/02">"#,
-        "\n",
+        r#"<model unit="millimeter" xml:lang="en-US" xmlns="http://schemas.microsoft.com/3dmanufacturing/core/2015/02""#,
+    ));
+    if metadata {
+        let _ = write!(model, r#" xmlns:tilekit="{TILEKIT_NAMESPACE}""#);
+    }
+    model.push_str(concat!(
+        ">\n",
         r#" <metadata name="Application">tilekit</metadata>"#,
         "\n <resources>\n"
     ));
-    for (index, (name, mesh)) in objects.iter().enumerate() {
-        // XML 1.0 cannot carry most control characters, even escaped.
-        let name: String = name
-            .chars()
-            .filter(|c| !c.is_control() || *c == '\t')
-            .collect();
-        let _ = writeln!(
+    // Materials first: a resource may only reference resources defined before it.
+    let coloured: Vec<usize> = (0..objects.len())
+        .filter(|&i| objects[i].colour.is_some())
+        .collect();
+    let materials_id = objects.len() + 1;
+    if !coloured.is_empty() {
+        let _ = writeln!(model, r#"  <basematerials id="{materials_id}">"#);
+        for &i in &coloured {
+            let [r, g, b] = objects[i].colour.expect("coloured");
+            let _ = writeln!(
+                model,
+                r##"   <base name="{}" displaycolor="#{r:02X}{g:02X}{b:02X}FF"/>"##,
+                xml_text(objects[i].name)
+            );
+        }
+        model.push_str("  </basematerials>\n");
+    }
+    for (index, o) in objects.iter().enumerate() {
+        let _ = write!(
             model,
-            r#"  <object id="{}" name="{}" type="model">"#,
+            r#"  <object id="{}" name="{}" type="model""#,
             index + 1,
-            quick_xml::escape::escape(name.as_str())
+            xml_text(o.name)
         );
+        if let Some(k) = coloured.iter().position(|&c| c == index) {
+            let _ = write!(model, r#" pid="{materials_id}" pindex="{k}""#);
+        }
+        model.push_str(">\n");
+        if !o.metadata.is_empty() {
+            model.push_str("   <metadatagroup>\n");
+            for (name, value) in &o.metadata {
+                let _ = writeln!(
+                    model,
+                    r#"    <metadata name="tilekit:{}" type="xs:string">{}</metadata>"#,
+                    xml_text(name),
+                    xml_text(value)
+                );
+            }
+            model.push_str("   </metadatagroup>\n");
+        }
         model.push_str("   <mesh>\n    <vertices>\n");
-        for p in &mesh.positions {
+        for p in &o.mesh.positions {
             // `{}` prints the shortest decimal that reads back to the same f64.
             let _ = writeln!(
                 model,
@@ -710,14 +825,18 @@ pub fn write_objects(objects: &[(&str, &Mesh)]) -> Result<Vec<u8>, WriteError> {
             );
         }
         model.push_str("    </vertices>\n    <triangles>\n");
-        for [a, b, c] in &mesh.triangles {
+        for [a, b, c] in &o.mesh.triangles {
             let _ = writeln!(model, r#"     <triangle v1="{a}" v2="{b}" v3="{c}"/>"#);
         }
         model.push_str("    </triangles>\n   </mesh>\n  </object>\n");
     }
     model.push_str(" </resources>\n <build>\n");
-    for index in 0..objects.len() {
-        let _ = writeln!(model, r#"  <item objectid="{}"/>"#, index + 1);
+    for item in items {
+        let _ = write!(model, r#"  <item objectid="{}""#, item.object + 1);
+        if let Some(m) = &item.transform {
+            let _ = write!(model, r#" transform="{}""#, transform_attribute(m));
+        }
+        model.push_str("/>\n");
     }
     model.push_str(" </build>\n</model>\n");
 
