@@ -263,8 +263,8 @@ pub fn piece_picture(
 /// A number as OpenSCAD reads it: Rust's shortest decimal that reads back to the
 /// same f64 (never an exponent, which OpenSCAD would read too, but this is plainer).
 fn num(x: f64) -> String {
-    // -0 prints as "-0", which OpenSCAD reads; keep it simple and exact.
-    format!("{x}")
+    // + 0.0 turns -0 (which OpenSCAD reads, but which reads oddly) into 0.
+    format!("{}", x + 0.0)
 }
 
 fn vec3(v: DVec3) -> String {

@@ -7,7 +7,10 @@
 //! - `model.stl`: the loaded model (welded, in mm), which `kit.scad` cuts;
 //! - `pieces/<type>.stl`: the printed solid of each type, in the type's frame;
 //! - `pieces/exact/<type>.stl`: the same without clearance (what variants are built
-//!   from: pieces that touch exactly).
+//!   from: pieces that touch exactly);
+//! - `kit.3mf`, `assembly.3mf`, `kit.scad`, `assembly.png`, `pieces/<type>.png`: the
+//!   exports ([`super::export`]), written by `tilekit kit` into the same staging
+//!   folder.
 //!
 //! The folder is written beside its destination and renamed into place, so a failed
 //! run never leaves half a kit.

@@ -25,6 +25,8 @@ mod printer;
 mod printer_protocol;
 // The symmetry stage: corner classes, poses, self-symmetries and their invariance.
 mod symmetry;
+// Kit exports: assembly.3mf and kit.3mf through trimesh, kit.scad through OpenSCAD.
+mod export;
 // Shared helpers: small solids built in code.
 mod common;
 // Shared helpers: mesh files (STL, OBJ, 3MF) built in code.

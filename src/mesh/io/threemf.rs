@@ -744,7 +744,8 @@ pub fn transform_attribute(m: &DAffine3) -> String {
         a.z_axis.y, a.z_axis.z, t.x, t.y, t.z,
     ]
     .iter()
-    .map(|v| format!("{v}"))
+    // + 0.0 turns -0 into 0: the same number, written plainly.
+    .map(|v| format!("{}", v + 0.0))
     .collect::<Vec<_>>()
     .join(" ")
 }
