@@ -115,25 +115,14 @@ pub fn symmetric_eigen(m: DMat3) -> (DVec3, DMat3) {
     let y = col(order[1]);
     let z = x.cross(y);
     (
-        DVec3::new(
-            a[order[0]][order[0]],
-            a[order[1]][order[1]],
-            a[order[2]][order[2]],
-        ),
+        DVec3::new(a[order[0]][order[0]], a[order[1]][order[1]], a[order[2]][order[2]]),
         DMat3::from_cols(x, y, z),
     )
 }
 
 /// The 24 proper rotations that map the coordinate axes onto themselves.
 pub fn cube_rotations() -> Vec<DMat3> {
-    let axes = [
-        DVec3::X,
-        DVec3::Y,
-        DVec3::Z,
-        -DVec3::X,
-        -DVec3::Y,
-        -DVec3::Z,
-    ];
+    let axes = [DVec3::X, DVec3::Y, DVec3::Z, -DVec3::X, -DVec3::Y, -DVec3::Z];
     let mut out = Vec::with_capacity(24);
     for &x in &axes {
         for &y in &axes {
@@ -187,8 +176,7 @@ pub fn find_motion(
             continue;
         };
         if !is_hint
-            && (mb.min.distance(bb.min) > 2.0 * tolerance
-                || mb.max.distance(bb.max) > 2.0 * tolerance)
+            && (mb.min.distance(bb.min) > 2.0 * tolerance || mb.max.distance(bb.max) > 2.0 * tolerance)
         {
             continue;
         }
@@ -254,10 +242,7 @@ mod tests {
         assert!(d < 1e-3);
         assert!(motion.same_rotation(&turn, 1e-6));
         // Its mirror image is not congruent.
-        let mirror = l.transformed(
-            DMat3::from_diagonal(DVec3::new(-1.0, 1.0, 1.0)),
-            DVec3::ZERO,
-        );
+        let mirror = l.transformed(DMat3::from_diagonal(DVec3::new(-1.0, 1.0, 1.0)), DVec3::ZERO);
         let sm = Signature::of(&mirror);
         assert!(find_motion(&l, &sa, &mirror, &sm, None, 1e-3).is_err());
     }

@@ -167,10 +167,11 @@ pub fn read_kit(dir: &Path) -> Result<(Kit, Mesh, Option<String>), KitFolderErro
         path: path.clone(),
         source,
     })?;
-    let file: KitFile<Kit> = serde_json::from_str(&text).map_err(|e| KitFolderError::Format {
-        path: path.clone(),
-        problem: e.to_string(),
-    })?;
+    let file: KitFile<Kit> =
+        serde_json::from_str(&text).map_err(|e| KitFolderError::Format {
+            path: path.clone(),
+            problem: e.to_string(),
+        })?;
     if file.format != FORMAT || file.version != VERSION {
         return Err(KitFolderError::Format {
             path,
@@ -186,11 +187,7 @@ pub fn read_kit(dir: &Path) -> Result<(Kit, Mesh, Option<String>), KitFolderErro
     };
     for t in &mut kit.types {
         t.solid = read(dir.join("pieces").join(format!("{}.stl", t.name)))?;
-        t.exact = read(
-            dir.join("pieces")
-                .join("exact")
-                .join(format!("{}.stl", t.name)),
-        )?;
+        t.exact = read(dir.join("pieces").join("exact").join(format!("{}.stl", t.name)))?;
     }
     let model = read(dir.join("model.stl"))?;
     Ok((kit, model, file.source))

@@ -71,9 +71,7 @@ pub enum BlockError {
     Elements(#[from] ElementError),
     #[error("the model cannot be handed to Manifold: {0}")]
     Csg(#[from] CsgError),
-    #[error(
-        "the grammar has no geometry (abstract graph): blocks need a graph from `tilekit analyze`"
-    )]
+    #[error("the grammar has no geometry (abstract graph): blocks need a graph from `tilekit analyze`")]
     Abstract,
     #[error("plate thickness {0} mm: must be positive and finite")]
     Thickness(f64),
@@ -321,9 +319,7 @@ pub fn build_kit(
         lap = Instant::now();
     };
     let cuts = match config.mode {
-        PieceMode::Tiles => {
-            tile_pieces(input, config, thickness, &model, &world, &planes, progress)?
-        }
+        PieceMode::Tiles => tile_pieces(input, config, thickness, &model, &world, &planes, progress)?,
         PieceMode::Cuts => cut_cells(config, &model, &planes),
     };
 
@@ -341,8 +337,7 @@ pub fn build_kit(
                 0.0,
             )?;
             let raw = Solid::union_all(
-                (0..input.graph.nodes.len())
-                    .map(|n| elements.primitive(n).evaluate(&model, &world, res)),
+                (0..input.graph.nodes.len()).map(|n| elements.primitive(n).evaluate(&model, &world, res)),
             );
             raw.intersection(&model).volume()
         }
@@ -388,10 +383,7 @@ pub fn build_kit(
             .map(|&pair| {
                 let p = &input.cuts.pairs[pair as usize];
                 let normal = input.cuts.directions[p.direction as usize];
-                let (a, b) = (
-                    p.offsets[0].min(p.offsets[1]),
-                    p.offsets[0].max(p.offsets[1]),
-                );
+                let (a, b) = (p.offsets[0].min(p.offsets[1]), p.offsets[0].max(p.offsets[1]));
                 let mut translation = p.translation;
                 if translation.dot(normal) < 0.0 {
                     translation = -translation;
@@ -625,14 +617,10 @@ fn tile_pieces(
             return region;
         }
         let mut clip = vec![region];
-        clip.extend(
-            part_sides[node]
-                .iter()
-                .map(|&(normal, offset)| Shape::HalfSpace {
-                    normal,
-                    offset: offset - delta,
-                }),
-        );
+        clip.extend(part_sides[node].iter().map(|&(normal, offset)| Shape::HalfSpace {
+            normal,
+            offset: offset - delta,
+        }));
         Shape::intersection(clip)
     };
     // Every region is evaluated once, exact and grown, however many pieces use it.
@@ -646,9 +634,7 @@ fn tile_pieces(
             let region = elements.region_solid(node, &near[node], delta, &mut primitives, res);
             let solid = part_sides[node]
                 .iter()
-                .fold(region, |s, &(normal, offset)| {
-                    s.trim_by_plane(normal, offset - delta)
-                });
+                .fold(region, |s, &(normal, offset)| s.trim_by_plane(normal, offset - delta));
             // Force the evaluation (Manifold is lazy) so the time lands here.
             let _ = solid.is_empty();
             *slot = Some(solid);
@@ -729,10 +715,7 @@ fn tile_pieces(
             base: vec![Shape::Model, Shape::union(shapes)],
             cell: Vec::new(),
             selection: None,
-            grown: others
-                .iter()
-                .map(|&q| member_region(q, clearance))
-                .collect(),
+            grown: others.iter().map(|&q| member_region(q, clearance)).collect(),
         };
         let whole_mesh = base_solid.to_mesh();
         let parts: Vec<(CutSpec, Mesh)> = if kind == BlockKind::Rigid {
@@ -954,10 +937,7 @@ fn make_cut(
 /// Σ pairwise intersection volumes of the exact cuts whose boxes overlap.
 fn overlap_volume(cuts: &[Cut]) -> f64 {
     let boxes: Vec<_> = cuts.iter().map(|c| c.exact.bounding_box()).collect();
-    let solids: Vec<Option<Solid>> = cuts
-        .iter()
-        .map(|c| Solid::from_mesh(&c.exact).ok())
-        .collect();
+    let solids: Vec<Option<Solid>> = cuts.iter().map(|c| Solid::from_mesh(&c.exact).ok()).collect();
     let mut total = 0.0;
     for i in 0..cuts.len() {
         for j in i + 1..cuts.len() {
@@ -1131,19 +1111,14 @@ fn group_types(
         });
     }
     // Instances in cut order; types list instance indices in that order.
-    let mut instances: Vec<Instance> = instances
-        .into_iter()
-        .map(|i| i.expect("every cut typed"))
-        .collect();
+    let mut instances: Vec<Instance> = instances.into_iter().map(|i| i.expect("every cut typed")).collect();
     // The printed solid must fit every place it goes: the intersection of all its
     // instances' clearance cuts, brought into the type's frame.
     for t in &mut types {
         let mut solid: Option<Solid> = None;
         for &i in &t.instances {
             let pose = instances[i].pose.inverse();
-            let local = instances[i]
-                .solid
-                .transformed(pose.rotation, pose.translation);
+            let local = instances[i].solid.transformed(pose.rotation, pose.translation);
             let Ok(local) = Solid::from_mesh(&local) else {
                 continue;
             };
@@ -1160,8 +1135,7 @@ fn group_types(
         let placed = types[inst.block_type]
             .solid
             .transformed(inst.pose.rotation, inst.pose.translation);
-        inst.fit_distance =
-            crate::check::hausdorff(&placed, &inst.solid, 300).unwrap_or(f64::INFINITY);
+        inst.fit_distance = crate::check::hausdorff(&placed, &inst.solid, 300).unwrap_or(f64::INFINITY);
     }
     (types, instances)
 }

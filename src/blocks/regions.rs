@@ -61,9 +61,7 @@ pub struct Elements<'a> {
 pub enum ElementError {
     #[error("tile-graph node {node} has no geometry (an abstract graph cannot be cut into blocks)")]
     Abstract { node: usize },
-    #[error(
-        "tile-graph node {node} refers to {what} {index}, which the model's features do not have (was the graph computed from another model or radius?)"
-    )]
+    #[error("tile-graph node {node} refers to {what} {index}, which the model's features do not have (was the graph computed from another model or radius?)")]
     Missing {
         node: usize,
         what: &'static str,

@@ -43,20 +43,10 @@ pub enum Shape {
         depth: f64,
     },
     /// The points x with `normal · x ≥ offset`.
-    HalfSpace {
-        normal: DVec3,
-        offset: f64,
-    },
-    Union {
-        of: Vec<Shape>,
-    },
-    Intersection {
-        of: Vec<Shape>,
-    },
-    Difference {
-        base: Box<Shape>,
-        minus: Vec<Shape>,
-    },
+    HalfSpace { normal: DVec3, offset: f64 },
+    Union { of: Vec<Shape> },
+    Intersection { of: Vec<Shape> },
+    Difference { base: Box<Shape>, minus: Vec<Shape> },
 }
 
 /// The empty union: nothing.
@@ -171,7 +161,8 @@ impl Shape {
                         }
                     }
                 }
-                let mut solid = solid.unwrap_or_else(|| Solid::box_between(world.0, world.1));
+                let mut solid =
+                    solid.unwrap_or_else(|| Solid::box_between(world.0, world.1));
                 for (normal, offset) in planes {
                     if solid.is_empty() {
                         break;

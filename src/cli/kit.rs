@@ -230,11 +230,7 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
     .map_err(|e| CliError::Output(format!("cutting blocks: {e}")))?;
     stages.end(
         "blocks",
-        &format!(
-            "{} pieces of {} types",
-            kit.instances.len(),
-            kit.types.len()
-        ),
+        &format!("{} pieces of {} types", kit.instances.len(), kit.types.len()),
     );
 
     // Everything goes into a staging folder first, renamed into place at the end.
