@@ -9,6 +9,7 @@
 //! model along the global cuts only.
 
 pub mod congruence;
+pub mod export;
 pub mod folder;
 pub mod regions;
 pub mod shape;
@@ -160,6 +161,9 @@ pub struct Instance {
     /// The CSG expression of this instance (world coordinates, with clearance).
     #[serde(skip)]
     pub shape: Shape,
+    /// The same without clearance (the exact cut; `kit.scad` with `exact = true`).
+    #[serde(skip)]
+    pub exact_shape: Shape,
     /// Its own cut, with clearance, in world coordinates.
     #[serde(skip)]
     pub solid: Mesh,
@@ -286,6 +290,8 @@ struct Cut {
     grammar_piece: Option<usize>,
     grammar_type: Option<u32>,
     shape: Shape,
+    /// The expression without clearance.
+    exact_shape: Shape,
     /// Connected bodies of the solid with clearance (1 unless it falls apart).
     bodies: usize,
     exact: Mesh,
@@ -682,13 +688,13 @@ fn tile_pieces(
         let mut regions_done: Vec<u32> = Vec::new();
         for &m in &piece.members {
             let m = m as usize;
-            if let Element::Part { region } = elements.elements[m] {
-                if part_sides[m].is_empty() {
-                    if regions_done.contains(&region) {
-                        continue;
-                    }
-                    regions_done.push(region);
+            if let Element::Part { region } = elements.elements[m]
+                && part_sides[m].is_empty()
+            {
+                if regions_done.contains(&region) {
+                    continue;
                 }
+                regions_done.push(region);
             }
             members.push(m);
         }
@@ -711,13 +717,13 @@ fn tile_pieces(
             near_others.dedup();
             let mut grown_regions: Vec<u32> = Vec::new();
             for q in near_others {
-                if let Element::Part { region } = elements.elements[q] {
-                    if part_sides[q].is_empty() {
-                        if grown_regions.contains(&region) {
-                            continue;
-                        }
-                        grown_regions.push(region);
+                if let Element::Part { region } = elements.elements[q]
+                    && part_sides[q].is_empty()
+                {
+                    if grown_regions.contains(&region) {
+                        continue;
                     }
+                    grown_regions.push(region);
                 }
                 others.push(q);
             }
@@ -950,8 +956,7 @@ fn make_cut(
                 };
                 let [a, b, c] = m.corners(t);
                 let probe = (a + b + c) / 3.0 - m.triangle_normal(t) * (SELECTION_MARGIN * 0.1);
-                crate::mesh::validate::winding_number(&exact, 0..exact.triangles.len(), probe)
-                    .abs()
+                crate::mesh::validate::winding_number(&exact, 0..exact.triangles.len(), probe).abs()
                     > 0.5
             };
             let mut kept = Mesh::default();
@@ -971,6 +976,7 @@ fn make_cut(
         grammar_piece,
         grammar_type,
         shape: spec.shape(clearance),
+        exact_shape: spec.shape(0.0),
         bodies: split_bodies(&solid).len(),
         exact,
         solid,
@@ -1146,6 +1152,7 @@ fn group_types(
             grammar_piece: cut.grammar_piece,
             pose,
             shape: cut.shape.clone(),
+            exact_shape: cut.exact_shape.clone(),
             solid: cut.solid.clone(),
             exact_volume: cut.exact.signed_volume(),
             exact: cut.exact.clone(),

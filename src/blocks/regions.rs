@@ -301,10 +301,10 @@ impl<'a> Elements<'a> {
                         minus.push((theirs, Some(bisector(*b, *a, -delta))));
                     }
                 }
-                (Element::Line { from, to }, Element::Corner { center }) => {
-                    if segment_distance_squared(*center, *from, *to) < (2.0 * r).powi(2) {
-                        minus.push((theirs, None));
-                    }
+                (Element::Line { from, to }, Element::Corner { center })
+                    if segment_distance_squared(*center, *from, *to) < (2.0 * r).powi(2) =>
+                {
+                    minus.push((theirs, None));
                 }
                 (Element::Line { from, to }, Element::Line { from: f2, to: t2 }) => {
                     if let Some(plane) = line_bisector((*f2, *t2), (*from, *to), r, -delta) {

@@ -813,6 +813,7 @@ mod tests {
                     rotation: glam::DMat3::IDENTITY,
                     translation: DVec3::new(5.0 + 10.0 * i as f64, 5.0, 1.0),
                 },
+                exact_shape: Default::default(),
                 shape: Default::default(),
                 solid: Mesh::default(),
                 exact_volume: frame.signed_volume(),

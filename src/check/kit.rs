@@ -105,7 +105,7 @@ pub fn insertion_directions() -> Vec<DVec3> {
     all.sort_by(|a, b| {
         let key = |d: &DVec3| {
             let axes = [d.x, d.y, d.z].iter().filter(|c| c.abs() > 1e-9).count();
-            (d.z > 1e-9, !(d.z < -0.99), axes)
+            (d.z > 1e-9, d.z >= -0.99, axes)
         };
         key(a).cmp(&key(b))
     });
@@ -197,8 +197,8 @@ pub fn check_kit(
                 .push("its build-volume fit could not be checked".to_owned()),
             _ => {}
         }
-        if let Some(w) = &report.walls {
-            if w.thin_area > 0.0 {
+        if let Some(w) = report.walls.as_ref().filter(|w| w.thin_area > 0.0) {
+            {
                 report.warnings.push(format!(
                     "walls thinner than {min_wall:.2} mm over {:.0} % of its surface (thinnest {:.2} mm)",
                     w.thin_fraction * 100.0,

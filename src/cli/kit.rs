@@ -115,7 +115,7 @@ impl Stages {
         }
         self.last_draw = Instant::now();
         let width = 24;
-        let filled = if of == 0 { width } else { done * width / of };
+        let filled = (done * width).checked_div(of).unwrap_or(width).min(width);
         eprint!(
             "\r[{}/{}] {what} [{}{}] {done}/{of}\x1b[K",
             self.current,
@@ -358,6 +358,11 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
     let staging = folder::staging_folder(&args.output).map_err(kit_folder)?;
     let source = args.model.display().to_string();
     let written = folder::write_kit_files(&staging, &kit, &model.mesh, Some(&source))
+        .map_err(kit_folder)
+        .and_then(|()| {
+            blocks::export::write_exports(&staging, &kit, &model.mesh)
+                .map_err(|e| CliError::Output(format!("kit exports: {e}")))
+        })
         .and_then(|()| {
             let figures_now = figures.clone();
             let document = Report {
@@ -378,12 +383,12 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
             let path = staging.join("report.json");
             let text = serde_json::to_string_pretty(&document).expect("a report serializes");
             crate::files::write_atomically(&path, text.as_bytes())
-                .map_err(|source| folder::KitFolderError::Io { path, source })
+                .map_err(|source| kit_folder(folder::KitFolderError::Io { path, source }))
         })
-        .and_then(|()| folder::publish(&staging, &args.output, args.force));
+        .and_then(|()| folder::publish(&staging, &args.output, args.force).map_err(kit_folder));
     if let Err(e) = written {
         let _ = std::fs::remove_dir_all(&staging);
-        return Err(kit_folder(e));
+        return Err(e);
     }
     stages.end("write", &args.output.display().to_string());
 

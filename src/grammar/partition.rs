@@ -147,13 +147,10 @@ impl<'a> GraphShapes<'a> {
         for &m in a {
             *count.entry(type_of(m)).or_default() += 1;
         }
-        let Some(&anchor) = a
+        let &anchor = a
             .iter()
             .filter(|&&m| nodes[m as usize].pose.is_some())
-            .min_by_key(|&&m| (count[&type_of(m)], m))
-        else {
-            return None;
-        };
+            .min_by_key(|&&m| (count[&type_of(m)], m))?;
         let anchor_pose = nodes[anchor as usize].pose?;
         let symmetries = self.symmetries(type_of(anchor));
         for &candidate in b.iter().filter(|&&m| type_of(m) == type_of(anchor)) {

@@ -29,6 +29,8 @@ mod printer_protocol;
 mod symmetry;
 // Shape variations of a kit: periods added and removed, swaps, the command.
 mod variants;
+// Kit exports: assembly.3mf and kit.3mf through trimesh, kit.scad through OpenSCAD.
+mod export;
 // Shared helpers: small solids built in code.
 mod common;
 // Shared helpers: mesh files (STL, OBJ, 3MF) built in code.
