@@ -124,30 +124,9 @@ pub fn symmetric_eigen(m: DMat3) -> (DVec3, DMat3) {
     )
 }
 
-/// The 24 proper rotations that map the coordinate axes onto themselves.
-pub fn cube_rotations() -> Vec<DMat3> {
-    let axes = [
-        DVec3::X,
-        DVec3::Y,
-        DVec3::Z,
-        -DVec3::X,
-        -DVec3::Y,
-        -DVec3::Z,
-    ];
-    let mut out = Vec::with_capacity(24);
-    for &x in &axes {
-        for &y in &axes {
-            if x.dot(y).abs() < 0.5 {
-                out.push(DMat3::from_cols(x, y, x.cross(y)));
-            }
-        }
-    }
-    out
-}
-
 /// Candidate motions taking solid `a` onto solid `b`.
 pub fn candidate_motions(a: &Signature, b: &Signature) -> Vec<RigidMotion> {
-    let cube = cube_rotations();
+    let cube = crate::check::build_volume::axis_rotations();
     let mut out = Vec::with_capacity(48);
     for (fa, fb) in [(a.axes, b.axes), (DMat3::IDENTITY, DMat3::IDENTITY)] {
         for s in &cube {
@@ -222,18 +201,6 @@ mod tests {
             assert!((x - y).abs() < 1e-9);
         }
         assert!((vectors.determinant() - 1.0).abs() < 1e-9);
-    }
-
-    #[test]
-    fn cube_group_has_24_distinct_proper_rotations() {
-        let r = cube_rotations();
-        assert_eq!(r.len(), 24);
-        for (i, a) in r.iter().enumerate() {
-            assert!((a.determinant() - 1.0).abs() < 1e-12);
-            for b in &r[..i] {
-                assert_ne!(a, b);
-            }
-        }
     }
 
     #[test]

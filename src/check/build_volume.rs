@@ -110,80 +110,15 @@ pub fn fits_build_volume(mesh: &Mesh, build_size: DVec3) -> Result<BuildFit, Che
 /// Rotation taking the principal axes of the surface (area-weighted second moments
 /// about the area centroid) to x, y, z, largest spread first.
 fn principal_frame(mesh: &Mesh) -> DMat3 {
-    let mut area = 0.0;
-    let mut first = DVec3::ZERO;
-    let mut second = DMat3::ZERO;
-    let outer = |u: DVec3, v: DVec3| DMat3::from_cols(u * v.x, u * v.y, u * v.z);
-    for t in 0..mesh.triangles.len() {
-        let [a, b, c] = mesh.corners(t);
-        let w = mesh.triangle_area(t);
-        let sum = a + b + c;
-        area += w;
-        first += sum * (w / 3.0);
-        // ∫ x xᵀ dA over a triangle = A/12 · (Σ vᵢvᵢᵀ + (Σ vᵢ)(Σ vᵢ)ᵀ).
-        second += (outer(a, a) + outer(b, b) + outer(c, c) + outer(sum, sum)) * (w / 12.0);
-    }
-    if area <= 0.0 {
+    if mesh.surface_area() <= 0.0 {
         return DMat3::IDENTITY;
     }
-    let mean = first / area;
-    let covariance = second * (1.0 / area) - outer(mean, mean);
-    let (values, vectors) = symmetric_eigen(covariance);
-    let mut order = [0, 1, 2];
-    order.sort_by(|&i, &j| values[j].total_cmp(&values[i]));
-    let x = vectors.col(order[0]);
-    let y = vectors.col(order[1]);
+    // The same moments the kit groups its pieces by, ascending.
+    let axes = crate::blocks::congruence::Signature::of(mesh).axes;
+    let x = axes.col(2);
+    let y = axes.col(1);
     // Rows are the axes; z = x × y keeps it a rotation.
     DMat3::from_cols(x, y, x.cross(y)).transpose()
-}
-
-/// Eigenvalues and eigenvectors (columns) of a symmetric 3×3 matrix by cyclic Jacobi
-/// rotations; converges in a handful of sweeps for 3×3.
-fn symmetric_eigen(m: DMat3) -> ([f64; 3], DMat3) {
-    let mut a = [[0.0; 3]; 3];
-    for (i, row) in a.iter_mut().enumerate() {
-        for (j, value) in row.iter_mut().enumerate() {
-            *value = m.col(j)[i];
-        }
-    }
-    let mut v = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-    for _ in 0..50 {
-        let off = a[0][1].abs() + a[0][2].abs() + a[1][2].abs();
-        let scale = a[0][0].abs() + a[1][1].abs() + a[2][2].abs();
-        if off <= 1e-15 * scale.max(f64::MIN_POSITIVE) {
-            break;
-        }
-        for (p, q) in [(0, 1), (0, 2), (1, 2)] {
-            if a[p][q] == 0.0 {
-                continue;
-            }
-            let theta = (a[q][q] - a[p][p]) / (2.0 * a[p][q]);
-            let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
-            let t = if theta == 0.0 { 1.0 } else { t };
-            let c = 1.0 / (t * t + 1.0).sqrt();
-            let s = t * c;
-            // a ← Jᵀ a J with the rotation J in the (p, q) plane.
-            for row in &mut a {
-                let (akp, akq) = (row[p], row[q]);
-                row[p] = c * akp - s * akq;
-                row[q] = s * akp + c * akq;
-            }
-            let (row_p, row_q) = (a[p], a[q]);
-            a[p] = std::array::from_fn(|k| c * row_p[k] - s * row_q[k]);
-            a[q] = std::array::from_fn(|k| s * row_p[k] + c * row_q[k]);
-            for row in &mut v {
-                let (vp, vq) = (row[p], row[q]);
-                row[p] = c * vp - s * vq;
-                row[q] = s * vp + c * vq;
-            }
-        }
-    }
-    let vectors = DMat3::from_cols(
-        DVec3::new(v[0][0], v[1][0], v[2][0]),
-        DVec3::new(v[0][1], v[1][1], v[2][1]),
-        DVec3::new(v[0][2], v[1][2], v[2][2]),
-    );
-    ([a[0][0], a[1][1], a[2][2]], vectors)
 }
 
 #[cfg(test)]
@@ -279,21 +214,5 @@ mod tests {
             fits_build_volume(&Mesh::default(), DVec3::ONE),
             Err(CheckError::EmptyMesh)
         );
-    }
-
-    #[test]
-    fn jacobi_diagonalizes() {
-        let m = DMat3::from_cols(
-            DVec3::new(4.0, 1.0, 2.0),
-            DVec3::new(1.0, 3.0, 0.5),
-            DVec3::new(2.0, 0.5, 5.0),
-        );
-        let (values, vectors) = symmetric_eigen(m);
-        for (k, &value) in values.iter().enumerate() {
-            let v = vectors.col(k);
-            assert!((m * v - v * value).length() < 1e-12);
-            assert!((v.length() - 1.0).abs() < 1e-12);
-        }
-        assert!((values.iter().sum::<f64>() - 12.0).abs() < 1e-12);
     }
 }
