@@ -9,7 +9,7 @@ use std::sync::OnceLock;
 use std::time::Instant;
 
 use glam::{DAffine3, DMat3, DVec3};
-use tilekit::blocks::{self, BlockConfig, BlockKind, Kit, KitInput, export, folder};
+use tilekit::blocks::{BlockConfig, BlockKind, Kit, export, folder};
 use tilekit::grammar::GrammarConfig;
 use tilekit::mesh::io::threemf::{self, BuildItem, PackageObject};
 use tilekit::mesh::{self, Mesh};
@@ -29,19 +29,14 @@ struct Built {
 fn build(name: &str) -> Built {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("fixtures/{name}.stl"));
     let model = mesh::load_model(&path, &Default::default()).expect("fixture loads");
-    let analysis = pipeline::analyze(&model, model.tolerances.radius).expect("analysis");
-    let graph = analysis.tiling.graph.clone();
-    let (cuts, grammar) =
-        pipeline::simplify(&model, &analysis.features, &graph, GrammarConfig::default())
-            .expect("simplify");
-    let input = KitInput {
-        mesh: &model.mesh,
-        features: &analysis.features,
-        graph: &graph,
-        cuts: &cuts,
-        simplified: &grammar.best,
-    };
-    let kit = blocks::build_kit(&input, &BlockConfig::default(), &mut |_, _, _| {}).expect("kit");
+    let kit = pipeline::kit(
+        &model,
+        model.tolerances.radius,
+        GrammarConfig::default(),
+        &BlockConfig::default(),
+    )
+    .expect("kit")
+    .kit;
     let keep = tempfile::tempdir().unwrap();
     let dir = keep.path().join("kit");
     std::fs::create_dir_all(&dir).unwrap();

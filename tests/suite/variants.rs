@@ -8,7 +8,7 @@ use std::process::Command;
 use std::sync::OnceLock;
 
 use tilekit::blocks::variants::{self, Side, Variant, VariantKind, Variants};
-use tilekit::blocks::{self, BlockConfig, Kit, KitInput};
+use tilekit::blocks::{self, BlockConfig, Kit};
 use tilekit::grammar::{CostConfig, GrammarConfig, Operations, SearchKind};
 use tilekit::mesh::{self, Mesh};
 use tilekit::pipeline;
@@ -26,8 +26,6 @@ fn build(name: &str) -> Case {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("fixtures/{name}.stl"));
     let model = mesh::load_model(&path, &Default::default()).expect("fixture loads");
     let radius = model.tolerances.radius;
-    let analysis = pipeline::analyze(&model, radius).expect("analysis");
-    let graph = analysis.tiling.graph.clone();
     let config = GrammarConfig {
         cost: CostConfig {
             alpha_r: 1.0,
@@ -47,22 +45,15 @@ fn build(name: &str) -> Case {
         keep: 5,
         series: None,
     };
-    let (cuts, grammar) =
-        pipeline::simplify(&model, &analysis.features, &graph, config).expect("simplify");
-    let input = KitInput {
-        mesh: &model.mesh,
-        features: &analysis.features,
-        graph: &graph,
-        cuts: &cuts,
-        simplified: &grammar.best,
-    };
     // 8 segments instead of 16 around the balls and cylinders: the same pieces,
     // coarser, cut about twice as fast (the tests run at opt-level 1).
     let block_config = BlockConfig {
         resolution: blocks::shape::Resolution { segments: 8 },
         ..BlockConfig::default()
     };
-    let kit = blocks::build_kit(&input, &block_config, &mut |_, _, _| {}).expect("kit");
+    let kit = pipeline::kit(&model, radius, config, &block_config)
+        .expect("kit")
+        .kit;
     let found = variants::variants(&kit, &model.mesh, 1, &mut |_| {}).expect("variants");
     Case {
         kit,
