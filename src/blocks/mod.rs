@@ -946,18 +946,17 @@ fn make_cut(
         let mesh = spec.solid(base, grown, clearance).to_mesh();
         if spec.selection.is_some() {
             // A selection box may reach into another body of the same cut: keep only
-            // the parts that lie inside this body (a point just inside a part's
-            // largest face, tested against the exact body by its winding number).
+            // the parts that lie inside this body. Decided by volume (most of the part
+            // inside the exact body), not by a probe point: the part's outer faces
+            // coincide with the body's, and Manifold's f32 rounding (~1e-3 mm at
+            // 100 mm) puts a point just inside one of them on either side.
+            let exact_solid = Solid::from_mesh(&exact).ok();
             let inside = |m: &Mesh| {
-                let Some(t) = (0..m.triangles.len())
-                    .max_by(|&a, &b| m.triangle_area(a).total_cmp(&m.triangle_area(b)))
-                else {
+                let (Some(body), Ok(part)) = (&exact_solid, Solid::from_mesh(m)) else {
                     return false;
                 };
-                let [a, b, c] = m.corners(t);
-                let probe = (a + b + c) / 3.0 - m.triangle_normal(t) * (SELECTION_MARGIN * 0.1);
-                crate::mesh::validate::winding_number(&exact, 0..exact.triangles.len(), probe).abs()
-                    > 0.5
+                let volume = part.volume();
+                volume > 0.0 && part.intersection(body).volume() > 0.5 * volume
             };
             let mut kept = Mesh::default();
             for part in split_bodies(&mesh).iter().filter(|m| inside(m)) {
