@@ -388,13 +388,23 @@ impl ScadWriter {
                 center,
                 radius,
                 frame,
+                sweep,
             } => {
                 if *radius <= 0.0 {
                     return "union() {} // empty ball".to_owned();
                 }
                 let k = self.ball_module(*radius);
                 let rotation = frame.unwrap_or(DMat3::IDENTITY);
-                format!("multmatrix({}) ball_{k}();", matrix(rotation, *center))
+                let at = |c: DVec3| format!("multmatrix({}) ball_{k}();", matrix(rotation, c));
+                if *sweep == DVec3::ZERO {
+                    at(*center)
+                } else {
+                    format!(
+                        "hull() {{\n  {}\n  {}\n}}",
+                        at(*center),
+                        at(*center + *sweep)
+                    )
+                }
             }
             Shape::Cylinder {
                 from,

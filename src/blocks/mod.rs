@@ -26,8 +26,8 @@ use crate::cuts::GlobalCuts;
 use crate::features::Features;
 use crate::grammar::Simplified;
 use crate::grammar::partition::GraphShapes;
-use crate::mesh::Mesh;
 use crate::mesh::topology::{bodies, edge_uses};
+use crate::mesh::{BoundingBox, Mesh};
 use crate::symmetry::RigidMotion;
 use crate::tiles::{TileGraph, TileKind};
 use congruence::{Signature, find_motion};
@@ -337,26 +337,8 @@ pub fn build_kit(
     };
 
     mark("pieces");
-    let covered = match config.mode {
-        PieceMode::Cuts => model.volume(),
-        PieceMode::Tiles => {
-            progress("covered volume", 0, 1);
-            let elements = Elements::new(
-                input.graph,
-                input.features,
-                input.mesh,
-                reach,
-                thickness,
-                0.0,
-            )?;
-            let raw = Solid::union_all(
-                (0..input.graph.nodes.len())
-                    .map(|n| elements.primitive(n).evaluate(&model, &world, res)),
-            );
-            raw.intersection(&model).volume()
-        }
-    };
-
+    // Rigid regions and the slippable rest (or the cut cells) cover the whole model.
+    let covered = model.volume();
     mark("covered");
     // A piece the clearance (or the cut planes) left empty is no piece at all.
     let cuts: Vec<Cut> = cuts
@@ -668,20 +650,16 @@ fn tile_pieces(
     let mut piece_seconds = [0.0f64; 4];
 
     let mut out = Vec::new();
+    let is_rigid = |piece: &crate::grammar::Piece| {
+        input.simplified.types[piece.piece_type as usize].kind == TileKind::Rigid
+    };
     for (p, piece) in pieces.iter().enumerate() {
         progress("cutting pieces", p, pieces.len());
-        let grammar_type = &input.simplified.types[piece.piece_type as usize];
-        let kind = match grammar_type.kind {
-            TileKind::Rigid => BlockKind::Rigid,
-            _ if piece
-                .members
-                .iter()
-                .all(|&m| matches!(elements.elements[m as usize], Element::Line { .. })) =>
-            {
-                BlockKind::Bar
-            }
-            _ => BlockKind::Plate,
-        };
+        // Slippable tiles are not cut one by one: see below.
+        if !is_rigid(piece) {
+            continue;
+        }
+        let kind = BlockKind::Rigid;
         // Members' regions; parts that share a region without a selection box all
         // stand for the same (whole-region) solid, which is taken once.
         let mut members = Vec::new();
@@ -744,44 +722,94 @@ fn tile_pieces(
                 .collect(),
         };
         let whole_mesh = base_solid.to_mesh();
-        let parts: Vec<(CutSpec, Mesh)> = if kind == BlockKind::Rigid {
-            // A rigid piece stays one piece even if it falls apart (reported).
-            vec![(whole, whole_mesh)]
-        } else {
-            let cells = cells_crossing(&whole_mesh, planes);
-            if cells.len() == 1 {
-                whole.per_body(whole_mesh)
-            } else {
-                cells
-                    .into_iter()
-                    .flat_map(|cell| {
-                        let spec = CutSpec {
-                            cell,
-                            ..whole.clone()
-                        };
-                        let mesh = spec.solid(&base_solid, &grown_solid, 0.0).to_mesh();
-                        spec.per_body(mesh)
-                    })
-                    .collect()
-            }
-        };
+        // A rigid piece stays one piece even if it falls apart (reported).
         piece_seconds[2] += t.elapsed().as_secs_f64();
         let t = Instant::now();
-        for (spec, exact) in parts {
-            out.push(make_cut(
-                kind,
-                piece.members.clone(),
-                Some(p),
-                Some(piece.piece_type),
-                spec,
-                exact,
-                (&base_solid, &grown_solid),
-                clearance,
-            ));
-        }
+        out.push(make_cut(
+            kind,
+            piece.members.clone(),
+            Some(p),
+            Some(piece.piece_type),
+            whole,
+            whole_mesh,
+            (&base_solid, &grown_solid),
+            clearance,
+        ));
         piece_seconds[3] += t.elapsed().as_secs_f64();
     }
     progress("cutting pieces", pieces.len(), pieces.len());
+
+    // The slippable geometry is what the rigid pieces leave of the model, split only
+    // along the chosen cut planes (paper Sec. 4.5: the global cuts "presegment the
+    // slippable geometry"; Sec. 6: the bridge's 5 slippable elements of 3 types).
+    // Cutting every bar and plate tile on its own instead gave dozens of types of
+    // slivers. Each connected body of a cell is one piece; its clearance keeps it
+    // back from the rigid regions grown by c and from the cut planes by c.
+    progress("cutting slippable pieces", 0, 1);
+    let t = Instant::now();
+    let rigid_members: Vec<usize> = pieces
+        .iter()
+        .filter(|piece| is_rigid(piece))
+        .flat_map(|piece| piece.members.iter().map(|&m| m as usize))
+        .collect();
+    let rigid_shapes: Vec<Shape> = rigid_members
+        .iter()
+        .map(|&m| member_region(m, 0.0))
+        .collect();
+    let rigid_grown_shapes: Vec<Shape> = rigid_members
+        .iter()
+        .map(|&m| member_region(m, clearance))
+        .collect();
+    let rigid_exact = Solid::union_all(rigid_members.iter().map(|&m| region_solid(m, false)));
+    let rigid_grown = if clearance > 0.0 {
+        Solid::union_all(rigid_members.iter().map(|&m| region_solid(m, true)))
+    } else {
+        Solid::empty()
+    };
+    let remainder = model.difference(&rigid_exact);
+    let remainder_mesh = remainder.to_mesh();
+    let slippable = CutSpec {
+        base: vec![Shape::difference(Shape::Model, rigid_shapes)],
+        cell: Vec::new(),
+        selection: None,
+        grown: rigid_grown_shapes,
+    };
+    let mut bodies: Vec<(CutSpec, Mesh)> = Vec::new();
+    for cell in cells_crossing(&remainder_mesh, planes) {
+        let spec = CutSpec {
+            cell,
+            ..slippable.clone()
+        };
+        let mesh = spec.solid(&remainder, &rigid_grown, 0.0).to_mesh();
+        bodies.extend(spec.per_body(mesh));
+    }
+    let slippable_nodes: Vec<usize> = (0..n)
+        .filter(|&m| piece_of[m] == usize::MAX || !is_rigid(&pieces[piece_of[m]]))
+        .collect();
+    let members = slippable_members(graph, &slippable_nodes, &bodies);
+    for ((spec, exact), members) in bodies.into_iter().zip(members) {
+        let kind = if !members.is_empty()
+            && members
+                .iter()
+                .all(|&m| matches!(elements.elements[m as usize], Element::Line { .. }))
+        {
+            BlockKind::Bar
+        } else {
+            BlockKind::Plate
+        };
+        out.push(make_cut(
+            kind,
+            members,
+            None,
+            None,
+            spec,
+            exact,
+            (&remainder, &rigid_grown),
+            clearance,
+        ));
+    }
+    piece_seconds[2] += t.elapsed().as_secs_f64();
+    progress("cutting slippable pieces", 1, 1);
     if std::env::var_os("TILEKIT_TRACE").is_some() {
         eprintln!(
             "\n  regions {:.2} s, model ∩ members {:.2} s, grown union {:.2} s, cells {:.2} s, clearance {:.2} s",
@@ -793,6 +821,38 @@ fn tile_pieces(
         );
     }
     Ok(out)
+}
+
+/// The slippable tiles in each slippable piece: a tile belongs to the smallest piece
+/// whose box holds the tile's surface box (the tile graph keeps no finer geometry of
+/// a planar part). Listed in kit.json and used to tell bars from plates.
+fn slippable_members(
+    graph: &TileGraph,
+    nodes: &[usize],
+    bodies: &[(CutSpec, Mesh)],
+) -> Vec<Vec<u32>> {
+    let boxes: Vec<Option<BoundingBox>> = bodies.iter().map(|(_, m)| m.bounding_box()).collect();
+    let mut members = vec![Vec::new(); bodies.len()];
+    for &node in nodes {
+        let tile = &graph.nodes[node].bounds;
+        let margin = 1e-3 + 1e-6 * tile.diagonal();
+        let holder = boxes
+            .iter()
+            .enumerate()
+            .filter_map(|(b, bb)| bb.map(|bb| (b, bb)))
+            .filter(|(_, bb)| {
+                (tile.min - bb.min).min_element() >= -margin
+                    && (bb.max - tile.max).min_element() >= -margin
+            })
+            .min_by(|a, b| {
+                let volume = |bb: &BoundingBox| bb.size().x * bb.size().y * bb.size().z;
+                volume(&a.1).total_cmp(&volume(&b.1))
+            });
+        if let Some((b, _)) = holder {
+            members[b].push(node as u32);
+        }
+    }
+    members
 }
 
 /// A piece's CSG, kept in parts so that clearance moves only mating surfaces.

@@ -21,7 +21,6 @@ use super::shape::{Resolution, Shape, rotation_onto};
 use crate::csg::Solid;
 use crate::features::Features;
 use crate::mesh::Mesh;
-use crate::tiles::grid::segment_distance_squared;
 use crate::tiles::{TileGraph, TileSource};
 
 /// What a tile is, geometrically.
@@ -55,6 +54,8 @@ pub struct Elements<'a> {
     planes: Vec<(DVec3, f64)>,
     /// The frame each ball or cylinder is tessellated in, from the tile's pose.
     frames: Vec<Option<DMat3>>,
+    /// How far each corner's ball is swept out of the model (zero for other nodes).
+    sweeps: Vec<DVec3>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -144,11 +145,16 @@ impl<'a> Elements<'a> {
                 (lo, hi)
             })
             .collect();
+        let sweeps = corner_sweeps(graph, features, mesh, radius);
         let grow = DVec3::splat(radius + max_growth);
         let boxes = elements
             .iter()
-            .map(|e| match e {
-                Element::Corner { center } => (*center - grow, *center + grow),
+            .zip(&sweeps)
+            .map(|(e, sweep)| match e {
+                Element::Corner { center } => (
+                    center.min(*center + *sweep) - grow,
+                    center.max(*center + *sweep) + grow,
+                ),
                 Element::Line { from, to } => (from.min(*to) - grow, from.max(*to) + grow),
                 Element::Part { region } => {
                     let (lo, hi) = region_boxes[*region as usize];
@@ -173,6 +179,7 @@ impl<'a> Elements<'a> {
             .collect();
         Ok(Elements {
             frames,
+            sweeps,
             elements,
             radius,
             thickness,
@@ -296,13 +303,18 @@ impl<'a> Elements<'a> {
             let theirs = key(KeyElement::Node(other), -delta);
             match (this, that) {
                 (Element::Corner { center: a }, Element::Corner { center: b }) => {
-                    let gap = a.distance(*b);
-                    if gap < 2.0 * r && gap > 0.0 {
+                    let (p, q) =
+                        closest_points((*a, *a + self.sweeps[node]), (*b, *b + self.sweeps[other]));
+                    if p.distance(q) < 2.0 * r && a.distance(*b) > 0.0 {
                         minus.push((theirs, Some(bisector(*b, *a, -delta))));
                     }
                 }
                 (Element::Line { from, to }, Element::Corner { center })
-                    if segment_distance_squared(*center, *from, *to) < (2.0 * r).powi(2) =>
+                    if {
+                        let (p, q) =
+                            closest_points((*from, *to), (*center, *center + self.sweeps[other]));
+                        p.distance_squared(q) < (2.0 * r).powi(2)
+                    } =>
                 {
                     minus.push((theirs, None));
                 }
@@ -344,6 +356,7 @@ impl<'a> Elements<'a> {
                 center: *center,
                 radius: r,
                 frame: self.frames[node],
+                sweep: self.sweeps[node],
             },
             Element::Line { from, to } => Shape::Cylinder {
                 from: *from,
@@ -431,6 +444,60 @@ fn line_frame(features: &Features, mesh: &Mesh, line: u32, at: DVec3) -> Option<
     }
     let x = x.normalize();
     Some(DMat3::from_cols(x, z.cross(x), z))
+}
+
+/// How far each corner's ball is swept: by twice its radius, along the mean of the
+/// outward normals of the planar regions that meet at the corner.
+///
+/// A plain ball around a concave corner (a rail meeting a post, the inside of a
+/// window) sits in a dent that wraps more than half of it, so no straight motion
+/// takes it out (DESIGN.md "Checks", assembly). Swept outwards it takes the material
+/// in front of it too, and leaves along the sweep: at a 90° concave edge the walls
+/// leave a cylinder of radius ρ around the sweep axis within √2 ρ, at the inside
+/// corner of a box within √3 ρ, both short of 2ρ. Around a convex corner the sweep
+/// runs into empty space and the piece stays the ball's. The direction comes from
+/// the corner's own regions, so r-symmetric corners get congruent sweeps.
+fn corner_sweeps(graph: &TileGraph, features: &Features, mesh: &Mesh, radius: f64) -> Vec<DVec3> {
+    let corner_of = |node: &crate::tiles::TileNode| match node.source {
+        Some(TileSource::Corner { corner, .. }) => features.corners.get(corner as usize),
+        _ => None,
+    };
+    // Regions meeting at each corner vertex, each once.
+    let mut regions_at: std::collections::BTreeMap<u32, Vec<u32>> = graph
+        .nodes
+        .iter()
+        .filter_map(corner_of)
+        .map(|c| (c.vertex, Vec::new()))
+        .collect();
+    for (t, tri) in mesh.triangles.iter().enumerate() {
+        for v in tri {
+            if let Some(list) = regions_at.get_mut(v) {
+                let region = features.region_of_triangle[t];
+                if !list.contains(&region) {
+                    list.push(region);
+                }
+            }
+        }
+    }
+    graph
+        .nodes
+        .iter()
+        .map(|node| {
+            let Some(corner) = corner_of(node) else {
+                return DVec3::ZERO;
+            };
+            let sum: DVec3 = regions_at[&corner.vertex]
+                .iter()
+                .map(|&g| features.regions[g as usize].normal)
+                .sum();
+            // Normals that nearly cancel give no clear way out: a plain ball.
+            if sum.length() < 0.5 {
+                DVec3::ZERO
+            } else {
+                sum.normalize() * (2.0 * radius)
+            }
+        })
+        .collect()
 }
 
 /// Points nearer `a` than `b`, grown by `delta`.

@@ -18,12 +18,16 @@ use crate::symmetry::RigidMotion;
 pub enum Shape {
     /// The input model's solid.
     Model,
-    /// Ball of `radius` around `center`. Its tessellation is turned by `frame`, so
-    /// that congruent tiles get congruent facets (the tile's pose).
+    /// Ball of `radius` around `center`, swept along `sweep` (the convex hull of the
+    /// ball and its copy moved by `sweep`; zero: the ball alone). Its tessellation is
+    /// turned by `frame`, so that congruent tiles get congruent facets (the tile's
+    /// pose).
     Ball {
         center: DVec3,
         radius: f64,
         frame: Option<DMat3>,
+        #[serde(default)]
+        sweep: DVec3,
     },
     /// Solid cylinder of `radius` around the segment `from`–`to`, with flat caps. Its
     /// polygon is turned by `frame` (whose third axis is the segment's direction, up
@@ -133,7 +137,8 @@ impl Shape {
                 center,
                 radius,
                 frame,
-            } => ball(*center, *radius, *frame, res),
+                sweep,
+            } => swept_ball(*center, *radius, *frame, *sweep, res),
             Shape::Cylinder {
                 from,
                 to,
@@ -202,6 +207,22 @@ pub fn ball(center: DVec3, radius: f64, frame: Option<DMat3>, res: Resolution) -
         }),
         _ => sphere.translate(center),
     }
+}
+
+/// [`ball`] swept along `sweep`: the hull of the ball and its moved copy, which is
+/// exactly the faceted ball's swept volume (both are convex).
+pub fn swept_ball(
+    center: DVec3,
+    radius: f64,
+    frame: Option<DMat3>,
+    sweep: DVec3,
+    res: Resolution,
+) -> Solid {
+    let start = ball(center, radius, frame, res);
+    if sweep == DVec3::ZERO || start.is_empty() {
+        return start;
+    }
+    start.union(&start.translate(sweep)).hull()
 }
 
 /// The frame a cylinder from `from` to `to` is built in: `frame` with its third axis

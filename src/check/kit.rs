@@ -75,10 +75,24 @@ pub struct PartitionReport {
 pub struct KitReport {
     pub types: Vec<TypeReport>,
     pub partition: PartitionReport,
+    /// The order, over the connected bodies of the printed pieces: `steps[k].piece`
+    /// indexes `assembly_parts`.
     pub assembly: Option<AssemblyOrder>,
+    /// The physical parts the assembly moves: a piece whose solid falls apart into
+    /// several bodies is printed as that many parts, and each goes in on its own.
+    #[serde(default)]
+    pub assembly_parts: Vec<AssemblyPart>,
     /// Every failure, naming the piece: what stops the kit.
     pub failures: Vec<String>,
     pub warnings: Vec<String>,
+}
+
+/// One body of one placed piece.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct AssemblyPart {
+    pub instance: usize,
+    /// Which of the instance's bodies (0 for a piece in one body).
+    pub body: usize,
 }
 
 impl KitReport {
@@ -244,16 +258,35 @@ pub fn check_kit(
     }
 
     // Assembly: the printed pieces at their poses, with their clearance gaps.
-    let placed: Vec<_> = (0..kit.instances.len()).map(|i| kit.placed(i)).collect();
+    let mut assembly_parts = Vec::new();
+    let mut placed = Vec::new();
+    for i in 0..kit.instances.len() {
+        for (body, mesh) in crate::blocks::split_bodies(&kit.placed(i))
+            .into_iter()
+            .enumerate()
+        {
+            assembly_parts.push(AssemblyPart { instance: i, body });
+            placed.push(mesh);
+        }
+    }
     let tolerance = (kit.config.clearance * 0.5).max(kit.epsilon);
     let assembly = assembly_order(&placed, &insertion_directions(), tolerance).ok();
     match &assembly {
-        Some(order) if !order.stuck.is_empty() => failures.push(format!(
-            "assembly: {} pieces cannot be put in by a straight motion, first instance {} ({})",
-            order.stuck.len(),
-            order.stuck[0],
-            kit.types[kit.instances[order.stuck[0]].block_type].name
-        )),
+        Some(order) if !order.stuck.is_empty() => {
+            let first = assembly_parts[order.stuck[0]];
+            let mut stuck_instances: Vec<usize> = order
+                .stuck
+                .iter()
+                .map(|&p| assembly_parts[p].instance)
+                .collect();
+            stuck_instances.dedup();
+            failures.push(format!(
+                "assembly: {} pieces cannot be put in by a straight motion, first instance {} ({})",
+                stuck_instances.len(),
+                first.instance,
+                kit.types[kit.instances[first.instance].block_type].name
+            ))
+        }
         None => failures.push("assembly: the order could not be computed".to_owned()),
         _ => {}
     }
@@ -261,6 +294,7 @@ pub fn check_kit(
         types,
         partition,
         assembly,
+        assembly_parts,
         failures,
         warnings,
     }

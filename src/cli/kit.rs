@@ -465,11 +465,20 @@ fn print_summary(kit: &Kit, report: &KitReport) {
         kit.instances.len()
     );
     match &report.assembly {
-        Some(a) => println!(
-            "assembly: {} of {} pieces go in by a straight motion",
-            a.steps.len(),
-            kit.instances.len()
-        ),
+        Some(a) => {
+            let mut stuck: Vec<usize> = a
+                .stuck
+                .iter()
+                .map(|&p| report.assembly_parts[p].instance)
+                .collect();
+            stuck.dedup();
+            println!(
+                "assembly: {} of {} pieces ({} printed parts) go in by a straight motion",
+                kit.instances.len() - stuck.len(),
+                kit.instances.len(),
+                report.assembly_parts.len()
+            )
+        }
         None => println!("assembly: not computed"),
     }
 }

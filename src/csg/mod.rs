@@ -132,6 +132,13 @@ impl Solid {
         layer.pop().unwrap_or_else(Solid::empty)
     }
 
+    /// Convex hull.
+    pub fn hull(&self) -> Solid {
+        Solid {
+            inner: self.inner.hull(),
+        }
+    }
+
     pub fn translate(&self, offset: DVec3) -> Solid {
         Solid {
             inner: self.inner.translate(offset.x, offset.y, offset.z),
