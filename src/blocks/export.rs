@@ -429,7 +429,8 @@ impl ScadWriter {
                 normal,
                 depth,
             } => {
-                let down = vec3(-normal.normalize() * *depth);
+                let (triangles, depth) = super::shape::lifted(triangles, *normal, *depth);
+                let down = vec3(-normal.normalize() * depth);
                 let prisms: Vec<String> = triangles
                     .iter()
                     .map(|t| {

@@ -575,7 +575,6 @@ fn tile_pieces(
         clearance,
     )?;
     let n = graph.nodes.len();
-    let near = neighbours(&elements, n);
     let pieces = &input.simplified.pieces;
     let mut piece_of = vec![usize::MAX; n];
     for (p, piece) in pieces.iter().enumerate() {
@@ -583,6 +582,18 @@ fn tile_pieces(
             piece_of[m as usize] = p;
         }
     }
+    // The rules only split regions between pieces: inside one piece the members'
+    // primitives are simply united. (Splitting them too gave the same union, but
+    // with hairline gaps or fins along the bisectors after rounding.)
+    let near: Vec<Vec<usize>> = neighbours(&elements, n)
+        .into_iter()
+        .enumerate()
+        .map(|(node, list)| {
+            list.into_iter()
+                .filter(|&q| q == node || piece_of[q] == usize::MAX || piece_of[q] != piece_of[node])
+                .collect()
+        })
+        .collect();
 
     // Regions whose parts belong to different pieces: the parts are separate on the
     // surface, but the prism under them is one solid (it reaches deeper than the

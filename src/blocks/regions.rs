@@ -105,9 +105,14 @@ impl<'a> Elements<'a> {
                     } else {
                         (*end, *start)
                     };
+                    // Past the line's own ends by the prisms' lift: a flat cap lying
+                    // in the face where the line ends left zero-thickness sheets
+                    // in neighbours' clearance cuts, as a prism's top did. The
+                    // ball at that end takes the extra bit.
+                    let lift = super::shape::PRISM_LIFT;
                     Element::Line {
-                        from: clamp(a - d * radius),
-                        to: clamp(b + d * radius),
+                        from: clamp(a - d * radius) - d * lift,
+                        to: clamp(b + d * radius) + d * lift,
                     }
                 }
                 Some(TileSource::RegionPart { region }) => {
@@ -167,12 +172,25 @@ impl<'a> Elements<'a> {
             .iter()
             .zip(&elements)
             .map(|(n, e)| match (e, &n.source) {
-                // The corner's pose: congruent corners get congruent balls (the
-                // ball's own symmetry absorbs the corner's self-symmetries when they
-                // are the cube's, as on every axis-aligned model).
-                (Element::Corner { .. }, _) => n.pose.map(|p| p.rotation),
+                // The corner's pose: congruent corners get congruent balls. Turned
+                // by a fixed odd rotation in the corner's own frame, so that no facet
+                // or vertex of the ball lies in one of the model's face planes (the
+                // coincidence left folded, self-touching triangles after Manifold's
+                // f32 rounding). A self-symmetry of the corner then turns the ball
+                // against itself by at most a facet's sagitta, which the congruence
+                // tolerance allows.
+                (Element::Corner { .. }, _) => Some(
+                    n.pose.map_or(DMat3::IDENTITY, |p| p.rotation) * DMat3::from_axis_angle(
+                        DVec3::new(1.0, 2.0, 3.0).normalize(),
+                        0.2,
+                    ),
+                ),
+                // The polygon turned off the bisector of the line's two faces by an
+                // odd angle, for the same reason (with 16 segments a vertex lay in
+                // each face of a right-angled edge).
                 (Element::Line { from, to }, Some(TileSource::LineStretch { line, .. })) => {
                     line_frame(features, mesh, *line, (*from + *to) * 0.5)
+                        .map(|f| f * DMat3::from_rotation_z(0.123))
                 }
                 _ => None,
             })

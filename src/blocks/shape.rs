@@ -149,7 +149,10 @@ impl Shape {
                 triangles,
                 normal,
                 depth,
-            } => prism(triangles, *normal, *depth),
+            } => {
+                let (triangles, depth) = lifted(triangles, *normal, *depth);
+                prism(&triangles, *normal, depth)
+            }
             Shape::HalfSpace { normal, offset } => {
                 Solid::box_between(world.0, world.1).trim_by_plane(*normal, *offset)
             }
@@ -277,6 +280,22 @@ pub fn cylinder(
 /// solid, but after rounding its shared side walls can leave zero-thickness sheets
 /// inside; it is the fallback when the outline is ambiguous (loops touching at a
 /// vertex).
+/// How far a patch's prism reaches out of the model, mm. Its top would otherwise lie
+/// in the model's face, and a neighbour's clearance cut (the piece minus the grown
+/// prism) kept a sheet of zero thickness there after Manifold's f32 rounding. Far
+/// below any gap in a printable model, so the lift never reaches other material.
+pub const PRISM_LIFT: f64 = 0.01;
+
+/// A patch and depth as [`Shape::Prism`] is built: moved out by [`PRISM_LIFT`] and
+/// that much deeper.
+pub fn lifted(triangles: &[[DVec3; 3]], normal: DVec3, depth: f64) -> (Vec<[DVec3; 3]>, f64) {
+    let up = normal.normalize() * PRISM_LIFT;
+    (
+        triangles.iter().map(|t| t.map(|p| p + up)).collect(),
+        depth + PRISM_LIFT,
+    )
+}
+
 pub fn prism(triangles: &[[DVec3; 3]], normal: DVec3, depth: f64) -> Solid {
     let union_of_prisms =
         || Solid::union_all(triangles.iter().map(|t| triangular_prism(t, normal, depth)));
