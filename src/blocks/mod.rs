@@ -590,7 +590,9 @@ fn tile_pieces(
         .enumerate()
         .map(|(node, list)| {
             list.into_iter()
-                .filter(|&q| q == node || piece_of[q] == usize::MAX || piece_of[q] != piece_of[node])
+                .filter(|&q| {
+                    q == node || piece_of[q] == usize::MAX || piece_of[q] != piece_of[node]
+                })
                 .collect()
         })
         .collect();

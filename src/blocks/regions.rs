@@ -150,7 +150,23 @@ impl<'a> Elements<'a> {
                 (lo, hi)
             })
             .collect();
-        let sweeps = corner_sweeps(graph, features, mesh, radius);
+        let (sweeps, corner_frames) = corner_sweeps(graph, features, mesh, radius);
+        // Each tile type's representative: the node whose pose is the identity.
+        let mut representative: Vec<Option<usize>> = vec![None; graph.types.len()];
+        for (node, tile) in graph.nodes.iter().enumerate() {
+            if let Some(pose) = tile.pose
+                && pose.translation.length() < 1e-9
+                && (pose.rotation - DMat3::IDENTITY)
+                    .abs()
+                    .to_cols_array()
+                    .iter()
+                    .all(|v| *v < 1e-9)
+                && let Some(slot) = representative.get_mut(tile.tile_type as usize)
+                && slot.is_none()
+            {
+                *slot = Some(node);
+            }
+        }
         let grow = DVec3::splat(radius + max_growth);
         let boxes = elements
             .iter()
@@ -171,20 +187,26 @@ impl<'a> Elements<'a> {
             .nodes
             .iter()
             .zip(&elements)
-            .map(|(n, e)| match (e, &n.source) {
-                // The corner's pose: congruent corners get congruent balls. Turned
-                // by a fixed odd rotation in the corner's own frame, so that no facet
-                // or vertex of the ball lies in one of the model's face planes (the
+            .enumerate()
+            .map(|(node, (_, e))| match (e, &graph.nodes[node].source) {
+                // The corner's own frame (from its regions and lines), so that
+                // congruent corners get congruent balls wherever the model stands;
+                // turned by a fixed odd rotation in that frame, so that no facet or
+                // vertex of the ball lies in one of the model's face planes (the
                 // coincidence left folded, self-touching triangles after Manifold's
-                // f32 rounding). A self-symmetry of the corner then turns the ball
-                // against itself by at most a facet's sagitta, which the congruence
-                // tolerance allows.
-                (Element::Corner { .. }, _) => Some(
-                    n.pose.map_or(DMat3::IDENTITY, |p| p.rotation) * DMat3::from_axis_angle(
-                        DVec3::new(1.0, 2.0, 3.0).normalize(),
-                        0.2,
-                    ),
-                ),
+                // f32 rounding).
+                (Element::Corner { .. }, _) => {
+                    let tile = &graph.nodes[node];
+                    // The representative's own frame, carried to this corner by its
+                    // pose: congruent instances get exactly congruent balls.
+                    let frame = match (tile.pose, representative[tile.tile_type as usize]) {
+                        (Some(pose), Some(rep)) => corner_frames[rep].map(|f| pose.rotation * f),
+                        _ => corner_frames[node],
+                    };
+                    frame.map(|f| {
+                        f * DMat3::from_axis_angle(DVec3::new(1.0, 2.0, 3.0).normalize(), 0.2)
+                    })
+                }
                 // The polygon turned off the bisector of the line's two faces by an
                 // odd angle, for the same reason (with 16 segments a vertex lay in
                 // each face of a right-angled edge).
@@ -475,7 +497,19 @@ fn line_frame(features: &Features, mesh: &Mesh, line: u32, at: DVec3) -> Option<
 /// corner of a box within √3 ρ, both short of 2ρ. Around a convex corner the sweep
 /// runs into empty space and the piece stays the ball's. The direction comes from
 /// the corner's own regions, so r-symmetric corners get congruent sweeps.
-fn corner_sweeps(graph: &TileGraph, features: &Features, mesh: &Mesh, radius: f64) -> Vec<DVec3> {
+///
+/// Also each corner's own frame: third axis the sweep direction (or its first
+/// region's normal), first axis along the incident line that leaves the corner
+/// steepest against it (ties by the line's dihedral angle, then its index). Only
+/// the corner's geometry enters, so the frame turns with the model; where a tie
+/// remains the corner is usually symmetric, and either choice cuts the same piece.
+#[allow(clippy::type_complexity)]
+fn corner_sweeps(
+    graph: &TileGraph,
+    features: &Features,
+    mesh: &Mesh,
+    radius: f64,
+) -> (Vec<DVec3>, Vec<Option<DMat3>>) {
     let corner_of = |node: &crate::tiles::TileNode| match node.source {
         Some(TileSource::Corner { corner, .. }) => features.corners.get(corner as usize),
         _ => None,
@@ -502,20 +536,78 @@ fn corner_sweeps(graph: &TileGraph, features: &Features, mesh: &Mesh, radius: f6
         .iter()
         .map(|node| {
             let Some(corner) = corner_of(node) else {
-                return DVec3::ZERO;
+                return (DVec3::ZERO, None);
             };
-            let sum: DVec3 = regions_at[&corner.vertex]
+            let regions = &regions_at[&corner.vertex];
+            let sum: DVec3 = regions
                 .iter()
                 .map(|&g| features.regions[g as usize].normal)
                 .sum();
             // Normals that nearly cancel give no clear way out: a plain ball.
-            if sum.length() < 0.5 {
+            let sweep = if sum.length() < 0.5 {
                 DVec3::ZERO
             } else {
                 sum.normalize() * (2.0 * radius)
+            };
+            let z = if sweep != DVec3::ZERO {
+                sweep.normalize()
+            } else {
+                match regions.first() {
+                    Some(&g) => features.regions[g as usize].normal,
+                    None => return (sweep, None),
+                }
+            };
+            let mut best: Option<((i64, i64, u32, bool), DVec3)> = None;
+            for &l in &corner.lines {
+                let Some(line) = features.lines.get(l as usize) else {
+                    continue;
+                };
+                let dihedral = line.edges.first().map_or(0.0, |e| {
+                    let n = |g: u32| {
+                        features
+                            .regions
+                            .get(g as usize)
+                            .map_or(DVec3::ZERO, |r| r.normal)
+                    };
+                    n(e.regions[0]).dot(n(e.regions[1]))
+                });
+                let tol = 1e-6 * (1.0 + line.length);
+                let leaves = [
+                    // Towards the end and towards the start, where the line goes on.
+                    (
+                        line.end.distance(corner.position) > tol,
+                        line.direction,
+                        false,
+                    ),
+                    (
+                        line.start.distance(corner.position) > tol,
+                        -line.direction,
+                        true,
+                    ),
+                ];
+                for (goes, d, back) in leaves {
+                    let across = d - z * z.dot(d);
+                    if !goes || across.length() < 1e-6 {
+                        continue;
+                    }
+                    let key = (
+                        (d.dot(z) * 1e6).round() as i64,
+                        (dihedral * 1e6).round() as i64,
+                        l,
+                        back,
+                    );
+                    if best.as_ref().is_none_or(|(k, _)| key < *k) {
+                        best = Some((key, across.normalize()));
+                    }
+                }
             }
+            let x = match best {
+                Some((_, x)) => x,
+                None => rotation_onto(z).x_axis,
+            };
+            (sweep, Some(DMat3::from_cols(x, z.cross(x), z)))
         })
-        .collect()
+        .unzip()
 }
 
 /// Points nearer `a` than `b`, grown by `delta`.
