@@ -13,7 +13,7 @@ use super::{
     AssemblyOrder, BuildFit, SolidCheck, WallThickness, assembly_order, fits_build_volume,
     solid_check, wall_thickness,
 };
-use crate::blocks::Kit;
+use crate::blocks::{BlockKind, Kit};
 
 /// What the checks need to know about the printer.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -123,6 +123,37 @@ pub fn insertion_directions() -> Vec<DVec3> {
         };
         key(a).cmp(&key(b))
     });
+    all
+}
+
+/// The 26 directions, then the way into its dent of every swept corner ball in the
+/// kit (against its sweep; on slanted and curved faces those are not among the 26).
+fn kit_insertion_directions(kit: &Kit) -> Vec<DVec3> {
+    fn sweeps(shape: &crate::blocks::shape::Shape, out: &mut Vec<DVec3>) {
+        use crate::blocks::shape::Shape;
+        match shape {
+            Shape::Ball { sweep, .. } if *sweep != DVec3::ZERO => out.push(-sweep.normalize()),
+            Shape::Union { of } | Shape::Intersection { of } => {
+                of.iter().for_each(|s| sweeps(s, out))
+            }
+            Shape::Difference { base, .. } => sweeps(base, out),
+            _ => {}
+        }
+    }
+    let mut all = insertion_directions();
+    let mut found = Vec::new();
+    for inst in kit
+        .instances
+        .iter()
+        .filter(|i| kit.types[i.block_type].kind == BlockKind::Rigid)
+    {
+        sweeps(&inst.exact_shape, &mut found);
+    }
+    for d in found {
+        if all.iter().all(|a| a.dot(d) < 1.0 - 1e-6) {
+            all.push(d);
+        }
+    }
     all
 }
 
@@ -270,7 +301,7 @@ pub fn check_kit(
         }
     }
     let tolerance = (kit.config.clearance * 0.5).max(kit.epsilon);
-    let assembly = assembly_order(&placed, &insertion_directions(), tolerance).ok();
+    let assembly = assembly_order(&placed, &kit_insertion_directions(kit), tolerance).ok();
     match &assembly {
         Some(order) if !order.stuck.is_empty() => {
             let first = assembly_parts[order.stuck[0]];
