@@ -1,6 +1,6 @@
-//! Volumetric blocks and kit checks (paper Sec. 5): the pieces partition the covered
-//! part of the model, every instance is its type at its pose, clearance only removes
-//! material, the cells of `--pieces cuts` partition the whole model, the kit does not
+//! Volumetric blocks and kit checks (paper Sec. 5): the pieces partition the model,
+//! every instance is its type at its pose, clearance only removes material, the
+//! fence and house kits pass every check with a complete assembly order, the cells of `--pieces cuts` partition the whole model, the kit does not
 //! depend on where the model stands, and `tilekit kit` writes a folder or nothing.
 
 use std::path::Path;
@@ -291,4 +291,36 @@ fn kit_writes_a_folder_that_reads_back() {
     );
     // Exit status agrees with the report.
     assert_eq!(run.status.success(), report["passed"].as_bool().unwrap());
+}
+
+/// The kit as `tilekit kit` checks it, with the default resolution and a common
+/// printer: no failed check, and every printed part goes in by a straight motion.
+fn assert_every_check_passes(name: &str) {
+    let model = fixture(name);
+    let kit = kit_of(&model, &BlockConfig::default());
+    let config = tilekit::check::CheckConfig::for_printer(0.4, [220.0, 220.0, 250.0]);
+    let report = tilekit::check::check_kit(&kit, &config, &mut |_, _| {});
+    assert!(report.failures.is_empty(), "{name}: {:#?}", report.failures);
+    let order = report.assembly.as_ref().expect("assembly computed");
+    assert!(order.complete());
+    // Every printed part is placed exactly once.
+    let mut placed: Vec<usize> = order.steps.iter().map(|s| s.piece).collect();
+    placed.sort_unstable();
+    assert_eq!(placed, (0..report.assembly_parts.len()).collect::<Vec<_>>());
+    // And every instance has at least one part.
+    let mut instances: Vec<usize> = report.assembly_parts.iter().map(|p| p.instance).collect();
+    instances.dedup();
+    assert_eq!(instances, (0..kit.instances.len()).collect::<Vec<_>>());
+    // The pieces cover the whole model.
+    assert!((kit.volumes.pieces_exact - kit.volumes.model).abs() < 1e-5 * kit.volumes.model);
+}
+
+#[test]
+fn the_fence_kit_passes_every_check() {
+    assert_every_check_passes("fence");
+}
+
+#[test]
+fn the_house_kit_passes_every_check() {
+    assert_every_check_passes("house");
 }
