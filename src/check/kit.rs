@@ -222,6 +222,12 @@ pub fn check_kit(
                 s.self_intersecting_pairs, at.x, at.y, at.z
             ));
         }
+        if s.touching_pairs > 0 {
+            report.warnings.push(format!(
+                "{} pairs of triangles touch without crossing (parts of the piece that meet within rounding)",
+                s.touching_pairs
+            ));
+        }
         if !report.incongruent.is_empty() {
             report.failures.push(format!(
                 "{} of {} instances are not this type (worst {:.3} mm, allowed {:.3} mm), first instance {}",

@@ -25,6 +25,12 @@ pub struct SolidCheck {
     pub self_intersecting_pairs: usize,
     /// A point where the first such pair (in triangle order) meets.
     pub first_self_intersection: Option<DVec3>,
+    /// Pairs that only touch: faces lying in one plane back to back, or an edge
+    /// meeting another part of the surface at a crease or on its boundary line. Two
+    /// parts of the piece that meet within rounding leave a crack of no width, which
+    /// a slicer prints as solid: reported, not failed.
+    #[serde(default)]
+    pub touching_pairs: usize,
     pub triangle_count: usize,
 }
 
@@ -87,18 +93,18 @@ pub fn solid_check(mesh: &Mesh, epsilon: f64) -> SolidCheck {
         DefectKind::InsideOutBody,
     ]);
     // Non-finite coordinates make every geometric test meaningless.
-    let (self_intersecting_pairs, first_self_intersection) = if has(&[DefectKind::NonFiniteVertex])
-    {
-        (0, None)
+    let contacts = if has(&[DefectKind::NonFiniteVertex]) {
+        Contacts::default()
     } else {
-        self_intersections(mesh, epsilon)
+        surface_contacts(mesh, epsilon)
     };
     SolidCheck {
         closed_manifold,
         consistently_oriented,
         volume: mesh.signed_volume(),
-        self_intersecting_pairs,
-        first_self_intersection,
+        self_intersecting_pairs: contacts.crossing,
+        first_self_intersection: contacts.first_crossing,
+        touching_pairs: contacts.touching,
         triangle_count: mesh.triangles.len(),
         defects,
     }
@@ -108,6 +114,122 @@ pub fn solid_check(mesh: &Mesh, epsilon: f64) -> SolidCheck {
 /// one meets. Pairs sharing a vertex are adjacent on a valid surface and are skipped
 /// (so a fold-over at a shared vertex is not detected: the simple, safe choice).
 pub fn self_intersections(mesh: &Mesh, epsilon: f64) -> (usize, Option<DVec3>) {
+    let c = surface_contacts(mesh, epsilon);
+    (c.crossing, c.first_crossing)
+}
+
+/// What [`surface_contacts`] found.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Contacts {
+    /// Pairs where the surface passes through itself.
+    pub crossing: usize,
+    pub first_crossing: Option<DVec3>,
+    /// Pairs that meet without passing through (see [`SolidCheck::touching_pairs`]).
+    pub touching: usize,
+}
+
+/// Self-intersections, told apart from places where the surface only touches
+/// itself. A pair found by [`triangles_intersect`] crosses when an edge of one passes
+/// strictly through the *face* of the other (its interior, or the interior of the
+/// flat face it shares an edge with: a crossing on the diagonal of a quad), or when
+/// the two overlap in one plane facing the same way (a doubled surface). Otherwise it
+/// touches: coplanar back to back, or meeting on a crease or the outline of a face.
+pub fn surface_contacts(mesh: &Mesh, epsilon: f64) -> Contacts {
+    let edges = crate::mesh::topology::edge_uses(mesh);
+    let mut contacts = Contacts::default();
+    let (count, first) = candidate_pairs(mesh, epsilon, |t, u| {
+        let crosses = pair_crosses(mesh, &edges, t, u, epsilon);
+        if !crosses {
+            contacts.touching += 1;
+        }
+        crosses
+    });
+    contacts.crossing = count;
+    contacts.first_crossing = first;
+    contacts
+}
+
+/// Does the pair (t, u), which [`triangles_intersect`] says meets, pass through?
+fn pair_crosses(
+    mesh: &Mesh,
+    edges: &crate::mesh::topology::EdgeUses,
+    t: usize,
+    u: usize,
+    epsilon: f64,
+) -> bool {
+    let (pt, pu) = (mesh.corners(t), mesh.corners(u));
+    let (nt, nu) = (mesh.triangle_normal(t), mesh.triangle_normal(u));
+    let flat = pu.iter().all(|q| (*q - pt[0]).dot(nt).abs() <= epsilon)
+        && pt.iter().all(|q| (*q - pu[0]).dot(nu).abs() <= epsilon);
+    if flat {
+        // Coplanar overlap: doubled if facing the same way, a crack if back to back.
+        return nt.dot(nu) > 0.0;
+    }
+    let pierces = |edge_owner: [DVec3; 3], face: usize, n: DVec3| {
+        let tri = mesh.corners(face);
+        (0..3).any(|k| {
+            let (a, b) = (edge_owner[k], edge_owner[(k + 1) % 3]);
+            let (ha, hb) = ((a - tri[0]).dot(n), (b - tri[0]).dot(n));
+            if !((ha > epsilon && hb < -epsilon) || (ha < -epsilon && hb > epsilon)) {
+                return false;
+            }
+            let x = a + (b - a) * (ha / (ha - hb));
+            in_face(mesh, edges, face, x, epsilon)
+        })
+    };
+    pierces(pu, t, nt) || pierces(pt, u, nu)
+}
+
+/// Is `x` (in the plane of `face`) inside the flat face the triangle belongs to: more
+/// than `epsilon` inside the triangle, or on one of its edges whose neighbour lies
+/// in the same plane facing the same way (and not near a corner)?
+fn in_face(
+    mesh: &Mesh,
+    edges: &crate::mesh::topology::EdgeUses,
+    face: usize,
+    x: DVec3,
+    epsilon: f64,
+) -> bool {
+    let tri = mesh.corners(face);
+    let n = mesh.triangle_normal(face);
+    let inward: Vec<f64> = (0..3)
+        .map(|k| {
+            let (a, b) = (tri[k], tri[(k + 1) % 3]);
+            let len = (b - a).length();
+            if len == 0.0 {
+                return 0.0;
+            }
+            n.cross(b - a).dot(x - a) / len
+        })
+        .collect();
+    if inward.iter().all(|&d| d > epsilon) {
+        return true;
+    }
+    if inward.iter().any(|&d| d < -epsilon) {
+        return false;
+    }
+    let near: Vec<usize> = (0..3).filter(|&k| inward[k] <= epsilon).collect();
+    if near.len() != 1 {
+        return false;
+    }
+    let k = near[0];
+    let ids = mesh.triangles[face];
+    let key = crate::mesh::topology::edge_key(ids[k], ids[(k + 1) % 3]);
+    edges.get(&key).is_some_and(|uses| {
+        uses.iter().any(|e| {
+            let other = e.triangle as usize;
+            other != face && mesh.triangle_normal(other).dot(n) > 1.0 - 1e-9
+        })
+    })
+}
+
+/// Pairs of triangles with no common (or nearly common) corner that
+/// [`triangles_intersect`] says meet; `keep(t, u)` decides which count.
+fn candidate_pairs(
+    mesh: &Mesh,
+    epsilon: f64,
+    mut keep: impl FnMut(usize, usize) -> bool,
+) -> (usize, Option<DVec3>) {
     let bvh = Bvh::new(mesh);
     let boxes: Vec<Option<BoundingBox>> = (0..mesh.triangles.len())
         .map(|t| BoundingBox::around(mesh.corners(t)))
@@ -149,7 +271,9 @@ pub fn self_intersections(mesh: &Mesh, epsilon: f64) -> (usize, Option<DVec3>) {
             {
                 return;
             }
-            if let Some(p) = triangles_intersect(corners, mesh.corners(u), epsilon) {
+            if let Some(p) = triangles_intersect(corners, mesh.corners(u), epsilon)
+                && keep(t, u)
+            {
                 count += 1;
                 first.get_or_insert(p);
             }
@@ -350,6 +474,38 @@ mod tests {
         let mut apart = unit_cube();
         apart.append(&unit_cube().translated(DVec3::new(2.0, 0.0, 0.0)));
         assert!(solid_check(&apart, 1e-6).passed());
+    }
+
+    #[test]
+    fn boxes_touching_face_to_face_touch_and_do_not_cross() {
+        // The second box against the first one's +x face, shifted so that no corners
+        // coincide: the two faces lie in one plane, back to back, and overlap; the
+        // side faces meet the other box's face along its outline.
+        let mut mesh = unit_cube();
+        mesh.append(&unit_cube().translated(DVec3::new(1.0, 0.3, 0.2)));
+        let check = solid_check(&mesh, 1e-6);
+        assert_eq!(
+            check.self_intersecting_pairs, 0,
+            "{:?}",
+            check.first_self_intersection
+        );
+        assert!(check.touching_pairs > 0);
+        assert!(check.passed());
+        // Pushed 0.1 into each other, they cross.
+        let mut into = unit_cube();
+        into.append(&unit_cube().translated(DVec3::new(0.9, 0.3, 0.2)));
+        assert!(solid_check(&into, 1e-6).self_intersecting_pairs > 0);
+        // A box poking through a face exactly along the face's diagonal still crosses:
+        // a thin slab whose edge runs across the cube's diagonal at x + y = 1, z = 1.
+        let slab = Solid::cuboid(DVec3::new(0.2, 0.2, 1.0))
+            .to_mesh()
+            .transformed(
+                glam::DMat3::from_rotation_z(std::f64::consts::FRAC_PI_4),
+                DVec3::new(0.5, 0.5 - 0.1 * std::f64::consts::SQRT_2, 0.6),
+            );
+        let mut through = unit_cube();
+        through.append(&slab);
+        assert!(solid_check(&through, 1e-6).self_intersecting_pairs > 0);
     }
 
     #[test]
