@@ -566,7 +566,7 @@ fn tile_pieces(
     let radius = primitive_radius(graph.model.as_ref().ok_or(BlockError::Abstract)?.radius);
     let clearance = config.clearance;
     let res = config.resolution;
-    let elements = Elements::new(
+    let mut elements = Elements::new(
         graph,
         input.features,
         input.mesh,
@@ -582,6 +582,37 @@ fn tile_pieces(
             piece_of[m as usize] = p;
         }
     }
+    // Corners of one piece whose swept balls touch end up in one body: one sweep.
+    let mut groups = Vec::new();
+    for piece in pieces {
+        let corners: Vec<usize> = piece
+            .members
+            .iter()
+            .map(|&m| m as usize)
+            .filter(|&m| elements.sweep_axis(m).is_some())
+            .collect();
+        let mut sets = crate::mesh::topology::UnionFind::new(corners.len());
+        for a in 0..corners.len() {
+            for b in a + 1..corners.len() {
+                let (Some(x), Some(y)) = (
+                    elements.sweep_axis(corners[a]),
+                    elements.sweep_axis(corners[b]),
+                ) else {
+                    continue;
+                };
+                let (p, q) = regions::closest_points(x, y);
+                if p.distance(q) < 2.0 * radius {
+                    sets.union(a as u32, b as u32);
+                }
+            }
+        }
+        let mut by_root: std::collections::BTreeMap<u32, Vec<usize>> = Default::default();
+        for (k, &c) in corners.iter().enumerate() {
+            by_root.entry(sets.find(k as u32)).or_default().push(c);
+        }
+        groups.extend(by_root.into_values());
+    }
+    elements.unify_sweeps(&groups);
     // The rules only split regions between pieces: inside one piece the members'
     // primitives are simply united. (Splitting them too gave the same union, but
     // with hairline gaps or fins along the bisectors after rounding.)

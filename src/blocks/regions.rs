@@ -56,6 +56,8 @@ pub struct Elements<'a> {
     frames: Vec<Option<DMat3>>,
     /// How far each corner's ball is swept out of the model (zero for other nodes).
     sweeps: Vec<DVec3>,
+    /// The largest growth regions are built with (boxes are grown by it).
+    growth: f64,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -220,6 +222,7 @@ impl<'a> Elements<'a> {
         Ok(Elements {
             frames,
             sweeps,
+            growth: max_growth,
             elements,
             radius,
             thickness,
@@ -246,6 +249,43 @@ impl<'a> Elements<'a> {
                 .collect(),
             normal,
             depth: self.thickness + delta,
+        }
+    }
+
+    /// Give the corners of each group one sweep: their sweep directions' mean, at
+    /// the same length. A piece's body that joins several corners moves as one, so
+    /// its balls must leave the same way (the castle's battlements: corners swept up
+    /// and out in three directions locked each other). The mean of congruent
+    /// corners' directions is congruent too.
+    pub fn unify_sweeps(&mut self, groups: &[Vec<usize>]) {
+        for group in groups.iter().filter(|g| g.len() > 1) {
+            let sum: DVec3 = group
+                .iter()
+                .map(|&c| self.sweeps[c].normalize_or_zero())
+                .sum();
+            if sum.length() < 1e-6 {
+                continue;
+            }
+            let sweep = sum.normalize() * (2.0 * self.radius);
+            let growth = self.growth;
+            for &c in group {
+                if let Element::Corner { center } = self.elements[c] {
+                    self.sweeps[c] = sweep;
+                    let grow = DVec3::splat(self.radius + growth);
+                    self.boxes[c] = (
+                        center.min(center + sweep) - grow,
+                        center.max(center + sweep) + grow,
+                    );
+                }
+            }
+        }
+    }
+
+    /// The axis of a corner's swept ball (from its centre to the moved copy's).
+    pub fn sweep_axis(&self, node: usize) -> Option<(DVec3, DVec3)> {
+        match self.elements[node] {
+            Element::Corner { center } => Some((center, center + self.sweeps[node])),
+            _ => None,
         }
     }
 
@@ -620,7 +660,7 @@ fn bisector(a: DVec3, b: DVec3, delta: f64) -> Shape {
 }
 
 /// Closest points of segments (a0, a1) and (b0, b1) (Ericson 5.1.9).
-fn closest_points(a: (DVec3, DVec3), b: (DVec3, DVec3)) -> (DVec3, DVec3) {
+pub(super) fn closest_points(a: (DVec3, DVec3), b: (DVec3, DVec3)) -> (DVec3, DVec3) {
     let (d1, d2) = (a.1 - a.0, b.1 - b.0);
     let r = a.0 - b.0;
     let (aa, ee, f) = (d1.dot(d1), d2.dot(d2), d2.dot(r));
