@@ -194,9 +194,9 @@ fn null_as_infinity<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Er
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct KitVolumes {
     pub model: f64,
-    /// The part of the model the pieces are cut from: all tile regions together
-    /// (tiles mode; the interior deeper than r and t is left hollow), or the whole
-    /// model (cuts mode). Computed independently, as one union.
+    /// The part of the model the pieces are cut from: the whole model in both modes
+    /// (the rigid regions and the slippable rest, or the cut cells). Kept apart from
+    /// `model` so that kit.json written by earlier versions still reads.
     pub covered: f64,
     /// Σ piece volumes without clearance.
     pub pieces_exact: f64,
@@ -339,7 +339,6 @@ pub fn build_kit(
     mark("pieces");
     // Rigid regions and the slippable rest (or the cut cells) cover the whole model.
     let covered = model.volume();
-    mark("covered");
     // A piece the clearance (or the cut planes) left empty is no piece at all.
     let cuts: Vec<Cut> = cuts
         .into_iter()
@@ -396,7 +395,7 @@ pub fn build_kit(
             })
             .collect(),
         volumes: KitVolumes {
-            model: model.volume(),
+            model: covered,
             covered,
             pieces_exact,
             pieces,

@@ -233,12 +233,6 @@ impl<'a> Elements<'a> {
         })
     }
 
-    /// The node's primitive alone (ball, cylinder or prism), before any rule: the
-    /// covered volume is the union of these.
-    pub fn primitive(&self, node: usize) -> Shape {
-        self.grown_primitive(node, 0.0)
-    }
-
     fn prism(&self, region: u32, delta: f64) -> Shape {
         let (normal, _) = self.planes[region as usize];
         Shape::Prism {
