@@ -174,10 +174,7 @@ impl<'a> Elements<'a> {
             .iter()
             .zip(&sweeps)
             .map(|(e, sweep)| match e {
-                Element::Corner { center } => (
-                    center.min(*center + *sweep) - grow,
-                    center.max(*center + *sweep) + grow,
-                ),
+                Element::Corner { center } => swept_box(*center, *sweep, grow),
                 Element::Line { from, to } => (from.min(*to) - grow, from.max(*to) + grow),
                 Element::Part { region } => {
                     let (lo, hi) = region_boxes[*region as usize];
@@ -265,11 +262,7 @@ impl<'a> Elements<'a> {
             for &c in group {
                 if let Element::Corner { center } = self.elements[c] {
                     self.sweeps[c] = sweep;
-                    let grow = DVec3::splat(self.radius + growth);
-                    self.boxes[c] = (
-                        center.min(center + sweep) - grow,
-                        center.max(center + sweep) + grow,
-                    );
+                    self.boxes[c] = swept_box(center, sweep, DVec3::splat(self.radius + growth));
                 }
             }
         }
@@ -642,6 +635,14 @@ fn corner_sweeps(
             (sweep, Some(DMat3::from_cols(x, z.cross(x), z)))
         })
         .unzip()
+}
+
+/// The box around a ball of `center` swept by `sweep`, grown by `grow` on each side.
+fn swept_box(center: DVec3, sweep: DVec3, grow: DVec3) -> (DVec3, DVec3) {
+    (
+        center.min(center + sweep) - grow,
+        center.max(center + sweep) + grow,
+    )
 }
 
 /// Points nearer `a` than `b`, grown by `delta`.
