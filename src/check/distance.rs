@@ -6,7 +6,7 @@ use glam::DVec3;
 use super::CheckError;
 use super::sampling::surface_samples;
 use crate::mesh::Mesh;
-use crate::mesh::bvh::{Bvh, closest_point_on_triangle};
+use crate::mesh::bvh::Bvh;
 
 /// Symmetric Hausdorff distance estimate between the surfaces of `a` and `b`: every
 /// vertex plus about `samples` area-proportional points of each surface, each measured
@@ -35,24 +35,9 @@ fn directed_hausdorff(from: &Mesh, to: &Mesh, samples: usize) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// Exact distance from `p` to the surface of a non-empty `mesh`: search a ball that
-/// doubles until it holds a triangle; the nearest triangle overall is then inside it.
+/// Exact distance from `p` to the surface of a non-empty `mesh`.
 fn distance_to_surface(bvh: &Bvh, mesh: &Mesh, p: DVec3) -> f64 {
-    let mut radius = mesh
-        .bounding_box()
-        .map_or(1.0, |b| b.diagonal() / 64.0)
-        .max(1e-9);
-    loop {
-        let mut best = f64::INFINITY;
-        bvh.for_each_near(p, radius, |t| {
-            let [a, b, c] = mesh.corners(t as usize);
-            best = best.min(closest_point_on_triangle(p, a, b, c).distance(p));
-        });
-        if best <= radius {
-            return best;
-        }
-        radius *= 2.0;
-    }
+    bvh.nearest(mesh, p).map_or(f64::INFINITY, |(_, d)| d)
 }
 
 #[cfg(test)]

@@ -236,6 +236,45 @@ impl Bvh {
         false
     }
 
+    /// The triangle nearest to `p` and its distance, or `None` for an empty mesh.
+    /// Branch and bound: the nearer child first, and no box farther than the best
+    /// triangle so far is opened.
+    pub fn nearest(&self, mesh: &Mesh, p: DVec3) -> Option<(u32, f64)> {
+        if self.order.is_empty() {
+            return None;
+        }
+        let mut best = (u32::MAX, f64::INFINITY);
+        let mut stack = vec![(0u32, box_distance_squared(&self.nodes[0].bounds, p))];
+        while let Some((i, d2)) = stack.pop() {
+            if d2 >= best.1 {
+                continue;
+            }
+            let node = &self.nodes[i as usize];
+            if node.count > 0 {
+                for &t in &self.order[node.first as usize..(node.first + node.count) as usize] {
+                    let [a, b, c] = mesh.corners(t as usize);
+                    let q2 = closest_point_on_triangle(p, a, b, c).distance_squared(p);
+                    if q2 < best.1 {
+                        best = (t, q2);
+                    }
+                }
+            } else {
+                let (l, r) = (node.first, node.first + 1);
+                let dl = box_distance_squared(&self.nodes[l as usize].bounds, p);
+                let dr = box_distance_squared(&self.nodes[r as usize].bounds, p);
+                // Pushed last, popped first: the nearer child.
+                if dl <= dr {
+                    stack.push((r, dr));
+                    stack.push((l, dl));
+                } else {
+                    stack.push((l, dl));
+                    stack.push((r, dr));
+                }
+            }
+        }
+        Some((best.0, best.1.sqrt()))
+    }
+
     /// Call `visit(triangle)` for every triangle whose bounding box comes within
     /// `radius` of `p` (a superset of the triangles within `radius`).
     pub fn for_each_near(&self, p: DVec3, radius: f64, mut visit: impl FnMut(u32)) {
@@ -370,7 +409,22 @@ mod tests {
                 .collect();
             assert_eq!(fast, slow);
             assert_eq!(bvh.any_within(&mesh, p, radius, |_| true), !slow.is_empty());
+            let nearest = (0..mesh.triangles.len())
+                .map(|t| {
+                    let [a, b, c] = mesh.corners(t);
+                    closest_point_on_triangle(p, a, b, c).distance(p)
+                })
+                .fold(f64::INFINITY, f64::min);
+            let (t, d) = bvh.nearest(&mesh, p).expect("non-empty mesh");
+            assert!((d - nearest).abs() < 1e-12, "{d} against {nearest}");
+            let [a, b, c] = mesh.corners(t as usize);
+            assert!((closest_point_on_triangle(p, a, b, c).distance(p) - d).abs() < 1e-12);
         }
+        assert!(
+            Bvh::new(&Mesh::default())
+                .nearest(&Mesh::default(), DVec3::ZERO)
+                .is_none()
+        );
     }
 
     #[test]
