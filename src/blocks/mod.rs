@@ -652,15 +652,122 @@ fn tile_pieces(
             }
         }
     }
-    let mut primitives = regions::PrimitiveCache::default();
-    let member_region = |node: usize, delta: f64| -> Shape {
-        let region = elements.region(node, &near[node], delta);
-        if part_sides[node].is_empty() {
+    let source = RegionSource {
+        elements: &elements,
+        near: &near,
+        part_sides: &part_sides,
+        clearance,
+        res,
+    };
+    let is_rigid = |piece: &crate::grammar::Piece| {
+        input.simplified.types[piece.piece_type as usize].kind == TileKind::Rigid
+    };
+    let rigid_members: Vec<usize> = pieces
+        .iter()
+        .filter(|piece| is_rigid(piece))
+        .flat_map(|piece| piece.members.iter().map(|&m| m as usize))
+        .collect();
+    let slippable_nodes: Vec<usize> = (0..n)
+        .filter(|&m| piece_of[m] == usize::MAX || !is_rigid(&pieces[piece_of[m]]))
+        .collect();
+    let trace = std::env::var_os("TILEKIT_TRACE").is_some();
+    // The slippable rest depends only on the rigid regions, not on the rigid cuts: it
+    // is cut on a second thread, with its own Manifold objects (they cannot cross
+    // threads) and its own region cache, while this one cuts the rigid pieces.
+    let (rigid, slippable) = std::thread::scope(|scope| {
+        let source = &source;
+        let rigid_members = &rigid_members;
+        let slippable_nodes = &slippable_nodes;
+        let slippable = scope.spawn(move || -> Result<Vec<Cut>, BlockError> {
+            let t = Instant::now();
+            let model = Solid::from_mesh(input.mesh)?;
+            let mut cache = RegionCache::new(n);
+            let cuts = slippable_cuts(
+                graph,
+                source,
+                &mut cache,
+                &model,
+                planes,
+                rigid_members,
+                slippable_nodes,
+            );
+            if trace {
+                eprintln!(
+                    "\n  slippable pieces {:.2} s (regions {:.2} s)",
+                    t.elapsed().as_secs_f64(),
+                    cache.seconds
+                );
+            }
+            Ok(cuts)
+        });
+        let t = Instant::now();
+        let mut cache = RegionCache::new(n);
+        let mut out = Vec::new();
+        for (p, piece) in pieces.iter().enumerate() {
+            progress("cutting rigid pieces", p, pieces.len());
+            // Slippable tiles are not cut one by one: see `slippable_cuts`.
+            if is_rigid(piece) {
+                out.push(rigid_cut(source, &mut cache, model, p, piece, &piece_of));
+            }
+        }
+        progress("cutting rigid pieces", pieces.len(), pieces.len());
+        if trace {
+            eprintln!(
+                "\n  rigid pieces {:.2} s (regions {:.2} s)",
+                t.elapsed().as_secs_f64(),
+                cache.seconds
+            );
+        }
+        progress("cutting slippable pieces", 0, 1);
+        let slippable = slippable
+            .join()
+            .expect("cutting the slippable pieces panicked");
+        progress("cutting slippable pieces", 1, 1);
+        (out, slippable)
+    });
+    let mut out = rigid;
+    out.extend(slippable?);
+    Ok(out)
+}
+
+/// How a node's region is built: its element, the neighbours the rules split it
+/// against, and the half-spaces that keep a shared planar region's part on its side.
+struct RegionSource<'a> {
+    elements: &'a Elements<'a>,
+    near: &'a [Vec<usize>],
+    part_sides: &'a [Vec<(DVec3, f64)>],
+    clearance: f64,
+    res: Resolution,
+}
+
+/// Region solids evaluated so far (exact and grown by the clearance), per thread.
+struct RegionCache {
+    primitives: regions::PrimitiveCache,
+    solids: Vec<[Option<Solid>; 2]>,
+    seconds: f64,
+}
+
+impl RegionCache {
+    fn new(nodes: usize) -> RegionCache {
+        RegionCache {
+            primitives: regions::PrimitiveCache::default(),
+            solids: vec![[None, None]; nodes],
+            seconds: 0.0,
+        }
+    }
+}
+
+impl RegionSource<'_> {
+    /// The region of `node` as an expression (grown by `delta`), for kit.scad and
+    /// the report.
+    fn shape(&self, node: usize, delta: f64) -> Shape {
+        let region = self.elements.region(node, &self.near[node], delta);
+        if self.part_sides[node].is_empty() {
             return region;
         }
         let mut clip = vec![region];
         clip.extend(
-            part_sides[node]
+            self.part_sides[node]
                 .iter()
                 .map(|&(normal, offset)| Shape::HalfSpace {
                     normal,
@@ -668,144 +775,152 @@ fn tile_pieces(
                 }),
         );
         Shape::intersection(clip)
-    };
-    // Every region is evaluated once, exact and grown, however many pieces use it.
-    let mut cache: Vec<[Option<Solid>; 2]> = vec![[None, None]; n];
-    let region_seconds = std::cell::Cell::new(0.0);
-    let mut region_solid = |node: usize, grown: bool| -> Solid {
-        let slot = &mut cache[node][grown as usize];
-        if slot.is_none() {
+    }
+
+    /// The region of `node` as a solid, exact or grown by the clearance; each is
+    /// evaluated once per cache, however many pieces use it.
+    fn solid(&self, cache: &mut RegionCache, node: usize, grown: bool) -> Solid {
+        if cache.solids[node][grown as usize].is_none() {
             let t = Instant::now();
-            let delta = if grown { clearance } else { 0.0 };
-            let region = elements.region_solid(node, &near[node], delta, &mut primitives, res);
-            let solid = part_sides[node]
+            let delta = if grown { self.clearance } else { 0.0 };
+            let region = self.elements.region_solid(
+                node,
+                &self.near[node],
+                delta,
+                &mut cache.primitives,
+                self.res,
+            );
+            let solid = self.part_sides[node]
                 .iter()
                 .fold(region, |s, &(normal, offset)| {
                     s.trim_by_plane(normal, offset - delta)
                 });
             // Force the evaluation (Manifold is lazy) so the time lands here.
             let _ = solid.is_empty();
-            *slot = Some(solid);
-            region_seconds.set(region_seconds.get() + t.elapsed().as_secs_f64());
+            cache.solids[node][grown as usize] = Some(solid);
+            cache.seconds += t.elapsed().as_secs_f64();
         }
-        slot.clone().expect("just filled")
-    };
-    let mut piece_seconds = [0.0f64; 4];
+        cache.solids[node][grown as usize]
+            .clone()
+            .expect("just filled")
+    }
 
-    let mut out = Vec::new();
-    let is_rigid = |piece: &crate::grammar::Piece| {
-        input.simplified.types[piece.piece_type as usize].kind == TileKind::Rigid
-    };
-    for (p, piece) in pieces.iter().enumerate() {
-        progress("cutting pieces", p, pieces.len());
-        // Slippable tiles are not cut one by one: see below.
-        if !is_rigid(piece) {
-            continue;
-        }
-        let kind = BlockKind::Rigid;
-        // Members' regions; parts that share a region without a selection box all
-        // stand for the same (whole-region) solid, which is taken once.
-        let mut members = Vec::new();
+    /// Nodes standing for distinct solids: parts that share a planar region without
+    /// a selection box all stand for the same (whole-region) solid, kept once.
+    fn distinct(&self, nodes: impl IntoIterator<Item = usize>) -> Vec<usize> {
+        let mut out = Vec::new();
         let mut regions_done: Vec<u32> = Vec::new();
-        for &m in &piece.members {
-            let m = m as usize;
-            if let Element::Part { region } = elements.elements[m]
-                && part_sides[m].is_empty()
+        for m in nodes {
+            if let Element::Part { region } = self.elements.elements[m]
+                && self.part_sides[m].is_empty()
             {
                 if regions_done.contains(&region) {
                     continue;
                 }
                 regions_done.push(region);
             }
-            members.push(m);
+            out.push(m);
         }
-        let shapes = members.iter().map(|&m| member_region(m, 0.0)).collect();
-        let member_solids: Vec<Solid> = members.iter().map(|&m| region_solid(m, false)).collect();
-        let t = Instant::now();
-        let base_solid = model.intersection(&Solid::union_all(member_solids));
-        let _ = base_solid.is_empty();
-        piece_seconds[0] += t.elapsed().as_secs_f64();
-        // Neighbours' grown regions, subtracted for clearance.
-        let mut others = Vec::new();
-        if clearance > 0.0 {
-            let mut near_others: Vec<usize> = piece
-                .members
-                .iter()
-                .flat_map(|&m| near[m as usize].iter().copied())
-                .filter(|&q| piece_of[q] != p)
-                .collect();
-            near_others.sort_unstable();
-            near_others.dedup();
-            let mut grown_regions: Vec<u32> = Vec::new();
-            for q in near_others {
-                if let Element::Part { region } = elements.elements[q]
-                    && part_sides[q].is_empty()
-                {
-                    if grown_regions.contains(&region) {
-                        continue;
-                    }
-                    grown_regions.push(region);
-                }
-                others.push(q);
-            }
-        }
-        let grown_solids: Vec<Solid> = others.iter().map(|&q| region_solid(q, true)).collect();
-        let t = Instant::now();
-        let grown_solid = Solid::union_all(grown_solids);
-        let _ = grown_solid.is_empty();
-        piece_seconds[1] += t.elapsed().as_secs_f64();
-        let t = Instant::now();
-        let whole = CutSpec {
-            base: vec![Shape::Model, Shape::union(shapes)],
-            cell: Vec::new(),
-            selection: None,
-            grown: others
-                .iter()
-                .map(|&q| member_region(q, clearance))
-                .collect(),
-        };
-        let whole_mesh = base_solid.to_mesh();
-        // A rigid piece stays one piece even if it falls apart (reported).
-        piece_seconds[2] += t.elapsed().as_secs_f64();
-        let t = Instant::now();
-        out.push(make_cut(
-            kind,
-            piece.members.clone(),
-            Some(p),
-            Some(piece.piece_type),
-            whole,
-            whole_mesh,
-            (&base_solid, &grown_solid),
-            clearance,
-        ));
-        piece_seconds[3] += t.elapsed().as_secs_f64();
+        out
     }
-    progress("cutting pieces", pieces.len(), pieces.len());
+}
 
-    // The slippable geometry is what the rigid pieces leave of the model, split only
-    // along the chosen cut planes (paper Sec. 4.5: the global cuts "presegment the
-    // slippable geometry"; Sec. 6: the bridge's 5 slippable elements of 3 types).
-    // Cutting every bar and plate tile on its own instead gave dozens of types of
-    // slivers. Each connected body of a cell is one piece; its clearance keeps it
-    // back from the rigid regions grown by c and from the cut planes by c.
-    progress("cutting slippable pieces", 0, 1);
-    let t = Instant::now();
-    let rigid_members: Vec<usize> = pieces
+/// A rigid grammar piece: the model within its members' regions, kept back by the
+/// clearance from its neighbours' regions.
+fn rigid_cut(
+    source: &RegionSource,
+    cache: &mut RegionCache,
+    model: &Solid,
+    p: usize,
+    piece: &crate::grammar::Piece,
+    piece_of: &[usize],
+) -> Cut {
+    let members = source.distinct(piece.members.iter().map(|&m| m as usize));
+    let shapes = members.iter().map(|&m| source.shape(m, 0.0)).collect();
+    let member_solids: Vec<Solid> = members
         .iter()
-        .filter(|piece| is_rigid(piece))
-        .flat_map(|piece| piece.members.iter().map(|&m| m as usize))
+        .map(|&m| source.solid(cache, m, false))
         .collect();
+    let base_solid = model.intersection(&Solid::union_all(member_solids));
+    // Neighbours' grown regions, subtracted for clearance.
+    let others = if source.clearance > 0.0 {
+        let mut near_others: Vec<usize> = piece
+            .members
+            .iter()
+            .flat_map(|&m| source.near[m as usize].iter().copied())
+            .filter(|&q| piece_of[q] != p)
+            .collect();
+        near_others.sort_unstable();
+        near_others.dedup();
+        source.distinct(near_others)
+    } else {
+        Vec::new()
+    };
+    let grown_solids: Vec<Solid> = others
+        .iter()
+        .map(|&q| source.solid(cache, q, true))
+        .collect();
+    let grown_solid = Solid::union_all(grown_solids);
+    let whole = CutSpec {
+        base: vec![Shape::Model, Shape::union(shapes)],
+        cell: Vec::new(),
+        selection: None,
+        grown: others
+            .iter()
+            .map(|&q| source.shape(q, source.clearance))
+            .collect(),
+    };
+    let whole_mesh = base_solid.to_mesh();
+    // A rigid piece stays one piece even if it falls apart (reported).
+    make_cut(
+        BlockKind::Rigid,
+        piece.members.clone(),
+        Some(p),
+        Some(piece.piece_type),
+        whole,
+        whole_mesh,
+        (&base_solid, &grown_solid),
+        source.clearance,
+    )
+}
+
+/// The slippable geometry is what the rigid pieces leave of the model, split only
+/// along the chosen cut planes (paper Sec. 4.5: the global cuts "presegment the
+/// slippable geometry"; Sec. 6: the bridge's 5 slippable elements of 3 types).
+/// Cutting every bar and plate tile on its own instead gave dozens of types of
+/// slivers. Each connected body of a cell is one piece; its clearance keeps it back
+/// from the rigid regions grown by c and from the cut planes by c.
+fn slippable_cuts(
+    graph: &TileGraph,
+    source: &RegionSource,
+    cache: &mut RegionCache,
+    model: &Solid,
+    planes: &[SplitPlane],
+    rigid_members: &[usize],
+    slippable_nodes: &[usize],
+) -> Vec<Cut> {
+    let clearance = source.clearance;
     let rigid_shapes: Vec<Shape> = rigid_members
         .iter()
-        .map(|&m| member_region(m, 0.0))
+        .map(|&m| source.shape(m, 0.0))
         .collect();
     let rigid_grown_shapes: Vec<Shape> = rigid_members
         .iter()
-        .map(|&m| member_region(m, clearance))
+        .map(|&m| source.shape(m, clearance))
         .collect();
-    let rigid_exact = Solid::union_all(rigid_members.iter().map(|&m| region_solid(m, false)));
+    let rigid_exact = Solid::union_all(
+        rigid_members
+            .iter()
+            .map(|&m| source.solid(cache, m, false))
+            .collect::<Vec<_>>(),
+    );
     let rigid_grown = if clearance > 0.0 {
-        Solid::union_all(rigid_members.iter().map(|&m| region_solid(m, true)))
+        Solid::union_all(
+            rigid_members
+                .iter()
+                .map(|&m| source.solid(cache, m, true))
+                .collect::<Vec<_>>(),
+        )
     } else {
         Solid::empty()
     };
@@ -826,15 +941,13 @@ fn tile_pieces(
         let mesh = spec.solid(&remainder, &rigid_grown, 0.0).to_mesh();
         bodies.extend(spec.per_body(mesh));
     }
-    let slippable_nodes: Vec<usize> = (0..n)
-        .filter(|&m| piece_of[m] == usize::MAX || !is_rigid(&pieces[piece_of[m]]))
-        .collect();
-    let members = slippable_members(graph, &slippable_nodes, &bodies);
+    let members = slippable_members(graph, slippable_nodes, &bodies);
+    let mut out = Vec::new();
     for ((spec, exact), members) in bodies.into_iter().zip(members) {
         let kind = if !members.is_empty()
             && members
                 .iter()
-                .all(|&m| matches!(elements.elements[m as usize], Element::Line { .. }))
+                .all(|&m| matches!(source.elements.elements[m as usize], Element::Line { .. }))
         {
             BlockKind::Bar
         } else {
@@ -851,19 +964,7 @@ fn tile_pieces(
             clearance,
         ));
     }
-    piece_seconds[2] += t.elapsed().as_secs_f64();
-    progress("cutting slippable pieces", 1, 1);
-    if std::env::var_os("TILEKIT_TRACE").is_some() {
-        eprintln!(
-            "\n  regions {:.2} s, model ∩ members {:.2} s, grown union {:.2} s, cells {:.2} s, clearance {:.2} s",
-            region_seconds.get(),
-            piece_seconds[0],
-            piece_seconds[1],
-            piece_seconds[2],
-            piece_seconds[3]
-        );
-    }
-    Ok(out)
+    out
 }
 
 /// The slippable tiles in each slippable piece: a tile belongs to the smallest piece

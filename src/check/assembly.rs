@@ -175,24 +175,59 @@ impl Blocking {
             .map(|m| Probe::new(m, 0.5 * tolerance))
             .collect();
         let n = pieces.len();
+        // Which pieces block piece i along one direction.
+        let blocking_along = |insertion: DVec3| -> Vec<Vec<usize>> {
+            let removal = -insertion;
+            (0..n)
+                .map(|i| {
+                    let Some(bi) = probes[i].bounds else {
+                        return Vec::new();
+                    };
+                    (0..n)
+                        .filter(|&j| j != i)
+                        .filter(|&j| {
+                            probes[j].bounds.is_some_and(|bj| {
+                                sweep_overlaps(&bi, removal, &bj)
+                                    && (probes[i].rays_hit(removal, &probes[j], &pieces[j])
+                                        || probes[j].rays_hit(insertion, &probes[i], &pieces[i]))
+                            })
+                        })
+                        .collect()
+                })
+                .collect()
+        };
+        // Directions are independent: spread them over the cores (each thread takes
+        // every k-th one), then merge in direction order.
+        let threads = std::thread::available_parallelism()
+            .map_or(1, |t| t.get())
+            .clamp(1, directions.len().max(1));
+        let mut per_direction: Vec<Vec<Vec<usize>>> = vec![Vec::new(); directions.len()];
+        std::thread::scope(|scope| {
+            let blocking_along = &blocking_along;
+            let handles: Vec<_> = (0..threads)
+                .map(|k| {
+                    scope.spawn(move || {
+                        (k..directions.len())
+                            .step_by(threads)
+                            .map(|d| (d, blocking_along(directions[d])))
+                            .collect::<Vec<_>>()
+                    })
+                })
+                .collect();
+            for handle in handles {
+                for (d, rows) in handle.join().expect("a blocking thread panicked") {
+                    per_direction[d] = rows;
+                }
+            }
+        });
         let mut blockers = vec![vec![Vec::new(); directions.len()]; n];
         let mut blocked_by = vec![Vec::new(); n];
-        for (d, &insertion) in directions.iter().enumerate() {
-            let removal = -insertion;
-            for i in 0..n {
-                let Some(bi) = probes[i].bounds else { continue };
-                for j in (0..n).filter(|&j| j != i) {
-                    let Some(bj) = probes[j].bounds else { continue };
-                    if !sweep_overlaps(&bi, removal, &bj) {
-                        continue;
-                    }
-                    let collides = probes[i].rays_hit(removal, &probes[j], &pieces[j])
-                        || probes[j].rays_hit(insertion, &probes[i], &pieces[i]);
-                    if collides {
-                        blockers[i][d].push(j);
-                        blocked_by[j].push((i, d));
-                    }
+        for (d, rows) in per_direction.into_iter().enumerate() {
+            for (i, row) in rows.into_iter().enumerate() {
+                for &j in &row {
+                    blocked_by[j].push((i, d));
                 }
+                blockers[i][d] = row;
             }
         }
         Blocking {
