@@ -581,26 +581,29 @@ fn tile_pieces(
             piece_of[m as usize] = p;
         }
     }
-    // Corners of one piece whose swept balls touch end up in one body: one sweep.
+    // Corners of one piece whose balls overlap end up in one body: one sweep. Overlap
+    // before the sweep: swept copies that meet only outside the model join no
+    // material (the castle's crenel between a merlon and a tower: grouped by their
+    // swept capsules, the tower's corner took the merlon's sweep, along the tower's
+    // face, and stuck in it).
     let mut groups = Vec::new();
     for piece in pieces {
         let corners: Vec<usize> = piece
             .members
             .iter()
             .map(|&m| m as usize)
-            .filter(|&m| elements.sweep_axis(m).is_some())
+            .filter(|&m| elements.corner_center(m).is_some())
             .collect();
         let mut sets = crate::mesh::topology::UnionFind::new(corners.len());
         for a in 0..corners.len() {
             for b in a + 1..corners.len() {
                 let (Some(x), Some(y)) = (
-                    elements.sweep_axis(corners[a]),
-                    elements.sweep_axis(corners[b]),
+                    elements.corner_center(corners[a]),
+                    elements.corner_center(corners[b]),
                 ) else {
                     continue;
                 };
-                let (p, q) = regions::closest_points(x, y);
-                if p.distance(q) < 2.0 * radius {
+                if x.distance(y) < 2.0 * radius {
                     sets.union(a as u32, b as u32);
                 }
             }

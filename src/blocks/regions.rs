@@ -268,10 +268,10 @@ impl<'a> Elements<'a> {
         }
     }
 
-    /// The axis of a corner's swept ball (from its centre to the moved copy's).
-    pub fn sweep_axis(&self, node: usize) -> Option<(DVec3, DVec3)> {
+    /// A corner's centre (`None` for other nodes).
+    pub fn corner_center(&self, node: usize) -> Option<DVec3> {
         match self.elements[node] {
-            Element::Corner { center } => Some((center, center + self.sweeps[node])),
+            Element::Corner { center } => Some(center),
             _ => None,
         }
     }
@@ -655,7 +655,7 @@ fn bisector(a: DVec3, b: DVec3, delta: f64) -> Shape {
 }
 
 /// Closest points of segments (a0, a1) and (b0, b1) (Ericson 5.1.9).
-pub(super) fn closest_points(a: (DVec3, DVec3), b: (DVec3, DVec3)) -> (DVec3, DVec3) {
+fn closest_points(a: (DVec3, DVec3), b: (DVec3, DVec3)) -> (DVec3, DVec3) {
     let (d1, d2) = (a.1 - a.0, b.1 - b.0);
     let r = a.0 - b.0;
     let (aa, ee, f) = (d1.dot(d1), d2.dot(d2), d2.dot(r));

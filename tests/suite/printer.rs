@@ -64,6 +64,27 @@ impl Sim {
             .map(str::to_owned)
             .collect()
     }
+
+    /// The log once the simulator has caught up: a host is done when its last line
+    /// is acknowledged, and the simulator may still be executing its queue and has
+    /// not yet flushed its log (it does when idle). Read until the log stops
+    /// changing for 300 ms (at most 20 s).
+    pub fn settled_log_lines(&self) -> Vec<String> {
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(20);
+        let mut last = self.log_lines();
+        let mut stable_since = std::time::Instant::now();
+        while std::time::Instant::now() < deadline {
+            std::thread::sleep(std::time::Duration::from_millis(50));
+            let now = self.log_lines();
+            if now != last {
+                last = now;
+                stable_since = std::time::Instant::now();
+            } else if stable_since.elapsed() >= std::time::Duration::from_millis(300) {
+                break;
+            }
+        }
+        last
+    }
 }
 
 impl Drop for Sim {
@@ -250,7 +271,7 @@ fn stream_with_faults(lines: usize, sim_args: &[&str], seed: u64) {
         &["--timeout", "0.15", "--reconnect-grace", "10"],
     );
     assert!(out.status.success(), "{}", text(&out.stderr));
-    let log = sim.log_lines();
+    let log = sim.settled_log_lines();
     check_marlin_log(&job, &[(log.clone(), false)]);
     assert_fault_rates(&log, job.commands.len(), true);
 }
@@ -290,14 +311,15 @@ fn a_disconnect_that_does_not_come_back_stops_and_resume_from_finishes_the_job()
         .and_then(|s| s.split_whitespace().next())
         .and_then(|s| s.parse().ok())
         .unwrap_or_else(|| panic!("no --resume-from in {stderr}"));
-    let first_log = first.log_lines();
+    let first_log = first.settled_log_lines();
     drop(first);
     let second = Sim::start(dir.path(), "second", &["--time-scale", "0"]);
     let out = print(&second.link, &file, &["--resume-from", &resume.to_string()]);
     assert!(out.status.success(), "{}", text(&out.stderr));
-    check_marlin_log(&job, &[(first_log, false), (second.log_lines(), true)]);
+    let second_log = second.settled_log_lines();
+    check_marlin_log(&job, &[(first_log, false), (second_log.clone(), true)]);
     // The restore block sets the position without homing.
-    let log = second.log_lines();
+    let log = second_log;
     assert!(
         !log.iter()
             .any(|l| l.ends_with(" G28") && l.starts_with("N1 "))
@@ -350,7 +372,7 @@ fn ctrl_c_sends_the_cancel_gcode_and_exits_130() {
     let out = child.wait_with_output().unwrap();
     assert_eq!(out.status.code(), Some(130), "{}", text(&out.stderr));
     assert!(text(&out.stderr).contains("cancelled"));
-    let log = sim.log_lines();
+    let log = sim.settled_log_lines();
     let numbered: Vec<&str> = log
         .iter()
         .filter_map(|l| l.strip_prefix('N'))
@@ -395,7 +417,7 @@ fn bad_input_is_refused_before_anything_is_sent() {
         "{}",
         text(&out.stderr)
     );
-    assert!(!sim.log_lines().iter().any(|l| l.starts_with('N')));
+    assert!(!sim.settled_log_lines().iter().any(|l| l.starts_with('N')));
 
     let good = dir.path().join("good.gcode");
     std::fs::write(&good, "G28\n").unwrap();
@@ -510,8 +532,8 @@ fn s3g_stream_of_20000_lines_survives_every_fault_class() {
         ],
     );
     assert!(out.status.success(), "{}", text(&out.stderr));
-    let executed: Vec<String> = sim
-        .log_lines()
+    let log = sim.settled_log_lines();
+    let executed: Vec<String> = log
         .iter()
         .filter_map(|l| l.strip_prefix("P ").map(str::to_owned))
         .collect();
@@ -524,12 +546,8 @@ fn s3g_stream_of_20000_lines_survives_every_fault_class() {
     for (i, (a, b)) in executed.iter().zip(&expected).enumerate() {
         assert_eq!(a, b, "packet {i}");
     }
-    assert_fault_rates(&sim.log_lines(), packets.len(), false);
-    let events = sim
-        .log_lines()
-        .iter()
-        .filter(|l| l.starts_with("# disconnect"))
-        .count();
+    assert_fault_rates(&log, packets.len(), false);
+    let events = log.iter().filter(|l| l.starts_with("# disconnect")).count();
     assert!(events >= 100, "{events} disconnects");
 }
 
