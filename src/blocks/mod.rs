@@ -346,8 +346,11 @@ pub fn build_kit(
         .collect();
     progress("types", 0, cuts.len());
     // Congruent pieces agree within ε plus what tessellating their curved
-    // primitives can move a surface: the sagitta of a regular n-gon of radius r.
-    let sagitta = reach * (1.0 - (std::f64::consts::PI / res.segments as f64).cos());
+    // primitives can move a surface: the depth of the facets under the true sphere or
+    // cylinder. (A piece's dents come from its neighbours' balls, whose facets are
+    // turned by the neighbours' poses: where those differ by a self-symmetry of the
+    // corner, the same dent is faceted another way, the fence's end posts.)
+    let sagitta = reach * res.facet_depth();
     let tolerances = Tolerances {
         epsilon: model_info.epsilon.max(1e-3) + sagitta,
         replacement: crate::grammar::replace::ApproxTolerances::for_diagonal(model_info.diagonal)

@@ -77,6 +77,25 @@ pub struct Resolution {
     pub segments: u32,
 }
 
+impl Resolution {
+    /// How far below the true surface of a unit ball or cylinder its facets reach
+    /// at this resolution: for the cylinder the sagitta of the regular n-gon, for the
+    /// ball (Manifold's subdivided octahedron, vertices on the sphere) its nearest
+    /// face plane, measured on the tessellation itself.
+    pub fn facet_depth(&self) -> f64 {
+        let polygon = 1.0 - (std::f64::consts::PI / self.segments.max(3) as f64).cos();
+        let sphere = Solid::sphere(1.0, self.segments).to_mesh();
+        let nearest_face = (0..sphere.triangles.len())
+            .filter(|&t| sphere.triangle_area(t) > 0.0)
+            .map(|t| {
+                let [a, ..] = sphere.corners(t);
+                sphere.triangle_normal(t).dot(a).abs()
+            })
+            .fold(1.0f64, f64::min);
+        polygon.max(1.0 - nearest_face)
+    }
+}
+
 impl Default for Resolution {
     /// 16: a ball of radius ρ then deviates from the true sphere by at most
     /// ρ (1 − cos(π/16)) ≈ 0.02 ρ, 0.04 mm at the fence's ρ = 2.2 mm, below what FDM
@@ -383,6 +402,29 @@ mod tests {
 
     fn world() -> (DVec3, DVec3) {
         (DVec3::splat(-100.0), DVec3::splat(100.0))
+    }
+
+    #[test]
+    fn differently_turned_balls_differ_by_at_most_the_facet_depth() {
+        let res = Resolution::default();
+        let depth = res.facet_depth();
+        assert!(depth > 1.0 - (std::f64::consts::PI / 16.0).cos() - 1e-12);
+        let radius = 2.5;
+        let plain = ball(DVec3::ZERO, radius, None, res).to_mesh();
+        let turned = ball(
+            DVec3::ZERO,
+            radius,
+            Some(DMat3::from_axis_angle(
+                DVec3::new(0.3, -1.0, 0.7).normalize(),
+                0.37,
+            )),
+            res,
+        )
+        .to_mesh();
+        let d = crate::check::hausdorff(&plain, &turned, 4000).unwrap();
+        assert!(d <= radius * depth + 1e-9, "{d} against {}", radius * depth);
+        // And the bound is not loose by much: they do differ by a good part of it.
+        assert!(d > 0.3 * radius * depth, "{d}");
     }
 
     fn cube() -> Solid {

@@ -163,7 +163,9 @@ fn pair_crosses(
         && pt.iter().all(|q| (*q - pu[0]).dot(nu).abs() <= epsilon);
     if flat {
         // Coplanar overlap: doubled if facing the same way, a crack if back to back.
-        return nt.dot(nu) > 0.0;
+        // Only an overlap with room inside it counts: two small triangles meeting at a
+        // T-junction point "overlap" within epsilon along the shared boundary.
+        return nt.dot(nu) > 0.0 && overlap_with_room(pt, nt, pu, epsilon);
     }
     let pierces = |edge_owner: [DVec3; 3], face: usize, n: DVec3| {
         let tri = mesh.corners(face);
@@ -178,6 +180,41 @@ fn pair_crosses(
         })
     };
     pierces(pu, t, nt) || pierces(pt, u, nu)
+}
+
+/// Do triangles `a` (normal `n`) and `b`, lying in one plane, share more than a
+/// boundary: is some of `b` more than `epsilon` inside `a`'s every edge, over an area
+/// of more than epsilon²? (`b` projected onto `a`'s plane and clipped by `a`'s edges
+/// moved `epsilon` inwards.)
+fn overlap_with_room(a: [DVec3; 3], n: DVec3, b: [DVec3; 3], epsilon: f64) -> bool {
+    let mut polygon: Vec<DVec3> = b.iter().map(|&q| q - n * (q - a[0]).dot(n)).collect();
+    for k in 0..3 {
+        let (p, q) = (a[k], a[(k + 1) % 3]);
+        let len = (q - p).length();
+        if len == 0.0 {
+            return false;
+        }
+        let inside = |x: DVec3| n.cross(q - p).dot(x - p) / len - epsilon;
+        let mut clipped = Vec::with_capacity(polygon.len() + 1);
+        for (i, &x) in polygon.iter().enumerate() {
+            let y = polygon[(i + 1) % polygon.len()];
+            let (dx, dy) = (inside(x), inside(y));
+            if dx >= 0.0 {
+                clipped.push(x);
+            }
+            if (dx >= 0.0) != (dy >= 0.0) {
+                clipped.push(x + (y - x) * (dx / (dx - dy)));
+            }
+        }
+        polygon = clipped;
+        if polygon.len() < 3 {
+            return false;
+        }
+    }
+    let area: DVec3 = (1..polygon.len() - 1)
+        .map(|i| (polygon[i] - polygon[0]).cross(polygon[i + 1] - polygon[0]))
+        .sum();
+    0.5 * area.length() > epsilon * epsilon
 }
 
 /// Is `x` (in the plane of `face`) inside the flat face the triangle belongs to: more
@@ -506,6 +543,30 @@ mod tests {
         let mut through = unit_cube();
         through.append(&slab);
         assert!(solid_check(&through, 1e-6).self_intersecting_pairs > 0);
+    }
+
+    #[test]
+    fn coplanar_triangles_overlap_only_with_room_inside() {
+        let a = [
+            DVec3::ZERO,
+            DVec3::new(2.0, 0.0, 0.0),
+            DVec3::new(0.0, 2.0, 0.0),
+        ];
+        let n = DVec3::Z;
+        // Shifted by half: a real overlap.
+        let shifted = a.map(|p| p + DVec3::new(0.5, 0.5, 0.0));
+        assert!(overlap_with_room(a, n, shifted, 1e-3));
+        // Across the hypotenuse, meeting it at one point (a T-junction): no overlap,
+        // even when it reaches a little over the edge.
+        let beyond = [
+            DVec3::new(1.0, 1.0 - 1e-4, 0.0),
+            DVec3::new(2.0, 1.5, 0.0),
+            DVec3::new(1.5, 2.0, 0.0),
+        ];
+        assert!(!overlap_with_room(a, n, beyond, 1e-3));
+        // Sharing the hypotenuse from the other side: no overlap.
+        let mirror = [DVec3::new(2.0, 2.0, 0.0), a[2], a[1]];
+        assert!(!overlap_with_room(a, n, mirror, 1e-3));
     }
 
     #[test]
