@@ -59,6 +59,10 @@ pub struct PrinterSimArgs {
     /// Stop answering, keeping the device open, after this many lines (or packets).
     #[arg(long, value_name = "N")]
     pub mute_after: Option<u64>,
+    /// Marlin: stop executing and answering after this many lines, but keep
+    /// sending temperature auto-reports (a hung command loop).
+    #[arg(long, value_name = "N")]
+    pub stall_after: Option<u64>,
     /// Delay every reply by this many milliseconds (a USB-serial adapter's latency).
     #[arg(long, default_value_t = 0.0)]
     pub reply_latency_ms: f64,
@@ -84,6 +88,7 @@ pub fn run(args: PrinterSimArgs) -> Result<ExitCode, CliError> {
         idle_exit: Duration::from_secs_f64(args.idle_exit.max(0.0)),
         exit_after: args.exit_after,
         mute_after: args.mute_after,
+        stall_after: args.stall_after,
         reply_latency: Duration::from_secs_f64(args.reply_latency_ms.max(0.0) / 1000.0),
     };
     // The device is announced again after each simulated disconnect; a reader that

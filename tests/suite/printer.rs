@@ -345,6 +345,52 @@ fn a_printer_that_stops_answering_stops_the_job_with_a_message_not_a_hang() {
 }
 
 #[test]
+fn temperature_reports_alone_do_not_keep_a_hung_printer_alive() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("job.gcode");
+    std::fs::write(&file, sliced_job(1000, 8)).unwrap();
+    // Simulated time runs 50× real: the auto-reports every 2 s the host asks for
+    // (M155 S2) come every 40 ms, far inside the host's 0.5 s timeout, and go on
+    // after the command loop hangs at line 300.
+    let sim = Sim::start(
+        dir.path(),
+        "sim",
+        &["--time-scale", "50", "--stall-after", "300"],
+    );
+    let mut child = tilekit()
+        .arg("print")
+        .arg(&file)
+        .arg("--port")
+        .arg(&sim.link)
+        .args(["--no-reset", "--quiet", "--timeout", "0.5"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Never a hang: the host must give up by itself.
+    let started = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if started.elapsed().as_secs() > 60 {
+            let _ = child.kill();
+            panic!("the host kept waiting on a printer that only reports temperatures");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out.stderr));
+    let stderr = text(&out.stderr);
+    assert!(stderr.contains("the printer stopped answering"), "{stderr}");
+    // It tried to re-synchronize before giving up.
+    assert!(!stderr.contains(", 0 M105 re-synchronizations"), "{stderr}");
+    let executed = sim
+        .settled_log_lines()
+        .iter()
+        .filter(|l| l.starts_with('N'))
+        .count();
+    assert!((300..400).contains(&executed), "{executed} lines ran");
+}
+
+#[test]
 fn ctrl_c_sends_the_cancel_gcode_and_exits_130() {
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("job.gcode");

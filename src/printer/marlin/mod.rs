@@ -500,7 +500,9 @@ impl Host {
             self.send_ahead()?;
             match self.reader.read_line(self.port.as_mut()) {
                 ReadLine::Line(l) => {
-                    self.last_rx = Instant::now();
+                    if self.shows_progress(&l) {
+                        self.last_rx = Instant::now();
+                    }
                     self.handle(&l)?;
                     self.status.done = self.job_done();
                     progress(&self.status);
@@ -517,6 +519,24 @@ impl Host {
                 }
                 ReadLine::Disconnected(reason) => self.reconnect(reason)?,
             }
+        }
+    }
+
+    /// Does this reply show the firmware working on our lines? Temperature reports
+    /// come on their own every few seconds (M155) even when an `ok` was lost or the
+    /// command loop hangs, so they count only while the oldest line in flight is one
+    /// that blocks for long without answering (heating, homing, waiting for moves),
+    /// where older firmware sends nothing else. `wait` says the firmware is idle:
+    /// with lines in flight, a sign they were lost, not of progress.
+    fn shows_progress(&self, line: &str) -> bool {
+        match reply::parse(line) {
+            Reply::Temperature(_) => self.in_flight.front().is_some_and(|&(n, _)| {
+                self.entries
+                    .get(n as usize - 1)
+                    .is_some_and(|e| blocks_for_long(&e.text))
+            }),
+            Reply::Wait | Reply::Other(_) => false,
+            _ => true,
         }
     }
 
@@ -792,4 +812,17 @@ impl Host {
         }
         Ok(())
     }
+}
+
+/// Commands during which Marlin answers nothing for a long time but may report
+/// temperatures: heat and wait, home, probe, wait for moves, dwell, PID tuning,
+/// filament change, user pause.
+fn blocks_for_long(command: &str) -> bool {
+    let word = command.split_whitespace().next().unwrap_or("");
+    [
+        "M109", "M190", "M191", "M116", "G28", "G29", "M400", "G4", "M303", "M600", "M0", "M1",
+        "G76",
+    ]
+    .iter()
+    .any(|w| word.eq_ignore_ascii_case(w))
 }

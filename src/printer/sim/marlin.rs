@@ -136,6 +136,12 @@ impl Firmware {
                 self.wire.idle_wait(Duration::from_millis(5));
                 continue;
             }
+            if self.wire.stalled() {
+                self.wire.flush_log();
+                self.report(now)?;
+                self.wire.idle_wait(Duration::from_millis(5));
+                continue;
+            }
             for b in input {
                 // A full UART ring loses what arrives: an overrun.
                 if self.rx.len() < self.wire.opts.rx_bytes {

@@ -59,6 +59,10 @@ pub struct SimOptions {
     /// Stop answering (but keep the device) after this many numbered lines or
     /// packets: a printer that hangs.
     pub mute_after: Option<u64>,
+    /// Stop executing and acknowledging (Marlin) after this many numbered lines,
+    /// while the temperature auto-reports go on: a firmware whose command loop
+    /// hangs but whose reports do not, which must not look alive to the host.
+    pub stall_after: Option<u64>,
     /// Delay of every reply, as a USB-serial adapter's latency timer adds (FTDI:
     /// 16 ms by default, 1 ms tuned; CDC-ACM boards about 1 ms).
     pub reply_latency: Duration,
@@ -81,6 +85,7 @@ impl Default for SimOptions {
             idle_exit: Duration::ZERO,
             exit_after: None,
             mute_after: None,
+            stall_after: None,
             reply_latency: Duration::ZERO,
         }
     }
@@ -120,6 +125,7 @@ pub struct Wire {
     announce: Box<dyn FnMut(&Path)>,
     executed: u64,
     muted: bool,
+    stalled: bool,
     /// Replies held back by the simulated latency, with their due times.
     outgoing: std::collections::VecDeque<(Instant, Vec<u8>)>,
     last_fault_summary: String,
@@ -148,6 +154,7 @@ impl Wire {
             announce,
             executed: 0,
             muted: false,
+            stalled: false,
             outgoing: std::collections::VecDeque::new(),
             last_fault_summary: String::new(),
         };
@@ -249,11 +256,15 @@ impl Wire {
         Ok(())
     }
 
-    /// Count one executed line or packet; applies `exit_after` and `mute_after`.
+    /// Count one executed line or packet; applies `exit_after`, `mute_after` and
+    /// `stall_after`.
     pub fn executed(&mut self) {
         self.executed += 1;
         if self.opts.mute_after.is_some_and(|n| self.executed >= n) {
             self.muted = true;
+        }
+        if self.opts.stall_after.is_some_and(|n| self.executed >= n) {
+            self.stalled = true;
         }
         if self.opts.exit_after.is_some_and(|n| self.executed >= n) {
             self.log("# exit");
@@ -309,6 +320,12 @@ impl Wire {
     /// A hung printer reads its input and does nothing with it.
     pub fn muted(&self) -> bool {
         self.muted
+    }
+
+    /// A printer whose command loop hangs: it reads nothing more, answers nothing,
+    /// but goes on reporting temperatures.
+    pub fn stalled(&self) -> bool {
+        self.stalled
     }
 
     /// Whether the simulator should stop for lack of input.
