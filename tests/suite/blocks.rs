@@ -324,3 +324,23 @@ fn the_fence_kit_passes_every_check() {
 fn the_house_kit_passes_every_check() {
     assert_every_check_passes("house");
 }
+
+#[test]
+fn the_tower_kit_passes_every_check() {
+    assert_every_check_passes("tower");
+}
+
+#[test]
+fn the_bridge_kit_passes_every_check() {
+    assert_every_check_passes("bridge");
+}
+
+#[test]
+fn the_window_wall_kit_passes_every_check() {
+    assert_every_check_passes("window-wall");
+}
+
+#[test]
+fn the_castle_kit_passes_every_check() {
+    assert_every_check_passes("castle");
+}
