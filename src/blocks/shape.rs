@@ -97,9 +97,10 @@ impl Resolution {
 }
 
 impl Default for Resolution {
-    /// 16: a ball of radius ρ then deviates from the true sphere by at most
-    /// ρ (1 − cos(π/16)) ≈ 0.02 ρ, 0.04 mm at the fence's ρ = 2.2 mm, below what FDM
-    /// prints; 32 segments cut 3× slower (docs/performance.md).
+    /// 16: a cylinder of radius ρ then deviates from the true one by at most
+    /// ρ (1 − cos(π/16)) ≈ 0.02 ρ and a ball (Manifold's subdivided octahedron) by
+    /// 0.046 ρ ([`Resolution::facet_depth`]), 0.1 mm at the fence's ρ = 2.2 mm,
+    /// below what FDM prints; 32 segments cut 3× slower (docs/performance.md).
     fn default() -> Self {
         Resolution { segments: 16 }
     }
