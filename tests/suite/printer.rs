@@ -391,6 +391,68 @@ fn temperature_reports_alone_do_not_keep_a_hung_printer_alive() {
 }
 
 #[test]
+fn the_progress_line_shows_lines_percent_eta_from_the_moves_and_temperatures() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("job.gcode");
+    std::fs::write(&file, sliced_job(2000, 9)).unwrap();
+    let job = gcode::read_job(&file).unwrap();
+    let estimate = *job.cumulative_seconds.last().unwrap();
+    assert!(estimate > 60.0, "the job's moves take {estimate} s");
+    // Simulated time runs 1000× real: the job's 80 minutes of moves take seconds, so
+    // an ETA from elapsed time would be seconds, the job's own moves give minutes; the
+    // 2 s temperature auto-reports come every 2 ms.
+    let sim = Sim::start(dir.path(), "sim", &["--time-scale", "1000"]);
+    let out = tilekit()
+        .arg("print")
+        .arg(&file)
+        .arg("--port")
+        .arg(&sim.link)
+        .args(["--no-reset", "--connect-timeout", "10"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let stderr = text(&out.stderr);
+    // Not a terminal: one line per tenth of the job.
+    let lines: Vec<&str> = stderr.lines().filter(|l| l.contains(" ETA ")).collect();
+    assert_eq!(lines.len(), 10, "{stderr:?}");
+    let seconds = |clock: &str| -> f64 {
+        let p: Vec<f64> = clock.split(':').map(|x| x.parse().unwrap()).collect();
+        p[0] * 3600.0 + p[1] * 60.0 + p[2]
+    };
+    let total = job.commands.len();
+    let mut last_percent = 0.0;
+    for (k, line) in lines.iter().enumerate() {
+        let words: Vec<&str> = line.split_whitespace().collect();
+        let (done, of) = words[1].split_once('/').unwrap();
+        let (done, of): (usize, usize) = (done.parse().unwrap(), of.parse().unwrap());
+        assert_eq!(of, total, "{line}");
+        assert!(done * 10 / total > k, "{line}");
+        let percent: f64 = words[3].parse().unwrap();
+        assert!(
+            (percent - 100.0 * done as f64 / total as f64).abs() < 0.06,
+            "{line}"
+        );
+        assert!(percent > last_percent, "{line}");
+        last_percent = percent;
+        let at = |label: &str| words[words.iter().position(|w| *w == label).unwrap() + 1];
+        let eta = seconds(at("ETA"));
+        let expected = estimate - job.cumulative_seconds[done - 1];
+        assert!(
+            (eta - expected).abs() <= 1.0,
+            "{line}: ETA {eta} s, moves left {expected} s"
+        );
+        // The job's M104 S215 / M140 S60 targets, read back from the printer's
+        // reports (at 100 % the end G-code may or may not have turned them off yet).
+        if k < 9 {
+            assert!(at("T").ends_with("/215"), "{line}");
+            assert!(at("B").ends_with("/60"), "{line}");
+        }
+    }
+    assert!(lines[9].contains(&format!("{total}/{total} lines 100.0 %")));
+    assert!(lines[9].contains("ETA 0:00:00"), "{}", lines[9]);
+}
+
+#[test]
 fn ctrl_c_sends_the_cancel_gcode_and_exits_130() {
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("job.gcode");
