@@ -657,6 +657,95 @@ fn s3g_stream_of_20000_lines_survives_every_fault_class() {
     assert_fault_rates(&log, packets.len(), false);
     let events = log.iter().filter(|l| l.starts_with("# disconnect")).count();
     assert!(events >= 100, "{events} disconnects");
+    // The simulator tracked the machine from the packets: it ends where the G-code
+    // leaves the axes, having fed the G-code's filament, with the heater off.
+    let m = r2();
+    let mut state = MachineState::default();
+    let mut fed = 0.0;
+    for c in &job.commands {
+        let before = state.e;
+        state.apply(c);
+        let (letter, code) = c.code();
+        if letter == 'G' && (code == 0.0 || code == 1.0) {
+            fed += state.e - before;
+        }
+    }
+    let last = log
+        .iter()
+        .rev()
+        .find_map(|l| l.strip_prefix("# state "))
+        .expect("the simulator logs its state");
+    let field = |name: &str| -> &str {
+        last.split_whitespace()
+            .find_map(|kv| kv.strip_prefix(&format!("{name}=")))
+            .unwrap_or_else(|| panic!("no {name} in {last}"))
+    };
+    let steps = |name: &str| field(name).parse::<i64>().unwrap() as f64;
+    for (name, mm, axis) in [
+        ("x", state.x, &m.x),
+        ("y", state.y, &m.y),
+        ("z", state.z, &m.z),
+    ] {
+        let want = (mm * axis.steps_per_mm).round();
+        assert!(
+            (steps(name) - want).abs() <= 1.0,
+            "{name}: {last}, want {want}"
+        );
+    }
+    let want = (fed * m.a.steps_per_mm).round();
+    assert!(fed > 100.0, "{fed} mm fed");
+    assert!(
+        (steps("extruded") - want).abs() <= 2.0,
+        "{last}, want {want}"
+    );
+    assert!(field("nozzle").ends_with("/0"), "{last}");
+}
+
+#[test]
+fn the_s3g_simulator_heats_over_time_and_its_waits_hold_the_buffer() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("job.gcode");
+    std::fs::write(
+        &file,
+        "M104 S215\nM109 S215\nG92 X0 Y0 Z0 E0\nG1 X10 Y10 F3000\nG1 X20 E1 F1200\nM104 S0\n",
+    )
+    .unwrap();
+    // 100× real time and a one-command buffer: the wait for the toolhead (135)
+    // holds the buffer while it heats, so the host's next packets are refused
+    // ("buffer full") until the nozzle is hot.
+    let sim = Sim::start(
+        dir.path(),
+        "sim",
+        &["--protocol", "s3g", "--time-scale", "100", "--buffer", "1"],
+    );
+    let started = std::time::Instant::now();
+    let out = print(&sim.link, &file, &["--printer", "makerbot-replicator-2"]);
+    let elapsed = started.elapsed().as_secs_f64();
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    // 25 → 215 °C at 3 °C a simulated second: 63 s, 0.63 s here; the moves take
+    // well under a simulated second.
+    assert!(elapsed >= 0.6, "done in {elapsed} s: the wait did not hold");
+    let log = sim.settled_log_lines();
+    let nozzle: Vec<(f64, f64)> = log
+        .iter()
+        .filter_map(|l| l.strip_prefix("# state "))
+        .filter_map(|l| {
+            l.split_whitespace()
+                .find_map(|kv| kv.strip_prefix("nozzle="))
+        })
+        .map(|v| {
+            let (c, t) = v.split_once('/').unwrap();
+            (c.parse().unwrap(), t.parse().unwrap())
+        })
+        .collect();
+    assert!(
+        nozzle
+            .iter()
+            .any(|&(c, t)| t == 215.0 && c > 30.0 && c < 210.0),
+        "no heating seen: {nozzle:?}"
+    );
+    assert!(nozzle.iter().any(|&(c, t)| t == 215.0 && c >= 214.0));
+    assert_eq!(nozzle.last().unwrap().1, 0.0, "{nozzle:?}");
 }
 
 /// GPX, the reference encoder. CI installs it (.ci/run); without it this fails.

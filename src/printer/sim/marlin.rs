@@ -7,36 +7,11 @@ use std::collections::VecDeque;
 use std::time::Duration;
 
 use super::faults::{Fault, Faults};
-use super::{SimError, Wire};
+use super::{AMBIENT, Heater, SimError, Wire};
 use crate::printer::gcode::{self, MachineState};
 
 /// Planner slots (Marlin's BLOCK_BUFFER_SIZE).
 const PLANNER: usize = 16;
-/// °C per simulated second while heating.
-const HEAT_RATE: f64 = 3.0;
-const AMBIENT: f64 = 25.0;
-
-struct Heater {
-    current: f64,
-    target: f64,
-}
-
-impl Heater {
-    fn step(&mut self, dt: f64) {
-        let goal = if self.target > 0.0 {
-            self.target
-        } else {
-            AMBIENT
-        };
-        let d = goal - self.current;
-        let max = HEAT_RATE * dt;
-        self.current += d.clamp(-max, max);
-    }
-    fn reached(&self) -> bool {
-        (self.current - self.target).abs() < 1.0 || self.target <= 0.0
-    }
-}
-
 enum Block {
     /// Until simulated time t (homing, dwell).
     Until(f64),
@@ -82,14 +57,8 @@ impl Firmware {
             queue: VecDeque::new(),
             last_n: 0,
             state: MachineState::default(),
-            nozzle: Heater {
-                current: AMBIENT,
-                target: 0.0,
-            },
-            bed: Heater {
-                current: AMBIENT,
-                target: 0.0,
-            },
+            nozzle: Heater::cold(),
+            bed: Heater::cold(),
             planner: VecDeque::new(),
             block: None,
             auto_report: None,

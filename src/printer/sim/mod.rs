@@ -111,6 +111,41 @@ pub enum SimError {
     Io(#[source] std::io::Error),
 }
 
+/// °C per simulated second while heating.
+const HEAT_RATE: f64 = 3.0;
+/// Room temperature, where heaters start and cool back to.
+pub(crate) const AMBIENT: f64 = 25.0;
+
+/// A heater that moves towards its target at a fixed rate over simulated time.
+pub(crate) struct Heater {
+    pub current: f64,
+    pub target: f64,
+}
+
+impl Heater {
+    pub fn cold() -> Heater {
+        Heater {
+            current: AMBIENT,
+            target: 0.0,
+        }
+    }
+
+    pub fn step(&mut self, dt: f64) {
+        let goal = if self.target > 0.0 {
+            self.target
+        } else {
+            AMBIENT
+        };
+        let d = goal - self.current;
+        let max = HEAT_RATE * dt;
+        self.current += d.clamp(-max, max);
+    }
+
+    pub fn reached(&self) -> bool {
+        (self.current - self.target).abs() < 1.0 || self.target <= 0.0
+    }
+}
+
 /// The link, the clock and the log shared by both firmwares.
 pub struct Wire {
     pub pty: Pty,

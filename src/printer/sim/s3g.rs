@@ -1,24 +1,46 @@
 //! The simulated MakerBot firmware: s3g packets framed and CRC-checked, a command
 //! buffer of `--buffer` packets (full → "buffer full"), commands executed over
-//! simulated time, the build statistics query that counts the commands taken, and
-//! the fault classes of [`super::faults`]. A simulated reset of the s3g board is a
-//! USB disconnect: the board keeps its state and count, the link goes away.
+//! simulated time, the axes' positions in steps and the extruder's travel tracked,
+//! toolhead and platform heaters that heat over simulated time (their wait commands
+//! hold the buffer until they are hot), the build statistics query that counts the
+//! commands taken, and the fault classes of [`super::faults`]. A simulated reset of
+//! the s3g board is a USB disconnect: the board keeps its state and count, the link
+//! goes away.
 
 use std::collections::VecDeque;
 use std::time::Duration;
 
 use super::faults::{Fault, Faults};
-use super::{SimError, Wire};
+use super::{AMBIENT, Heater, SimError, Wire};
 use crate::printer::s3g::{self, Response, command_len, query};
+
+/// What keeps a buffered command in the buffer.
+enum Hold {
+    /// Busy for this many simulated seconds (a move, a dwell, homing).
+    Seconds(f64),
+    /// Until the toolhead (false) or the platform (true) is at its target.
+    Heat { platform: bool },
+}
 
 pub struct Firmware {
     wire: Wire,
     faults: Faults,
     rx: Vec<u8>,
-    queue: VecDeque<(f64, Vec<u8>)>,
+    queue: VecDeque<Hold>,
+    /// When the command at the front of the buffer began.
+    front_since: f64,
+    last_tick: f64,
     taken: u32,
     busy_left: u32,
     reply_lost: bool,
+    /// X, Y, Z, A, B in steps, as the commands taken set them.
+    position: [i64; 5],
+    /// Filament fed, in A steps (the Replicator's extruder runs backwards: feeding
+    /// is negative A).
+    extruded_steps: i64,
+    nozzle: Heater,
+    platform: Heater,
+    last_state: String,
 }
 
 impl Firmware {
@@ -28,9 +50,16 @@ impl Firmware {
             faults,
             rx: Vec::new(),
             queue: VecDeque::new(),
+            front_since: 0.0,
+            last_tick: 0.0,
             taken: 0,
             busy_left: 0,
             reply_lost: false,
+            position: [0; 5],
+            extruded_steps: 0,
+            nozzle: Heater::cold(),
+            platform: Heater::cold(),
+            last_state: String::new(),
         }
     }
 
@@ -45,8 +74,22 @@ impl Firmware {
                 return Ok(());
             }
             let now = self.wire.now();
-            // Commands leave the buffer when their (simulated) time is up.
-            while self.queue.front().is_some_and(|(t, _)| *t <= now) {
+            let dt = now - self.last_tick;
+            self.last_tick = now;
+            self.nozzle.step(dt);
+            self.platform.step(dt);
+            // Commands leave the buffer when their (simulated) time is up, waits
+            // when their heater is hot.
+            while let Some(hold) = self.queue.front() {
+                match *hold {
+                    Hold::Seconds(s) if self.front_since + s <= now => {
+                        self.front_since += s;
+                    }
+                    Hold::Heat { platform } if self.heater(platform).reached() => {
+                        self.front_since = now;
+                    }
+                    _ => break,
+                }
                 self.queue.pop_front();
             }
             self.wire.pump()?;
@@ -60,6 +103,7 @@ impl Firmware {
             self.rx.extend(input);
             while self.packet(now)? {}
             if !worked {
+                self.log_state();
                 self.wire.idle_log(&self.faults);
                 self.wire.idle_wait(Duration::from_millis(2));
             }
@@ -117,11 +161,17 @@ impl Firmware {
             self.reply(&[Response::BufferFull.byte()])?;
             return Ok(true);
         }
-        let seconds = duration(&payload);
-        let start = self.queue.back().map(|(t, _)| *t).unwrap_or(now).max(now);
         if self.wire.opts.time_scale > 0.0 {
-            self.queue.push_back((start + seconds, payload.clone()));
+            if self.queue.is_empty() {
+                self.front_since = now;
+            }
+            self.queue.push_back(match payload[0] {
+                135 => Hold::Heat { platform: false },
+                141 => Hold::Heat { platform: true },
+                _ => Hold::Seconds(duration(&payload)),
+            });
         }
+        self.apply(&payload);
         self.taken += 1;
         self.wire.log(&format!("P {}", s3g::hex(&payload)));
         self.wire.executed();
@@ -136,6 +186,89 @@ impl Firmware {
             self.wire.disconnect()?;
         }
         Ok(true)
+    }
+
+    fn heater(&self, platform: bool) -> &Heater {
+        if platform {
+            &self.platform
+        } else {
+            &self.nozzle
+        }
+    }
+
+    /// The machine state a taken command changes.
+    fn apply(&mut self, payload: &[u8]) {
+        let i32_at = |o: usize| {
+            payload
+                .get(o..o + 4)
+                .map_or(0, |b| i32::from_le_bytes([b[0], b[1], b[2], b[3]]) as i64)
+        };
+        let a_before = self.position[3];
+        match payload[0] {
+            // Queue point, new style: relative axes flagged in byte 25.
+            155 => {
+                let relative = payload.get(25).copied().unwrap_or(0);
+                for axis in 0..5 {
+                    let v = i32_at(1 + 4 * axis);
+                    if relative & (1 << axis) != 0 {
+                        self.position[axis] += v;
+                    } else {
+                        self.position[axis] = v;
+                    }
+                }
+            }
+            // Absolute point, and set position (no motion: nothing fed).
+            139 | 140 => {
+                for axis in 0..5 {
+                    self.position[axis] = i32_at(1 + 4 * axis);
+                }
+                if payload[0] == 140 {
+                    return;
+                }
+            }
+            // Tool action: set the toolhead's (3) or the platform's (31) target.
+            136 => {
+                let target = payload
+                    .get(4..6)
+                    .map_or(0.0, |b| u16::from_le_bytes([b[0], b[1]]) as f64);
+                let instant = self.wire.opts.time_scale <= 0.0;
+                let heater = match payload.get(2) {
+                    Some(3) => &mut self.nozzle,
+                    Some(31) => &mut self.platform,
+                    _ => return,
+                };
+                heater.target = target;
+                if instant {
+                    heater.current = target.max(AMBIENT);
+                }
+                return;
+            }
+            _ => return,
+        }
+        self.extruded_steps -= self.position[3] - a_before;
+    }
+
+    /// At an idle moment: log the machine state when it changed (temperatures in
+    /// whole degrees, so that a heat-up logs a line per degree at most).
+    fn log_state(&mut self) {
+        let p = self.position;
+        let state = format!(
+            "# state x={} y={} z={} a={} b={} extruded={} nozzle={:.0}/{:.0} platform={:.0}/{:.0}",
+            p[0],
+            p[1],
+            p[2],
+            p[3],
+            p[4],
+            self.extruded_steps,
+            self.nozzle.current,
+            self.nozzle.target,
+            self.platform.current,
+            self.platform.target
+        );
+        if state != self.last_state {
+            self.wire.log(&state);
+            self.last_state = state;
+        }
     }
 
     fn query(&mut self, payload: &[u8]) -> Result<(), SimError> {
