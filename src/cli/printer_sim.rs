@@ -63,6 +63,10 @@ pub struct PrinterSimArgs {
     /// sending temperature auto-reports (a hung command loop).
     #[arg(long, value_name = "N")]
     pub stall_after: Option<u64>,
+    /// s3g: restart the board once after this many packets (count, buffer,
+    /// position and heaters lost; the link drops while it boots).
+    #[arg(long, value_name = "N")]
+    pub reboot_after: Option<u64>,
     /// Delay every reply by this many milliseconds (a USB-serial adapter's latency).
     #[arg(long, default_value_t = 0.0)]
     pub reply_latency_ms: f64,
@@ -89,6 +93,7 @@ pub fn run(args: PrinterSimArgs) -> Result<ExitCode, CliError> {
         exit_after: args.exit_after,
         mute_after: args.mute_after,
         stall_after: args.stall_after,
+        reboot_after: args.reboot_after,
         reply_latency: Duration::from_secs_f64(args.reply_latency_ms.max(0.0) / 1000.0),
     };
     // The device is announced again after each simulated disconnect; a reader that

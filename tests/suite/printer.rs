@@ -748,6 +748,64 @@ fn the_s3g_simulator_heats_over_time_and_its_waits_hold_the_buffer() {
     assert_eq!(nozzle.last().unwrap().1, 0.0, "{nozzle:?}");
 }
 
+#[test]
+fn an_s3g_board_that_restarts_mid_job_stops_the_job_instead_of_printing_it_again() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("job.gcode");
+    let text_job: String = sliced_job(600, 22)
+        .lines()
+        .filter(|l| !l.starts_with("M140") && !l.starts_with("M190"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    std::fs::write(&file, &text_job).unwrap();
+    let sim = Sim::start(
+        dir.path(),
+        "sim",
+        &[
+            "--protocol",
+            "s3g",
+            "--time-scale",
+            "0",
+            "--reboot-after",
+            "200",
+            "--reconnect-delay-ms",
+            "20",
+        ],
+    );
+    let out = print(
+        &sim.link,
+        &file,
+        &[
+            "--printer",
+            "makerbot-replicator-2",
+            "--reconnect-grace",
+            "10",
+        ],
+    );
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out.stderr));
+    let stderr = text(&out.stderr);
+    assert!(
+        stderr.contains("the printer restarted during the job"),
+        "{stderr}"
+    );
+    // Nothing was sent to the restarted board: not the job from its start, not
+    // from where its new count would point.
+    let log = sim.settled_log_lines();
+    let reboot = log
+        .iter()
+        .position(|l| l == "# reboot")
+        .expect("it rebooted");
+    assert_eq!(
+        log[..reboot].iter().filter(|l| l.starts_with("P ")).count(),
+        200
+    );
+    assert!(
+        !log[reboot..].iter().any(|l| l.starts_with("P ")),
+        "{:?}",
+        &log[reboot..]
+    );
+}
+
 /// GPX, the reference encoder. CI installs it (.ci/run); without it this fails.
 fn gpx(input: &Path, output: &Path) {
     let out = Command::new("gpx")

@@ -174,6 +174,12 @@ pub fn stream(
                     // Taken or not? The command count says.
                     tries += 1;
                     match commands_run(&mut link, opts, index)? {
+                        Some(run) if run < base + index as u64 => {
+                            return Err(S3gError::Restarted {
+                                acknowledged: index,
+                                count: run,
+                            });
+                        }
                         Some(run) if run > base + index as u64 => {
                             index = (run - base) as usize;
                             break;
@@ -243,7 +249,15 @@ fn reconnect(
             link.port = port;
             link.pending.clear();
             if let Ok(Some(run)) = commands_run(link, opts, index) {
-                return Ok((run.saturating_sub(base)) as usize);
+                // A board that only lost its USB link kept counting; one that
+                // restarted counts from zero again.
+                if run < base + index as u64 {
+                    return Err(S3gError::Restarted {
+                        acknowledged: index,
+                        count: run,
+                    });
+                }
+                return Ok((run - base) as usize);
             }
         }
     }

@@ -212,6 +212,14 @@ pub enum S3gError {
         index: usize,
         grace_s: f64,
     },
+    /// The board's command count went back: it restarted and lost the commands it
+    /// had buffered, and nothing tells which of the acknowledged ones ran. Sending on
+    /// would print over the part from a wrong place, and starting over would print a
+    /// second part on the first.
+    #[error(
+        "the printer restarted during the job: it has taken {count} commands since, after {acknowledged} of the job's packets were acknowledged, and which of those ran before the restart is unknown; tilekit stopped rather than print over the part (clear the bed and start the job again)"
+    )]
+    Restarted { acknowledged: usize, count: u64 },
     #[error("serial write failed at packet {index}")]
     Write {
         index: usize,

@@ -63,6 +63,10 @@ pub struct SimOptions {
     /// while the temperature auto-reports go on: a firmware whose command loop
     /// hangs but whose reports do not, which must not look alive to the host.
     pub stall_after: Option<u64>,
+    /// s3g: restart the board after this many packets, once: the command count,
+    /// the buffer, the position and the heaters are lost, and the USB link drops
+    /// while it boots.
+    pub reboot_after: Option<u64>,
     /// Delay of every reply, as a USB-serial adapter's latency timer adds (FTDI:
     /// 16 ms by default, 1 ms tuned; CDC-ACM boards about 1 ms).
     pub reply_latency: Duration,
@@ -86,6 +90,7 @@ impl Default for SimOptions {
             exit_after: None,
             mute_after: None,
             stall_after: None,
+            reboot_after: None,
             reply_latency: Duration::ZERO,
         }
     }

@@ -41,6 +41,8 @@ pub struct Firmware {
     nozzle: Heater,
     platform: Heater,
     last_state: String,
+    /// Packets taken in all, across a reboot (`--reboot-after`).
+    taken_in_all: u64,
 }
 
 impl Firmware {
@@ -60,6 +62,7 @@ impl Firmware {
             nozzle: Heater::cold(),
             platform: Heater::cold(),
             last_state: String::new(),
+            taken_in_all: 0,
         }
     }
 
@@ -173,8 +176,22 @@ impl Firmware {
         }
         self.apply(&payload);
         self.taken += 1;
+        self.taken_in_all += 1;
         self.wire.log(&format!("P {}", s3g::hex(&payload)));
         self.wire.executed();
+        if self.wire.opts.reboot_after == Some(self.taken_in_all) {
+            // Answer this packet, then restart: a new board, counting from zero.
+            self.reply(&[Response::Success.byte()])?;
+            self.taken = 0;
+            self.queue.clear();
+            self.position = [0; 5];
+            self.nozzle = Heater::cold();
+            self.platform = Heater::cold();
+            self.rx.clear();
+            self.wire.log("# reboot");
+            self.wire.disconnect()?;
+            return Ok(true);
+        }
         if self.faults.roll(Fault::DropOk) {
             self.reply_lost = true;
         } else {
