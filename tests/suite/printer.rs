@@ -806,6 +806,101 @@ fn an_s3g_board_that_restarts_mid_job_stops_the_job_instead_of_printing_it_again
     );
 }
 
+#[test]
+fn ctrl_c_on_an_s3g_printer_sends_the_cancel_packets_and_exits_130() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("job.gcode");
+    let text_job: String = sliced_job(3000, 23)
+        .lines()
+        .filter(|l| !l.starts_with("M140") && !l.starts_with("M190"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    std::fs::write(&file, &text_job).unwrap();
+    // Real-time moves and a small buffer: the job takes minutes.
+    let sim = Sim::start(
+        dir.path(),
+        "sim",
+        &["--protocol", "s3g", "--time-scale", "20", "--buffer", "4"],
+    );
+    let child = tilekit()
+        .arg("print")
+        .arg(&file)
+        .arg("--port")
+        .arg(&sim.link)
+        .args([
+            "--no-reset",
+            "--quiet",
+            "--printer",
+            "makerbot-replicator-2",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let started = std::time::Instant::now();
+    while sim
+        .log_lines()
+        .iter()
+        .filter(|l| l.starts_with("P "))
+        .count()
+        < 50
+    {
+        assert!(started.elapsed().as_secs() < 60, "streaming never began");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    // SAFETY: sending a signal to our own child process.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(130), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("cancelled"),
+        "{}",
+        text(&out.stderr)
+    );
+    // The log ends with the profile's cancel G-code, encoded.
+    let profile = profile::load("makerbot-replicator-2", &profile::default_dir()).unwrap();
+    let cancel_job = gcode::parse_job("cancel", &profile.gcode.cancel).unwrap();
+    let cancel: Vec<String> = s3g::x3g::encode(&cancel_job, &r2(), "job")
+        .unwrap()
+        .iter()
+        .filter(|p| p[0] != 150)
+        .map(|p| s3g::hex(p))
+        .collect();
+    assert!(!cancel.is_empty());
+    let job = gcode::read_job(&file).unwrap();
+    let packets = s3g::x3g::encode(&job, &r2(), "job").unwrap();
+    let log = sim.settled_log_lines();
+    let executed: Vec<&str> = log.iter().filter_map(|l| l.strip_prefix("P ")).collect();
+    assert!(executed.len() < packets.len() + cancel.len());
+    assert_eq!(&executed[executed.len() - cancel.len()..], &cancel[..]);
+    // Before it, a prefix of the job, nothing skipped.
+    let sent = executed.len() - cancel.len();
+    for (i, (a, b)) in executed[..sent].iter().zip(&packets).enumerate() {
+        assert_eq!(*a, s3g::hex(b), "packet {i}");
+    }
+}
+
+#[test]
+fn an_s3g_printer_that_never_answers_is_a_clear_error_not_a_hang() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("job.gcode");
+    std::fs::write(&file, "G1 X10 F3000\n").unwrap();
+    let silent = tilekit::printer::pty::Pty::open().unwrap();
+    let started = std::time::Instant::now();
+    let out = print(
+        silent.path(),
+        &file,
+        &["--printer", "makerbot-replicator-2", "--timeout", "0.2"],
+    );
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("never answered"),
+        "{}",
+        text(&out.stderr)
+    );
+    assert!(started.elapsed().as_secs() < 30);
+}
+
 /// GPX, the reference encoder. CI installs it (.ci/run); without it this fails.
 fn gpx(input: &Path, output: &Path) {
     let out = Command::new("gpx")
