@@ -807,6 +807,28 @@ fn an_s3g_board_that_restarts_mid_job_stops_the_job_instead_of_printing_it_again
 }
 
 #[test]
+fn a_slow_serial_line_limits_the_stream_and_every_line_still_runs_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("job.gcode");
+    std::fs::write(&file, sliced_job(40, 24)).unwrap();
+    let job = gcode::read_job(&file).unwrap();
+    // 2400 baud: 240 bytes a second. The job's commands alone, before line numbers
+    // and checksums, need this long on the wire.
+    let bytes: usize = job.commands.iter().map(|c| c.text.len() + 1).sum();
+    let wire_s = bytes as f64 * 10.0 / 2400.0;
+    let sim = Sim::start(dir.path(), "sim", &["--time-scale", "0", "--baud", "2400"]);
+    let started = std::time::Instant::now();
+    let out = print(&sim.link, &file, &["--baud", "2400"]);
+    let elapsed = started.elapsed().as_secs_f64();
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(
+        elapsed >= wire_s,
+        "{elapsed} s for {bytes} bytes at 2400 baud"
+    );
+    check_marlin_log(&job, &[(sim.settled_log_lines(), false)]);
+}
+
+#[test]
 fn ctrl_c_on_an_s3g_printer_sends_the_cancel_packets_and_exits_130() {
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("job.gcode");
