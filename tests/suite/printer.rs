@@ -923,6 +923,62 @@ fn an_s3g_printer_that_never_answers_is_a_clear_error_not_a_hang() {
     assert!(started.elapsed().as_secs() < 30);
 }
 
+#[test]
+fn x3g_with_a_heated_platform_equals_gpx_r2h() {
+    // A profile that inherits the Replicator 2 and adds a heated platform, against
+    // GPX's "Replicator 2 with HBP": M140/M190 become tool action 31 and wait 141.
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::copy(
+        profile::default_dir().join("makerbot-replicator-2.toml"),
+        dir.path().join("makerbot-replicator-2.toml"),
+    )
+    .unwrap();
+    let hbp = dir.path().join("r2-hbp.toml");
+    std::fs::write(
+        &hbp,
+        "inherits = \"makerbot-replicator-2\"\nname = \"Replicator 2 with a heated platform\"\nheated_bed = true\n\n[s3g]\nheated_platform = true\n",
+    )
+    .unwrap();
+    let input = dir.path().join("bed.gcode");
+    std::fs::write(
+        &input,
+        "M140 S60\nM190 S60\nM104 S215\nM109 S215\nG92 X0 Y0 Z0 E0\nG1 X10 Y5 E1 F1800\nM140 S0\nM190 S0\n",
+    )
+    .unwrap();
+    let theirs = dir.path().join("gpx.x3g");
+    let out = Command::new("gpx")
+        .args(["-m", "r2h"])
+        .arg(&input)
+        .arg(&theirs)
+        .output()
+        .expect("gpx is not installed: `apt-get install gpx`");
+    assert!(out.status.success(), "gpx failed: {}", text(&out.stderr));
+    let ours = dir.path().join("ours.x3g");
+    let out = tilekit()
+        .arg("x3g")
+        .arg(&input)
+        .arg("-o")
+        .arg(&ours)
+        .arg("--printer")
+        .arg(&hbp)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let (a, b) = (
+        std::fs::read(&theirs).unwrap(),
+        std::fs::read(&ours).unwrap(),
+    );
+    assert_eq!(s3g::hex(&a), s3g::hex(&b));
+    let platform: Vec<Vec<u8>> = s3g::split_commands(&b)
+        .unwrap()
+        .into_iter()
+        .filter(|p| (p[0] == 136 && p[2] == 31) || p[0] == 141)
+        .collect();
+    // Set 60, set 60 and wait, set 0, set 0 (GPX sends no wait for a heater
+    // turned off).
+    assert_eq!(platform.len(), 5, "{platform:?}");
+}
+
 /// GPX, the reference encoder. CI installs it (.ci/run); without it this fails.
 fn gpx(input: &Path, output: &Path) {
     let out = Command::new("gpx")
@@ -942,6 +998,7 @@ fn x3g_corpus() -> Vec<(&'static str, String)> {
         ("g92_then_moves", "G92 X0 Y0 Z0 E0\nG1 X1 E0.5 F1800\nG1 X2 E1.0\nG1 E0.2 F2400\nG1 E1.0\nG1 Z0.3 F600\nG92 X1 Y2 Z3 E4\nG92 E0\nG1 X5 Y5 Z1 E1 F3000\n".into()),
         ("absolute_after_homing", "G92 X0 Y0 Z0 E0\nG28 X Y\nG1 X5 Y5 F3000\nG1 X-141 Y-74 Z50 F3300.0\n".into()),
         ("homing", "G28\nG28 X Y\nG161 X Y\nG162 Z F900\nG161 Z F100\n".into()),
+        ("heater_off_waits", "M104 S200\nM109 S0\nM109 S210\nM104 S0\n".into()),
         ("relative_modes", "G1 X5 F3000\nG91\nG1 X5\nG1 X5 E1\nG90\nM82\nG1 E3\nM83\nG1 E1\nG1 E1\n".into()),
         ("temperatures", "M104 S220\nM109 S220\nM104 S0 T0\nM109 S200 T0\nM140 S60\nM190 S60\n".into()),
         ("fan_progress_motors_dwell", "M106 S255\nM107\nM106 S0\nM106\nM73 P0\nM73 P50\nG4 P500\nM18\nM17\nM84\nM18 A B\nM132 X Y Z A B\nM73 P100\n".into()),

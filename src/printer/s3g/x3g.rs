@@ -244,7 +244,8 @@ impl Encoder<'_> {
                 let s = c.get('S').unwrap_or(0.0).max(0.0) as u16;
                 self.nozzle = s;
                 self.out.push(vec![136, t, 3, 2, s as u8, (s >> 8) as u8]);
-                if code as i64 == 109 {
+                // Waiting for a heater turned off: GPX sends no wait.
+                if code as i64 == 109 && s > 0 {
                     let mut w = vec![135u8, t];
                     push_u16(&mut w, 100);
                     push_u16(&mut w, 0xFFFF);
@@ -260,7 +261,7 @@ impl Encoder<'_> {
                 let t = tool(c)?;
                 let s = c.get('S').unwrap_or(0.0).max(0.0) as u16;
                 self.out.push(vec![136, t, 31, 2, s as u8, (s >> 8) as u8]);
-                if code as i64 == 190 {
+                if code as i64 == 190 && s > 0 {
                     let mut w = vec![141u8, t];
                     push_u16(&mut w, 100);
                     push_u16(&mut w, 0xFFFF);
