@@ -11,6 +11,7 @@ use clap::Args;
 
 use super::CliError;
 use crate::printer::gcode::{self, Job};
+use crate::printer::marlin::reply::Temperatures;
 use crate::printer::marlin::{self, Host, Outcome, Status};
 use crate::printer::port::{Port, SerialPort};
 use crate::printer::profile::{self, Protocol};
@@ -156,6 +157,7 @@ fn run_print(args: &PrintArgs) -> Result<ExitCode, PrintError> {
                     .unwrap_or(profile.marlin.reconnect_grace_s),
             ),
             cancel_packets,
+            platform: machine.heated_platform,
             ..Default::default()
         };
         let started = Instant::now();
@@ -167,7 +169,7 @@ fn run_print(args: &PrintArgs) -> Result<ExitCode, PrintError> {
             &packets,
             &opts,
             cancel,
-            &mut |done, total| bar.packets(done, total, started),
+            &mut |done, total, temps| bar.packets(done, total, temps, started),
         )
         .map_err(|source| PrintError::S3g {
             path: args.file.clone(),
@@ -314,10 +316,11 @@ impl Bar {
         }
     }
 
-    fn packets(&mut self, done: usize, total: usize, started: Instant) {
+    fn packets(&mut self, done: usize, total: usize, temps: &Temperatures, started: Instant) {
         let s = Status {
             done: done * self.cumulative.len().max(1) / total.max(1),
             total: self.cumulative.len().max(1),
+            temperatures: *temps,
             ..Default::default()
         };
         self.update(&s, started);

@@ -829,6 +829,45 @@ fn a_slow_serial_line_limits_the_stream_and_every_line_still_runs_once() {
 }
 
 #[test]
+fn the_s3g_progress_line_shows_the_printers_temperatures() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("job.gcode");
+    let text_job: String = sliced_job(2000, 25)
+        .lines()
+        .filter(|l| !l.starts_with("M140") && !l.starts_with("M190"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    std::fs::write(&file, &text_job).unwrap();
+    let sim = Sim::start(
+        dir.path(),
+        "sim",
+        &["--protocol", "s3g", "--time-scale", "1000", "--buffer", "4"],
+    );
+    let out = tilekit()
+        .arg("print")
+        .arg(&file)
+        .arg("--port")
+        .arg(&sim.link)
+        .args(["--no-reset", "--printer", "makerbot-replicator-2"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let stderr = text(&out.stderr);
+    let lines: Vec<&str> = stderr.lines().filter(|l| l.contains(" ETA ")).collect();
+    assert_eq!(lines.len(), 10, "{stderr:?}");
+    // Read from the printer by tool queries: the job's M104 S215, hot once M109
+    // let the job go on; no platform on the Replicator 2.
+    for line in &lines[..9] {
+        let words: Vec<&str> = line.split_whitespace().collect();
+        let t = words[words.iter().position(|w| *w == "T").expect(line) + 1];
+        let (current, target) = t.split_once('/').unwrap();
+        assert_eq!(target, "215", "{line}");
+        assert!(current.parse::<f64>().unwrap() >= 214.0, "{line}");
+        assert!(!words.contains(&"B"), "{line}");
+    }
+}
+
+#[test]
 fn ctrl_c_on_an_s3g_printer_sends_the_cancel_packets_and_exits_130() {
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("job.gcode");

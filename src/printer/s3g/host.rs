@@ -14,6 +14,7 @@ use std::time::{Duration, Instant};
 
 use super::{Response, S3gError, frame, query};
 use crate::printer::marlin::Outcome;
+use crate::printer::marlin::reply::Temperatures;
 use crate::printer::port::{Port, PortError, is_disconnect};
 
 #[derive(Debug, Clone)]
@@ -27,6 +28,10 @@ pub struct Options {
     pub reconnect_grace: Duration,
     /// Packets sent on cancel (already encoded).
     pub cancel_packets: Vec<Vec<u8>>,
+    /// How often to ask for the temperatures, for the progress line (zero: never).
+    pub temperature_every: Duration,
+    /// Whether the machine has a heated platform to ask about too.
+    pub platform: bool,
 }
 
 impl Default for Options {
@@ -37,6 +42,8 @@ impl Default for Options {
             buffer_full_wait: Duration::from_millis(5),
             reconnect_grace: Duration::from_secs(30),
             cancel_packets: Vec::new(),
+            temperature_every: Duration::from_secs(2),
+            platform: false,
         }
     }
 }
@@ -106,7 +113,8 @@ impl Link {
     }
 }
 
-/// Stream `packets` (x3g command payloads). `progress(done, total)` after each.
+/// Stream `packets` (x3g command payloads). `progress(done, total, temperatures)`
+/// after each, with the temperatures last read (every `temperature_every`).
 pub fn stream(
     port: Box<dyn Port>,
     opener: Opener,
@@ -114,7 +122,7 @@ pub fn stream(
     packets: &[Vec<u8>],
     opts: &Options,
     cancel: Arc<AtomicBool>,
-    progress: &mut dyn FnMut(usize, usize),
+    progress: &mut dyn FnMut(usize, usize, &Temperatures),
 ) -> Result<Outcome, S3gError> {
     let mut link = Link {
         port,
@@ -129,6 +137,9 @@ pub fn stream(
     })?;
     let mut index = 0usize;
     let mut cancelled = false;
+    let mut temps = Temperatures::default();
+    let mut temps_read: Option<Instant> = None;
+    let mut temps_decile = 0usize;
     let mut list: Vec<Vec<u8>> = packets.to_vec();
     while index < list.len() {
         if !cancelled && cancel.load(Ordering::SeqCst) {
@@ -204,13 +215,53 @@ pub fn stream(
                 });
             }
         }
-        progress(index.min(packets.len()), packets.len());
+        // Every so often, and at each tenth of the job (where a log gets its line).
+        let decile = index * 10 / list.len().max(1);
+        if !opts.temperature_every.is_zero()
+            && (temps_read.is_none_or(|t| t.elapsed() >= opts.temperature_every)
+                || decile > temps_decile)
+        {
+            temps_read = Some(Instant::now());
+            temps_decile = decile;
+            if let Some(t) = temperatures(&mut link, opts) {
+                temps = t;
+            }
+        }
+        progress(index.min(packets.len()), packets.len(), &temps);
     }
     Ok(if cancelled {
         Outcome::Cancelled { last_line: 0 }
     } else {
         Outcome::Completed
     })
+}
+
+/// The toolhead's (and the platform's) current and target temperatures, by tool
+/// queries; None when an answer does not come in time (the stream goes on without;
+/// a late answer is skipped like any answer that carries data).
+fn temperatures(link: &mut Link, opts: &Options) -> Option<Temperatures> {
+    let mut read = |sub: u8| -> Option<f64> {
+        link.send(&[query::TOOL_QUERY, 0, sub]).ok()?;
+        match link.read_reply(opts.reply_timeout) {
+            Got::Reply(r) if r[0] == Response::Success.byte() && r.len() == 3 => {
+                Some(u16::from_le_bytes([r[1], r[2]]) as f64)
+            }
+            _ => None,
+        }
+    };
+    let nozzle = Some((
+        read(query::TOOLHEAD_TEMPERATURE)?,
+        read(query::TOOLHEAD_TARGET)?,
+    ));
+    let bed = if opts.platform {
+        Some((
+            read(query::PLATFORM_TEMPERATURE)?,
+            read(query::PLATFORM_TARGET)?,
+        ))
+    } else {
+        None
+    };
+    Some(Temperatures { nozzle, bed })
 }
 
 /// Ask how many action commands the printer has taken (build statistics). None

@@ -107,6 +107,13 @@ pub mod query {
     pub const GET_BUFFER_SIZE: u8 = 2;
     /// Build statistics → state u8, hours u8, minutes u8, commands run u32, u32.
     pub const GET_BUILD_STATS: u8 = 24;
+    /// Tool query: tool index u8, sub-query u8 → the sub-query's answer.
+    pub const TOOL_QUERY: u8 = 10;
+    /// Tool sub-queries answered with a temperature u16 (°C).
+    pub const TOOLHEAD_TEMPERATURE: u8 = 2;
+    pub const PLATFORM_TEMPERATURE: u8 = 30;
+    pub const TOOLHEAD_TARGET: u8 = 32;
+    pub const PLATFORM_TARGET: u8 = 33;
 }
 
 /// The payload length of the action command starting `bytes` (its code included),

@@ -304,6 +304,17 @@ impl Firmware {
                 r.extend_from_slice(&0u32.to_le_bytes());
                 self.reply(&r)
             }
+            query::TOOL_QUERY => {
+                let value = match payload.get(2).copied() {
+                    Some(query::TOOLHEAD_TEMPERATURE) => self.nozzle.current,
+                    Some(query::TOOLHEAD_TARGET) => self.nozzle.target,
+                    Some(query::PLATFORM_TEMPERATURE) => self.platform.current,
+                    Some(query::PLATFORM_TARGET) => self.platform.target,
+                    _ => return self.reply(&[Response::NotSupported.byte()]),
+                };
+                let v = (value.round().max(0.0) as u16).to_le_bytes();
+                self.reply(&[Response::Success.byte(), v[0], v[1]])
+            }
             _ => self.reply(&[Response::NotSupported.byte()]),
         }
     }
