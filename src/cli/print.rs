@@ -41,7 +41,9 @@ pub struct PrintArgs {
     /// Lines sent ahead of the printer's `ok`s [default: the profile's buffer_lines].
     #[arg(long)]
     pub window: Option<usize>,
-    /// Seconds without any reply before re-synchronizing [default: the profile's].
+    /// Seconds without a reply that shows progress before re-synchronizing (Marlin:
+    /// an `ok`, a Resend or `busy`, a temperature report only during M109, G28 and the
+    /// like; s3g: the wait for one packet's answer) [default: the profile's].
     #[arg(long, value_name = "SECONDS")]
     pub timeout: Option<f64>,
     /// Seconds to wait for the firmware after opening the port [default: the profile's].
