@@ -141,6 +141,35 @@ pub fn sliced_job(lines: usize, seed: u64) -> String {
     s
 }
 
+/// A sliced job for the Replicator 2, written to `dir/job.gcode`: it has no heated
+/// bed, so the bed lines are dropped, as its slicer profile does.
+fn write_s3g_job(dir: &Path, lines: usize, seed: u64) -> PathBuf {
+    let file = dir.join("job.gcode");
+    let text: String = sliced_job(lines, seed)
+        .lines()
+        .filter(|l| !l.starts_with("M140") && !l.starts_with("M190"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    std::fs::write(&file, text).unwrap();
+    file
+}
+
+/// `tilekit print FILE --port DEV --no-reset` with `extra`, running on its own with
+/// its output captured.
+fn spawn_print(dev: &Path, file: &Path, extra: &[&str]) -> Child {
+    tilekit()
+        .arg("print")
+        .arg(file)
+        .arg("--port")
+        .arg(dev)
+        .arg("--no-reset")
+        .args(extra)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
 /// Check a simulator log against the job: every job command executed exactly once,
 /// in order. After a `# reset`/`# disconnect` (or at `resume`) the host's restore
 /// block must come first, exactly as the job's state at that point prescribes.
@@ -357,16 +386,7 @@ fn temperature_reports_alone_do_not_keep_a_hung_printer_alive() {
         "sim",
         &["--time-scale", "50", "--stall-after", "300"],
     );
-    let mut child = tilekit()
-        .arg("print")
-        .arg(&file)
-        .arg("--port")
-        .arg(&sim.link)
-        .args(["--no-reset", "--quiet", "--timeout", "0.5"])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut child = spawn_print(&sim.link, &file, &["--quiet", "--timeout", "0.5"]);
     // Never a hang: the host must give up by itself.
     let started = std::time::Instant::now();
     while child.try_wait().unwrap().is_none() {
@@ -459,16 +479,7 @@ fn ctrl_c_sends_the_cancel_gcode_and_exits_130() {
     std::fs::write(&file, sliced_job(3000, 7)).unwrap();
     // Real-time simulation: the job takes minutes, so Ctrl-C lands mid-job.
     let sim = Sim::start(dir.path(), "sim", &["--time-scale", "20"]);
-    let child = tilekit()
-        .arg("print")
-        .arg(&file)
-        .arg("--port")
-        .arg(&sim.link)
-        .args(["--no-reset", "--quiet"])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let child = spawn_print(&sim.link, &file, &["--quiet"]);
     // Wait until streaming has begun (the log shows job lines), then interrupt.
     let started = std::time::Instant::now();
     while !sim.log_lines().iter().any(|l| l.starts_with("N20 ")) {
@@ -751,13 +762,7 @@ fn the_s3g_simulator_heats_over_time_and_its_waits_hold_the_buffer() {
 #[test]
 fn an_s3g_board_that_restarts_mid_job_stops_the_job_instead_of_printing_it_again() {
     let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("job.gcode");
-    let text_job: String = sliced_job(600, 22)
-        .lines()
-        .filter(|l| !l.starts_with("M140") && !l.starts_with("M190"))
-        .map(|l| format!("{l}\n"))
-        .collect();
-    std::fs::write(&file, &text_job).unwrap();
+    let file = write_s3g_job(dir.path(), 600, 22);
     let sim = Sim::start(
         dir.path(),
         "sim",
@@ -831,13 +836,7 @@ fn a_slow_serial_line_limits_the_stream_and_every_line_still_runs_once() {
 #[test]
 fn the_s3g_progress_line_shows_the_printers_temperatures() {
     let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("job.gcode");
-    let text_job: String = sliced_job(2000, 25)
-        .lines()
-        .filter(|l| !l.starts_with("M140") && !l.starts_with("M190"))
-        .map(|l| format!("{l}\n"))
-        .collect();
-    std::fs::write(&file, &text_job).unwrap();
+    let file = write_s3g_job(dir.path(), 2000, 25);
     let sim = Sim::start(
         dir.path(),
         "sim",
@@ -870,34 +869,18 @@ fn the_s3g_progress_line_shows_the_printers_temperatures() {
 #[test]
 fn ctrl_c_on_an_s3g_printer_sends_the_cancel_packets_and_exits_130() {
     let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("job.gcode");
-    let text_job: String = sliced_job(3000, 23)
-        .lines()
-        .filter(|l| !l.starts_with("M140") && !l.starts_with("M190"))
-        .map(|l| format!("{l}\n"))
-        .collect();
-    std::fs::write(&file, &text_job).unwrap();
+    let file = write_s3g_job(dir.path(), 3000, 23);
     // Real-time moves and a small buffer: the job takes minutes.
     let sim = Sim::start(
         dir.path(),
         "sim",
         &["--protocol", "s3g", "--time-scale", "20", "--buffer", "4"],
     );
-    let child = tilekit()
-        .arg("print")
-        .arg(&file)
-        .arg("--port")
-        .arg(&sim.link)
-        .args([
-            "--no-reset",
-            "--quiet",
-            "--printer",
-            "makerbot-replicator-2",
-        ])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let child = spawn_print(
+        &sim.link,
+        &file,
+        &["--quiet", "--printer", "makerbot-replicator-2"],
+    );
     let started = std::time::Instant::now();
     while sim
         .log_lines()
