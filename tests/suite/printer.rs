@@ -170,6 +170,21 @@ fn spawn_print(dev: &Path, file: &Path, extra: &[&str]) -> Child {
         .unwrap()
 }
 
+/// A print's standard error, once it succeeded.
+fn progress_of(child: Child) -> String {
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    text(&out.stderr)
+}
+
+/// The progress lines of a print whose standard error is no terminal: one per tenth
+/// of the job.
+fn progress_lines(stderr: &str) -> Vec<&str> {
+    let lines: Vec<&str> = stderr.lines().filter(|l| l.contains(" ETA ")).collect();
+    assert_eq!(lines.len(), 10, "{stderr:?}");
+    lines
+}
+
 /// Check a simulator log against the job: every job command executed exactly once,
 /// in order. After a `# reset`/`# disconnect` (or at `resume`) the host's restore
 /// block must come first, exactly as the job's state at that point prescribes.
@@ -422,19 +437,8 @@ fn the_progress_line_shows_lines_percent_eta_from_the_moves_and_temperatures() {
     // an ETA from elapsed time would be seconds, the job's own moves give minutes; the
     // 2 s temperature auto-reports come every 2 ms.
     let sim = Sim::start(dir.path(), "sim", &["--time-scale", "1000"]);
-    let out = tilekit()
-        .arg("print")
-        .arg(&file)
-        .arg("--port")
-        .arg(&sim.link)
-        .args(["--no-reset", "--connect-timeout", "10"])
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "{}", text(&out.stderr));
-    let stderr = text(&out.stderr);
-    // Not a terminal: one line per tenth of the job.
-    let lines: Vec<&str> = stderr.lines().filter(|l| l.contains(" ETA ")).collect();
-    assert_eq!(lines.len(), 10, "{stderr:?}");
+    let stderr = progress_of(spawn_print(&sim.link, &file, &["--connect-timeout", "10"]));
+    let lines = progress_lines(&stderr);
     let seconds = |clock: &str| -> f64 {
         let p: Vec<f64> = clock.split(':').map(|x| x.parse().unwrap()).collect();
         p[0] * 3600.0 + p[1] * 60.0 + p[2]
@@ -842,18 +846,12 @@ fn the_s3g_progress_line_shows_the_printers_temperatures() {
         "sim",
         &["--protocol", "s3g", "--time-scale", "1000", "--buffer", "4"],
     );
-    let out = tilekit()
-        .arg("print")
-        .arg(&file)
-        .arg("--port")
-        .arg(&sim.link)
-        .args(["--no-reset", "--printer", "makerbot-replicator-2"])
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "{}", text(&out.stderr));
-    let stderr = text(&out.stderr);
-    let lines: Vec<&str> = stderr.lines().filter(|l| l.contains(" ETA ")).collect();
-    assert_eq!(lines.len(), 10, "{stderr:?}");
+    let stderr = progress_of(spawn_print(
+        &sim.link,
+        &file,
+        &["--printer", "makerbot-replicator-2"],
+    ));
+    let lines = progress_lines(&stderr);
     // Read from the printer by tool queries: the job's M104 S215, hot once M109
     // let the job go on; no platform on the Replicator 2.
     for line in &lines[..9] {
