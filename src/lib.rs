@@ -17,6 +17,7 @@ pub mod fixtures;
 pub mod grammar;
 pub mod mesh;
 pub mod pipeline;
+pub mod plate;
 pub mod printer;
 pub mod render;
 pub mod symmetry;

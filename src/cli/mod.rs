@@ -4,6 +4,7 @@ mod analyze;
 mod fixture;
 mod inspect;
 mod kit;
+mod plate;
 mod print;
 mod printer_sim;
 mod render;
@@ -49,6 +50,10 @@ pub enum Command {
     Render(render::RenderArgs),
     /// Build one of the bundled test models as a closed solid and write it to a file.
     Fixture(fixture::FixtureArgs),
+    /// Lay out every piece a kit needs on the printer's build plates: a print
+    /// orientation per type, copies per instance, as few plates as possible (3MF
+    /// per plate, counts, report).
+    Plate(plate::PlateArgs),
     /// Stream a G-code job to a printer over a serial port (Marlin or MakerBot s3g).
     Print(print::PrintArgs),
     /// Encode a G-code job as an x3g file for a MakerBot Replicator 2.
@@ -164,6 +169,7 @@ pub fn run(cli: Cli) -> Result<ExitCode, CliError> {
         Command::Variants(args) => variants::run(args),
         Command::Render(args) => render::run(args),
         Command::Simplify(args) => simplify::run(args),
+        Command::Plate(args) => plate::run(args),
         Command::Print(args) => print::run(args),
         Command::X3g(args) => x3g::run(args),
         Command::PrinterSim(args) => printer_sim::run(args),

@@ -31,6 +31,8 @@ mod symmetry;
 mod variants;
 // Kit exports: assembly.3mf and kit.3mf through trimesh, kit.scad through OpenSCAD.
 mod export;
+// Build plates: orientation, packing, plate 3MF files through trimesh.
+mod plate;
 // Shared helpers: small solids built in code.
 mod common;
 // Shared helpers: mesh files (STL, OBJ, 3MF) built in code.

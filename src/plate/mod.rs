@@ -1,0 +1,184 @@
+//! Print preparation, first part (DESIGN.md "Print side"): a print orientation per
+//! piece type ([`orient`]) and the pieces' footprints packed onto as few build
+//! plates as possible ([`pack`]), with the lower bound ⌈Σ footprint areas / plate
+//! area⌉ beside the count. Writing the plates (3MF, pictures) and slicing come next.
+
+pub mod orient;
+pub mod pack;
+
+use glam::{DAffine3, DMat3, DVec2, DVec3};
+use serde::Serialize;
+
+use crate::mesh::{self, Mesh};
+pub use orient::{Orientation, orient};
+pub use pack::{Item, Packing, Placement, pack};
+
+/// A piece type to print: its solid (any pose) and how many copies.
+#[derive(Debug, Clone)]
+pub struct PieceType {
+    pub name: String,
+    pub mesh: Mesh,
+    pub count: usize,
+}
+
+/// One type as it will be printed.
+#[derive(Debug, Clone)]
+pub struct TypePlan {
+    pub name: String,
+    pub count: usize,
+    pub orientation: Orientation,
+    /// The solid turned to its orientation and set on the bed (z ≥ 0).
+    pub oriented: Mesh,
+}
+
+/// Every copy of every type, oriented and packed.
+#[derive(Debug, Clone)]
+pub struct PlatePlan {
+    pub types: Vec<TypePlan>,
+    /// The type of each packed item (items are the copies, type by type).
+    pub item_types: Vec<usize>,
+    pub packing: Packing,
+    pub plate_size: DVec2,
+    pub spacing: f64,
+}
+
+/// A type's line in a report.
+#[derive(Debug, Clone, Serialize)]
+pub struct TypeSummary {
+    pub name: String,
+    pub count: usize,
+    pub overhang_area_mm2: f64,
+    pub height_mm: f64,
+    pub footprint_area_mm2: f64,
+    pub volume_mm3: f64,
+}
+
+impl PlatePlan {
+    /// The items on `plate`, in item order.
+    pub fn on_plate(&self, plate: usize) -> Vec<&Placement> {
+        self.packing
+            .placements
+            .iter()
+            .filter(|p| p.plate == plate)
+            .collect()
+    }
+
+    pub fn summaries(&self) -> Vec<TypeSummary> {
+        self.types
+            .iter()
+            .map(|t| TypeSummary {
+                name: t.name.clone(),
+                count: t.count,
+                overhang_area_mm2: t.orientation.overhang_area,
+                height_mm: t.orientation.height,
+                footprint_area_mm2: t.orientation.footprint_area(),
+                volume_mm3: t.oriented.signed_volume(),
+            })
+            .collect()
+    }
+
+    /// Plate `plate` as a 3MF package: one object per type on it (named by the
+    /// type, in its print orientation) and one build item per copy, placed, so that
+    /// a slicer opens it arranged.
+    pub fn plate_3mf(&self, plate: usize) -> Result<Vec<u8>, mesh::WriteError> {
+        let placed = self.on_plate(plate);
+        let mut used: Vec<usize> = placed.iter().map(|p| self.item_types[p.item]).collect();
+        used.sort_unstable();
+        used.dedup();
+        let objects: Vec<mesh::io::threemf::PackageObject> = used
+            .iter()
+            .map(|&t| {
+                let mut o = mesh::io::threemf::PackageObject::new(
+                    &self.types[t].name,
+                    &self.types[t].oriented,
+                );
+                o.colour = Some(crate::render::palette::type_colour(t));
+                o
+            })
+            .collect();
+        let items: Vec<mesh::io::threemf::BuildItem> = placed
+            .iter()
+            .map(|p| mesh::io::threemf::BuildItem {
+                object: used
+                    .iter()
+                    .position(|&t| t == self.item_types[p.item])
+                    .expect("its type is among the objects"),
+                transform: Some(DAffine3::from_mat3_translation(
+                    DMat3::from_rotation_z(p.angle),
+                    DVec3::new(p.offset.x, p.offset.y, 0.0),
+                )),
+            })
+            .collect();
+        mesh::io::threemf::write_package(&objects, &items)
+    }
+}
+
+/// Orient every type, make `count` copies of each and pack them onto plates of
+/// the build volume's x × y, `spacing` apart.
+pub fn plan(
+    types: &[PieceType],
+    build_volume: [f64; 3],
+    spacing: f64,
+) -> Result<PlatePlan, PlateError> {
+    let mut plans = Vec::with_capacity(types.len());
+    let mut items = Vec::new();
+    let mut item_types = Vec::new();
+    for (k, t) in types.iter().enumerate() {
+        let orientation = orient(&t.name, &t.mesh)?;
+        if orientation.height > build_volume[2] + 1e-9 {
+            return Err(PlateError::TooTall {
+                name: t.name.clone(),
+                height: orientation.height,
+                limit: build_volume[2],
+            });
+        }
+        let oriented = t
+            .mesh
+            .transformed(orientation.rotation, DVec3::new(0.0, 0.0, orientation.lift));
+        for _ in 0..t.count {
+            items.push(Item {
+                name: t.name.clone(),
+                footprint: orientation.footprint.clone(),
+            });
+            item_types.push(k);
+        }
+        plans.push(TypePlan {
+            name: t.name.clone(),
+            count: t.count,
+            orientation,
+            oriented,
+        });
+    }
+    let plate_size = DVec2::new(build_volume[0], build_volume[1]);
+    let packing = pack(&items, plate_size, spacing)?;
+    Ok(PlatePlan {
+        types: plans,
+        item_types,
+        packing,
+        plate_size,
+        spacing,
+    })
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum PlateError {
+    #[error("piece {name} is not a closed solid of positive volume")]
+    NotASolid { name: String },
+    #[error(
+        "piece {name} fits no plate: its footprint is {:.1} × {:.1} mm in its print orientation, the plate {:.1} × {:.1} mm",
+        footprint[0], footprint[1], plate[0], plate[1]
+    )]
+    TooLarge {
+        name: String,
+        footprint: [f64; 2],
+        plate: [f64; 2],
+    },
+    #[error(
+        "piece {name} is {height:.1} mm tall in its print orientation, the printer takes {limit:.1} mm"
+    )]
+    TooTall {
+        name: String,
+        height: f64,
+        limit: f64,
+    },
+}

@@ -1,0 +1,330 @@
+//! Packing footprints onto as few build plates as possible.
+//!
+//! Each footprint (a convex polygon) is first turned in the plane to its smallest
+//! bounding rectangle (one of the rectangles with a side along a hull edge: rotating
+//! calipers), then the rectangles, grown by the spacing, go onto shelves: tallest
+//! first, each on the first shelf of the first plate where it fits (either way
+//! round), else on a new shelf, else on a new plate (first-fit decreasing height).
+//! Simple and predictable; rectangles waste the corners of round and slanted
+//! footprints, which the utilization figure shows.
+
+use glam::{DMat2, DVec2};
+
+use super::PlateError;
+use super::orient::polygon_area;
+
+/// One footprint to place.
+#[derive(Debug, Clone)]
+pub struct Item {
+    /// Shown in errors and plate listings.
+    pub name: String,
+    pub footprint: Vec<DVec2>,
+}
+
+/// Where an item went.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Placement {
+    pub item: usize,
+    pub plate: usize,
+    /// Turn about z (radians) and then move: footprint point p lands at
+    /// `rotation(angle) · p + offset`.
+    pub angle: f64,
+    pub offset: DVec2,
+}
+
+impl Placement {
+    pub fn place(&self, p: DVec2) -> DVec2 {
+        DMat2::from_angle(self.angle) * p + self.offset
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Packing {
+    pub placements: Vec<Placement>,
+    pub plates: usize,
+    /// ⌈Σ footprint areas / plate area⌉: no packing can use fewer plates.
+    pub lower_bound: usize,
+    /// Σ footprint areas over the area of the plates used.
+    pub utilization: f64,
+}
+
+/// The smallest-area bounding rectangle of a convex polygon: the angle that turns
+/// it axis-aligned, and the turned polygon's box (min, max).
+fn smallest_rectangle(polygon: &[DVec2]) -> (f64, DVec2, DVec2) {
+    let boxed = |angle: f64| {
+        let r = DMat2::from_angle(angle);
+        let mut lo = DVec2::splat(f64::INFINITY);
+        let mut hi = DVec2::splat(f64::NEG_INFINITY);
+        for &p in polygon {
+            let q = r * p;
+            lo = lo.min(q);
+            hi = hi.max(q);
+        }
+        (angle, lo, hi)
+    };
+    let mut best = boxed(0.0);
+    let area = |(_, lo, hi): (f64, DVec2, DVec2)| (hi - lo).x * (hi - lo).y;
+    for i in 0..polygon.len() {
+        let edge = polygon[(i + 1) % polygon.len()] - polygon[i];
+        if edge.length() == 0.0 {
+            continue;
+        }
+        // Turn this edge onto the x axis.
+        let candidate = boxed(-edge.y.atan2(edge.x));
+        if area(candidate) < area(best) - 1e-9 {
+            best = candidate;
+        }
+    }
+    best
+}
+
+/// Pack `items` onto plates of `size` (x, y) with `spacing` between footprints.
+pub fn pack(items: &[Item], size: DVec2, spacing: f64) -> Result<Packing, PlateError> {
+    struct Rect {
+        item: usize,
+        angle: f64,
+        /// The turned footprint's box corner (moved to the origin when placed).
+        lo: DVec2,
+        size: DVec2,
+    }
+    let mut rects: Vec<Rect> = Vec::with_capacity(items.len());
+    for (k, item) in items.iter().enumerate() {
+        let (angle, lo, hi) = smallest_rectangle(&item.footprint);
+        let dims = hi - lo;
+        let fits = |d: DVec2| d.x <= size.x + 1e-9 && d.y <= size.y + 1e-9;
+        if !fits(dims) && !fits(DVec2::new(dims.y, dims.x)) {
+            return Err(PlateError::TooLarge {
+                name: item.name.clone(),
+                footprint: [dims.x, dims.y],
+                plate: [size.x, size.y],
+            });
+        }
+        rects.push(Rect {
+            item: k,
+            angle,
+            lo,
+            size: dims,
+        });
+    }
+    // Tallest first (their shorter side as the height: shelves stay low), ties by
+    // item order.
+    let height = |r: &Rect| r.size.x.min(r.size.y);
+    let mut order: Vec<usize> = (0..rects.len()).collect();
+    order.sort_by(|&a, &b| {
+        height(&rects[b])
+            .total_cmp(&height(&rects[a]))
+            .then(a.cmp(&b))
+    });
+
+    struct Shelf {
+        plate: usize,
+        y: f64,
+        height: f64,
+        used: f64,
+    }
+    let mut shelves: Vec<Shelf> = Vec::new();
+    // Height used on each plate.
+    let mut plate_tops: Vec<f64> = Vec::new();
+    let mut placements = Vec::with_capacity(items.len());
+    for k in order {
+        let r = &rects[k];
+        // Lying (long side along x) first, then standing.
+        let ways = [(r.size, false), (DVec2::new(r.size.y, r.size.x), true)];
+        let gap = |used: f64| if used > 0.0 { spacing } else { 0.0 };
+        let mut spot = None;
+        'shelves: for (s, shelf) in shelves.iter().enumerate() {
+            for &(d, turned) in &ways {
+                if d.y <= shelf.height + 1e-9 && shelf.used + gap(shelf.used) + d.x <= size.x + 1e-9
+                {
+                    spot = Some((s, d, turned));
+                    break 'shelves;
+                }
+            }
+        }
+        if spot.is_none() {
+            // A new shelf, lying if it can, on the first plate with room.
+            let (d, turned) = if r.size.x >= r.size.y && r.size.x <= size.x + 1e-9 {
+                (r.size, false)
+            } else if r.size.y <= size.x + 1e-9 && r.size.x <= size.y + 1e-9 {
+                (DVec2::new(r.size.y, r.size.x), true)
+            } else {
+                (r.size, false)
+            };
+            let plate = (0..plate_tops.len())
+                .find(|&p| plate_tops[p] + gap(plate_tops[p]) + d.y <= size.y + 1e-9)
+                .unwrap_or_else(|| {
+                    plate_tops.push(0.0);
+                    plate_tops.len() - 1
+                });
+            let y = plate_tops[plate] + gap(plate_tops[plate]);
+            plate_tops[plate] = y + d.y;
+            shelves.push(Shelf {
+                plate,
+                y,
+                height: d.y,
+                used: 0.0,
+            });
+            spot = Some((shelves.len() - 1, d, turned));
+        }
+        let (s, d, turned) = spot.expect("a shelf was found or made");
+        let shelf = &mut shelves[s];
+        let x = shelf.used + gap(shelf.used);
+        shelf.used = x + d.x;
+        // The footprint turned to its rectangle (and a quarter more when standing),
+        // its box's corner moved to (x, y).
+        let angle = r.angle
+            + if turned {
+                std::f64::consts::FRAC_PI_2
+            } else {
+                0.0
+            };
+        let corner = if turned {
+            // A quarter turn takes the box [lo, lo + size] to x ∈ [−(lo.y + h), −lo.y].
+            DVec2::new(-(r.lo.y + r.size.y), r.lo.x)
+        } else {
+            r.lo
+        };
+        placements.push(Placement {
+            item: r.item,
+            plate: shelf.plate,
+            angle,
+            offset: DVec2::new(x, shelf.y) - corner,
+        });
+        let _ = d;
+    }
+    placements.sort_by_key(|p| p.item);
+    let plates = plate_tops.len();
+    let total_area: f64 = items.iter().map(|i| polygon_area(&i.footprint)).sum();
+    let plate_area = size.x * size.y;
+    Ok(Packing {
+        placements,
+        plates,
+        lower_bound: (total_area / plate_area - 1e-9)
+            .ceil()
+            .max(if items.is_empty() { 0.0 } else { 1.0 }) as usize,
+        utilization: if plates == 0 {
+            0.0
+        } else {
+            total_area / (plates as f64 * plate_area)
+        },
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn square(side: f64) -> Vec<DVec2> {
+        vec![
+            DVec2::ZERO,
+            DVec2::new(side, 0.0),
+            DVec2::new(side, side),
+            DVec2::new(0.0, side),
+        ]
+    }
+
+    /// Checked on the placed polygons themselves: inside the plate, and the boxes of
+    /// any two on one plate apart by the spacing.
+    fn assert_valid(items: &[Item], packing: &Packing, size: DVec2, spacing: f64) {
+        let placed: Vec<(usize, DVec2, DVec2)> = packing
+            .placements
+            .iter()
+            .map(|p| {
+                let pts: Vec<DVec2> = items[p.item]
+                    .footprint
+                    .iter()
+                    .map(|&q| p.place(q))
+                    .collect();
+                let lo = pts
+                    .iter()
+                    .fold(DVec2::splat(f64::INFINITY), |a, &b| a.min(b));
+                let hi = pts
+                    .iter()
+                    .fold(DVec2::splat(f64::NEG_INFINITY), |a, &b| a.max(b));
+                (p.plate, lo, hi)
+            })
+            .collect();
+        for (k, &(plate, lo, hi)) in placed.iter().enumerate() {
+            assert!(plate < packing.plates);
+            assert!(lo.x >= -1e-6 && lo.y >= -1e-6, "{k}: {lo}");
+            assert!(hi.x <= size.x + 1e-6 && hi.y <= size.y + 1e-6, "{k}: {hi}");
+            for &(other_plate, lo2, hi2) in &placed[k + 1..] {
+                if other_plate != plate {
+                    continue;
+                }
+                let apart = lo2.x - hi.x >= spacing - 1e-6
+                    || lo.x - hi2.x >= spacing - 1e-6
+                    || lo2.y - hi.y >= spacing - 1e-6
+                    || lo.y - hi2.y >= spacing - 1e-6;
+                assert!(apart, "{k} overlaps another on plate {plate}");
+            }
+        }
+    }
+
+    #[test]
+    fn squares_fill_plates_within_the_lower_bound() {
+        // 40 squares of 20 mm with 5 mm spacing on a 100 × 100 plate: 4 × 4 per
+        // plate (4·20 + 3·5 = 95), so 3 plates; the area bound says 2.
+        let items: Vec<Item> = (0..40)
+            .map(|i| Item {
+                name: format!("S{i}"),
+                footprint: square(20.0),
+            })
+            .collect();
+        let size = DVec2::new(100.0, 100.0);
+        let p = pack(&items, size, 5.0).unwrap();
+        assert_eq!(p.plates, 3);
+        assert_eq!(p.lower_bound, 2);
+        assert!(p.plates >= p.lower_bound);
+        assert_valid(&items, &p, size, 5.0);
+    }
+
+    #[test]
+    fn turned_and_slanted_footprints_stay_inside_and_apart() {
+        let size = DVec2::new(150.0, 120.0);
+        let items: Vec<Item> = (0..30)
+            .map(|i| {
+                let a = i as f64 * 0.37;
+                let r = DMat2::from_angle(a);
+                let (w, h) = (10.0 + (i % 5) as f64 * 7.0, 5.0 + (i % 3) as f64 * 11.0);
+                let rect = [
+                    DVec2::ZERO,
+                    DVec2::new(w, 0.0),
+                    DVec2::new(w, h),
+                    DVec2::new(0.0, h),
+                ];
+                Item {
+                    name: format!("T{i}"),
+                    footprint: rect
+                        .iter()
+                        .map(|&p| r * p + DVec2::new(3.0 * i as f64, -7.0))
+                        .collect(),
+                }
+            })
+            .collect();
+        let p = pack(&items, size, 2.0).unwrap();
+        assert!(p.plates >= p.lower_bound);
+        assert_valid(&items, &p, size, 2.0);
+        // Turned back to their rectangles they waste nothing but shelf ends: at most
+        // one plate over the bound.
+        assert!(p.plates <= p.lower_bound + 1, "{p:?}");
+    }
+
+    #[test]
+    fn a_footprint_larger_than_the_plate_is_named() {
+        let items = vec![
+            Item {
+                name: "small".into(),
+                footprint: square(10.0),
+            },
+            Item {
+                name: "P1".into(),
+                footprint: square(300.0),
+            },
+        ];
+        match pack(&items, DVec2::new(250.0, 210.0), 2.0) {
+            Err(PlateError::TooLarge { name, .. }) => assert_eq!(name, "P1"),
+            other => panic!("{other:?}"),
+        }
+    }
+}

@@ -1,0 +1,223 @@
+//! Build plates: `tilekit plate` on a real kit, checked from the written 3MF files
+//! through an independent reader (Python trimesh), not from our own structures;
+//! counts against the kit; the lower bound; pieces too large for the printer.
+
+use std::path::Path;
+use std::process::Command;
+
+use crate::printer::{text, tilekit};
+
+fn have_trimesh() -> bool {
+    let ok = Command::new("python3")
+        .args(["-c", "import trimesh"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !ok {
+        println!("NOTE: skipping the trimesh check: python3 with trimesh is not available");
+    }
+    ok
+}
+
+/// Every placed piece of a plate file as trimesh reads it: its object's name and
+/// its world box (min x y z, max x y z).
+fn placed_boxes(plate: &Path) -> Vec<(String, [f64; 6])> {
+    let script = "\
+import sys, trimesh
+scene = trimesh.load(sys.argv[1], force='scene')
+for n in scene.graph.nodes_geometry:
+    transform, geometry = scene.graph[n]
+    mesh = scene.geometry[geometry].copy()
+    mesh.apply_transform(transform)
+    print(geometry, ' '.join('%.6f' % x for x in mesh.bounds.flatten()))
+";
+    let out = Command::new("python3")
+        .arg("-c")
+        .arg(script)
+        .arg(plate)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "python failed: {}", text(&out.stderr));
+    text(&out.stdout)
+        .lines()
+        .map(|l| {
+            let mut words = l.split_whitespace();
+            let name = words.next().unwrap().to_owned();
+            let v: Vec<f64> = words.map(|w| w.parse().unwrap()).collect();
+            (name, [v[0], v[1], v[2], v[3], v[4], v[5]])
+        })
+        .collect()
+}
+
+#[test]
+fn plates_of_the_fence_kit_hold_every_piece_inside_and_apart() {
+    let dir = tempfile::tempdir().unwrap();
+    let kit = dir.path().join("kit");
+    let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/fence.stl");
+    let out = tilekit()
+        .arg("kit")
+        .arg(&fixture)
+        .arg("-o")
+        .arg(&kit)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    // The Replicator 2's plate is 285 × 153 mm; 4 mm apart.
+    let plates = dir.path().join("plates");
+    let out = tilekit()
+        .arg("plate")
+        .arg(&kit)
+        .args(["--printer", "makerbot-replicator-2", "--spacing", "4", "-o"])
+        .arg(&plates)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(plates.join("report.json")).unwrap())
+            .unwrap();
+    let count = report["plates"].as_u64().unwrap() as usize;
+    let bound = report["lower_bound"].as_u64().unwrap() as usize;
+    assert!(
+        count >= bound && bound >= 1,
+        "{count} plates, bound {bound}"
+    );
+    assert!(
+        std::fs::read_to_string(plates.join("counts.txt"))
+            .unwrap()
+            .contains(&format!("lower bound {bound}"))
+    );
+    // Instances per type, from the kit.
+    let kit_json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(kit.join("kit.json")).unwrap()).unwrap();
+    let mut expected: Vec<(String, usize)> = kit_json["types"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| {
+            (
+                t["name"].as_str().unwrap().to_owned(),
+                t["instances"].as_array().unwrap().len(),
+            )
+        })
+        .collect();
+    expected.sort();
+    if !have_trimesh() {
+        return;
+    }
+    let mut seen: Vec<(String, usize)> = Vec::new();
+    for k in 1..=count {
+        let boxes = placed_boxes(&plates.join(format!("plate-{k}.3mf")));
+        assert!(!boxes.is_empty(), "plate {k} is empty");
+        for (i, (name, b)) in boxes.iter().enumerate() {
+            match seen.iter_mut().find(|(n, _)| n == name) {
+                Some((_, c)) => *c += 1,
+                None => seen.push((name.clone(), 1)),
+            }
+            // Inside the printable area, on the bed, under the ceiling.
+            assert!(b[0] >= -1e-3 && b[1] >= -1e-3, "plate {k}, {name}: {b:?}");
+            assert!(
+                b[3] <= 285.0 + 1e-3 && b[4] <= 153.0 + 1e-3,
+                "plate {k}, {name}: {b:?}"
+            );
+            assert!(
+                b[2].abs() < 1e-3 && b[5] <= 155.0 + 1e-3,
+                "plate {k}, {name}: {b:?}"
+            );
+            for (other, c) in &boxes[i + 1..] {
+                let apart = c[0] - b[3] >= 4.0 - 1e-3
+                    || b[0] - c[3] >= 4.0 - 1e-3
+                    || c[1] - b[4] >= 4.0 - 1e-3
+                    || b[1] - c[4] >= 4.0 - 1e-3;
+                assert!(
+                    apart,
+                    "plate {k}: {name} {b:?} and {other} {c:?} closer than 4 mm"
+                );
+            }
+        }
+    }
+    seen.sort();
+    assert_eq!(
+        seen, expected,
+        "pieces on the plates against the kit's instances"
+    );
+}
+
+#[test]
+fn a_piece_larger_than_the_printer_is_named_and_nothing_is_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let small = dir.path().join("small.stl");
+    let big = dir.path().join("wall.stl");
+    std::fs::write(
+        &small,
+        crate::files::binary_stl(&crate::common::cube(10.0), b"cube"),
+    )
+    .unwrap();
+    // 300 × 300 × 2: flat on the bed it is 300 mm across, more than any side of the
+    // Ender-3's 220 × 220 plate, and on edge it is 300 mm tall.
+    let wall = crate::common::cube(1.0).transformed(
+        glam::DMat3::from_diagonal(glam::DVec3::new(300.0, 300.0, 2.0)),
+        glam::DVec3::ZERO,
+    );
+    std::fs::write(&big, crate::files::binary_stl(&wall, b"wall")).unwrap();
+    let out_dir = dir.path().join("plates");
+    let out = tilekit()
+        .arg("plate")
+        .arg(&small)
+        .arg(&big)
+        .args(["--printer", "creality-ender-3", "-o"])
+        .arg(&out_dir)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
+    let stderr = text(&out.stderr);
+    assert!(
+        stderr.contains("wall") && stderr.contains("300.0"),
+        "{stderr}"
+    );
+    assert!(!out_dir.exists());
+}
+
+#[test]
+fn piece_files_get_one_copy_each_plus_spares() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a.stl");
+    let b = dir.path().join("b.stl");
+    std::fs::write(
+        &a,
+        crate::files::binary_stl(&crate::common::cube(10.0), b"cube"),
+    )
+    .unwrap();
+    std::fs::write(
+        &b,
+        crate::files::binary_stl(&crate::common::cube(20.0), b"cube"),
+    )
+    .unwrap();
+    let out_dir = dir.path().join("plates");
+    let out = tilekit()
+        .arg("plate")
+        .arg(&a)
+        .arg(&b)
+        .args(["--printer", "prusa-i3-mk3s", "--spares", "2", "-o"])
+        .arg(&out_dir)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("report.json")).unwrap())
+            .unwrap();
+    let counts: Vec<(String, u64)> = report["types"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| {
+            (
+                t["name"].as_str().unwrap().to_owned(),
+                t["count"].as_u64().unwrap(),
+            )
+        })
+        .collect();
+    assert_eq!(counts, [("a".to_owned(), 3), ("b".to_owned(), 3)]);
+    assert_eq!(report["plates"], 1);
+    // Cubes lie flat, nothing overhangs; the filament is their volume.
+    let mm3 = report["filament_mm3"].as_f64().unwrap();
+    assert!((mm3 - 3.0 * (1000.0 + 8000.0)).abs() < 1e-3, "{mm3}");
+}
