@@ -22,7 +22,8 @@ pub struct PlateArgs {
     /// volume is the plate).
     #[arg(long, default_value = "marlin-generic", value_name = "PROFILE")]
     pub printer: String,
-    /// Output folder: plate-1.3mf, plate-2.3mf, …, counts.txt and report.json.
+    /// Output folder: plate-1.3mf, plate-1.png, plate-2.3mf, …, counts.txt and
+    /// report.json.
     #[arg(short, long, value_name = "DIR")]
     pub output: PathBuf,
     /// Millimetres kept between pieces on a plate.
@@ -134,6 +135,10 @@ fn write(dir: &Path, plan: &PlatePlan, printer: &str, filament_d: f64) -> Result
         })?;
         crate::files::write_atomically(&path, &bytes)
             .map_err(|e| CliError::Output(format!("{}: {e}", path.display())))?;
+        let path = dir.join(format!("plate-{}.png", k + 1));
+        plate::plate_picture(plan, k, 900)
+            .and_then(|image| image.save_png(&path))
+            .map_err(CliError::Render)?;
     }
     let types = plan.summaries();
     let volume: f64 = types.iter().map(|t| t.volume_mm3 * t.count as f64).sum();

@@ -182,3 +182,61 @@ pub enum PlateError {
         limit: f64,
     },
 }
+
+/// Plate `plate` seen from above: the bed, every piece coloured by its type and
+/// labelled with it, `width` pixels wide.
+pub fn plate_picture(
+    plan: &PlatePlan,
+    plate: usize,
+    width: u32,
+) -> Result<crate::render::Image, crate::render::RenderError> {
+    use crate::render::{Camera, Scene, SceneMesh, palette, render_view};
+    let size = plan.plate_size;
+    let bed =
+        crate::csg::Solid::box_between(DVec3::new(0.0, 0.0, -1.0), DVec3::new(size.x, size.y, 0.0))
+            .to_mesh();
+    let mut scene = Scene::new();
+    scene.add(SceneMesh::owned(bed).colour([228, 228, 228]));
+    let placed = plan.on_plate(plate);
+    let place = |p: &Placement| {
+        DAffine3::from_mat3_translation(
+            DMat3::from_rotation_z(p.angle),
+            DVec3::new(p.offset.x, p.offset.y, 0.0),
+        )
+    };
+    for p in &placed {
+        let t = plan.item_types[p.item];
+        scene.add(
+            SceneMesh::new(&plan.types[t].oriented)
+                .transform(place(p))
+                .colour(palette::type_colour(t)),
+        );
+    }
+    let height = ((width as f64) * size.y / size.x.max(1e-9))
+        .round()
+        .max(1.0) as u32;
+    let view = Camera::top().resolve(&scene, width, height);
+    let mut image = render_view(&scene, &view)?;
+    for p in &placed {
+        let t = &plan.types[plan.item_types[p.item]];
+        let points: Vec<DVec2> = t
+            .orientation
+            .footprint
+            .iter()
+            .map(|&q| p.place(q))
+            .collect();
+        let centre = points.iter().copied().sum::<DVec2>() / points.len().max(1) as f64;
+        let Some(at) = view.project(DVec3::new(centre.x, centre.y, t.orientation.height)) else {
+            continue;
+        };
+        let (w, h) = crate::render::font::text_size(&t.name, 1);
+        image.draw_text(
+            at.x as i64 - w as i64 / 2,
+            at.y as i64 - h as i64 / 2,
+            &t.name,
+            [20, 20, 20],
+            1,
+        );
+    }
+    Ok(image)
+}

@@ -105,6 +105,17 @@ fn plates_of_the_fence_kit_hold_every_piece_inside_and_apart() {
     }
     let mut seen: Vec<(String, usize)> = Vec::new();
     for k in 1..=count {
+        // A top view per plate, as wide as the plate is to its depth.
+        let png = std::fs::read(plates.join(format!("plate-{k}.png"))).unwrap();
+        assert_eq!(&png[1..4], b"PNG");
+        let (w, h) = (
+            u32::from_be_bytes(png[16..20].try_into().unwrap()),
+            u32::from_be_bytes(png[20..24].try_into().unwrap()),
+        );
+        assert!(
+            (w as f64 / h as f64 - 285.0 / 153.0).abs() < 0.01,
+            "{w} × {h}"
+        );
         let boxes = placed_boxes(&plates.join(format!("plate-{k}.3mf")));
         assert!(!boxes.is_empty(), "plate {k} is empty");
         for (i, (name, b)) in boxes.iter().enumerate() {
