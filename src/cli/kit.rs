@@ -218,7 +218,7 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
     folder::check_destination(&args.output, args.force).map_err(kit_folder)?;
     let printer = profile::load(&args.printer, &profile::default_dir())
         .map_err(|e| CliError::Output(format!("printer profile: {e}")))?;
-    let mut stages = Stages::new(args.quiet, 6);
+    let mut stages = Stages::new(args.quiet, 7);
     let mut figures: Vec<StageFigures> = Vec::new();
     let mut record = |stage: &'static str, seconds: f64| {
         figures.push(StageFigures {
@@ -353,6 +353,29 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
         ),
     );
 
+    // The pieces on the printer's plates (`tilekit plate` with its defaults). A
+    // piece too large for the printer has failed the build-volume check already:
+    // then the kit has no plates, and says why.
+    stages.begin("plates");
+    let types: Vec<crate::plate::PieceType> = kit
+        .types
+        .iter()
+        .map(|t| crate::plate::PieceType {
+            name: t.name.clone(),
+            mesh: t.solid.clone(),
+            count: t.instances.len(),
+        })
+        .collect();
+    let plates = crate::plate::plan(&types, printer.build_volume, super::plate::DEFAULT_SPACING);
+    let plates_detail = match &plates {
+        Ok(plan) => format!(
+            "{} plate(s) of {} (lower bound {})",
+            plan.packing.plates, printer.name, plan.packing.lower_bound
+        ),
+        Err(e) => format!("none: {e}"),
+    };
+    record("plates", stages.end("plates", &plates_detail));
+
     // Everything goes into a staging folder first, renamed into place at the end.
     stages.begin("write");
     let staging = folder::staging_folder(&args.output).map_err(kit_folder)?;
@@ -384,6 +407,15 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
             let text = serde_json::to_string_pretty(&document).expect("a report serializes");
             crate::files::write_atomically(&path, text.as_bytes())
                 .map_err(|source| kit_folder(folder::KitFolderError::Io { path, source }))
+        })
+        .and_then(|()| match &plates {
+            Ok(plan) => {
+                let dir = staging.join("plates");
+                std::fs::create_dir_all(&dir)
+                    .map_err(|e| CliError::Output(format!("{}: {e}", dir.display())))?;
+                super::plate::write(&dir, plan, &printer.name, printer.filament_diameter)
+            }
+            Err(_) => Ok(()),
         })
         .and_then(|()| folder::publish(&staging, &args.output, args.force).map_err(kit_folder));
     if let Err(e) = written {

@@ -12,6 +12,9 @@ use crate::blocks::folder;
 use crate::plate::{self, PieceType, PlatePlan, TypeSummary};
 use crate::printer::profile;
 
+/// Millimetres between pieces on a plate unless told otherwise.
+pub const DEFAULT_SPACING: f64 = 5.0;
+
 #[derive(Debug, Args)]
 pub struct PlateArgs {
     /// A kit folder written by `tilekit kit` (every type, as many copies as it has
@@ -27,7 +30,7 @@ pub struct PlateArgs {
     #[arg(short, long, value_name = "DIR")]
     pub output: PathBuf,
     /// Millimetres kept between pieces on a plate.
-    #[arg(long, default_value_t = 5.0, value_name = "MM")]
+    #[arg(long, default_value_t = DEFAULT_SPACING, value_name = "MM")]
     pub spacing: f64,
     /// Extra copies of every type (for pieces that break or get lost).
     #[arg(long, default_value_t = 0, value_name = "N")]
@@ -126,7 +129,13 @@ fn pieces(args: &PlateArgs) -> Result<Vec<PieceType>, CliError> {
     Ok(out)
 }
 
-fn write(dir: &Path, plan: &PlatePlan, printer: &str, filament_d: f64) -> Result<(), CliError> {
+/// Write the plate files of `plan` into `dir` (which exists).
+pub(super) fn write(
+    dir: &Path,
+    plan: &PlatePlan,
+    printer: &str,
+    filament_d: f64,
+) -> Result<(), CliError> {
     for k in 0..plan.packing.plates {
         let path = dir.join(format!("plate-{}.3mf", k + 1));
         let bytes = plan.plate_3mf(k).map_err(|source| CliError::Write {

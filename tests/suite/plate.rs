@@ -100,6 +100,25 @@ fn plates_of_the_fence_kit_hold_every_piece_inside_and_apart() {
         })
         .collect();
     expected.sort();
+    // `tilekit kit` laid its pieces on its printer's plates too (the default
+    // profile, 5 mm apart), with the same counts.
+    let own: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(kit.join("plates/report.json")).unwrap())
+            .unwrap();
+    let mut own_counts: Vec<(String, usize)> = own["types"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| {
+            (
+                t["name"].as_str().unwrap().to_owned(),
+                t["count"].as_u64().unwrap() as usize,
+            )
+        })
+        .collect();
+    own_counts.sort();
+    assert_eq!(own_counts, expected);
+    assert!(kit.join("plates/plate-1.3mf").is_file());
     if !have_trimesh() {
         return;
     }
