@@ -62,7 +62,9 @@ fn tower() -> &'static Built {
     KIT.get_or_init(|| build("tower"))
 }
 
-fn have_trimesh() -> bool {
+/// Whether Python's trimesh is there (CI installs it); the checks through it are
+/// skipped, with a note, where it is not.
+pub fn have_trimesh() -> bool {
     let ok = Command::new("python3")
         .args(["-c", "import trimesh"])
         .output()

@@ -5,18 +5,8 @@
 use std::path::Path;
 use std::process::Command;
 
+use crate::export::have_trimesh;
 use crate::printer::{text, tilekit};
-
-fn have_trimesh() -> bool {
-    let ok = Command::new("python3")
-        .args(["-c", "import trimesh"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !ok {
-        println!("NOTE: skipping the trimesh check: python3 with trimesh is not available");
-    }
-    ok
-}
 
 /// Every placed piece of a plate file as trimesh reads it: its object's name and
 /// its world box (min x y z, max x y z).
