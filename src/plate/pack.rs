@@ -190,7 +190,6 @@ pub fn pack(items: &[Item], size: DVec2, spacing: f64) -> Result<Packing, PlateE
             angle,
             offset: DVec2::new(x, shelf.y) - corner,
         });
-        let _ = d;
     }
     placements.sort_by_key(|p| p.item);
     let plates = plate_tops.len();
