@@ -161,16 +161,18 @@ fn plates_of_the_fence_kit_hold_every_piece_inside_and_apart() {
     );
 }
 
+/// A cube of side `side` mm as a binary STL at `path`.
+fn write_cube(path: &Path, side: f64) {
+    let stl = crate::files::binary_stl(&crate::common::cube(side), b"cube");
+    std::fs::write(path, stl).unwrap();
+}
+
 #[test]
 fn a_piece_larger_than_the_printer_is_named_and_nothing_is_written() {
     let dir = tempfile::tempdir().unwrap();
     let small = dir.path().join("small.stl");
     let big = dir.path().join("wall.stl");
-    std::fs::write(
-        &small,
-        crate::files::binary_stl(&crate::common::cube(10.0), b"cube"),
-    )
-    .unwrap();
+    write_cube(&small, 10.0);
     // 300 × 300 × 2: flat on the bed it is 300 mm across, more than any side of the
     // Ender-3's 220 × 220 plate, and on edge it is 300 mm tall.
     let wall = crate::common::cube(1.0).transformed(
@@ -201,16 +203,8 @@ fn piece_files_get_one_copy_each_plus_spares() {
     let dir = tempfile::tempdir().unwrap();
     let a = dir.path().join("a.stl");
     let b = dir.path().join("b.stl");
-    std::fs::write(
-        &a,
-        crate::files::binary_stl(&crate::common::cube(10.0), b"cube"),
-    )
-    .unwrap();
-    std::fs::write(
-        &b,
-        crate::files::binary_stl(&crate::common::cube(20.0), b"cube"),
-    )
-    .unwrap();
+    write_cube(&a, 10.0);
+    write_cube(&b, 20.0);
     let out_dir = dir.path().join("plates");
     let out = tilekit()
         .arg("plate")

@@ -141,6 +141,13 @@ pub fn sliced_job(lines: usize, seed: u64) -> String {
     s
 }
 
+/// A sliced job of `lines` lines (seeded), written to `dir/job.gcode`.
+fn write_job(dir: &Path, lines: usize, seed: u64) -> PathBuf {
+    let file = dir.join("job.gcode");
+    std::fs::write(&file, sliced_job(lines, seed)).unwrap();
+    file
+}
+
 /// A sliced job for the Replicator 2, written to `dir/job.gcode`: it has no heated
 /// bed, so the bed lines are dropped, as its slicer profile does.
 fn write_s3g_job(dir: &Path, lines: usize, seed: u64) -> PathBuf {
@@ -294,8 +301,7 @@ fn assert_fault_rates(log: &[String], lines: usize, events_in_log: bool) {
 
 fn stream_with_faults(lines: usize, sim_args: &[&str], seed: u64) {
     let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("job.gcode");
-    std::fs::write(&file, sliced_job(lines, seed)).unwrap();
+    let file = write_job(dir.path(), lines, seed);
     let job = gcode::read_job(&file).unwrap();
     assert!(job.commands.len() >= lines);
     let faults = format!("{ALL_FAULTS},seed={seed}");
@@ -338,8 +344,7 @@ fn marlin_1_1_resend_ok_and_advanced_ok_survive_every_fault_class() {
 #[test]
 fn a_disconnect_that_does_not_come_back_stops_and_resume_from_finishes_the_job() {
     let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("job.gcode");
-    std::fs::write(&file, sliced_job(3000, 5)).unwrap();
+    let file = write_job(dir.path(), 3000, 5);
     let job = gcode::read_job(&file).unwrap();
     let first = Sim::start(
         dir.path(),
@@ -374,8 +379,7 @@ fn a_disconnect_that_does_not_come_back_stops_and_resume_from_finishes_the_job()
 #[test]
 fn a_printer_that_stops_answering_stops_the_job_with_a_message_not_a_hang() {
     let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("job.gcode");
-    std::fs::write(&file, sliced_job(1000, 6)).unwrap();
+    let file = write_job(dir.path(), 1000, 6);
     let sim = Sim::start(
         dir.path(),
         "sim",
@@ -391,8 +395,7 @@ fn a_printer_that_stops_answering_stops_the_job_with_a_message_not_a_hang() {
 #[test]
 fn temperature_reports_alone_do_not_keep_a_hung_printer_alive() {
     let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("job.gcode");
-    std::fs::write(&file, sliced_job(1000, 8)).unwrap();
+    let file = write_job(dir.path(), 1000, 8);
     // Simulated time runs 50× real: the auto-reports every 2 s the host asks for
     // (M155 S2) come every 40 ms, far inside the host's 0.5 s timeout, and go on
     // after the command loop hangs at line 300.
@@ -428,8 +431,7 @@ fn temperature_reports_alone_do_not_keep_a_hung_printer_alive() {
 #[test]
 fn the_progress_line_shows_lines_percent_eta_from_the_moves_and_temperatures() {
     let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("job.gcode");
-    std::fs::write(&file, sliced_job(2000, 9)).unwrap();
+    let file = write_job(dir.path(), 2000, 9);
     let job = gcode::read_job(&file).unwrap();
     let estimate = *job.cumulative_seconds.last().unwrap();
     assert!(estimate > 60.0, "the job's moves take {estimate} s");
@@ -479,8 +481,7 @@ fn the_progress_line_shows_lines_percent_eta_from_the_moves_and_temperatures() {
 #[test]
 fn ctrl_c_sends_the_cancel_gcode_and_exits_130() {
     let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("job.gcode");
-    std::fs::write(&file, sliced_job(3000, 7)).unwrap();
+    let file = write_job(dir.path(), 3000, 7);
     // Real-time simulation: the job takes minutes, so Ctrl-C lands mid-job.
     let sim = Sim::start(dir.path(), "sim", &["--time-scale", "20"]);
     let child = spawn_print(&sim.link, &file, &["--quiet"]);
@@ -818,8 +819,7 @@ fn an_s3g_board_that_restarts_mid_job_stops_the_job_instead_of_printing_it_again
 #[test]
 fn a_slow_serial_line_limits_the_stream_and_every_line_still_runs_once() {
     let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("job.gcode");
-    std::fs::write(&file, sliced_job(40, 24)).unwrap();
+    let file = write_job(dir.path(), 40, 24);
     let job = gcode::read_job(&file).unwrap();
     // 2400 baud: 240 bytes a second. The job's commands alone, before line numbers
     // and checksums, need this long on the wire.
