@@ -20,5 +20,6 @@ pub mod pipeline;
 pub mod plate;
 pub mod printer;
 pub mod render;
+pub mod slice;
 pub mod symmetry;
 pub mod tiles;

@@ -48,6 +48,10 @@ pub struct Profile {
     pub baud: u32,
     /// Build volume [x, y, z] in mm.
     pub build_volume: [f64; 3],
+    /// Where the firmware's X0 Y0 is on the bed: `"corner"` (front left, most
+    /// Marlin printers) or `"center"` (MakerBot).
+    #[serde(default)]
+    pub bed_origin: BedOrigin,
     /// Nozzle diameter in mm.
     pub nozzle_diameter: f64,
     /// Filament diameter in mm.
@@ -67,6 +71,28 @@ pub struct Profile {
     /// Machine constants for the x3g encoder; required when `protocol = "s3g"`.
     #[serde(default)]
     pub s3g: Option<S3gMachine>,
+}
+
+/// Where the firmware's X0 Y0 lies on the bed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BedOrigin {
+    /// The front-left corner: the bed spans 0..X, 0..Y.
+    #[default]
+    Corner,
+    /// The middle: the bed spans −X/2..X/2, −Y/2..Y/2.
+    Center,
+}
+
+impl Profile {
+    /// The firmware coordinates of the bed's front-left corner: plate coordinates
+    /// (0..X, 0..Y) plus this are machine coordinates.
+    pub fn bed_min(&self) -> [f64; 2] {
+        match self.bed_origin {
+            BedOrigin::Corner => [0.0, 0.0],
+            BedOrigin::Center => [-self.build_volume[0] / 2.0, -self.build_volume[1] / 2.0],
+        }
+    }
 }
 
 /// Temperatures in °C.
