@@ -9,6 +9,7 @@ mod print;
 mod printer_sim;
 mod render;
 mod simplify;
+mod slice;
 mod variants;
 mod x3g;
 
@@ -54,6 +55,10 @@ pub enum Command {
     /// orientation per type, copies per instance, as few plates as possible (3MF
     /// per plate, counts, report).
     Plate(plate::PlateArgs),
+    /// Slice a plate (or one piece) to G-code for a printer: layers, perimeters,
+    /// infill, solid top and bottom, skirt, retraction; the built-in slicer or
+    /// PrusaSlicer; for a MakerBot also the .x3g.
+    Slice(slice::SliceArgs),
     /// Stream a G-code job to a printer over a serial port (Marlin or MakerBot s3g).
     Print(print::PrintArgs),
     /// Encode a G-code job as an x3g file for a MakerBot Replicator 2.
@@ -170,6 +175,7 @@ pub fn run(cli: Cli) -> Result<ExitCode, CliError> {
         Command::Render(args) => render::run(args),
         Command::Simplify(args) => simplify::run(args),
         Command::Plate(args) => plate::run(args),
+        Command::Slice(args) => slice::run(args),
         Command::Print(args) => print::run(args),
         Command::X3g(args) => x3g::run(args),
         Command::PrinterSim(args) => printer_sim::run(args),

@@ -186,6 +186,21 @@ impl Solid {
         self.to_mesh().signed_volume()
     }
 
+    /// The cross-section by the plane z = `height`: closed polygons, outer ones
+    /// counter-clockwise and holes clockwise (Manifold's convention).
+    pub fn slice(&self, height: f64) -> Vec<Vec<DVec2>> {
+        let polygons = self.inner.slice(height);
+        (0..polygons.size())
+            .map(|i| {
+                polygons
+                    .get_as_slice(i)
+                    .chunks_exact(2)
+                    .map(|p| DVec2::new(p[0], p[1]))
+                    .collect()
+            })
+            .collect()
+    }
+
     /// The solid's boundary as our mesh type (shared vertices, outward triangles).
     pub fn to_mesh(&self) -> Mesh {
         let mesh = self.inner.to_mesh();

@@ -1,0 +1,273 @@
+//! `tilekit slice PLATE.3mf|PIECE.stl --printer NAME -o OUT.gcode`: a build plate
+//! to G-code with the built-in slicer (`src/slice`) or PrusaSlicer, and for a
+//! MakerBot (s3g) printer the `.x3g` beside it.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::{Args, ValueEnum};
+
+use super::CliError;
+use crate::files::write_atomically;
+use crate::mesh::Mesh;
+use crate::mesh::io::FileFormat;
+use crate::printer::gcode::{self, Job};
+use crate::printer::profile::{self, Profile, Protocol};
+use crate::slice::stats::{filament_volume, gcode_stats};
+use crate::slice::{self, SliceSettings, prusa};
+
+/// PLA's density in g/cm³, for the filament weight shown.
+const PLA_DENSITY: f64 = 1.24;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SlicerChoice {
+    /// tilekit's own slicer.
+    Builtin,
+    /// PrusaSlicer's command line (`prusa-slicer` on PATH, or $TILEKIT_PRUSA_SLICER).
+    Prusa,
+}
+
+#[derive(Debug, Args)]
+pub struct SliceArgs {
+    /// A plate from `tilekit plate` (3MF, pieces kept where they are), or one piece
+    /// (STL, OBJ or 3MF with --center), which is centred on the bed as it lies.
+    #[arg(value_name = "PLATE.3mf|PIECE.stl")]
+    pub input: PathBuf,
+    /// Printer profile: a name in printer-profiles/ or a .toml path (build volume,
+    /// nozzle, filament, temperatures, speeds, start/end G-code).
+    #[arg(long, default_value = "marlin-generic", value_name = "PROFILE")]
+    pub printer: String,
+    /// Where to write the G-code; for an s3g printer the .x3g goes beside it.
+    #[arg(short, long, value_name = "OUT.gcode")]
+    pub output: PathBuf,
+    /// Layer height in mm (the first layer too, unless --first-layer-height).
+    #[arg(long, default_value_t = 0.2, value_name = "MM")]
+    pub layer_height: f64,
+    /// First layer height in mm.
+    #[arg(long, value_name = "MM")]
+    pub first_layer_height: Option<f64>,
+    /// Sparse infill density: a fraction (0.2) or a percentage (20%).
+    #[arg(long, default_value = "20%", value_parser = parse_fraction, value_name = "F")]
+    pub infill: f64,
+    /// Perimeter loops per layer.
+    #[arg(long, default_value_t = 2, value_name = "N")]
+    pub perimeters: usize,
+    /// Solid layers under top surfaces.
+    #[arg(long, default_value_t = 4, value_name = "N")]
+    pub top_layers: usize,
+    /// Solid layers over bottom surfaces.
+    #[arg(long, default_value_t = 3, value_name = "N")]
+    pub bottom_layers: usize,
+    /// Skirt loops round the first layer (0 for none).
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    pub skirt: usize,
+    /// Centre the input on the bed even if it is a 3MF plate.
+    #[arg(long)]
+    pub center: bool,
+    /// Which slicer makes the G-code.
+    #[arg(long, value_enum, default_value_t = SlicerChoice::Builtin)]
+    pub slicer: SlicerChoice,
+}
+
+fn parse_fraction(text: &str) -> Result<f64, String> {
+    let (number, scale) = match text.strip_suffix('%') {
+        Some(p) => (p, 0.01),
+        None => (text, 1.0),
+    };
+    let value: f64 = number
+        .trim()
+        .parse()
+        .map_err(|_| format!("{text:?} is not a number (write 0.2 or 20%)"))?;
+    let value = value * scale;
+    if !(0.0..=1.0).contains(&value) {
+        return Err(format!("{text} is not between 0 and 100 %"));
+    }
+    Ok(value)
+}
+
+fn settings(args: &SliceArgs, profile: &Profile) -> SliceSettings {
+    let mut s = SliceSettings::for_profile(profile);
+    s.layer_height = args.layer_height;
+    s.first_layer_height = args.first_layer_height.unwrap_or(args.layer_height);
+    s.infill = args.infill;
+    s.perimeters = args.perimeters;
+    s.top_layers = args.top_layers;
+    s.bottom_layers = args.bottom_layers;
+    s.skirt_loops = args.skirt;
+    s
+}
+
+/// The input in plate coordinates: a 3MF plate as placed (only its bottom brought
+/// to z = 0), anything else centred on the bed.
+fn plate_mesh(args: &SliceArgs, profile: &Profile) -> Result<Mesh, CliError> {
+    let mesh = crate::mesh::io::read_file(&args.input)
+        .map_err(|e| CliError::Input(format!("{}: {e}", args.input.display())))?;
+    let Some(bounds) = mesh.bounding_box() else {
+        return Err(CliError::Input(format!(
+            "{}: no triangles, nothing to slice",
+            args.input.display()
+        )));
+    };
+    let is_plate = FileFormat::from_path(&args.input) == Some(FileFormat::ThreeMf);
+    let offset = if is_plate && !args.center {
+        glam::DVec3::new(0.0, 0.0, -bounds.min.z)
+    } else {
+        let centre = bounds.center();
+        glam::DVec3::new(
+            profile.build_volume[0] / 2.0 - centre.x,
+            profile.build_volume[1] / 2.0 - centre.y,
+            -bounds.min.z,
+        )
+    };
+    Ok(mesh.translated(offset))
+}
+
+pub fn run(args: SliceArgs) -> Result<ExitCode, CliError> {
+    let profile = profile::load(&args.printer, &profile::default_dir())
+        .map_err(|e| CliError::Printer(e.into()))?;
+    let settings = settings(&args, &profile);
+    let problems = settings.problems(&profile);
+    if !problems.is_empty() {
+        return Err(CliError::Input(format!(
+            "slice settings: {}",
+            problems.join("; ")
+        )));
+    }
+    if args.output.is_dir() {
+        return Err(CliError::Input(format!(
+            "{}: is a folder; give the G-code file to write",
+            args.output.display()
+        )));
+    }
+    let started = std::time::Instant::now();
+    let gcode_text = match args.slicer {
+        SlicerChoice::Builtin => builtin(&args, &profile, &settings)?,
+        SlicerChoice::Prusa => with_prusa(&args, &profile, &settings)?,
+    };
+    let slicing_seconds = started.elapsed().as_secs_f64();
+    let job = gcode::parse_job(&args.output.display().to_string(), &gcode_text).map_err(|e| {
+        CliError::Output(format!("the slicer wrote G-code tilekit cannot read: {e}"))
+    })?;
+    // For a MakerBot, encode before writing anything: a job the encoder refuses
+    // leaves no G-code behind either.
+    let x3g = match profile.protocol {
+        Protocol::S3g => Some(encode_x3g(&args.output, &job, &profile)?),
+        Protocol::Marlin => None,
+    };
+    write_atomically(&args.output, gcode_text.as_bytes())
+        .map_err(|e| CliError::Output(format!("cannot write {}: {e}", args.output.display())))?;
+    println!("wrote {}", args.output.display());
+    if let Some((path, bytes)) = x3g {
+        if let Err(e) = write_atomically(&path, &bytes) {
+            let _ = std::fs::remove_file(&args.output);
+            return Err(CliError::Output(format!(
+                "cannot write {}: {e}",
+                path.display()
+            )));
+        }
+        println!("wrote {}", path.display());
+    }
+    report(&job, &profile, &settings, slicing_seconds);
+    Ok(ExitCode::SUCCESS)
+}
+
+fn builtin(
+    args: &SliceArgs,
+    profile: &Profile,
+    settings: &SliceSettings,
+) -> Result<String, CliError> {
+    let plate = plate_mesh(args, profile)?;
+    let show = std::io::stderr().is_terminal();
+    let progress = move |done: usize, total: usize| {
+        if show && (done == total || done % 10 == 0) {
+            eprint!("\rplanning layers {done}/{total}");
+            if done == total {
+                eprintln!();
+            }
+        }
+    };
+    let source = args
+        .input
+        .file_name()
+        .map_or(String::new(), |n| n.to_string_lossy().into_owned());
+    let sliced = slice::slice_plate(&plate, profile, settings, &source, &progress)
+        .map_err(|e| CliError::Input(format!("{}: {e}", args.input.display())))?;
+    Ok(sliced.gcode)
+}
+
+fn with_prusa(
+    args: &SliceArgs,
+    profile: &Profile,
+    settings: &SliceSettings,
+) -> Result<String, CliError> {
+    let exe = prusa::find().ok_or_else(|| {
+        CliError::Input(
+            "PrusaSlicer is not installed (apt-get install prusa-slicer, or set \
+             TILEKIT_PRUSA_SLICER to its path); the built-in slicer needs nothing"
+                .to_owned(),
+        )
+    })?;
+    let input = if args.center {
+        // PrusaSlicer centres a lone piece itself; a plate is written out centred.
+        let staged = tempfile_path(&args.output, "centred.stl");
+        crate::mesh::io::write_file(&staged, &plate_mesh(args, profile)?)
+            .map_err(|e| CliError::Output(format!("{}: {e}", staged.display())))?;
+        staged
+    } else {
+        args.input.clone()
+    };
+    let staged = tempfile_path(&args.output, "prusa.gcode");
+    let result = prusa::slice(&exe, &input, profile, settings, &staged);
+    if input != args.input {
+        let _ = std::fs::remove_file(&input);
+    }
+    result.map_err(|e| CliError::Input(format!("{}: {e}", args.input.display())))?;
+    let text = std::fs::read_to_string(&staged)
+        .map_err(|e| CliError::Output(format!("{}: {e}", staged.display())));
+    let _ = std::fs::remove_file(&staged);
+    text
+}
+
+/// A scratch file beside `output`, named after it.
+fn tempfile_path(output: &Path, suffix: &str) -> PathBuf {
+    let name = output
+        .file_name()
+        .map_or("slice".into(), |n| n.to_string_lossy().into_owned());
+    output.with_file_name(format!(".{name}.{}.{suffix}", std::process::id()))
+}
+
+fn encode_x3g(output: &Path, job: &Job, profile: &Profile) -> Result<(PathBuf, Vec<u8>), CliError> {
+    let machine = profile.s3g.as_ref().ok_or_else(|| {
+        CliError::Input(format!(
+            "printer {} speaks s3g but its profile has no [s3g] table",
+            profile.name
+        ))
+    })?;
+    let path = output.with_extension("x3g");
+    let name = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let commands = crate::printer::s3g::x3g::encode(job, machine, &name)
+        .map_err(|e| CliError::Output(format!("cannot encode {} as x3g: {e}", path.display())))?;
+    Ok((path, crate::printer::s3g::x3g::to_bytes(&commands)))
+}
+
+fn report(job: &Job, profile: &Profile, settings: &SliceSettings, slicing_seconds: f64) {
+    let stats = gcode_stats(job);
+    let volume = filament_volume(stats.filament_mm, profile.filament_diameter);
+    let minutes = (stats.seconds / 60.0).round() as u64;
+    println!(
+        "{} layers at {} mm, {:.2} m of filament ({:.0} mm³, {:.1} g of PLA), about {}h{:02} \
+         to print; sliced in {:.1} s",
+        stats.layers,
+        gcode::fmt(settings.layer_height),
+        stats.filament_mm / 1000.0,
+        volume,
+        volume / 1000.0 * PLA_DENSITY,
+        minutes / 60,
+        minutes % 60,
+        slicing_seconds
+    );
+}
