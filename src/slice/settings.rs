@@ -75,7 +75,10 @@ impl SliceSettings {
             }
         }
         if !(self.line_width.is_finite() && self.line_width >= nozzle * 0.8) {
-            out.push(format!("line width {} mm is below the nozzle", self.line_width));
+            out.push(format!(
+                "line width {} mm is below the nozzle",
+                self.line_width
+            ));
         }
         if !(self.infill.is_finite() && (0.0..=1.0).contains(&self.infill)) {
             out.push(format!(
