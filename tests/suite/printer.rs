@@ -1000,7 +1000,7 @@ fn x3g_with_a_heated_platform_equals_gpx_r2h() {
 }
 
 /// GPX, the reference encoder. CI installs it (.ci/run); without it this fails.
-fn gpx(input: &Path, output: &Path) {
+pub fn gpx(input: &Path, output: &Path) {
     let out = Command::new("gpx")
         .args(["-m", "r2"])
         .arg(input)
@@ -1021,7 +1021,7 @@ fn x3g_corpus() -> Vec<(&'static str, String)> {
         ("heater_off_waits", "M104 S200\nM109 S0\nM109 S210\nM104 S0\n".into()),
         ("relative_modes", "G1 X5 F3000\nG91\nG1 X5\nG1 X5 E1\nG90\nM82\nG1 E3\nM83\nG1 E1\nG1 E1\n".into()),
         ("temperatures", "M104 S220\nM109 S220\nM104 S0 T0\nM109 S200 T0\nM140 S60\nM190 S60\n".into()),
-        ("fan_progress_motors_dwell", "M106 S255\nM107\nM106 S0\nM106\nM73 P0\nM73 P50\nG4 P500\nM18\nM17\nM84\nM18 A B\nM132 X Y Z A B\nM73 P100\n".into()),
+        ("fan_progress_motors_dwell", "M106 S255\nM107\nM106 S0\nM106\nM73 P0\nM73 P0\nM73 P50\nM73 P50\nM73 P20\nM73 P60\nG4 P500\nM18\nM17\nM84\nM18 A B\nM132 X Y Z A B\nM73 P100\n".into()),
         ("feedrate_limits", "G92 X0 Y0 Z0 E0\nG1 Z20 F3000\nG1 X100 Y100 F30000\nG1 E50 F6000\nG0 X5\nG1 F1500\nG1 X1 F1500\nG1 X1.0001\n".into()),
         (
             "replicator_start_gcode",

@@ -50,6 +50,8 @@ struct Encoder<'m> {
     relative_e: bool,
     started: bool,
     ended: bool,
+    /// The last progress sent (M73 P).
+    percent: u8,
     name: String,
     /// The nozzle's target temperature; M133 waits only when one is set.
     nozzle: u16,
@@ -83,6 +85,7 @@ pub fn encode(job: &Job, machine: &S3gMachine, name: &str) -> Result<Vec<Vec<u8>
         relative: false,
         relative_e: false,
         started: false,
+        percent: 0,
         ended: false,
         name: name.chars().filter(|c| c.is_ascii()).take(24).collect(),
         nozzle: 0,
@@ -226,7 +229,8 @@ impl Encoder<'_> {
                     self.out.push(s);
                     self.progress(p);
                     self.out.push(vec![134, 0]);
-                } else {
+                } else if p > self.percent {
+                    // GPX reports progress only when it rises.
                     self.progress(p);
                 }
                 Ok(())
@@ -309,6 +313,7 @@ impl Encoder<'_> {
     }
 
     fn progress(&mut self, p: u8) {
+        self.percent = p.min(100);
         self.out.push(vec![150, p.min(100), 0]);
     }
 
