@@ -68,6 +68,13 @@ pub struct SliceArgs {
     /// Which slicer makes the G-code.
     #[arg(long, value_enum, default_value_t = SlicerChoice::Builtin)]
     pub slicer: SlicerChoice,
+    /// Also draw one layer from above into this PNG (the middle layer unless
+    /// --preview-layer).
+    #[arg(long, value_name = "FILE.png")]
+    pub preview: Option<PathBuf>,
+    /// The layer --preview draws, counting from 1.
+    #[arg(long, value_name = "N", requires = "preview")]
+    pub preview_layer: Option<usize>,
 }
 
 fn parse_fraction(text: &str) -> Result<f64, String> {
@@ -100,10 +107,14 @@ fn settings(args: &SliceArgs, profile: &Profile) -> SliceSettings {
 
 /// The input in plate coordinates: a 3MF plate as placed (only its bottom brought
 /// to z = 0), anything else centred on the bed.
-fn plate_mesh(args: &SliceArgs, profile: &Profile) -> Result<Mesh, CliError> {
-    let mesh = crate::mesh::io::read_file(&args.input)
+fn plate_objects(args: &SliceArgs, profile: &Profile) -> Result<Vec<Mesh>, CliError> {
+    let objects = crate::mesh::io::read_file_objects(&args.input)
         .map_err(|e| CliError::Input(format!("{}: {e}", args.input.display())))?;
-    let Some(bounds) = mesh.bounding_box() else {
+    let mut all = Mesh::default();
+    for object in &objects {
+        all.append(object);
+    }
+    let Some(bounds) = all.bounding_box() else {
         return Err(CliError::Input(format!(
             "{}: no triangles, nothing to slice",
             args.input.display()
@@ -120,7 +131,7 @@ fn plate_mesh(args: &SliceArgs, profile: &Profile) -> Result<Mesh, CliError> {
             -bounds.min.z,
         )
     };
-    Ok(mesh.translated(offset))
+    Ok(objects.iter().map(|o| o.translated(offset)).collect())
 }
 
 pub fn run(args: SliceArgs) -> Result<ExitCode, CliError> {
@@ -169,7 +180,65 @@ pub fn run(args: SliceArgs) -> Result<ExitCode, CliError> {
         println!("wrote {}", path.display());
     }
     report(&job, &profile, &settings, slicing_seconds);
+    if let Some(path) = &args.preview {
+        preview(&job, path, args.preview_layer, &settings)?;
+    }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Draw one layer of `job` into `path`, framed on everything the job extrudes.
+fn preview(
+    job: &Job,
+    path: &Path,
+    layer: Option<usize>,
+    settings: &SliceSettings,
+) -> Result<(), CliError> {
+    use crate::render::toolpath::{extrusion_heights, layer_picture};
+    let heights = extrusion_heights(job);
+    let stats = gcode_stats(job);
+    let Some([min, max]) = stats.extrusion_bounds else {
+        return Err(CliError::Output(
+            "the job extrudes nothing to draw".to_owned(),
+        ));
+    };
+    let index = match layer {
+        Some(0) => {
+            return Err(CliError::Input("--preview-layer counts from 1".to_owned()));
+        }
+        Some(n) if n > heights.len() => {
+            return Err(CliError::Input(format!(
+                "--preview-layer {n}: the job has {} layers",
+                heights.len()
+            )));
+        }
+        Some(n) => n - 1,
+        None => heights.len() / 2,
+    };
+    let margin = 2.0;
+    let window = [
+        [min[0] - margin, min[1] - margin],
+        [max[0] + margin, max[1] + margin],
+    ];
+    let picture = layer_picture(
+        job,
+        heights[index],
+        window,
+        1000,
+        // Narrower than the bead, so neighbouring lines stay apart in the picture.
+        settings.line_width * 0.7,
+        crate::render::palette::type_colour(0),
+    );
+    picture
+        .save_png(path)
+        .map_err(|e| CliError::Output(e.to_string()))?;
+    println!(
+        "wrote {} (layer {} of {}, z = {} mm)",
+        path.display(),
+        index + 1,
+        heights.len(),
+        gcode::fmt(heights[index])
+    );
+    Ok(())
 }
 
 fn builtin(
@@ -177,7 +246,7 @@ fn builtin(
     profile: &Profile,
     settings: &SliceSettings,
 ) -> Result<String, CliError> {
-    let plate = plate_mesh(args, profile)?;
+    let plate = plate_objects(args, profile)?;
     let show = std::io::stderr().is_terminal();
     let progress = move |done: usize, total: usize| {
         if show && (done == total || done % 10 == 0) {
@@ -211,7 +280,11 @@ fn with_prusa(
     let input = if args.center {
         // PrusaSlicer centres a lone piece itself; a plate is written out centred.
         let staged = tempfile_path(&args.output, "centred.stl");
-        crate::mesh::io::write_file(&staged, &plate_mesh(args, profile)?)
+        let mut centred = Mesh::default();
+        for object in plate_objects(args, profile)? {
+            centred.append(&object);
+        }
+        crate::mesh::io::write_file(&staged, &centred)
             .map_err(|e| CliError::Output(format!("{}: {e}", staged.display())))?;
         staged
     } else {

@@ -16,6 +16,7 @@ mod outline;
 pub mod palette;
 mod raster;
 pub mod scene;
+pub mod toolpath;
 
 pub use camera::{Camera, Framing, Projection, View};
 pub use font::{draw_text, text_size};

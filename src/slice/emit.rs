@@ -10,6 +10,9 @@ use super::settings::{SliceSettings, expand_snippet};
 use crate::printer::gcode::fmt;
 use crate::printer::profile::{Profile, Protocol};
 
+/// Shortest extrusion move written, in mm.
+const MIN_SEGMENT: f64 = 0.02;
+
 /// Z moves between layers, in mm/s (slow enough for every profile's Z axis).
 const Z_SPEED: f64 = 10.0;
 
@@ -131,7 +134,9 @@ impl Writer<'_> {
         for p in &points[1..] {
             let from = self.at.unwrap_or(points[0]);
             let length = dist(from, *p);
-            if length < 1e-4 {
+            // Skip points crowding the last one: G-code rounds to µm, and the
+            // printer gains nothing from moves shorter than the bead is wide / 20.
+            if length < MIN_SEGMENT {
                 continue;
             }
             self.e += length * section / self.filament_area;
@@ -232,7 +237,10 @@ pub fn emit(layers: &[LayerPaths], ctx: &EmitContext) -> Emitted {
         let _ = writeln!(w.out, ";LAYER:{k} Z={}", coordinate(layer.top));
         let percent = (100 * k / count.max(1)).min(99);
         let _ = writeln!(w.out, "M73 P{percent}");
-        let _ = writeln!(w.out, "M117 Layer {} of {count}", k + 1);
+        // MakerBots show M73 themselves; GPX would read M117's text as words.
+        if profile.protocol == Protocol::Marlin {
+            let _ = writeln!(w.out, "M117 Layer {} of {count}", k + 1);
+        }
         if k == 1 && settings.fan > 0.0 {
             let pwm = (255.0 * settings.fan.min(1.0)).round();
             let _ = writeln!(w.out, "M106 S{}", fmt(pwm));

@@ -63,10 +63,11 @@ pub struct Sliced {
     pub seconds: f64,
 }
 
-/// Slice `plate`: a mesh in plate coordinates (the bed spans 0..X, 0..Y, its
-/// surface at z = 0). `progress(done, total)` is called as layers are planned.
+/// Slice a plate: its objects (meshes in plate coordinates: the bed spans 0..X,
+/// 0..Y, its surface at z = 0). `progress(done, total)` is called as layers are
+/// planned.
 pub fn slice_plate(
-    plate: &Mesh,
+    objects: &[Mesh],
     profile: &Profile,
     settings: &SliceSettings,
     source: &str,
@@ -77,6 +78,11 @@ pub fn slice_plate(
     if !problems.is_empty() {
         return Err(SliceError::Settings(problems));
     }
+    let mut plate = Mesh::default();
+    for object in objects {
+        plate.append(object);
+    }
+    let plate = &plate;
     let bounds = plate.bounding_box().ok_or(SliceError::Empty)?;
     let volume = profile.build_volume;
     let tolerance = 1e-6;
@@ -98,8 +104,7 @@ pub fn slice_plate(
     if solid.is_empty() {
         return Err(SliceError::Empty);
     }
-    let edges = crate::mesh::topology::edge_uses(plate);
-    let (_, objects) = crate::mesh::topology::bodies(plate, &edges);
+    let objects = objects.iter().filter(|o| !o.is_empty()).count();
     let tops = layer_tops(bounds.max.z, settings);
     let layers = slice_solid(&solid, &tops, settings);
     let mut planned = plan_all(&layers, settings, progress);

@@ -194,6 +194,22 @@ pub fn read_file(path: &Path) -> Result<Mesh, ReadError> {
     read_bytes(&bytes, format)
 }
 
+/// Read a mesh file as its objects: a 3MF's build items one by one, any other
+/// format as one object.
+pub fn read_file_objects(path: &Path) -> Result<Vec<Mesh>, ReadError> {
+    if FileFormat::from_path(path) != Some(FileFormat::ThreeMf) {
+        return Ok(vec![read_file(path)?]);
+    }
+    let bytes = std::fs::read(path).map_err(|source| ReadError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    if bytes.is_empty() {
+        return Err(ReadError::Empty);
+    }
+    threemf::read_items(&bytes)
+}
+
 /// Parse a mesh from bytes in the given format.
 pub fn read_bytes(bytes: &[u8], format: FileFormat) -> Result<Mesh, ReadError> {
     if bytes.is_empty() {

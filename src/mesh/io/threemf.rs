@@ -28,8 +28,17 @@ const MAX_INSTANCES: u64 = 10_000_000;
 /// Deeper component nesting than this is refused instead of risking stack overflow.
 const MAX_DEPTH: usize = 256;
 
-/// Parse a 3MF package.
+/// Parse a 3MF package: every build item in one mesh.
 pub fn read(bytes: &[u8]) -> Result<Mesh, ReadError> {
+    let mut mesh = Mesh::default();
+    for item in read_items(bytes)? {
+        mesh.append(&item);
+    }
+    Ok(mesh)
+}
+
+/// Parse a 3MF package: one mesh per build item (a plate's placed objects).
+pub fn read_items(bytes: &[u8]) -> Result<Vec<Mesh>, ReadError> {
     if bytes.is_empty() {
         return Err(ReadError::Empty);
     }
@@ -44,7 +53,7 @@ pub fn read(bytes: &[u8]) -> Result<Mesh, ReadError> {
 
 type Archive<'a> = zip::ZipArchive<Cursor<&'a [u8]>>;
 
-fn read_package(bytes: &[u8]) -> Result<Mesh, ReadError> {
+fn read_package(bytes: &[u8]) -> Result<Vec<Mesh>, ReadError> {
     let mut archive =
         zip::ZipArchive::new(Cursor::new(bytes)).map_err(|e| ReadError::ThreeMfNotZip {
             message: e.to_string(),
@@ -101,7 +110,7 @@ fn read_package(bytes: &[u8]) -> Result<Mesh, ReadError> {
         });
     }
 
-    let mut mesh = Mesh::default();
+    let mut items = Vec::with_capacity(root_part.build.len());
     for item in &root_part.build {
         let part = item.path.clone().unwrap_or_else(|| root.clone());
         let kind = parts.get(&part).and_then(|p| p.objects.get(&item.object));
@@ -109,13 +118,15 @@ fn read_package(bytes: &[u8]) -> Result<Mesh, ReadError> {
             // Support geometry is not part of the solid to be cut into a kit.
             continue;
         }
+        let mut mesh = Mesh::default();
         emit(&parts, &part, item.object, item.transform, &mut mesh);
+        // Parts reached through a production-extension path are taken in the root's unit.
+        if root_part.unit_scale != 1.0 {
+            mesh = mesh.scaled(root_part.unit_scale);
+        }
+        items.push(mesh);
     }
-    // Parts reached through a production-extension path are taken in the root's unit.
-    if root_part.unit_scale != 1.0 {
-        mesh = mesh.scaled(root_part.unit_scale);
-    }
-    Ok(mesh)
+    Ok(items)
 }
 
 /// The model part named by the package relationships, or the conventional default.
