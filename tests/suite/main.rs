@@ -33,6 +33,8 @@ mod variants;
 mod export;
 // Build plates: orientation, packing, plate 3MF files through trimesh.
 mod plate;
+// Slicing through PrusaSlicer's command line: layers, positions, x3g, failures.
+mod slice_prusa;
 // Shared helpers: small solids built in code.
 mod common;
 // Shared helpers: mesh files (STL, OBJ, 3MF) built in code.
