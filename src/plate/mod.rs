@@ -150,7 +150,22 @@ pub fn plan(
         });
     }
     let plate_size = DVec2::new(build_volume[0], build_volume[1]);
-    let packing = pack(&items, plate_size, spacing)?;
+    // Pack inside a margin along the edges; a piece too wide for that goes
+    // without it (the slicer then clips its skirt to the bed).
+    let inner = plate_size - DVec2::splat(2.0 * EDGE_MARGIN);
+    let mut packing = match pack(&items, inner, spacing) {
+        Ok(mut packing) => {
+            for p in &mut packing.placements {
+                p.offset += DVec2::splat(EDGE_MARGIN);
+            }
+            packing
+        }
+        Err(PlateError::TooLarge { .. }) => pack(&items, plate_size, spacing)?,
+        Err(e) => return Err(e),
+    };
+    // The bound and the utilization are against the whole plate.
+    (packing.lower_bound, packing.utilization) =
+        pack::area_figures(&items, plate_size, packing.plates);
     Ok(PlatePlan {
         types: plans,
         item_types,
@@ -159,6 +174,10 @@ pub fn plan(
         spacing,
     })
 }
+
+/// Millimetres kept free along the plate's edges, so that a slicer's skirt (3 mm
+/// out, one bead wide) stays on the bed.
+pub const EDGE_MARGIN: f64 = 4.0;
 
 #[derive(Debug, thiserror::Error)]
 pub enum PlateError {

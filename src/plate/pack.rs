@@ -193,20 +193,29 @@ pub fn pack(items: &[Item], size: DVec2, spacing: f64) -> Result<Packing, PlateE
     }
     placements.sort_by_key(|p| p.item);
     let plates = plate_tops.len();
-    let total_area: f64 = items.iter().map(|i| polygon_area(&i.footprint)).sum();
-    let plate_area = size.x * size.y;
+    let (lower_bound, utilization) = area_figures(items, size, plates);
     Ok(Packing {
         placements,
         plates,
-        lower_bound: (total_area / plate_area - 1e-9)
-            .ceil()
-            .max(if items.is_empty() { 0.0 } else { 1.0 }) as usize,
-        utilization: if plates == 0 {
-            0.0
-        } else {
-            total_area / (plates as f64 * plate_area)
-        },
+        lower_bound,
+        utilization,
     })
+}
+
+/// ⌈Σ footprint areas / plate area⌉ and Σ footprint areas over the area of
+/// `plates` plates of `size`.
+pub fn area_figures(items: &[Item], size: DVec2, plates: usize) -> (usize, f64) {
+    let total_area: f64 = items.iter().map(|i| polygon_area(&i.footprint)).sum();
+    let plate_area = size.x * size.y;
+    let lower_bound = (total_area / plate_area - 1e-9)
+        .ceil()
+        .max(if items.is_empty() { 0.0 } else { 1.0 }) as usize;
+    let utilization = if plates == 0 {
+        0.0
+    } else {
+        total_area / (plates as f64 * plate_area)
+    };
+    (lower_bound, utilization)
 }
 
 #[cfg(test)]

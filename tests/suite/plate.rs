@@ -132,10 +132,12 @@ fn plates_of_the_fence_kit_hold_every_piece_inside_and_apart() {
                 Some((_, c)) => *c += 1,
                 None => seen.push((name.clone(), 1)),
             }
-            // Inside the printable area, on the bed, under the ceiling.
-            assert!(b[0] >= -1e-3 && b[1] >= -1e-3, "plate {k}, {name}: {b:?}");
+            // Inside the printable area with the edge margin kept for the
+            // slicer's skirt, on the bed, under the ceiling.
+            let margin = tilekit::plate::EDGE_MARGIN - 1e-3;
+            assert!(b[0] >= margin && b[1] >= margin, "plate {k}, {name}: {b:?}");
             assert!(
-                b[3] <= 285.0 + 1e-3 && b[4] <= 153.0 + 1e-3,
+                b[3] <= 285.0 - margin && b[4] <= 153.0 - margin,
                 "plate {k}, {name}: {b:?}"
             );
             assert!(
