@@ -249,7 +249,7 @@ fn builtin(
     let plate = plate_objects(args, profile)?;
     let show = std::io::stderr().is_terminal();
     let progress = move |done: usize, total: usize| {
-        if show && (done == total || done % 10 == 0) {
+        if show && (done == total || done.is_multiple_of(10)) {
             eprint!("\rplanning layers {done}/{total}");
             if done == total {
                 eprintln!();

@@ -100,7 +100,7 @@ fn hatch(area: &Region, gap: f64, angle: f64) -> Vec<ToolPath> {
 }
 
 fn hatch_kind(area: &Region, gap: f64, angle: f64, kind: PathKind) -> Vec<ToolPath> {
-    if area.is_empty() || !(gap > 0.0) {
+    if area.is_empty() || gap.is_nan() || gap <= 0.0 {
         return Vec::new();
     }
     let (sin, cos) = angle.sin_cos();
@@ -179,7 +179,7 @@ pub fn plan_layer(layers: &[Layer], index: usize, settings: &SliceSettings) -> L
     let gap = spacing(settings, layer.height);
     let covered = covered(layers, index, settings.bottom_layers, settings.top_layers);
     // Alternate the infill direction layer by layer: 45°, 135°.
-    let angle = if index % 2 == 0 { 45f64 } else { 135f64 }.to_radians();
+    let angle = if index.is_multiple_of(2) { 45f64 } else { 135f64 }.to_radians();
     let mut islands = Vec::with_capacity(layer.region.len());
     for shape in &layer.region {
         let shape: Region = vec![shape.clone()];
@@ -372,7 +372,7 @@ mod tests {
             let kinds: Vec<PathKind> = plan.islands[0].iter().map(|p| p.kind).collect();
             let solid = kinds.contains(&PathKind::SolidInfill);
             let sparse = kinds.contains(&PathKind::SparseInfill);
-            let near_surface = i < 2 || i >= 8;
+            let near_surface = !(2..8).contains(&i);
             assert_eq!(solid, near_surface, "layer {i}");
             assert_eq!(sparse, !near_surface, "layer {i}");
             let outer = kinds
