@@ -36,6 +36,8 @@ pub enum SliceError {
     Settings(Vec<String>),
     #[error("the plate is empty: nothing to slice")]
     Empty,
+    #[error("every feature of the plate is thinner than a bead: nothing to print")]
+    NothingToPrint,
     #[error("the plate is not a closed solid ({0}); repair it (tilekit inspect) or re-export it")]
     NotASolid(String),
     #[error(
@@ -108,6 +110,15 @@ pub fn slice_plate(
     let tops = layer_tops(bounds.max.z, settings);
     let layers = slice_solid(&solid, &tops, settings);
     let mut planned = plan_all(&layers, settings, progress);
+    // Features thinner than a bead (slivers a fraction of a millimetre wide) leave
+    // nothing to print; layers above the last printed one are dropped, not
+    // visited.
+    while planned.last().is_some_and(|l| l.islands.is_empty()) {
+        planned.pop();
+    }
+    if planned.is_empty() {
+        return Err(SliceError::NothingToPrint);
+    }
     if let (Some(first_layer), Some(first)) = (layers.first(), planned.first_mut()) {
         first.skirt = skirt(first_layer, settings, [volume[0], volume[1]]);
     }

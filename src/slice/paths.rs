@@ -152,20 +152,57 @@ fn hatch_kind(area: &Region, gap: f64, angle: f64, kind: PathKind) -> Vec<ToolPa
         .collect()
 }
 
-/// The part of every layer from `layer − below` to `layer + above` (the layer
-/// itself left out): what has material over and under it for the solid-layer
-/// rule. Empty when that range leaves the plate's layers.
-fn covered(layers: &[Layer], index: usize, below: usize, above: usize) -> Region {
+/// Corner-to-corner box of a region, [min, max].
+fn bounds(region: &Region) -> Option<[Point; 2]> {
+    let mut points = region.iter().flatten().flatten();
+    let first = *points.next()?;
+    Some(points.fold([first, first], |[lo, hi], p| {
+        [
+            [lo[0].min(p[0]), lo[1].min(p[1])],
+            [hi[0].max(p[0]), hi[1].max(p[1])],
+        ]
+    }))
+}
+
+/// The shapes of `region` whose boxes meet `window`: all that can intersect it.
+fn near(region: &Region, window: [Point; 2]) -> Region {
+    region
+        .iter()
+        .filter(|shape| {
+            // The outer contour bounds the shape.
+            let outer = shape.first().map(|c| c.as_slice()).unwrap_or_default();
+            let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+            for p in outer {
+                for k in 0..2 {
+                    lo[k] = lo[k].min(p[k]);
+                    hi[k] = hi[k].max(p[k]);
+                }
+            }
+            (0..2).all(|k| lo[k] <= window[1][k] && hi[k] >= window[0][k])
+        })
+        .cloned()
+        .collect()
+}
+
+/// The part of `area` (within layer `index`) that every layer from `index −
+/// below` to `index + above` also covers: what has material over and under it
+/// for the solid-layer rule. Empty when that range leaves the plate's layers.
+/// Only the shapes near `area` take part, so an island costs what it is, not what
+/// the whole plate is.
+fn covered(layers: &[Layer], index: usize, below: usize, above: usize, area: &Region) -> Region {
     if index < below || index + above >= layers.len() {
         return Vec::new();
     }
-    let mut range = (index - below..=index + above).filter(|&j| j != index);
-    let Some(first) = range.next() else {
-        return layers[index].region.clone();
+    let Some(window) = bounds(area) else {
+        return Vec::new();
     };
-    let mut out = layers[first].region.clone();
-    for j in range {
-        out = boolean(&out, &layers[j].region, OverlayRule::Intersect);
+    let mut out = area.clone();
+    for j in (index - below..=index + above).filter(|&j| j != index) {
+        out = boolean(
+            &out,
+            &near(&layers[j].region, window),
+            OverlayRule::Intersect,
+        );
         if out.is_empty() {
             break;
         }
@@ -177,9 +214,13 @@ fn covered(layers: &[Layer], index: usize, below: usize, above: usize) -> Region
 pub fn plan_layer(layers: &[Layer], index: usize, settings: &SliceSettings) -> LayerPaths {
     let layer = &layers[index];
     let gap = spacing(settings, layer.height);
-    let covered = covered(layers, index, settings.bottom_layers, settings.top_layers);
     // Alternate the infill direction layer by layer: 45°, 135°.
-    let angle = if index.is_multiple_of(2) { 45f64 } else { 135f64 }.to_radians();
+    let angle = if index.is_multiple_of(2) {
+        45f64
+    } else {
+        135f64
+    }
+    .to_radians();
     let mut islands = Vec::with_capacity(layer.region.len());
     for shape in &layer.region {
         let shape: Region = vec![shape.clone()];
@@ -208,8 +249,14 @@ pub fn plan_layer(layers: &[Layer], index: usize, settings: &SliceSettings) -> L
         }
         let inner_edge = -(settings.perimeters as f64 - INFILL_OVERLAP) * gap;
         let infill_area = offset(&shape, inner_edge);
-        let solid = boolean(&infill_area, &covered, OverlayRule::Difference);
-        let sparse = boolean(&infill_area, &covered, OverlayRule::Intersect);
+        let sparse = covered(
+            layers,
+            index,
+            settings.bottom_layers,
+            settings.top_layers,
+            &infill_area,
+        );
+        let solid = boolean(&infill_area, &sparse, OverlayRule::Difference);
         let mut paths: Vec<ToolPath> = loops.into_iter().rev().flatten().collect();
         paths.extend(hatch_kind(&solid, gap, angle, PathKind::SolidInfill));
         if settings.infill > 0.0 {
