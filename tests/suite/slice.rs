@@ -368,3 +368,48 @@ fn bad_input_is_named_and_nothing_is_written() {
         assert!(!output.exists(), "{args:?}: output written");
     }
 }
+
+#[test]
+fn prusaslicer_and_the_built_in_slicer_agree_on_a_box() {
+    // CI installs PrusaSlicer; elsewhere the test says why it did nothing.
+    if tilekit::slice::prusa::find().is_none() && std::env::var_os("CI").is_none() {
+        eprintln!("skipped: prusa-slicer is not installed");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("box.stl");
+    write_box(&input, [20.0, 30.0, 15.0]);
+    for printer in ["prusa-i3-mk3s", "makerbot-replicator-2"] {
+        let ours = dir.path().join(format!("{printer}-ours.gcode"));
+        let theirs = dir.path().join(format!("{printer}-prusa.gcode"));
+        let (_, our_stats) = slice(&input, &ours, &["--printer", printer]);
+        let (_, their_stats) = slice(
+            &input,
+            &theirs,
+            &["--printer", printer, "--slicer", "prusa"],
+        );
+        assert_eq!(our_stats.layers, 75, "{printer}");
+        assert_eq!(their_stats.layers, 75, "{printer}");
+        let ratio = their_stats.filament_mm / our_stats.filament_mm;
+        assert!(
+            (ratio - 1.0).abs() < 0.20,
+            "{printer}: PrusaSlicer feeds {ratio:.3} × ours"
+        );
+        // Both centre the box on the bed.
+        let centre = |s: &GcodeStats| {
+            let [min, max] = s.extrusion_bounds.unwrap();
+            [(min[0] + max[0]) / 2.0, (min[1] + max[1]) / 2.0]
+        };
+        let (a, b) = (centre(&our_stats), centre(&their_stats));
+        assert!(
+            (a[0] - b[0]).abs() < 1.0 && (a[1] - b[1]).abs() < 1.0,
+            "{a:?} {b:?}"
+        );
+        if printer == "makerbot-replicator-2" {
+            assert!(
+                theirs.with_extension("x3g").exists(),
+                "no x3g beside PrusaSlicer's G-code"
+            );
+        }
+    }
+}
