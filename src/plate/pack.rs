@@ -80,13 +80,6 @@ fn smallest_rectangle(polygon: &[DVec2]) -> (f64, DVec2, DVec2) {
 
 /// Pack `items` onto plates of `size` (x, y) with `spacing` between footprints.
 pub fn pack(items: &[Item], size: DVec2, spacing: f64) -> Result<Packing, PlateError> {
-    struct Rect {
-        item: usize,
-        angle: f64,
-        /// The turned footprint's box corner (moved to the origin when placed).
-        lo: DVec2,
-        size: DVec2,
-    }
     let mut rects: Vec<Rect> = Vec::with_capacity(items.len());
     for (k, item) in items.iter().enumerate() {
         let (angle, lo, hi) = smallest_rectangle(&item.footprint);
@@ -106,16 +99,61 @@ pub fn pack(items: &[Item], size: DVec2, spacing: f64) -> Result<Packing, PlateE
             size: dims,
         });
     }
-    // Tallest first (their shorter side as the height: shelves stay low), ties by
-    // item order.
-    let height = |r: &Rect| r.size.x.min(r.size.y);
-    let mut order: Vec<usize> = (0..rects.len()).collect();
-    order.sort_by(|&a, &b| {
-        height(&rects[b])
-            .total_cmp(&height(&rects[a]))
-            .then(a.cmp(&b))
-    });
+    // Shelves are filled in one order; several orders are tried and the packing
+    // with the fewest plates, then the fewest pieces on the last plate, is kept
+    // (the "as few plates as possible, then the fewest on the last one").
+    // Each order breaks ties by item order, so the result is deterministic.
+    let short = |r: &Rect| r.size.x.min(r.size.y);
+    let long = |r: &Rect| r.size.x.max(r.size.y);
+    let keys: [&dyn Fn(&Rect) -> f64; 4] = [
+        // Tallest first (the shorter side as the height: shelves stay low).
+        &short,
+        &|r: &Rect| r.size.x * r.size.y,
+        &long,
+        &|r: &Rect| short(r) + long(r),
+    ];
+    let mut best: Option<(usize, usize, Vec<Placement>)> = None;
+    for key in keys {
+        let mut order: Vec<usize> = (0..rects.len()).collect();
+        order.sort_by(|&a, &b| key(&rects[b]).total_cmp(&key(&rects[a])).then(a.cmp(&b)));
+        let (placements, plates) = shelves_in_order(&rects, &order, size, spacing);
+        let last = placements.iter().filter(|p| p.plate + 1 == plates).count();
+        if best
+            .as_ref()
+            .is_none_or(|(p, l, _)| (plates, last) < (*p, *l))
+        {
+            best = Some((plates, last, placements));
+        }
+    }
+    let (plates, _, mut placements) = best.unwrap_or((0, 0, Vec::new()));
+    placements.sort_by_key(|p| p.item);
+    let (lower_bound, utilization) = area_figures(items, size, plates);
+    Ok(Packing {
+        placements,
+        plates,
+        lower_bound,
+        utilization,
+    })
+}
 
+/// An item's footprint turned to its smallest rectangle.
+struct Rect {
+    item: usize,
+    angle: f64,
+    /// The turned footprint's box corner (moved to the origin when placed).
+    lo: DVec2,
+    size: DVec2,
+}
+
+/// Shelf packing of `rects` taken in `order`: first fit on the open shelves, else
+/// a new shelf on the first plate with room, else a new plate. The placements
+/// and the number of plates.
+fn shelves_in_order(
+    rects: &[Rect],
+    order: &[usize],
+    size: DVec2,
+    spacing: f64,
+) -> (Vec<Placement>, usize) {
     struct Shelf {
         plate: usize,
         y: f64,
@@ -125,8 +163,8 @@ pub fn pack(items: &[Item], size: DVec2, spacing: f64) -> Result<Packing, PlateE
     let mut shelves: Vec<Shelf> = Vec::new();
     // Height used on each plate.
     let mut plate_tops: Vec<f64> = Vec::new();
-    let mut placements = Vec::with_capacity(items.len());
-    for k in order {
+    let mut placements = Vec::with_capacity(order.len());
+    for &k in order {
         let r = &rects[k];
         // Lying (long side along x) first, then standing.
         let ways = [(r.size, false), (DVec2::new(r.size.y, r.size.x), true)];
@@ -191,15 +229,7 @@ pub fn pack(items: &[Item], size: DVec2, spacing: f64) -> Result<Packing, PlateE
             offset: DVec2::new(x, shelf.y) - corner,
         });
     }
-    placements.sort_by_key(|p| p.item);
-    let plates = plate_tops.len();
-    let (lower_bound, utilization) = area_figures(items, size, plates);
-    Ok(Packing {
-        placements,
-        plates,
-        lower_bound,
-        utilization,
-    })
+    (placements, plate_tops.len())
 }
 
 /// ⌈Σ footprint areas / plate area⌉ and Σ footprint areas over the area of
@@ -316,6 +346,63 @@ mod tests {
         // Turned back to their rectangles they waste nothing but shelf ends: at most
         // one plate over the bound.
         assert!(p.plates <= p.lower_bound + 1, "{p:?}");
+    }
+
+    #[test]
+    fn several_orders_never_do_worse_than_tallest_first() {
+        use rand::{RngExt, SeedableRng};
+        let size = DVec2::new(120.0, 90.0);
+        let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+        let mut better = 0;
+        for _ in 0..40 {
+            let items: Vec<Item> = (0..rng.random_range(5..40))
+                .map(|i| {
+                    let (w, h) = (rng.random_range(5.0..60.0), rng.random_range(5.0..60.0));
+                    Item {
+                        name: format!("R{i}"),
+                        footprint: vec![
+                            DVec2::ZERO,
+                            DVec2::new(w, 0.0),
+                            DVec2::new(w, h),
+                            DVec2::new(0.0, h),
+                        ],
+                    }
+                })
+                .collect();
+            let p = pack(&items, size, 3.0).unwrap();
+            assert_valid(&items, &p, size, 3.0);
+            let last = |placements: &[Placement], plates: usize| {
+                placements.iter().filter(|q| q.plate + 1 == plates).count()
+            };
+            // Tallest first alone, as the packer did before it tried other orders.
+            let rects: Vec<Rect> = items
+                .iter()
+                .enumerate()
+                .map(|(k, item)| {
+                    let (angle, lo, hi) = smallest_rectangle(&item.footprint);
+                    Rect {
+                        item: k,
+                        angle,
+                        lo,
+                        size: hi - lo,
+                    }
+                })
+                .collect();
+            let mut order: Vec<usize> = (0..rects.len()).collect();
+            let short = |r: &Rect| r.size.x.min(r.size.y);
+            order.sort_by(|&a, &b| {
+                short(&rects[b])
+                    .total_cmp(&short(&rects[a]))
+                    .then(a.cmp(&b))
+            });
+            let (alone, plates) = shelves_in_order(&rects, &order, size, 3.0);
+            let chosen = (p.plates, last(&p.placements, p.plates));
+            let tallest = (plates, last(&alone, plates));
+            assert!(chosen <= tallest, "{chosen:?} vs tallest first {tallest:?}");
+            better += usize::from(chosen < tallest);
+        }
+        // The other orders must matter somewhere, or they are dead weight.
+        assert!(better > 0);
     }
 
     #[test]
