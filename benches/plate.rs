@@ -158,8 +158,9 @@ fn placed_boxes(plan: &PlatePlan) -> Vec<(usize, DVec2, DVec2)> {
         .collect()
 }
 
-/// What is wrong with the packing, if anything: a box outside its plate, two boxes
-/// on one plate closer than the spacing, an item not placed exactly once.
+/// What is wrong with the packing, if anything: a box outside its plate (less the
+/// edge margin), two boxes on one plate closer than the spacing, an item not
+/// placed exactly once.
 fn problems(plan: &PlatePlan) -> Vec<String> {
     let mut out = Vec::new();
     let mut seen = vec![0usize; plan.item_types.len()];
@@ -179,7 +180,8 @@ fn problems(plan: &PlatePlan) -> Vec<String> {
                 plan.packing.plates
             ));
         }
-        if lo.x < -slack || lo.y < -slack || hi.x > size.x + slack || hi.y > size.y + slack {
+        let margin = plate::EDGE_MARGIN - slack;
+        if lo.x < margin || lo.y < margin || hi.x > size.x - margin || hi.y > size.y - margin {
             out.push(format!("item {k} leaves plate {plate}: {lo} – {hi}"));
         }
         for (j, &(other, lo2, hi2)) in boxes.iter().enumerate().skip(k + 1) {
@@ -271,10 +273,22 @@ fn measure(set: &str, types: &[PieceType], printers: &[Profile], rows: &mut Vec<
                 footprint: plan.types[t].orientation.footprint.clone(),
             })
             .collect();
-        let packing = plate::pack(&items, plan.plate_size, SPACING).expect("packing");
-        assert_eq!(packing, plan.packing, "{set}: packing the same items again");
+        // `plan` packs inside the edge margin and then moves the pieces in by it.
+        let inner = plan.plate_size - DVec2::splat(2.0 * plate::EDGE_MARGIN);
+        let packing = plate::pack(&items, inner, SPACING).expect("packing");
+        assert_eq!(
+            packing.plates, plan.packing.plates,
+            "{set}: packing the same items again"
+        );
+        for (a, b) in packing.placements.iter().zip(&plan.packing.placements) {
+            let moved = b.offset - a.offset - DVec2::splat(plate::EDGE_MARGIN);
+            assert!(
+                a.item == b.item && a.plate == b.plate && moved.length() < 1e-9,
+                "{set}: packing the same items again"
+            );
+        }
         let pack_ms = median_ms(PACK_RUNS, || {
-            black_box(plate::pack(&items, plan.plate_size, SPACING).expect("packing"));
+            black_box(plate::pack(&items, inner, SPACING).expect("packing"));
         });
         let wrong = problems(&plan);
         for w in wrong.iter().take(10) {

@@ -25,6 +25,8 @@ pub struct Orientation {
     pub overhang_area: f64,
     /// Height above the bed, mm.
     pub height: f64,
+    /// Area of the piece's own faces lying on the bed, mm².
+    pub contact_area: f64,
     /// The footprint: the convex hull of the piece seen from above, counter-clockwise,
     /// in bed coordinates.
     pub footprint: Vec<DVec2>,
@@ -52,15 +54,28 @@ pub fn orient(name: &str, mesh: &Mesh) -> Result<Orientation, PlateError> {
         .hull()
         .to_mesh();
     let scale = mesh.bounding_box().map_or(1.0, |b| b.diagonal()).max(1e-9);
-    let mut best: Option<((i64, i64, usize), Orientation)> = None;
-    for (k, face) in hull_faces(&hull, scale).iter().enumerate() {
-        if !face.holds(&hull, centre) {
-            continue;
-        }
-        let rotation = rotation_taking(exact_normal(mesh, face, &hull, scale), DVec3::NEG_Z);
-        let candidate = lay(mesh, rotation, scale);
+    let candidates: Vec<Orientation> = hull_faces(&hull, scale)
+        .iter()
+        .filter(|face| face.holds(&hull, centre))
+        .map(|face| {
+            let rotation = rotation_taking(exact_normal(mesh, face, &hull, scale), DVec3::NEG_Z);
+            lay(mesh, rotation, scale)
+        })
+        .collect();
+    // A piece standing on a tip or an edge has almost nothing on the bed: it comes
+    // loose, and slicers refuse a first layer with nothing in it. Such faces lose
+    // to any with a real footing (MIN_CONTACT mm², or half the best contact of a
+    // piece too small for that).
+    let best_contact = candidates
+        .iter()
+        .map(|c| c.contact_area)
+        .fold(0.0, f64::max);
+    let footing = MIN_CONTACT.min(best_contact / 2.0);
+    let mut best: Option<((bool, i64, i64, usize), Orientation)> = None;
+    for (k, candidate) in candidates.into_iter().enumerate() {
         // Compare in whole µm² and µm, so that rounding does not pick between equals.
         let key = (
+            candidate.contact_area < footing,
             (candidate.overhang_area * 1e6).round() as i64,
             (candidate.height * 1e3).round() as i64,
             k,
@@ -74,6 +89,9 @@ pub fn orient(name: &str, mesh: &Mesh) -> Result<Orientation, PlateError> {
     })
 }
 
+/// Bed contact (mm²) that counts as a footing: a 2 × 2 mm patch.
+const MIN_CONTACT: f64 = 4.0;
+
 /// The piece turned by `rotation` and set on the bed, measured.
 fn lay(mesh: &Mesh, rotation: DMat3, scale: f64) -> Orientation {
     let turned: Vec<DVec3> = mesh.positions.iter().map(|&p| rotation * p).collect();
@@ -82,6 +100,7 @@ fn lay(mesh: &Mesh, rotation: DMat3, scale: f64) -> Orientation {
     let high = used().map(|p| p.z).fold(f64::NEG_INFINITY, f64::max);
     let on_bed = 1e-6 * scale;
     let mut overhang_area = 0.0;
+    let mut contact_area = 0.0;
     for tri in &mesh.triangles {
         let [a, b, c] = tri.map(|v| turned[v as usize]);
         let cross = (b - a).cross(c - a);
@@ -94,6 +113,9 @@ fn lay(mesh: &Mesh, rotation: DMat3, scale: f64) -> Orientation {
         if down > OVERHANG_COS && !resting {
             overhang_area += area;
         }
+        if resting && down > 0.0 {
+            contact_area += area;
+        }
     }
     let points: Vec<DVec2> = used().map(|p| DVec2::new(p.x, p.y)).collect();
     Orientation {
@@ -101,6 +123,7 @@ fn lay(mesh: &Mesh, rotation: DMat3, scale: f64) -> Orientation {
         lift: -low,
         overhang_area,
         height: high - low,
+        contact_area,
         footprint: convex_hull(&points),
     }
 }
@@ -268,6 +291,12 @@ mod tests {
         let o = orient("L", &mesh).unwrap();
         assert!(o.overhang_area < 1e-6, "overhang {}", o.overhang_area);
         assert!((o.height - 10.0).abs() < 1e-9, "height {}", o.height);
+        // On its back the column's side (10 × 30) and the arm's (30 × 5) lie on the bed.
+        assert!(
+            (o.contact_area - 450.0).abs() < 1e-6,
+            "contact {}",
+            o.contact_area
+        );
         // Turned by any rigid motion first, the same measures come out.
         let turn = DMat3::from_axis_angle(DVec3::new(1.0, -2.0, 0.5).normalize(), 0.9);
         let moved = mesh.transformed(turn, DVec3::new(5.0, -3.0, 8.0));

@@ -251,6 +251,9 @@ pub fn config(profile: &Profile, settings: &SliceSettings) -> String {
         ("bottom_fill_pattern", "rectilinear".into()),
         ("infill_every_layers", "1".into()),
         ("solid_infill_every_layers", "0".into()),
+        // The built-in slicer has no "small areas solid" rule; PrusaSlicer's default
+        // (70 mm²) filled most of the fence's posts solid (+31 % filament).
+        ("solid_infill_below_area", "0".into()),
         ("spiral_vase", "0".into()),
         ("complete_objects", "0".into()),
         ("support_material", "0".into()),
