@@ -98,21 +98,7 @@ mod tests {
     use glam::DVec3;
 
     fn settings() -> SliceSettings {
-        SliceSettings {
-            layer_height: 0.2,
-            first_layer_height: 0.2,
-            line_width: 0.45,
-            perimeters: 2,
-            infill: 0.2,
-            top_layers: 4,
-            bottom_layers: 3,
-            retract_length: 0.8,
-            retract_speed: 35.0,
-            retract_min_travel: 2.0,
-            skirt_loops: 1,
-            skirt_distance: 3.0,
-            fan: 1.0,
-        }
+        SliceSettings::with_line_width(0.45)
     }
 
     #[test]

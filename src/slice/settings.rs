@@ -43,10 +43,15 @@ impl SliceSettings {
     /// The defaults for `profile`: 0.2 mm layers, 2 perimeters, 20 % infill, 4 top
     /// and 3 bottom layers, 0.8 mm retraction, one skirt loop 3 mm out.
     pub fn for_profile(profile: &Profile) -> SliceSettings {
+        SliceSettings::with_line_width(profile.nozzle_diameter * LINE_WIDTH_PER_NOZZLE)
+    }
+
+    /// The defaults of [`SliceSettings::for_profile`] for beads `line_width` wide.
+    pub fn with_line_width(line_width: f64) -> SliceSettings {
         SliceSettings {
             layer_height: 0.2,
             first_layer_height: 0.2,
-            line_width: profile.nozzle_diameter * LINE_WIDTH_PER_NOZZLE,
+            line_width,
             perimeters: 2,
             infill: 0.2,
             top_layers: 4,

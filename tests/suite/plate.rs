@@ -41,21 +41,12 @@ for n in scene.graph.nodes_geometry:
 #[test]
 fn plates_of_the_fence_kit_hold_every_piece_inside_and_apart() {
     let dir = tempfile::tempdir().unwrap();
-    let kit = dir.path().join("kit");
-    let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/fence.stl");
-    let out = tilekit()
-        .arg("kit")
-        .arg(&fixture)
-        .arg("-o")
-        .arg(&kit)
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "{}", text(&out.stderr));
+    let kit = crate::slice::fence_kit();
     // The Replicator 2's plate is 285 × 153 mm; 4 mm apart.
     let plates = dir.path().join("plates");
     let out = tilekit()
         .arg("plate")
-        .arg(&kit)
+        .arg(kit)
         .args(["--printer", "makerbot-replicator-2", "--spacing", "4", "-o"])
         .arg(&plates)
         .output()

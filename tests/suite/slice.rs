@@ -154,8 +154,9 @@ fn layer_height_sets_the_layer_count() {
     }
 }
 
-/// The fence kit, built once for this file's tests: its folder.
-fn fence_kit() -> &'static Path {
+/// The fence kit, built once for the test run (the plate tests read it too): its
+/// folder, which no test may change.
+pub fn fence_kit() -> &'static Path {
     static KIT: OnceLock<PathBuf> = OnceLock::new();
     KIT.get_or_init(|| {
         let dir = tempfile::tempdir().unwrap().keep();
