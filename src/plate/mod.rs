@@ -123,15 +123,38 @@ pub fn plan(
     let mut plans = Vec::with_capacity(types.len());
     let mut items = Vec::new();
     let mut item_types = Vec::new();
+    let fits_plate = |o: &Orientation| {
+        let (_, lo, hi) = pack::smallest_rectangle(&o.footprint);
+        let d = hi - lo;
+        let fits = |a: f64, b: f64| a <= build_volume[0] + 1e-9 && b <= build_volume[1] + 1e-9;
+        fits(d.x, d.y) || fits(d.y, d.x)
+    };
     for (k, t) in types.iter().enumerate() {
-        let orientation = orient(&t.name, &t.mesh)?;
-        if orientation.height > build_volume[2] + 1e-9 {
-            return Err(PlateError::TooTall {
+        // The best orientation that fits the printer: a long bar too wide for the
+        // plate lying down may print standing up.
+        let candidates = orient::orientations(&t.name, &t.mesh)?;
+        let Some(orientation) = candidates
+            .iter()
+            .find(|o| o.height <= build_volume[2] + 1e-9 && fits_plate(o))
+            .cloned()
+        else {
+            let best = candidates.first().ok_or(PlateError::NotASolid {
                 name: t.name.clone(),
-                height: orientation.height,
-                limit: build_volume[2],
+            })?;
+            if fits_plate(best) {
+                return Err(PlateError::TooTall {
+                    name: t.name.clone(),
+                    height: best.height,
+                    limit: build_volume[2],
+                });
+            }
+            let (_, lo, hi) = pack::smallest_rectangle(&best.footprint);
+            return Err(PlateError::TooLarge {
+                name: t.name.clone(),
+                footprint: [hi.x - lo.x, hi.y - lo.y],
+                plate: [build_volume[0], build_volume[1]],
             });
-        }
+        };
         let oriented = t
             .mesh
             .transformed(orientation.rotation, DVec3::new(0.0, 0.0, orientation.lift));
@@ -184,7 +207,7 @@ pub enum PlateError {
     #[error("piece {name} is not a closed solid of positive volume")]
     NotASolid { name: String },
     #[error(
-        "piece {name} fits no plate: its footprint is {:.1} × {:.1} mm in its print orientation, the plate {:.1} × {:.1} mm",
+        "piece {name} fits no plate in any orientation: lying best its footprint is {:.1} × {:.1} mm, the plate {:.1} × {:.1} mm",
         footprint[0], footprint[1], plate[0], plate[1]
     )]
     TooLarge {
@@ -193,7 +216,7 @@ pub enum PlateError {
         plate: [f64; 2],
     },
     #[error(
-        "piece {name} is {height:.1} mm tall in its print orientation, the printer takes {limit:.1} mm"
+        "piece {name} fits the printer in no orientation: {height:.1} mm tall lying best, the printer takes {limit:.1} mm"
     )]
     TooTall {
         name: String,

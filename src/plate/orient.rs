@@ -40,6 +40,17 @@ impl Orientation {
 
 /// The best orientation of `mesh` (a closed solid). `name` is for errors.
 pub fn orient(name: &str, mesh: &Mesh) -> Result<Orientation, PlateError> {
+    orientations(name, mesh)?
+        .into_iter()
+        .next()
+        .ok_or(PlateError::NotASolid {
+            name: name.to_owned(),
+        })
+}
+
+/// Every stable orientation of `mesh`, best first: a footing on the bed, then the
+/// least overhang, then the lowest height. `name` is for errors.
+pub fn orientations(name: &str, mesh: &Mesh) -> Result<Vec<Orientation>, PlateError> {
     let volume = mesh.signed_volume();
     if mesh.triangles.is_empty() || volume.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
         return Err(PlateError::NotASolid {
@@ -71,22 +82,23 @@ pub fn orient(name: &str, mesh: &Mesh) -> Result<Orientation, PlateError> {
         .map(|c| c.contact_area)
         .fold(0.0, f64::max);
     let footing = MIN_CONTACT.min(best_contact / 2.0);
-    let mut best: Option<((bool, i64, i64, usize), Orientation)> = None;
-    for (k, candidate) in candidates.into_iter().enumerate() {
-        // Compare in whole µm² and µm, so that rounding does not pick between equals.
-        let key = (
-            candidate.contact_area < footing,
-            (candidate.overhang_area * 1e6).round() as i64,
-            (candidate.height * 1e3).round() as i64,
-            k,
-        );
-        if best.as_ref().is_none_or(|(b, _)| key < *b) {
-            best = Some((key, candidate));
-        }
-    }
-    best.map(|(_, o)| o).ok_or(PlateError::NotASolid {
-        name: name.to_owned(),
-    })
+    let mut ranked: Vec<((bool, i64, i64, usize), Orientation)> = candidates
+        .into_iter()
+        .enumerate()
+        .map(|(k, candidate)| {
+            // Compare in whole µm² and µm, so that rounding does not pick between
+            // equals.
+            let key = (
+                candidate.contact_area < footing,
+                (candidate.overhang_area * 1e6).round() as i64,
+                (candidate.height * 1e3).round() as i64,
+                k,
+            );
+            (key, candidate)
+        })
+        .collect();
+    ranked.sort_by_key(|(key, _)| *key);
+    Ok(ranked.into_iter().map(|(_, o)| o).collect())
 }
 
 /// Bed contact (mm²) that counts as a footing: a 2 × 2 mm patch.

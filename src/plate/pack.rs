@@ -50,7 +50,7 @@ pub struct Packing {
 
 /// The smallest-area bounding rectangle of a convex polygon: the angle that turns
 /// it axis-aligned, and the turned polygon's box (min, max).
-fn smallest_rectangle(polygon: &[DVec2]) -> (f64, DVec2, DVec2) {
+pub(super) fn smallest_rectangle(polygon: &[DVec2]) -> (f64, DVec2, DVec2) {
     let boxed = |angle: f64| {
         let r = DMat2::from_angle(angle);
         let mut lo = DVec2::splat(f64::INFINITY);

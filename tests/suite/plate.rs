@@ -192,6 +192,43 @@ fn a_piece_larger_than_the_printer_is_named_and_nothing_is_written() {
 }
 
 #[test]
+fn a_bar_too_long_for_the_plate_prints_standing_up() {
+    // 230 × 20 × 20: lying down (its best orientation) it is longer than the
+    // Ender-3's 220 mm plate; standing it is 230 mm tall, under the 250 mm limit.
+    let dir = tempfile::tempdir().unwrap();
+    let bar = dir.path().join("bar.stl");
+    let mesh = crate::common::cube(1.0).transformed(
+        glam::DMat3::from_diagonal(glam::DVec3::new(230.0, 20.0, 20.0)),
+        glam::DVec3::ZERO,
+    );
+    std::fs::write(&bar, crate::files::binary_stl(&mesh, b"bar")).unwrap();
+    let out_dir = dir.path().join("plates");
+    let out = tilekit()
+        .arg("plate")
+        .arg(&bar)
+        .args(["--printer", "creality-ender-3", "-o"])
+        .arg(&out_dir)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let boxes = placed_boxes(&out_dir.join("plate-1.3mf"));
+    assert_eq!(boxes.len(), 1);
+    let b = boxes[0].1;
+    assert!((b[5] - b[2] - 230.0).abs() < 1e-3, "{b:?}");
+    // The same bar on the Replicator 2 (155 mm tall, 285 mm wide) lies down.
+    let out = tilekit()
+        .arg("plate")
+        .arg(&bar)
+        .args(["--printer", "makerbot-replicator-2", "--force", "-o"])
+        .arg(&out_dir)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let b = placed_boxes(&out_dir.join("plate-1.3mf"))[0].1;
+    assert!((b[5] - b[2] - 20.0).abs() < 1e-3, "{b:?}");
+}
+
+#[test]
 fn piece_files_get_one_copy_each_plus_spares() {
     let dir = tempfile::tempdir().unwrap();
     let a = dir.path().join("a.stl");
