@@ -108,8 +108,15 @@ fn settings(args: &SliceArgs, profile: &Profile) -> SliceSettings {
 /// The input in plate coordinates: a 3MF plate as placed (only its bottom brought
 /// to z = 0), anything else centred on the bed.
 fn plate_objects(args: &SliceArgs, profile: &Profile) -> Result<Vec<Mesh>, CliError> {
-    let objects = crate::mesh::io::read_file_objects(&args.input)
-        .map_err(|e| CliError::Input(format!("{}: {e}", args.input.display())))?;
+    let objects = crate::mesh::io::read_file_objects(&args.input).map_err(|e| {
+        let text = with_causes(&e);
+        let path = args.input.display().to_string();
+        CliError::Input(if text.contains(&path) {
+            text
+        } else {
+            format!("{path}: {text}")
+        })
+    })?;
     let mut all = Mesh::default();
     for object in &objects {
         all.append(object);
@@ -299,6 +306,17 @@ fn with_prusa(
     let text = std::fs::read_to_string(&staged)
         .map_err(|e| CliError::Output(format!("{}: {e}", staged.display())));
     let _ = std::fs::remove_file(&staged);
+    text
+}
+
+/// An error and its causes on one line ("cannot read x: No such file …").
+fn with_causes(error: &dyn std::error::Error) -> String {
+    let mut text = error.to_string();
+    let mut source = error.source();
+    while let Some(cause) = source {
+        text.push_str(&format!(": {cause}"));
+        source = cause.source();
+    }
     text
 }
 
