@@ -14,7 +14,7 @@ use crate::mesh::Mesh;
 use crate::mesh::io::FileFormat;
 use crate::printer::gcode::{self, Job};
 use crate::printer::profile::{self, Profile, Protocol};
-use crate::slice::stats::{filament_volume, gcode_stats};
+use crate::slice::stats::{GcodeStats, filament_volume, gcode_stats};
 use crate::slice::{self, SliceSettings, prusa};
 
 /// PLA's density in g/cm³, for the filament weight shown.
@@ -186,9 +186,11 @@ pub fn run(args: SliceArgs) -> Result<ExitCode, CliError> {
         }
         println!("wrote {}", path.display());
     }
-    report(&job, &profile, &settings, slicing_seconds);
+    // Read the job back once, for the summary and the picture.
+    let stats = gcode_stats(&job);
+    report(&stats, &profile, &settings, slicing_seconds);
     if let Some(path) = &args.preview {
-        preview(&job, path, args.preview_layer, &settings)?;
+        preview(&job, &stats, path, args.preview_layer, &settings)?;
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -196,13 +198,13 @@ pub fn run(args: SliceArgs) -> Result<ExitCode, CliError> {
 /// Draw one layer of `job` into `path`, framed on everything the job extrudes.
 fn preview(
     job: &Job,
+    stats: &GcodeStats,
     path: &Path,
     layer: Option<usize>,
     settings: &SliceSettings,
 ) -> Result<(), CliError> {
     use crate::render::toolpath::{extrusion_heights, layer_picture};
     let heights = extrusion_heights(job);
-    let stats = gcode_stats(job);
     let Some([min, max]) = stats.extrusion_bounds else {
         return Err(CliError::Output(
             "the job extrudes nothing to draw".to_owned(),
@@ -345,8 +347,7 @@ fn encode_x3g(output: &Path, job: &Job, profile: &Profile) -> Result<(PathBuf, V
     Ok((path, crate::printer::s3g::x3g::to_bytes(&commands)))
 }
 
-fn report(job: &Job, profile: &Profile, settings: &SliceSettings, slicing_seconds: f64) {
-    let stats = gcode_stats(job);
+fn report(stats: &GcodeStats, profile: &Profile, settings: &SliceSettings, slicing_seconds: f64) {
     let volume = filament_volume(stats.filament_mm, profile.filament_diameter);
     let minutes = (stats.seconds / 60.0).round() as u64;
     println!(
