@@ -459,7 +459,12 @@ impl MachineState {
 
 /// A number in G-code: at most 5 decimals, no trailing zeros.
 pub fn fmt(v: f64) -> String {
-    let s = format!("{v:.5}");
+    fmt_places(v, 5)
+}
+
+/// A number in G-code: at most `places` decimals, no trailing zeros.
+pub fn fmt_places(v: f64, places: usize) -> String {
+    let s = format!("{v:.places$}");
     let s = s.trim_end_matches('0').trim_end_matches('.');
     if s == "-0" {
         "0".to_owned()

@@ -7,7 +7,7 @@ use std::fmt::Write;
 
 use super::paths::{LayerPaths, PathKind, ToolPath, dist, spacing};
 use super::settings::{SliceSettings, expand_snippet};
-use crate::printer::gcode::fmt;
+use crate::printer::gcode::{fmt, fmt_places};
 use crate::printer::profile::{Profile, Protocol};
 
 /// Shortest extrusion move written, in mm.
@@ -44,14 +44,9 @@ struct Writer<'a> {
     filament_area: f64,
 }
 
+/// X, Y and Z to the µm: finer means nothing to a printer and only lengthens the file.
 fn coordinate(v: f64) -> String {
-    let s = format!("{v:.3}");
-    let s = s.trim_end_matches('0').trim_end_matches('.');
-    if s == "-0" {
-        "0".to_owned()
-    } else {
-        s.to_owned()
-    }
+    fmt_places(v, 3)
 }
 
 impl Writer<'_> {

@@ -95,11 +95,7 @@ fn boolean(a: &Region, b: &Region, rule: OverlayRule) -> Region {
 
 /// Parallel lines `gap` apart at `angle` (radians) across `area`, clipped to it.
 /// The lines sit on a grid fixed to the plate, so layers of one kind line up.
-fn hatch(area: &Region, gap: f64, angle: f64) -> Vec<ToolPath> {
-    hatch_kind(area, gap, angle, PathKind::SparseInfill)
-}
-
-fn hatch_kind(area: &Region, gap: f64, angle: f64, kind: PathKind) -> Vec<ToolPath> {
+fn hatch(area: &Region, gap: f64, angle: f64, kind: PathKind) -> Vec<ToolPath> {
     if area.is_empty() || gap.is_nan() || gap <= 0.0 {
         return Vec::new();
     }
@@ -258,9 +254,14 @@ pub fn plan_layer(layers: &[Layer], index: usize, settings: &SliceSettings) -> L
         );
         let solid = boolean(&infill_area, &sparse, OverlayRule::Difference);
         let mut paths: Vec<ToolPath> = loops.into_iter().rev().flatten().collect();
-        paths.extend(hatch_kind(&solid, gap, angle, PathKind::SolidInfill));
+        paths.extend(hatch(&solid, gap, angle, PathKind::SolidInfill));
         if settings.infill > 0.0 {
-            paths.extend(hatch(&sparse, gap / settings.infill, angle));
+            paths.extend(hatch(
+                &sparse,
+                gap / settings.infill,
+                angle,
+                PathKind::SparseInfill,
+            ));
         }
         if !paths.is_empty() {
             islands.push(paths);
@@ -375,7 +376,7 @@ mod tests {
         // Lines `gap` apart across a square: total length ≈ area / gap, whatever the angle.
         let region = vec![square(3.0, 7.0, 20.0)];
         for degrees in [0.0f64, 45.0, 90.0, 135.0, 17.0] {
-            let lines = hatch(&region, 0.5, degrees.to_radians());
+            let lines = hatch(&region, 0.5, degrees.to_radians(), PathKind::SparseInfill);
             let length: f64 = lines.iter().map(ToolPath::length).sum();
             assert!(
                 (length - 400.0 / 0.5).abs() < 0.03 * 800.0,
