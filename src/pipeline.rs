@@ -69,6 +69,17 @@ pub fn simplify(
     graph: &crate::tiles::TileGraph,
     config: crate::grammar::GrammarConfig,
 ) -> Result<(crate::cuts::GlobalCuts, crate::grammar::Grammar), crate::grammar::GrammarError> {
+    simplify_with_progress(model, features, graph, config, &|_| {})
+}
+
+/// [`simplify`], with the search's progress reported a few times a second.
+pub fn simplify_with_progress(
+    model: &Model,
+    features: &Features,
+    graph: &crate::tiles::TileGraph,
+    config: crate::grammar::GrammarConfig,
+    progress: &(dyn Fn(&crate::grammar::SearchProgress) + Sync),
+) -> Result<(crate::cuts::GlobalCuts, crate::grammar::Grammar), crate::grammar::GrammarError> {
     use crate::grammar::{ApproxTolerances, ShapeMatcher, Simplifier, SurfaceMatcher};
     let radius = graph
         .model
@@ -84,7 +95,8 @@ pub fn simplify(
     );
     let tolerances = ApproxTolerances::for_diagonal(model.tolerances.diagonal);
     let matcher = SurfaceMatcher::new(&model.mesh, features, radius, tolerances);
-    let grammar = Simplifier::new(graph, &cuts, Some(&matcher as &dyn ShapeMatcher), config)?.run();
+    let grammar = Simplifier::new(graph, &cuts, Some(&matcher as &dyn ShapeMatcher), config)?
+        .run_with_progress(progress);
     Ok((cuts, grammar))
 }
 

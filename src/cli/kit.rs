@@ -53,6 +53,10 @@ pub struct KitArgs {
     /// Search strategy.
     #[arg(long, value_enum, default_value_t = SearchKind::Anneal)]
     pub search: SearchKind,
+    /// Stop the grammar search after this many seconds and use the best grammar found
+    /// so far (the report says when it did); 0: no limit.
+    #[arg(long, value_name = "SECONDS", default_value = "60", value_parser = super::search_progress::parse_time_limit)]
+    pub time_limit: f64,
     /// All three unsafe simplifications (Sec. 4.4): fewer pieces, fewer variations.
     #[arg(long = "unsafe")]
     pub unsafe_operations: bool,
@@ -167,6 +171,8 @@ struct Report<'a> {
 struct GrammarFigures<'a> {
     initial: &'a crate::grammar::Summary,
     best: &'a crate::grammar::Summary,
+    /// What the search did: evaluations, seconds, the time limit and whether it hit it.
+    search: &'a crate::grammar::SearchReport,
 }
 
 #[derive(Debug, Serialize)]
@@ -287,17 +293,37 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
         seed: args.seed,
         keep: 5,
         series: None,
+        time_limit: super::search_progress::time_limit(args.time_limit),
     };
-    let (cuts, grammar) = pipeline::simplify(&model, &analysis.features, &graph, config)
-        .map_err(CliError::Grammar)?;
+    let (cuts, grammar) = {
+        let quiet = args.quiet;
+        let prefix = format!("[{}/{}] ", stages.current, stages.total);
+        pipeline::simplify_with_progress(&model, &analysis.features, &graph, config, &|p| {
+            if !quiet {
+                super::search_progress::draw(p, &prefix)
+            }
+        })
+    }
+    .map_err(CliError::Grammar)?;
     let best = &grammar.best.summary;
     record(
         "cuts, simplify",
         stages.end(
             "simplify",
             &format!(
-                "{} rigid pieces of {} types, cost {:.3}, {} cut pairs",
-                best.rigid_pieces, best.rigid_types, best.cost.total, best.n_cuts
+                "{} rigid pieces of {} types, cost {:.3}, {} cut pairs{}",
+                best.rigid_pieces,
+                best.rigid_types,
+                best.cost.total,
+                best.n_cuts,
+                if grammar.search.timed_out {
+                    format!(
+                        " (search stopped at its {:.0} s limit: best so far)",
+                        grammar.search.time_limit.unwrap_or(0.0)
+                    )
+                } else {
+                    String::new()
+                }
             ),
         ),
     );
@@ -398,6 +424,7 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
                 grammar: GrammarFigures {
                     initial: &grammar.initial.summary,
                     best: &grammar.best.summary,
+                    search: &grammar.search,
                 },
                 kit: kit_figures(&kit),
                 checks: &report,

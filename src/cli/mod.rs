@@ -8,6 +8,7 @@ mod plate;
 mod print;
 mod printer_sim;
 mod render;
+mod search_progress;
 mod simplify;
 mod slice;
 mod variants;

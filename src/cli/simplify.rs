@@ -72,6 +72,10 @@ pub struct SimplifyArgs {
     /// Count the global-cut term C_GC [default: as for --overlap-term].
     #[arg(long, value_name = "BOOL")]
     pub cut_term: Option<bool>,
+    /// Stop the search after this many seconds and use the best grammar found so far
+    /// (the report says when it did); 0: no limit.
+    #[arg(long, value_name = "SECONDS", default_value = "60", value_parser = super::search_progress::parse_time_limit)]
+    pub time_limit: f64,
     /// Distinct good solutions to keep in the output.
     #[arg(long, value_name = "N", default_value_t = 5)]
     pub keep: usize,
@@ -103,6 +107,7 @@ impl SimplifyArgs {
             seed: self.seed,
             keep: self.keep,
             series: self.series,
+            time_limit: super::search_progress::time_limit(self.time_limit),
         }
     }
 }
@@ -187,7 +192,11 @@ pub fn simplify(args: &SimplifyArgs) -> Result<Simplification, CliError> {
     };
     let config = args.config(graph.model.is_none());
     let (cuts, grammar) = match (&source, &graph.model) {
-        (Some(s), Some(_)) => pipeline::simplify(&s.model, &s.features, &graph, config),
+        (Some(s), Some(_)) => {
+            pipeline::simplify_with_progress(&s.model, &s.features, &graph, config, &|p| {
+                super::search_progress::draw(p, "  ")
+            })
+        }
         _ => {
             // An abstract graph: no cuts, and shapes compared by their boxes.
             let cuts = GlobalCuts::default();
@@ -202,11 +211,12 @@ pub fn simplify(args: &SimplifyArgs) -> Result<Simplification, CliError> {
                 tolerances: ApproxTolerances::for_diagonal(diagonal),
             };
             Simplifier::new(&graph, &cuts, Some(&matcher as &dyn ShapeMatcher), config)
-                .map(|s| s.run())
+                .map(|s| s.run_with_progress(&|p| super::search_progress::draw(p, "  ")))
                 .map(|g| (cuts, g))
         }
     }
     .map_err(CliError::Grammar)?;
+    super::search_progress::clear();
     Ok(Simplification {
         graph,
         source,
@@ -326,6 +336,13 @@ fn print_report(args: &SimplifyArgs, s: &Simplification) {
         g.search.evaluations,
         g.search.seconds
     );
+    if g.search.timed_out {
+        println!(
+            "  time limit          the search stopped at its limit of {:.0} s; the best grammar \
+             found until then is used (raise --time-limit, or 0 for none, to search longer)",
+            g.search.time_limit.unwrap_or(0.0)
+        );
+    }
 }
 
 /// The model with every piece coloured by its simplified type (slippable pieces grey).

@@ -14,6 +14,7 @@ pub mod json;
 pub mod partition;
 pub mod replace;
 mod search;
+pub mod state;
 
 use std::collections::HashMap;
 use std::sync::Mutex;
@@ -23,7 +24,7 @@ use thiserror::Error;
 
 pub use cost::{CostConfig, CostTerms};
 pub use replace::{ApproxTolerances, BoxMatcher, Deviation, ShapeMatcher, SurfaceMatcher};
-pub use search::{SearchKind, SearchReport};
+pub use search::{SearchKind, SearchProgress, SearchReport};
 
 use crate::cuts::GlobalCuts;
 use crate::mesh::BoundingBox;
@@ -67,6 +68,9 @@ pub struct GrammarConfig {
     pub keep: usize,
     /// Random search: number of series (default N_C, the number of rigid types).
     pub series: Option<usize>,
+    /// Stop the search after this many seconds and keep the best found so far
+    /// (`None`: no limit).
+    pub time_limit: Option<f64>,
 }
 
 impl Default for GrammarConfig {
@@ -78,6 +82,7 @@ impl Default for GrammarConfig {
             seed: 1,
             keep: 5,
             series: None,
+            time_limit: Some(60.0),
         }
     }
 }
@@ -179,8 +184,11 @@ pub struct Simplifier<'a> {
     class_edges: Vec<Vec<u32>>,
     /// Planes every class kills (sorted).
     class_kills: Vec<Vec<u32>>,
-    /// Classes the search may collapse, largest first.
+    /// Classes the search may collapse, largest first, and a mask of them.
     eligible: Vec<u32>,
+    eligible_mask: Vec<bool>,
+    /// Place of every class in `eligible` (u32::MAX when not eligible).
+    eligible_rank: Vec<u32>,
     initial_rigid_types: usize,
     total_area: f64,
     box_thickness: f64,
@@ -239,6 +247,12 @@ impl<'a> Simplifier<'a> {
             })
             .collect();
         eligible.sort_by_key(|&c| (std::cmp::Reverse(class_edges[c as usize].len()), c));
+        let mut eligible_mask = vec![false; classes];
+        let mut eligible_rank = vec![u32::MAX; classes];
+        for (k, &c) in eligible.iter().enumerate() {
+            eligible_mask[c as usize] = true;
+            eligible_rank[c as usize] = k as u32;
+        }
         let initial_rigid_types = graph.count_types(TileKind::Rigid);
         let total_area = match &graph.model {
             Some(m) if m.area > 0.0 => m.area,
@@ -268,6 +282,8 @@ impl<'a> Simplifier<'a> {
             class_edges,
             class_kills,
             eligible,
+            eligible_mask,
+            eligible_rank,
             initial_rigid_types,
             total_area,
             box_thickness,
@@ -277,6 +293,55 @@ impl<'a> Simplifier<'a> {
     /// Classes the search may collapse, most edges first.
     pub fn eligible_classes(&self) -> &[u32] {
         &self.eligible
+    }
+
+    pub fn eligible_rank(&self) -> &[u32] {
+        &self.eligible_rank
+    }
+
+    pub fn is_eligible(&self, c: u32) -> bool {
+        self.eligible_mask[c as usize]
+    }
+
+    /// Single tiles have their type's kind; merged nodes are rigid.
+    fn shape_kind(&self, shape: u32) -> TileKind {
+        self.graph
+            .types
+            .get(shape as usize)
+            .map_or(TileKind::Rigid, |t| t.kind)
+    }
+
+    /// Area of one instance of a single tile's type (the registry's representative).
+    fn single_area(&self, tile_type: u32) -> f64 {
+        self.registry.lock().expect("shape registry").areas[tile_type as usize]
+    }
+
+    /// Shape id and instance area of a merged node whose key is known.
+    fn shape_for(&self, members: &[u32], key: partition::ShapeKey) -> (u32, f64) {
+        let mut registry = self.registry.lock().expect("shape registry");
+        let shape = registry.shape_with_key(&self.shapes, members, key);
+        (shape, registry.areas[shape as usize])
+    }
+
+    /// Member count and instance area of a registered shape.
+    fn shape_size(&self, shape: u32) -> (u32, f64) {
+        let registry = self.registry.lock().expect("shape registry");
+        (
+            registry.representatives[shape as usize].len() as u32,
+            registry.areas[shape as usize],
+        )
+    }
+
+    /// Do two registered shapes agree approximately (Sec. 4.2.2; cached per pair)?
+    fn shapes_match(&self, s: u32, t: u32) -> bool {
+        let (a, b) = {
+            let registry = self.registry.lock().expect("shape registry");
+            (
+                registry.representatives[s as usize].clone(),
+                registry.representatives[t as usize].clone(),
+            )
+        };
+        self.approx_match(s, &a, t, &b).is_some()
     }
 
     /// Alive planes when `collapsed` classes are collapsed.
@@ -363,6 +428,12 @@ impl<'a> Simplifier<'a> {
         self.evaluate_with(&vec![false; self.classes()], false)
     }
 
+    /// The full decomposition of a state from its collapses alone (no tile
+    /// replacement): what the search's incremental [`state::State`] keeps.
+    pub fn evaluate_collapses(&self, collapsed: &[bool]) -> Simplified {
+        self.evaluate_with(collapsed, false)
+    }
+
     /// The full decomposition of a state.
     pub fn evaluate(&self, collapsed: &[bool]) -> Simplified {
         self.evaluate_with(collapsed, self.config.operations.replace)
@@ -371,13 +442,18 @@ impl<'a> Simplifier<'a> {
     fn evaluate_with(&self, collapsed: &[bool], replace: bool) -> Simplified {
         let graph = self.graph;
         let partition = Partition::new(graph, |class| collapsed[class as usize]);
-        let shapes: Vec<u32> = {
+        let (shapes, shape_area): (Vec<u32>, HashMap<u32, f64>) = {
             let mut registry = self.registry.lock().expect("shape registry");
-            partition
+            let shapes: Vec<u32> = partition
                 .members
                 .iter()
                 .map(|m| registry.shape_of(&self.shapes, m))
-                .collect()
+                .collect();
+            let areas = shapes
+                .iter()
+                .map(|&s| (s, registry.areas[s as usize]))
+                .collect();
+            (shapes, areas)
         };
         let kind_of = |members: &[u32]| -> TileKind {
             if members.len() == 1 {
@@ -451,7 +527,9 @@ impl<'a> Simplifier<'a> {
                     kind,
                     label,
                     instances: 0,
-                    area: rep.iter().map(|&m| graph.nodes[m as usize].area).sum(),
+                    // One instance's area, the same for every instance (the shape
+                    // registry's representative), as the search counts it.
+                    area: shape_area[&target],
                     representative: rep.clone(),
                     replaced: Vec::new(),
                 });
@@ -575,7 +653,12 @@ impl<'a> Simplifier<'a> {
 
     /// Run the configured search from the initial graph.
     pub fn run(&self) -> Grammar {
-        search::run(self)
+        search::run(self, &|_| {})
+    }
+
+    /// [`Self::run`], calling `progress` a few times a second from the search.
+    pub fn run_with_progress(&self, progress: &(dyn Fn(&SearchProgress) + Sync)) -> Grammar {
+        search::run(self, progress)
     }
 }
 

@@ -4,10 +4,12 @@
 //! Merging is a union-find over the collapsed edges, so the partition depends only on
 //! the set of classes, never on their order. Two merged nodes have the same type when
 //! their members' (type, relative pose) sets agree up to the choice of anchor member
-//! and its self-symmetries: a colour-refinement hash of the members and their internal
-//! connections buckets them, and (for graphs from a mesh) a motion from an anchor
-//! member's pose, tried over its type's self-symmetries, must carry every member onto
-//! a member of the same type, position and orientation.
+//! and its self-symmetries: a multiset hash of the members' types and of the classes
+//! of their internal connections buckets them (a sum of per-element hashes, so the
+//! search can update it as pieces merge, [`super::state`]), and (for graphs from a
+//! mesh) a motion from an anchor member's pose, tried over its type's
+//! self-symmetries, must carry every member onto a member of the same type, position
+//! and orientation.
 
 use std::collections::HashMap;
 use std::hash::{Hash, Hasher};
@@ -65,7 +67,7 @@ impl Partition {
 pub struct GraphShapes<'a> {
     graph: &'a TileGraph,
     /// (neighbour, class) per node.
-    adjacency: Vec<Vec<(u32, u32)>>,
+    pub(crate) adjacency: Vec<Vec<(u32, u32)>>,
     /// Positions are the same within this, mm.
     tolerance: f64,
     /// Every rigid node has a pose and a corner position.
@@ -93,9 +95,29 @@ impl<'a> GraphShapes<'a> {
         }
     }
 
-    /// A hash that congruent merged nodes share: member types refined three times by
-    /// the classes and colours of their neighbours inside the merged node.
-    pub fn coarse_key(&self, members: &[u32]) -> u64 {
+    /// A hash that congruent merged nodes share: the multiset of member types and
+    /// the multiset of classes of the edges inside the merged node, as sums of
+    /// per-element hashes ([`ShapeKey`]).
+    pub fn coarse_key(&self, members: &[u32]) -> ShapeKey {
+        let mut key = ShapeKey::default();
+        for &m in members {
+            key.add_member(self.graph.nodes[m as usize].tile_type);
+        }
+        let inside = |n: u32| members.binary_search(&n).is_ok();
+        for &m in members {
+            for &(n, class) in &self.adjacency[m as usize] {
+                // Each edge is listed at both ends; count it at its lower end.
+                if m < n && inside(n) {
+                    key.add_edge(class);
+                }
+            }
+        }
+        key
+    }
+
+    /// Member types refined three times by the classes and colours of their
+    /// neighbours inside the merged node: equal for isomorphic merged nodes.
+    fn refined_key(&self, members: &[u32]) -> u64 {
         let index: FxHashMap<u32, usize> =
             members.iter().enumerate().map(|(i, &m)| (m, i)).collect();
         let mut colours: Vec<u64> = members
@@ -128,8 +150,8 @@ impl<'a> GraphShapes<'a> {
         }
         if !self.posed {
             // Abstract grammars have no geometry: their type labels and connection
-            // classes are all there is, and the colour refinement compared those.
-            return true;
+            // classes are all there is, so compare them by colour refinement.
+            return self.refined_key(a) == self.refined_key(b);
         }
         self.motion_between(a, b).is_some()
     }
@@ -178,20 +200,29 @@ impl<'a> GraphShapes<'a> {
 
     /// Does `motion` take every member of `a` onto a distinct member of `b` of the
     /// same type, place and (for rigid members) orientation up to self-symmetry?
+    /// Only members of the same type are compared (`b` sorted by type once), so big
+    /// merged nodes of many types cost far less than all pairs.
     fn carries(&self, motion: &RigidMotion, a: &[u32], b: &[u32]) -> bool {
         let nodes = &self.graph.nodes;
-        let mut used = vec![false; b.len()];
+        let mut by_type: Vec<(u32, u32)> = b
+            .iter()
+            .map(|&n| (nodes[n as usize].tile_type, n))
+            .collect();
+        by_type.sort_unstable();
+        let mut used = vec![false; by_type.len()];
         a.iter().all(|&m| {
             let node = &nodes[m as usize];
-            let found = b.iter().enumerate().position(|(j, &n)| {
-                let other = &nodes[n as usize];
-                !used[j]
-                    && other.tile_type == node.tile_type
-                    && self.same_place(motion, node, other)
-            });
+            let from = by_type.partition_point(|&(t, _)| t < node.tile_type);
+            let found = by_type[from..]
+                .iter()
+                .take_while(|&&(t, _)| t == node.tile_type)
+                .enumerate()
+                .position(|(j, &(_, n))| {
+                    !used[from + j] && self.same_place(motion, node, &nodes[n as usize])
+                });
             match found {
                 Some(j) => {
-                    used[j] = true;
+                    used[from + j] = true;
                     true
                 }
                 None => false,
@@ -250,14 +281,62 @@ fn hash_of(value: &impl Hash) -> u64 {
     hasher.finish()
 }
 
-/// Shapes of merged nodes seen so far, so that each is compared once: a shape id per
-/// member set, one representative member set per shape.
+/// A bucket key for merged nodes: member count and order-independent sums of
+/// per-type and per-class hashes. Congruent merged nodes have equal keys; equal keys
+/// are only a hint, which [`GraphShapes::congruent`] confirms.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash)]
+pub struct ShapeKey {
+    pub members: u32,
+    pub types: u64,
+    pub edges: u64,
+}
+
+impl ShapeKey {
+    pub fn add_member(&mut self, tile_type: u32) {
+        self.members += 1;
+        self.types = self
+            .types
+            .wrapping_add(mix(0x9e37_79b9_7f4a_7c15 ^ tile_type as u64));
+    }
+
+    pub fn add_edge(&mut self, class: u32) {
+        self.edges = self
+            .edges
+            .wrapping_add(mix(0xc2b2_ae3d_27d4_eb4f ^ class as u64));
+    }
+
+    pub fn remove_edge(&mut self, class: u32) {
+        self.edges = self
+            .edges
+            .wrapping_sub(mix(0xc2b2_ae3d_27d4_eb4f ^ class as u64));
+    }
+
+    /// The key of two disjoint merged nodes joined (their joining edges still to add).
+    pub fn joined(self, other: ShapeKey) -> ShapeKey {
+        ShapeKey {
+            members: self.members + other.members,
+            types: self.types.wrapping_add(other.types),
+            edges: self.edges.wrapping_add(other.edges),
+        }
+    }
+}
+
+/// SplitMix64's finaliser: a well-spread 64-bit hash of a 64-bit value.
+pub fn mix(mut x: u64) -> u64 {
+    x = (x ^ (x >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    x = (x ^ (x >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    x ^ (x >> 31)
+}
+
+/// Shapes of merged nodes seen so far, so that each is compared once: one
+/// representative member set per shape, bucketed by [`ShapeKey`].
 #[derive(Clone, Default)]
 pub struct ShapeRegistry {
-    by_members: FxHashMap<Vec<u32>, u32>,
-    by_key: FxHashMap<u64, Vec<u32>>,
+    by_key: FxHashMap<ShapeKey, Vec<u32>>,
     /// Representative members of every shape.
     pub representatives: Vec<Vec<u32>>,
+    /// Area of the representative (the area of one instance), mm².
+    pub areas: Vec<f64>,
 }
 
 impl ShapeRegistry {
@@ -269,33 +348,46 @@ impl ShapeRegistry {
             registry
                 .representatives
                 .push(first.map(|n| vec![n as u32]).unwrap_or_default());
+            registry
+                .areas
+                .push(first.map_or(0.0, |n| graph.nodes[n].area));
         }
         registry
     }
 
+    /// The shape of a merged node (members ascending).
     pub fn shape_of(&mut self, shapes: &GraphShapes, members: &[u32]) -> u32 {
         if let [single] = members {
             return shapes.graph.nodes[*single as usize].tile_type;
         }
-        if let Some(&id) = self.by_members.get(members) {
-            return id;
-        }
         let key = shapes.coarse_key(members);
+        self.shape_with_key(shapes, members, key)
+    }
+
+    /// [`Self::shape_of`] when the key is known already.
+    pub fn shape_with_key(&mut self, shapes: &GraphShapes, members: &[u32], key: ShapeKey) -> u32 {
+        if let [single] = members {
+            return shapes.graph.nodes[*single as usize].tile_type;
+        }
         let candidates = self.by_key.entry(key).or_default();
         let found = candidates
             .iter()
             .copied()
             .find(|&s| shapes.congruent(&self.representatives[s as usize], members));
-        let id = match found {
+        match found {
             Some(id) => id,
             None => {
                 let id = self.representatives.len() as u32;
                 self.representatives.push(members.to_vec());
+                self.areas.push(
+                    members
+                        .iter()
+                        .map(|&m| shapes.graph.nodes[m as usize].area)
+                        .sum(),
+                );
                 candidates.push(id);
                 id
             }
-        };
-        self.by_members.insert(members.to_vec(), id);
-        id
+        }
     }
 }

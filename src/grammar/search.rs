@@ -12,17 +12,27 @@
 //!   descent over single-class toggles from the best state found. Every step is checked against
 //!   the hard cut constraint, so it holds in every state ever visited.
 //!
-//! All are deterministic for a given seed; each keeps the best few distinct results.
+//! All are deterministic for a given seed (and no time limit); each keeps the best few
+//! distinct results.
+//!
+//! Every move changes one [`State`] incrementally (collapse merges the pieces a class
+//! joins, undo splits them), so a step costs the pieces it touches, not the graph.
+//! The search ranks states by their collapse cost; tile replacement, which compares
+//! the shapes present with each other, is then applied to the best few states, and
+//! the best of those after replacement wins. `time_limit` stops any search early
+//! with the best found so far, and the report says so.
 
-use std::hash::{Hash, Hasher};
-use std::time::Instant;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
 
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
-use rustc_hash::FxHasher;
 use serde::{Deserialize, Serialize};
 
-use super::{Grammar, Simplified, Simplifier};
+use super::cost::CostTerms;
+use super::state::State;
+use super::{Grammar, Simplifier};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
@@ -59,115 +69,279 @@ pub struct SearchReport {
     /// (seconds since the start, cost) each time the best cost so far fell: how
     /// soon a search reached a given cost.
     pub trajectory: Vec<(f64, f64)>,
+    /// The time limit, seconds, and whether the search hit it (then the best found
+    /// until then is the result).
+    #[serde(default)]
+    pub time_limit: Option<f64>,
+    #[serde(default)]
+    pub timed_out: bool,
 }
 
-/// The best few distinct solutions seen.
+/// What a running search reports a few times a second.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SearchProgress {
+    pub kind: SearchKind,
+    /// "greedy", "first moves", "annealing", "polish", "random series", "replacement".
+    pub phase: &'static str,
+    pub evaluations: usize,
+    /// Best cost so far (before replacement).
+    pub best_cost: f64,
+    pub seconds: f64,
+    /// How much of the phase is done, 0–1, where it can be known.
+    pub fraction: Option<f64>,
+    pub time_limit: Option<f64>,
+}
+
+/// One of the best states: its cost, partition signature and collapsed classes.
+#[derive(Clone)]
+struct Kept {
+    total: f64,
+    signature: u64,
+    classes: Vec<u32>,
+}
+
+/// The best few distinct states seen.
 struct Best {
     keep: usize,
-    /// (total cost, signature, solution), best first.
-    list: Vec<(f64, u64, Simplified)>,
+    list: Vec<Kept>,
 }
 
 impl Best {
-    fn offer(&mut self, s: &Simplified) {
-        let total = s.summary.cost.total;
-        if self.list.len() >= self.keep
-            && self
-                .list
-                .last()
-                .is_some_and(|(worst, _, _)| total >= *worst)
-        {
+    fn offer(&mut self, total: f64, state: &State) {
+        if self.list.len() >= self.keep && self.list.last().is_some_and(|k| total >= k.total) {
             return;
         }
-        let signature = signature(s);
-        if self.list.iter().any(|(_, sig, _)| *sig == signature) {
+        let signature = state.signature();
+        if self.list.iter().any(|k| k.signature == signature) {
+            return;
+        }
+        let classes = state.collapsed_classes();
+        self.insert(Kept {
+            total,
+            signature,
+            classes,
+        });
+    }
+
+    fn insert(&mut self, kept: Kept) {
+        if self.list.iter().any(|k| k.signature == kept.signature) {
             return;
         }
         // Ties keep the earlier (and, for equal cost, the one with fewer classes).
-        let at = self.list.partition_point(|(c, _, other)| {
-            *c < total
-                || (*c == total && other.collapsed_classes.len() <= s.collapsed_classes.len())
+        let at = self.list.partition_point(|k| {
+            k.total < kept.total || (k.total == kept.total && k.classes.len() <= kept.classes.len())
         });
-        self.list.insert(at, (total, signature, s.clone()));
+        self.list.insert(at, kept);
         self.list.truncate(self.keep);
     }
 }
 
-/// Identifies a decomposition: its pieces and their types.
-fn signature(s: &Simplified) -> u64 {
-    let mut hasher = FxHasher::default();
-    for p in &s.pieces {
-        p.members.hash(&mut hasher);
-        p.piece_type.hash(&mut hasher);
-    }
-    hasher.finish()
+/// What the threads of one search share.
+struct Shared<'p> {
+    kind: SearchKind,
+    started: Instant,
+    deadline: Option<Instant>,
+    time_limit: Option<f64>,
+    timed_out: AtomicBool,
+    evaluations: AtomicUsize,
+    /// Best cost so far, as f64 bits.
+    best_cost: AtomicU64,
+    phase: Mutex<(&'static str, Option<f64>)>,
+    last_report: Mutex<Instant>,
+    progress: &'p (dyn Fn(&SearchProgress) + Sync),
 }
 
-struct Run<'s, 'a> {
+impl Shared<'_> {
+    fn stopped(&self) -> bool {
+        self.timed_out.load(Ordering::Relaxed)
+    }
+
+    fn set_phase(&self, phase: &'static str, fraction: Option<f64>) {
+        *self.phase.lock().expect("phase") = (phase, fraction);
+    }
+
+    fn set_fraction(&self, fraction: f64) {
+        self.phase.lock().expect("phase").1 = Some(fraction.clamp(0.0, 1.0));
+    }
+
+    /// Check the clock (every few evaluations): the deadline, and a progress report
+    /// every quarter second.
+    fn tick(&self) {
+        let now = Instant::now();
+        if self.deadline.is_some_and(|d| now >= d) {
+            self.timed_out.store(true, Ordering::Relaxed);
+        }
+        let Ok(mut last) = self.last_report.try_lock() else {
+            return;
+        };
+        if now.duration_since(*last) < Duration::from_millis(250) {
+            return;
+        }
+        *last = now;
+        drop(last);
+        self.report();
+    }
+
+    fn report(&self) {
+        let (phase, fraction) = *self.phase.lock().expect("phase");
+        (self.progress)(&SearchProgress {
+            kind: self.kind,
+            phase,
+            evaluations: self.evaluations.load(Ordering::Relaxed),
+            best_cost: f64::from_bits(self.best_cost.load(Ordering::Relaxed)),
+            seconds: self.started.elapsed().as_secs_f64(),
+            fraction,
+            time_limit: self.time_limit,
+        });
+    }
+
+    fn offer_cost(&self, total: f64) {
+        let mut now = self.best_cost.load(Ordering::Relaxed);
+        while total < f64::from_bits(now) {
+            match self.best_cost.compare_exchange_weak(
+                now,
+                total.to_bits(),
+                Ordering::Relaxed,
+                Ordering::Relaxed,
+            ) {
+                Ok(_) => break,
+                Err(seen) => now = seen,
+            }
+        }
+    }
+}
+
+struct Run<'s, 'a, 'p> {
     simplifier: &'s Simplifier<'a>,
+    shared: &'s Shared<'p>,
     best: Best,
     evaluations: usize,
-    /// When the search started, and (seconds since then, cost) at every new best.
-    started: Instant,
     trajectory: Vec<(f64, f64)>,
 }
 
-impl Run<'_, '_> {
-    fn evaluate(&mut self, collapsed: &[bool]) -> Simplified {
+impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
+    fn new(simplifier: &'s Simplifier<'a>, shared: &'s Shared<'p>, keep: usize) -> Self {
+        Run {
+            simplifier,
+            shared,
+            best: Best {
+                keep,
+                list: Vec::new(),
+            },
+            evaluations: 0,
+            trajectory: Vec::new(),
+        }
+    }
+
+    /// Count one evaluation of `state`, offer it to the best list; its total cost.
+    fn record(&mut self, state: &State) -> CostTerms {
         self.evaluations += 1;
-        let s = self.simplifier.evaluate(collapsed);
-        let total = s.summary.cost.total;
+        let cost = state.cost();
+        let total = cost.total;
         if self.trajectory.last().is_none_or(|&(_, best)| total < best) {
             self.trajectory
-                .push((self.started.elapsed().as_secs_f64(), total));
+                .push((self.shared.started.elapsed().as_secs_f64(), total));
+            self.shared.offer_cost(total);
         }
-        self.best.offer(&s);
-        s
-    }
-
-    /// Legal collapses from a state.
-    fn legal_moves(&self, collapsed: &mut [bool], n_cuts: usize) -> Vec<u32> {
-        let simplifier = self.simplifier;
-        let mut sets = simplifier.union_find(collapsed);
-        simplifier
-            .eligible_classes()
-            .iter()
-            .copied()
-            .filter(|&c| simplifier.legal(collapsed, &mut sets, c, n_cuts))
-            .collect()
-    }
-
-    /// Greedy path from the initial state; returns the best state on it.
-    fn greedy(&mut self) -> Vec<bool> {
-        let mut collapsed = vec![false; self.simplifier.classes()];
-        let mut n_cuts = self.evaluate(&collapsed).summary.n_cuts;
-        let mut best = (f64::INFINITY, collapsed.clone());
-        // Eligible classes are already sorted by size, largest first.
-        while let Some(&c) = self.legal_moves(&mut collapsed, n_cuts).first() {
-            collapsed[c as usize] = true;
-            let s = self.evaluate(&collapsed);
-            n_cuts = s.summary.n_cuts;
-            if s.summary.cost.total < best.0 {
-                best = (s.summary.cost.total, collapsed.clone());
-            }
+        self.best.offer(total, state);
+        if self
+            .shared
+            .evaluations
+            .fetch_add(1, Ordering::Relaxed)
+            .is_multiple_of(64)
+        {
+            self.shared.tick();
         }
-        best.1
+        cost
     }
 
-    fn random(&mut self, rng: &mut StdRng, series: usize, n_c: usize) {
-        let initial = vec![false; self.simplifier.classes()];
-        let n_cuts0 = self.evaluate(&initial).summary.n_cuts;
-        for _ in 0..series {
-            let mut collapsed = initial.clone();
-            let mut n_cuts = n_cuts0;
-            loop {
-                let moves = self.legal_moves(&mut collapsed, n_cuts);
-                if moves.is_empty() {
+    fn stopped(&self) -> bool {
+        self.shared.stopped()
+    }
+
+    /// Greedy path from `state` (the initial graph): collapse the first legal class
+    /// in the eligible order (most edges first) again and again. Returns the classes
+    /// of the best state on the path, in the order collapsed.
+    fn greedy(&mut self, state: &mut State) -> Vec<u32> {
+        self.shared.set_phase("greedy", Some(0.0));
+        let order = self.simplifier.eligible_classes();
+        let mut best = (self.record(state).total, 0usize);
+        let mut path: Vec<u32> = Vec::new();
+        // Classes passed over because of the cut constraint: they come first in the
+        // order, so they are tried again first. A class that merges nothing stays so
+        // (collapses only join pieces).
+        let mut refused: Vec<u32> = Vec::new();
+        let mut next = 0;
+        while !self.stopped() {
+            let mut pick = None;
+            let mut k = 0;
+            while k < refused.len() {
+                let c = refused[k];
+                if !state.mergeable_contains(c) {
+                    refused.remove(k);
+                } else if state.add_keeps_cuts(c) {
+                    refused.remove(k);
+                    pick = Some(c);
                     break;
+                } else {
+                    k += 1;
                 }
-                let c = moves[rng.random_range(0..moves.len())];
-                collapsed[c as usize] = true;
-                n_cuts = self.evaluate(&collapsed).summary.n_cuts;
+            }
+            while pick.is_none() && next < order.len() {
+                let c = order[next];
+                next += 1;
+                if !state.mergeable_contains(c) {
+                    continue;
+                }
+                if state.add_keeps_cuts(c) {
+                    pick = Some(c);
+                } else {
+                    refused.push(c);
+                }
+            }
+            let Some(c) = pick else { break };
+            state.add(c);
+            path.push(c);
+            let total = self.record(state).total;
+            if total < best.0 {
+                best = (total, path.len());
+            }
+            self.shared
+                .set_fraction(next as f64 / order.len().max(1) as f64);
+        }
+        path.truncate(best.1);
+        path
+    }
+
+    fn random(&mut self, initial: &State, rng: &mut StdRng, series: usize, n_c: usize) {
+        self.shared.set_phase("random series", Some(0.0));
+        self.record(initial);
+        for done in 0..series {
+            if self.stopped() {
+                break;
+            }
+            self.shared.set_fraction(done as f64 / series.max(1) as f64);
+            let mut state = initial.clone();
+            while !self.stopped() {
+                // A uniform pick among the legal moves: refused ones are parked at the
+                // end of the mergeable list and not drawn again this step.
+                let mut parked = 0;
+                let pick = loop {
+                    let open = state.mergeable().len() - parked;
+                    if open == 0 {
+                        break None;
+                    }
+                    let i = rng.random_range(0..open);
+                    let c = state.mergeable()[i];
+                    if state.add_keeps_cuts(c) {
+                        break Some(c);
+                    }
+                    state.swap_mergeable(i, open - 1);
+                    parked += 1;
+                };
+                let Some(c) = pick else { break };
+                state.add(c);
+                self.record(&state);
                 if rng.random::<f64>() < 1.0 / n_c as f64 {
                     break;
                 }
@@ -179,55 +353,69 @@ impl Run<'_, '_> {
     /// and one from each of the two best single collapses of the initial graph (a
     /// chain that starts by descending from the initial graph falls into whichever
     /// basin its first random move picks; scanning the first move once avoids that).
-    fn anneal(&mut self, rng: &mut StdRng, budget: usize) {
-        let mut starts = vec![self.greedy()];
-        let mut initial = vec![false; self.simplifier.classes()];
-        let n_cuts = self.simplifier.n_cuts(&initial);
+    fn anneal(&mut self, initial: &State, rng: &mut StdRng, budget: usize) {
+        let mut starts = vec![self.greedy(&mut initial.clone())];
+        self.shared.set_phase("first moves", Some(0.0));
+        let mut scan = initial.clone();
         let mut singles: Vec<(f64, u32)> = Vec::new();
-        for c in self.legal_moves(&mut initial, n_cuts) {
-            initial[c as usize] = true;
-            let cost = self.evaluate(&initial).summary.cost.total;
-            initial[c as usize] = false;
-            singles.push((cost, c));
+        // The largest classes only: on real models most classes join one pair of
+        // tiles, and collapsing one of those alone adds a type, never the best start.
+        let eligible = &self.simplifier.eligible_classes()
+            [..self.simplifier.eligible_classes().len().min(FIRST_MOVES)];
+        for (k, &c) in eligible.iter().enumerate() {
+            if self.stopped() {
+                break;
+            }
+            if scan.can_add(c) {
+                scan.add(c);
+                singles.push((self.record(&scan).total, c));
+                scan.remove(c);
+            }
+            if k % 256 == 0 {
+                self.shared.set_fraction(k as f64 / eligible.len() as f64);
+            }
         }
         singles.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         for &(_, c) in singles.iter().take(2) {
-            let mut start = initial.clone();
-            start[c as usize] = true;
-            if !starts.contains(&start) {
-                starts.push(start);
+            if !starts.contains(&vec![c]) {
+                starts.push(vec![c]);
             }
         }
         let remaining = budget.saturating_sub(self.evaluations);
         let share = remaining / starts.len();
+        self.shared.set_phase("annealing", Some(0.0));
         // The chains are independent: run them on every core, each with its own
         // generator seeded from the search's, and merge their best lists in chain
         // order, so the result does not depend on scheduling.
         let seeds: Vec<u64> = starts.iter().map(|_| rng.random()).collect();
         let simplifier = self.simplifier;
+        let shared = self.shared;
         let keep = self.best.keep;
-        let started = self.started;
+        let before = self.shared.evaluations.load(Ordering::Relaxed);
+        let total_share = share * starts.len();
         let chains: Vec<Run> = std::thread::scope(|scope| {
             let handles: Vec<_> = starts
                 .into_iter()
                 .zip(seeds)
                 .map(|(start, seed)| {
                     scope.spawn(move || {
-                        let mut run = Run {
-                            simplifier,
-                            best: Best {
-                                keep,
-                                list: Vec::new(),
-                            },
-                            evaluations: 0,
-                            started,
-                            trajectory: Vec::new(),
-                        };
-                        run.chain(&mut StdRng::seed_from_u64(seed), start, share);
+                        let mut run = Run::new(simplifier, shared, keep);
+                        let mut state = initial.clone();
+                        for c in start {
+                            state.add(c);
+                        }
+                        run.chain(&mut StdRng::seed_from_u64(seed), state, share);
                         run
                     })
                 })
                 .collect();
+            // Report progress while the chains run.
+            while !handles.iter().all(|h| h.is_finished()) {
+                std::thread::sleep(Duration::from_millis(50));
+                let done = shared.evaluations.load(Ordering::Relaxed) - before;
+                shared.set_fraction(done as f64 / total_share.max(1) as f64);
+                shared.tick();
+            }
             handles
                 .into_iter()
                 .map(|h| h.join().expect("an annealing chain panicked"))
@@ -236,8 +424,8 @@ impl Run<'_, '_> {
         for chain in chains {
             self.evaluations += chain.evaluations;
             self.trajectory.extend(chain.trajectory);
-            for (_, _, solution) in &chain.best.list {
-                self.best.offer(solution);
+            for kept in chain.best.list {
+                self.best.insert(kept);
             }
         }
         // Chains ran side by side: keep only the points that improved on everything
@@ -249,55 +437,60 @@ impl Run<'_, '_> {
             best = best.min(cost);
             better
         });
-        self.polish();
+        self.polish(initial);
     }
 
-    /// `state` with class `c` collapsed or uncollapsed, when that is legal: a new
-    /// collapse must merge something and keep the hard cut constraint, and so must an
-    /// undo (which can only revive cuts, but the count is checked all the same).
-    fn toggle(&self, state: &[bool], c: u32, n_cuts: usize) -> Option<Vec<bool>> {
-        let simplifier = self.simplifier;
-        let mut proposal = state.to_vec();
-        if proposal[c as usize] {
-            proposal[c as usize] = false;
-            let floor = n_cuts.min(simplifier.config.cost.n_target);
-            (simplifier.n_cuts(&proposal) >= floor).then_some(proposal)
+    /// Is toggling `c` legal in `state`: a new collapse must merge something and keep
+    /// the hard cut constraint, and so must an undo (which can only revive cuts, but
+    /// the count is checked all the same).
+    fn may_toggle(state: &mut State, c: u32) -> bool {
+        if state.is_collapsed(c) {
+            state.can_remove(c)
         } else {
-            let mut sets = simplifier.union_find(&proposal);
-            if !simplifier.legal(&mut proposal, &mut sets, c, n_cuts) {
-                return None;
-            }
-            proposal[c as usize] = true;
-            Some(proposal)
+            state.can_add(c)
         }
     }
 
     /// Local descent from the best state found: toggle each eligible class in turn
     /// (legal moves only) and keep every change that lowers the cost, until a whole
     /// pass changes nothing (at most a few passes).
-    fn polish(&mut self) {
-        let Some((_, _, best)) = self.best.list.first() else {
+    fn polish(&mut self, initial: &State) {
+        let Some(best) = self.best.list.first() else {
             return;
         };
-        let mut current = vec![false; self.simplifier.classes()];
-        for &c in &best.collapsed_classes {
-            current[c as usize] = true;
+        self.shared.set_phase("polish", Some(0.0));
+        let mut state = initial.clone();
+        for &c in &best.classes {
+            state.add(c);
         }
-        let mut cost = best.summary.cost.total;
-        let mut n_cuts = best.summary.n_cuts;
-        let eligible = self.simplifier.eligible_classes().to_vec();
+        let mut cost = state.cost().total;
+        let rank = self.simplifier.eligible_rank();
         for _pass in 0..4 {
             let mut improved = false;
-            for &c in &eligible {
-                let Some(proposal) = self.toggle(&current, c, n_cuts) else {
+            // Only classes that can move (mergeable or collapsed) can be toggled; in
+            // the eligible order. A class that becomes movable during the pass waits
+            // for the next one.
+            let mut eligible: Vec<u32> = (0..state.movable_count())
+                .map(|i| state.movable(i))
+                .collect();
+            eligible.sort_unstable_by_key(|&c| rank[c as usize]);
+            for (k, &c) in eligible.iter().enumerate() {
+                if self.stopped() {
+                    return;
+                }
+                if !Self::may_toggle(&mut state, c) {
                     continue;
-                };
-                let s = self.evaluate(&proposal);
-                if s.summary.cost.total < cost {
-                    cost = s.summary.cost.total;
-                    n_cuts = s.summary.n_cuts;
-                    current = proposal;
+                }
+                state.toggle(c);
+                let total = self.record(&state).total;
+                if total < cost {
+                    cost = total;
                     improved = true;
+                } else {
+                    state.toggle(c);
+                }
+                if k % 256 == 0 {
+                    self.shared.set_fraction(k as f64 / eligible.len() as f64);
                 }
             }
             if !improved {
@@ -306,93 +499,142 @@ impl Run<'_, '_> {
         }
     }
 
-    fn chain(&mut self, rng: &mut StdRng, start: Vec<bool>, steps: usize) {
-        let mut current = start;
-        let mut current_cost = self.simplifier.evaluate(&current).summary.cost.total;
-        let mut n_cuts = self.simplifier.n_cuts(&current);
-        let eligible = self.simplifier.eligible_classes().to_vec();
-        if eligible.is_empty() {
-            return;
-        }
+    /// One annealing chain: each step toggles a class drawn from those that can
+    /// move now (the mergeable and the collapsed ones), sometimes two, and keeps the
+    /// change by the Metropolis rule at a falling temperature.
+    fn chain(&mut self, rng: &mut StdRng, mut state: State, steps: usize) {
+        let mut current_cost = state.cost().total;
         let (t0, t1) = (0.05f64, 1e-4f64);
         // A chain that has not improved on its best for this many steps has settled:
         // on small graphs that is long before the budget runs out.
-        let patience = 2 * eligible.len().max(8);
+        let patience = 2 * state
+            .movable_count()
+            .max(self.simplifier.eligible_classes().len().min(4096))
+            .max(8);
         let mut chain_best = current_cost;
         let mut since_best = 0;
         for step in 0..steps {
-            if since_best >= patience {
+            if since_best >= patience || self.stopped() || state.movable_count() == 0 {
                 break;
             }
             since_best += 1;
             let temperature = t0 * (t1 / t0).powf(step as f64 / steps.max(1) as f64);
-            let c = eligible[rng.random_range(0..eligible.len())];
-            let Some(mut proposal) = self.toggle(&current, c, n_cuts) else {
+            let c = state.movable(rng.random_range(0..state.movable_count()));
+            if !Self::may_toggle(&mut state, c) {
                 continue;
-            };
+            }
+            state.toggle(c);
+            let mut moved = [c, u32::MAX];
             // Now and then a second class in the same step: some pairs of classes
             // only pay together (each alone adds a merged type).
-            if rng.random::<f64>() < 1.0 / 3.0 {
-                let d = eligible[rng.random_range(0..eligible.len())];
-                let between = self.simplifier.n_cuts(&proposal);
-                if let Some(both) = self.toggle(&proposal, d, between) {
-                    proposal = both;
+            if rng.random::<f64>() < 1.0 / 3.0 && state.movable_count() > 0 {
+                let d = state.movable(rng.random_range(0..state.movable_count()));
+                if d != c && Self::may_toggle(&mut state, d) {
+                    state.toggle(d);
+                    moved[1] = d;
                 }
             }
-            let s = self.evaluate(&proposal);
-            if s.summary.cost.total < chain_best {
-                chain_best = s.summary.cost.total;
+            let total = self.record(&state).total;
+            if total < chain_best {
+                chain_best = total;
                 since_best = 0;
             }
-            let delta = s.summary.cost.total - current_cost;
+            let delta = total - current_cost;
             if delta <= 0.0 || rng.random::<f64>() < (-delta / temperature).exp() {
-                current = proposal;
-                current_cost = s.summary.cost.total;
-                n_cuts = s.summary.n_cuts;
+                current_cost = total;
+            } else {
+                for &m in moved.iter().rev().filter(|&&m| m != u32::MAX) {
+                    state.toggle(m);
+                }
             }
         }
     }
 }
 
-pub fn run(simplifier: &Simplifier) -> Grammar {
+/// How many of the largest classes the annealing search tries as first moves.
+const FIRST_MOVES: usize = 2048;
+
+/// The most states the annealing search evaluates, whatever the graph's size: on
+/// real models N_C² (the random search's expectation) runs into millions, while the
+/// chains settle within a few passes over the eligible classes.
+const ANNEAL_CAP: usize = 15_000;
+
+pub fn run(simplifier: &Simplifier, progress: &(dyn Fn(&SearchProgress) + Sync)) -> Grammar {
     let started = Instant::now();
     let config = &simplifier.config;
     let n_c = simplifier.initial_rigid_types.max(1);
     let series = config.series.unwrap_or(n_c);
-    let mut run = Run {
-        simplifier,
-        best: Best {
-            keep: config.keep.max(1),
-            list: Vec::new(),
-        },
-        evaluations: 0,
+    let time_limit = config.time_limit.filter(|t| t.is_finite() && *t >= 0.0);
+    let shared = Shared {
+        kind: config.search,
         started,
-        trajectory: Vec::new(),
+        deadline: time_limit.map(|t| started + Duration::from_secs_f64(t)),
+        time_limit,
+        timed_out: AtomicBool::new(false),
+        evaluations: AtomicUsize::new(0),
+        best_cost: AtomicU64::new(f64::INFINITY.to_bits()),
+        phase: Mutex::new(("start", None)),
+        last_report: Mutex::new(started),
+        progress,
     };
+    // More candidates than asked for: replacement may reorder them.
+    let keep = config.keep.max(1);
+    let mut run = Run::new(simplifier, &shared, keep.max(8));
+    let initial_state = State::initial(simplifier);
     let initial = simplifier.evaluate_initial();
     let mut rng = StdRng::seed_from_u64(config.seed);
     match config.search {
         SearchKind::Greedy => {
-            run.greedy();
+            run.greedy(&mut initial_state.clone());
         }
-        SearchKind::Random => run.random(&mut rng, series, n_c),
+        SearchKind::Random => run.random(&initial_state, &mut rng, series, n_c),
         SearchKind::Anneal => run.anneal(
+            &initial_state,
             &mut rng,
-            (4 * series * n_c).max(10 * simplifier.eligible_classes().len()),
+            (4 * series * n_c)
+                .max(10 * simplifier.eligible_classes().len())
+                .min(ANNEAL_CAP),
         ),
     }
-    let mut list = run.best.list;
-    if list.is_empty() {
-        list.push((initial.summary.cost.total, 0, initial.clone()));
+    let timed_out = shared.stopped();
+    // The best states, fully evaluated with tile replacement (when it is on), best
+    // first; ties keep the search's order.
+    shared.set_phase("replacement", Some(0.0));
+    let kept = std::mem::take(&mut run.best.list);
+    let count = kept.len().max(1);
+    let mut list: Vec<super::Simplified> = Vec::with_capacity(kept.len());
+    for (k, candidate) in kept.into_iter().enumerate() {
+        let mut collapsed = vec![false; simplifier.classes()];
+        for &c in &candidate.classes {
+            collapsed[c as usize] = true;
+        }
+        list.push(simplifier.evaluate(&collapsed));
+        shared.set_fraction((k + 1) as f64 / count as f64);
+        shared.tick();
     }
-    let best = list.remove(0).2;
+    if list.is_empty() {
+        list.push(initial.clone());
+    }
+    list.sort_by(|a, b| a.summary.cost.total.total_cmp(&b.summary.cost.total));
+    list.truncate(keep);
+    let best = list.remove(0);
+    let mut trajectory = run.trajectory;
+    // The trajectory ends at the reported cost: replacement of single tiles may lower
+    // it once more, and the full evaluation may differ from the incremental one in
+    // the last bits.
+    let reported = best.summary.cost.total;
+    match trajectory.last_mut() {
+        Some(last) if (last.1 - reported).abs() <= 1e-9 => last.1 = reported,
+        Some(last) if reported > last.1 => {}
+        _ => trajectory.push((started.elapsed().as_secs_f64(), reported)),
+    }
     Grammar {
         config: config.clone(),
         initial,
         best,
         alternatives: list
             .into_iter()
-            .map(|(_, _, s)| (s.collapsed_classes, s.summary.cost))
+            .map(|s| (s.collapsed_classes, s.summary.cost))
             .collect(),
         search: SearchReport {
             kind: config.search,
@@ -405,7 +647,9 @@ pub fn run(simplifier: &Simplifier) -> Grammar {
             },
             eligible_classes: simplifier.eligible_classes().len(),
             seconds: started.elapsed().as_secs_f64(),
-            trajectory: run.trajectory,
+            trajectory,
+            time_limit,
+            timed_out,
         },
     }
 }

@@ -10,6 +10,7 @@ use rand::{RngExt, SeedableRng};
 use tilekit::cuts::{self, CutConfig, GlobalCuts};
 use tilekit::features::Features;
 use tilekit::grammar::partition::Partition;
+use tilekit::grammar::state::State;
 use tilekit::grammar::{
     ApproxTolerances, GrammarConfig, Operations, SearchKind, Simplifier, SurfaceMatcher,
 };
@@ -116,6 +117,72 @@ fn collapse_order_does_not_change_the_partition_or_the_cost() {
             );
             assert_eq!(simplifier.evaluate(&collapsed), cost);
         }
+    }
+}
+
+/// The search's incremental state, moved by random collapses and undos, always equals
+/// the decomposition evaluated from scratch: the same pieces, cost terms and cuts.
+#[test]
+fn incremental_state_equals_the_full_evaluation() {
+    for name in ["castle", "house", "tower"] {
+        let c = case(name);
+        let simplifier = exact_simplifier(&c);
+        let eligible = simplifier.eligible_classes().to_vec();
+        let mut rng = StdRng::seed_from_u64(11);
+        let mut state = State::initial(&simplifier);
+        let none = simplifier.evaluate_collapses(state.collapsed());
+        assert!(
+            (state.cost().total - none.summary.cost.total).abs() <= 1e-9,
+            "{name} initial: {:?} vs {:?}",
+            state.cost(),
+            none.summary.cost
+        );
+        let mut checked = 0;
+        for step in 0..400 {
+            let k = eligible[rng.random_range(0..eligible.len())];
+            let legal = if state.is_collapsed(k) {
+                state.can_remove(k)
+            } else {
+                state.can_add(k)
+            };
+            if !legal {
+                continue;
+            }
+            state.toggle(k);
+            if step % 7 != 0 {
+                continue;
+            }
+            checked += 1;
+            let full = simplifier.evaluate_collapses(state.collapsed());
+            let partition = Partition::new(&c.graph, |class| state.collapsed()[class as usize]);
+            assert_eq!(state.members(), partition.members, "{name} step {step}");
+            let (pieces, rigid) = state.piece_counts();
+            assert_eq!(pieces, full.pieces.len(), "{name} step {step}");
+            assert_eq!(rigid, full.summary.rigid_pieces, "{name} step {step}");
+            assert_eq!(state.n_cuts(), full.summary.n_cuts, "{name} step {step}");
+            let (a, b) = (state.cost(), full.summary.cost);
+            for (what, x, y) in [
+                ("C_R", a.redundancy, b.redundancy),
+                ("C_C", a.complexity, b.complexity),
+                ("C_O", a.overlap, b.overlap),
+                ("C_GC", a.cuts, b.cuts),
+                ("total", a.total, b.total),
+            ] {
+                assert!(
+                    (x - y).abs() <= 1e-9,
+                    "{name} step {step} {what}: {x} vs {y}"
+                );
+            }
+        }
+        assert!(checked > 10, "{name}: only {checked} states checked");
+        // Undoing every collapse gives back the initial graph, signature included.
+        let initial = State::initial(&simplifier);
+        for k in state.collapsed_classes() {
+            state.remove(k);
+        }
+        assert_eq!(state.signature(), initial.signature(), "{name}");
+        assert_eq!(state.members(), initial.members(), "{name}");
+        assert_eq!(state.cost(), initial.cost(), "{name}");
     }
 }
 

@@ -44,6 +44,7 @@ fn build(name: &str) -> Case {
         seed: 1,
         keep: 5,
         series: None,
+        time_limit: None,
     };
     // 8 segments instead of 16 around the balls and cylinders: the same pieces,
     // coarser, cut about twice as fast (the tests run at opt-level 1).

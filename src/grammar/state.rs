@@ -1,0 +1,939 @@
+//! Incremental evaluation of one search state (paper Sec. 4.3; DESIGN.md "Search":
+//! "incremental cost updates").
+//!
+//! A state is a set of collapsed connection classes. [`Simplifier::evaluate`] builds
+//! its whole decomposition from scratch, which costs the size of the graph; the
+//! search instead keeps one [`State`] and changes it one class at a time. Collapsing
+//! a class merges only the pieces its edges join (smaller into larger), and undoing
+//! one splits only the pieces that held its edges, so a move costs the size of the
+//! pieces it touches and their neighbours, not the size of the graph. Kept up to date
+//! per piece: members, shape (looked up once per new piece, [`ShapeKey`] updated as
+//! pieces merge), padded box and its C_O term; per class: how many of its edges still
+//! join two pieces (a class with none cannot merge anything); per cut plane: how many
+//! collapsed classes kill it, with n_cuts cached per set of dead planes.
+//!
+//! The cost it gives is the paper's Eq. 6. Tile replacement (Sec. 4.2.2) is counted
+//! among merged shapes (the paper matches tiles "after merging them"): a merged shape
+//! that appears is compared with the present ones of its member count, once per pair,
+//! where one of the two has two or more instances; the greedy of
+//! [`super::Simplifier::evaluate`] then runs over the few shapes with a match. Single
+//! tiles are replaced at the end, on the best states (`search.rs`).
+
+use std::collections::BTreeSet;
+
+use rustc_hash::FxHashMap;
+
+use super::Simplifier;
+use super::cost::{self, CostTerms};
+use super::partition::{ShapeKey, mix};
+use crate::mesh::BoundingBox;
+use crate::tiles::TileKind;
+
+/// C_O terms are summed in fixed point, so that the sum does not drift over millions
+/// of updates and equal states give equal costs whatever the path to them.
+const TERM_SCALE: f64 = (1u64 << 40) as f64;
+
+#[derive(Clone)]
+struct Piece {
+    /// Tile-graph nodes, ascending.
+    members: Vec<u32>,
+    key: ShapeKey,
+    shape: u32,
+    /// Area of one instance of its shape, fixed point.
+    shape_area: i128,
+    /// Sum of the members' hashes: identifies the member set.
+    member_hash: u64,
+    /// Union of the members' boxes, and that padded to the piece thickness.
+    raw: BoundingBox,
+    bounds: BoundingBox,
+    volume: f64,
+    /// Neighbouring pieces and the number of graph edges to each.
+    neighbours: FxHashMap<u32, u32>,
+    /// Σ over its neighbours of the volume its box shares with theirs, fixed point.
+    overlap: i128,
+    /// Its C_O term (mean overlap ratio with its neighbours), fixed point.
+    term: i64,
+}
+
+/// The decomposition of one set of collapsed classes, kept up to date move by move.
+#[derive(Clone)]
+pub struct State<'s, 'a> {
+    simplifier: &'s Simplifier<'a>,
+    collapsed: Vec<bool>,
+    piece_of: Vec<u32>,
+    /// Piece slots; `None` for free ones.
+    pieces: Vec<Option<Piece>>,
+    free: Vec<u32>,
+    live: usize,
+    /// Per class: edges whose ends are in different pieces.
+    crossing: Vec<u32>,
+    /// Eligible, uncollapsed classes with crossing edges, and each one's place there.
+    mergeable: Vec<u32>,
+    place: Vec<u32>,
+    /// Collapsed classes, and each one's place there.
+    collapsed_list: Vec<u32>,
+    collapsed_place: Vec<u32>,
+    /// Present shapes and their piece counts.
+    shape_count: FxHashMap<u32, u32>,
+    rigid_shapes: usize,
+    /// Σ area of one instance per rigid shape, fixed point.
+    rigid_area: i128,
+    rigid_pieces: usize,
+    term_sum: i64,
+    signature: u64,
+    /// Per plane: collapsed classes that kill it; the dead planes' hash; n_cuts.
+    plane_kills: Vec<u32>,
+    /// Tile replacement among merged shapes (when it is on): see [`Replacement`].
+    replacement: Option<Replacement>,
+    /// Scratch marks for `split`, all false between calls.
+    mark: Vec<bool>,
+    dead_hash: u64,
+    n_cuts: usize,
+    cut_cache: FxHashMap<u64, usize>,
+}
+
+const NOT_MERGEABLE: u32 = u32::MAX;
+
+/// Areas are summed in fixed point too (mm² × 2^40).
+const AREA_SCALE: f64 = (1u64 << 40) as f64;
+
+fn fixed_area(area: f64) -> i128 {
+    (area * AREA_SCALE).round() as i128
+}
+
+impl<'s, 'a> State<'s, 'a> {
+    /// Nothing collapsed: every tile its own piece.
+    pub fn initial(simplifier: &'s Simplifier<'a>) -> State<'s, 'a> {
+        let graph = simplifier.graph;
+        let classes = simplifier.classes();
+        let nodes = graph.nodes.len();
+        let mut state = State {
+            simplifier,
+            collapsed: vec![false; classes],
+            piece_of: (0..nodes as u32).collect(),
+            pieces: Vec::with_capacity(nodes),
+            free: Vec::new(),
+            live: nodes,
+            crossing: vec![0; classes],
+            mergeable: Vec::new(),
+            place: vec![NOT_MERGEABLE; classes],
+            collapsed_list: Vec::new(),
+            collapsed_place: vec![NOT_MERGEABLE; classes],
+            shape_count: FxHashMap::default(),
+            rigid_shapes: 0,
+            rigid_area: 0,
+            rigid_pieces: 0,
+            term_sum: 0,
+            signature: 0,
+            plane_kills: vec![0; simplifier.cuts.planes.len()],
+            replacement: (simplifier.matcher.is_some() && simplifier.config.operations.replace)
+                .then(Replacement::default),
+            mark: vec![false; nodes],
+            dead_hash: 0,
+            n_cuts: 0,
+            cut_cache: FxHashMap::default(),
+        };
+        for (n, node) in graph.nodes.iter().enumerate() {
+            let mut key = ShapeKey::default();
+            key.add_member(node.tile_type);
+            let bounds = cost::padded(&node.bounds, simplifier.box_thickness);
+            state.pieces.push(Some(Piece {
+                members: vec![n as u32],
+                key,
+                shape: node.tile_type,
+                shape_area: fixed_area(simplifier.single_area(node.tile_type)),
+                member_hash: node_hash(n as u32),
+                volume: cost::volume(&bounds),
+                raw: node.bounds,
+                bounds,
+                neighbours: FxHashMap::default(),
+                overlap: 0,
+                term: 0,
+            }));
+        }
+        for e in &graph.edges {
+            if e.a != e.b {
+                state.crossing[e.class as usize] += 1;
+                for (x, y) in [(e.a, e.b), (e.b, e.a)] {
+                    *state.piece_mut(x).neighbours.entry(y).or_insert(0) += 1;
+                }
+            }
+        }
+        for p in 0..nodes as u32 {
+            state.enter(p);
+            let piece = state.piece(p);
+            let overlap: i128 = piece
+                .neighbours
+                .keys()
+                .map(|&q| shared_volume(&piece.bounds, &state.piece(q).bounds))
+                .sum();
+            state.piece_mut(p).overlap = overlap;
+            state.set_term(p);
+        }
+        for &c in simplifier.eligible_classes() {
+            if state.crossing[c as usize] > 0 {
+                state.set_mergeable(c, true);
+            }
+        }
+        state.n_cuts = simplifier.n_cuts(&state.collapsed);
+        state.cut_cache.insert(0, state.n_cuts);
+        state
+    }
+
+    fn piece(&self, p: u32) -> &Piece {
+        self.pieces[p as usize].as_ref().expect("a live piece")
+    }
+
+    fn piece_mut(&mut self, p: u32) -> &mut Piece {
+        self.pieces[p as usize].as_mut().expect("a live piece")
+    }
+
+    pub fn is_collapsed(&self, c: u32) -> bool {
+        self.collapsed[c as usize]
+    }
+
+    pub fn collapsed(&self) -> &[bool] {
+        &self.collapsed
+    }
+
+    pub fn collapsed_classes(&self) -> Vec<u32> {
+        (0..self.collapsed.len() as u32)
+            .filter(|&c| self.collapsed[c as usize])
+            .collect()
+    }
+
+    pub fn n_cuts(&self) -> usize {
+        self.n_cuts
+    }
+
+    /// Identifies the partition (equal partitions, equal signatures).
+    pub fn signature(&self) -> u64 {
+        self.signature
+    }
+
+    /// Eligible classes that would merge something now (cut constraint not checked).
+    pub fn mergeable(&self) -> &[u32] {
+        &self.mergeable
+    }
+
+    pub fn mergeable_contains(&self, c: u32) -> bool {
+        self.place[c as usize] != NOT_MERGEABLE
+    }
+
+    /// Classes a move can toggle now: the mergeable ones, then the collapsed ones
+    /// (cut constraint not checked).
+    pub fn movable_count(&self) -> usize {
+        self.mergeable.len() + self.collapsed_list.len()
+    }
+
+    pub fn movable(&self, i: usize) -> u32 {
+        if i < self.mergeable.len() {
+            self.mergeable[i]
+        } else {
+            self.collapsed_list[i - self.mergeable.len()]
+        }
+    }
+
+    /// Swap two entries of [`Self::mergeable`] (the random search parks refused
+    /// classes at its end).
+    pub fn swap_mergeable(&mut self, i: usize, j: usize) {
+        self.mergeable.swap(i, j);
+        self.place[self.mergeable[i] as usize] = i as u32;
+        self.place[self.mergeable[j] as usize] = j as u32;
+    }
+
+    fn set_mergeable(&mut self, c: u32, on: bool) {
+        let at = self.place[c as usize];
+        if on && at == NOT_MERGEABLE {
+            self.place[c as usize] = self.mergeable.len() as u32;
+            self.mergeable.push(c);
+        } else if !on && at != NOT_MERGEABLE {
+            let last = *self.mergeable.last().expect("non-empty");
+            self.mergeable.swap_remove(at as usize);
+            if last != c {
+                self.place[last as usize] = at;
+            }
+            self.place[c as usize] = NOT_MERGEABLE;
+        }
+    }
+
+    fn update_mergeable(&mut self, c: u32) {
+        let on = self.simplifier.is_eligible(c)
+            && !self.collapsed[c as usize]
+            && self.crossing[c as usize] > 0;
+        self.set_mergeable(c, on);
+    }
+
+    /// n_cuts if the planes in `kills` had `delta` more collapsed classes killing them.
+    fn n_cuts_after(&mut self, c: u32, delta: i32) -> usize {
+        let kills = &self.simplifier.class_kills[c as usize];
+        let mut hash = self.dead_hash;
+        for &p in kills {
+            let now = self.plane_kills[p as usize];
+            let after = (now as i64 + delta as i64) as u32;
+            if (now == 0) != (after == 0) {
+                hash ^= plane_hash(p);
+            }
+        }
+        if hash == self.dead_hash {
+            return self.n_cuts;
+        }
+        if let Some(&n) = self.cut_cache.get(&hash) {
+            return n;
+        }
+        let mut collapsed_alive = vec![true; self.plane_kills.len()];
+        for (p, &k) in self.plane_kills.iter().enumerate() {
+            collapsed_alive[p] = k == 0;
+        }
+        for &p in kills {
+            let after = (self.plane_kills[p as usize] as i64 + delta as i64) as u32;
+            collapsed_alive[p as usize] = after == 0;
+        }
+        let cuts = self.simplifier.cuts;
+        let n = cuts
+            .independent_pairs(&cuts.alive_pairs(&collapsed_alive))
+            .len();
+        self.cut_cache.insert(hash, n);
+        n
+    }
+
+    /// Collapsing `c` keeps the hard constraint (n_cuts ≥ min(now, n_target)).
+    pub fn add_keeps_cuts(&mut self, c: u32) -> bool {
+        if self.simplifier.class_kills[c as usize].is_empty() {
+            return true;
+        }
+        let floor = self.n_cuts.min(self.simplifier.config.cost.n_target);
+        self.n_cuts_after(c, 1) >= floor
+    }
+
+    /// May `c` be collapsed now: eligible, merges something, keeps the cuts.
+    pub fn can_add(&mut self, c: u32) -> bool {
+        self.place[c as usize] != NOT_MERGEABLE && self.add_keeps_cuts(c)
+    }
+
+    /// May collapsed `c` be undone now (the count is checked, as for a collapse)?
+    pub fn can_remove(&mut self, c: u32) -> bool {
+        if !self.collapsed[c as usize] {
+            return false;
+        }
+        if self.simplifier.class_kills[c as usize].is_empty() {
+            return true;
+        }
+        let floor = self.n_cuts.min(self.simplifier.config.cost.n_target);
+        self.n_cuts_after(c, -1) >= floor
+    }
+
+    fn set_kills(&mut self, c: u32, delta: i32) {
+        let after = self.n_cuts_after(c, delta);
+        let simplifier = self.simplifier;
+        for &p in &simplifier.class_kills[c as usize] {
+            let now = self.plane_kills[p as usize];
+            let next = (now as i64 + delta as i64) as u32;
+            if (now == 0) != (next == 0) {
+                self.dead_hash ^= plane_hash(p);
+            }
+            self.plane_kills[p as usize] = next;
+        }
+        self.n_cuts = after;
+    }
+
+    /// Toggle class `c` (legality is the caller's: see `can_add`, `can_remove`).
+    pub fn toggle(&mut self, c: u32) {
+        if self.collapsed[c as usize] {
+            self.remove(c)
+        } else {
+            self.add(c)
+        }
+    }
+
+    /// Collapse class `c`: merge the pieces its edges join.
+    pub fn add(&mut self, c: u32) {
+        debug_assert!(!self.collapsed[c as usize]);
+        self.set_kills(c, 1);
+        self.collapsed[c as usize] = true;
+        self.collapsed_place[c as usize] = self.collapsed_list.len() as u32;
+        self.collapsed_list.push(c);
+        self.set_mergeable(c, false);
+        let simplifier = self.simplifier;
+        let mut touched: Vec<u32> = Vec::new();
+        for &e in &simplifier.class_edges[c as usize] {
+            let edge = &simplifier.graph.edges[e as usize];
+            let (pa, pb) = (
+                self.piece_of[edge.a as usize],
+                self.piece_of[edge.b as usize],
+            );
+            if pa != pb {
+                touched.push(self.merge(pa, pb));
+            }
+        }
+        touched.retain(|&p| self.pieces[p as usize].is_some());
+        touched.sort_unstable();
+        touched.dedup();
+        self.settle(&touched);
+        self.sync_replacement();
+    }
+
+    /// Undo the collapse of class `c`: split the pieces that held its edges.
+    pub fn remove(&mut self, c: u32) {
+        debug_assert!(self.collapsed[c as usize]);
+        self.set_kills(c, -1);
+        self.collapsed[c as usize] = false;
+        let at = self.collapsed_place[c as usize] as usize;
+        let last = *self.collapsed_list.last().expect("a collapsed class");
+        self.collapsed_list.swap_remove(at);
+        if last != c {
+            self.collapsed_place[last as usize] = at as u32;
+        }
+        self.collapsed_place[c as usize] = NOT_MERGEABLE;
+        let simplifier = self.simplifier;
+        let mut held: Vec<u32> = simplifier.class_edges[c as usize]
+            .iter()
+            .map(|&e| self.piece_of[simplifier.graph.edges[e as usize].a as usize])
+            .collect();
+        held.sort_unstable();
+        held.dedup();
+        let mut touched = Vec::new();
+        for p in held {
+            touched.extend(self.split(p));
+        }
+        self.update_mergeable(c);
+        touched.sort_unstable();
+        touched.dedup();
+        self.settle(&touched);
+        self.sync_replacement();
+    }
+
+    /// Bring the replacement links up to date with the shapes whose counts changed in
+    /// this move: a merged shape that appears is compared (approximately, cached per
+    /// pair) with the present merged shapes of its member count when one of the two
+    /// has at least two instances, and so is one that reaches two instances.
+    fn sync_replacement(&mut self) {
+        let Some(mut r) = self.replacement.take() else {
+            return;
+        };
+        let mut dirty = std::mem::take(&mut r.dirty);
+        dirty.sort_unstable();
+        dirty.dedup();
+        for s in dirty {
+            let now = self.shape_count.get(&s).copied().unwrap_or(0);
+            let before = r.present.get(&s).map_or(0, |p| p.count);
+            if now == before {
+                continue;
+            }
+            if now == 0 {
+                let gone = r.present.remove(&s).expect("a present shape");
+                if let Some(list) = r.bucket.get_mut(&gone.members) {
+                    list.retain(|&t| t != s);
+                }
+                for t in r.links.remove(&s).unwrap_or_default() {
+                    if let Some(list) = r.links.get_mut(&t) {
+                        list.retain(|&u| u != s);
+                    }
+                }
+                continue;
+            }
+            if before == 0 {
+                let (members, area) = self.simplifier.shape_size(s);
+                r.present.insert(
+                    s,
+                    Present {
+                        count: now,
+                        members,
+                        area,
+                    },
+                );
+                r.bucket.entry(members).or_default().push(s);
+            } else {
+                r.present.get_mut(&s).expect("a present shape").count = now;
+            }
+            // New pairs to compare: on appearing, or on reaching two instances.
+            if before == 0 || (before < 2 && now >= 2) {
+                let me = r.present[&s];
+                let others: Vec<u32> = r.bucket[&me.members]
+                    .iter()
+                    .copied()
+                    .filter(|&t| t != s)
+                    .filter(|&t| now >= 2 || r.present[&t].count >= 2)
+                    .filter(|&t| !r.links.get(&s).is_some_and(|l| l.contains(&t)))
+                    .collect();
+                for t in others {
+                    let other = r.present[&t];
+                    let (aa, ab) = (me.area, other.area);
+                    if (aa - ab).abs() > 0.1 * aa.max(ab) {
+                        continue;
+                    }
+                    if self.simplifier.shapes_match(s, t) {
+                        r.links.entry(s).or_default().push(t);
+                        r.links.entry(t).or_default().push(s);
+                    }
+                }
+            }
+        }
+        self.replacement = Some(r);
+    }
+
+    /// Rigid types and Σ instance area that tile replacement among the present merged
+    /// shapes removes: shapes by instance count (then first piece), each joining the
+    /// first earlier target it matches, as [`Simplifier::evaluate`] does.
+    fn replaced(&self) -> (usize, f64) {
+        let Some(r) = &self.replacement else {
+            return (0, 0.0);
+        };
+        if r.links.is_empty() {
+            return (0, 0.0);
+        }
+        let valid = |s: u32, t: u32| r.present[&s].count >= 2 || r.present[&t].count >= 2;
+        let mut involved: Vec<(std::cmp::Reverse<u32>, u32, u32)> = r
+            .links
+            .iter()
+            .filter(|(s, list)| list.iter().any(|&t| valid(**s, t)))
+            .map(|(&s, _)| {
+                let first = *r.first_members[&s].first().expect("a present shape");
+                (std::cmp::Reverse(r.present[&s].count), first, s)
+            })
+            .collect();
+        if involved.is_empty() {
+            return (0, 0.0);
+        }
+        involved.sort_unstable();
+        let mut targets: Vec<u32> = Vec::new();
+        let (mut types, mut area) = (0, 0.0);
+        for &(_, _, s) in &involved {
+            let links = &r.links[&s];
+            if targets.iter().any(|&t| links.contains(&t) && valid(s, t)) {
+                types += 1;
+                area += r.present[&s].area;
+            } else {
+                targets.push(s);
+            }
+        }
+        (types, area)
+    }
+
+    /// Take piece `p` out of the shape counts and the sums (before it changes).
+    fn leave(&mut self, p: u32) {
+        let piece = self.piece(p);
+        let (shape, area, hash, first) = (
+            piece.shape,
+            piece.shape_area,
+            piece.member_hash,
+            piece.members[0],
+        );
+        let rigid = self.simplifier.shape_kind(shape) == TileKind::Rigid;
+        let count = self.shape_count.get_mut(&shape).expect("a counted shape");
+        *count -= 1;
+        if *count == 0 {
+            self.shape_count.remove(&shape);
+            if rigid {
+                self.rigid_shapes -= 1;
+                self.rigid_area -= area;
+            }
+        }
+        if rigid {
+            self.rigid_pieces -= 1;
+        }
+        if let Some(r) = self
+            .replacement
+            .as_mut()
+            .filter(|_| shape as usize >= self.simplifier.graph.types.len())
+        {
+            let set = r.first_members.get_mut(&shape).expect("a tracked shape");
+            set.remove(&first);
+            if set.is_empty() {
+                r.first_members.remove(&shape);
+            }
+            r.dirty.push(shape);
+        }
+        self.signature = self.signature.wrapping_sub(mix(hash));
+    }
+
+    /// Count piece `p` in (after it changed).
+    fn enter(&mut self, p: u32) {
+        let piece = self.piece(p);
+        let (shape, area, hash, first) = (
+            piece.shape,
+            piece.shape_area,
+            piece.member_hash,
+            piece.members[0],
+        );
+        let rigid = self.simplifier.shape_kind(shape) == TileKind::Rigid;
+        let count = self.shape_count.entry(shape).or_insert(0);
+        *count += 1;
+        if *count == 1 && rigid {
+            self.rigid_shapes += 1;
+            self.rigid_area += area;
+        }
+        if rigid {
+            self.rigid_pieces += 1;
+        }
+        if let Some(r) = self
+            .replacement
+            .as_mut()
+            .filter(|_| shape as usize >= self.simplifier.graph.types.len())
+        {
+            r.first_members.entry(shape).or_default().insert(first);
+            r.dirty.push(shape);
+        }
+        self.signature = self.signature.wrapping_add(mix(hash));
+    }
+
+    /// Merge pieces `a` and `b` (the smaller into the larger); returns the survivor.
+    /// Its shape is settled later, once per move; the C_O sums are kept here: each
+    /// neighbour's shared volume loses the two old boxes and gains the new one.
+    fn merge(&mut self, a: u32, b: u32) -> u32 {
+        let (big, small) = if self.piece(a).members.len() >= self.piece(b).members.len() {
+            (a, b)
+        } else {
+            (b, a)
+        };
+        self.leave(big);
+        self.leave(small);
+        let taken = self.pieces[small as usize].take().expect("a live piece");
+        self.term_sum -= taken.term;
+        self.free.push(small);
+        self.live -= 1;
+        let simplifier = self.simplifier;
+        let adjacency = &simplifier.shapes.adjacency;
+        // Edges between the two become internal.
+        let mut joined_key = self.piece(big).key.joined(taken.key);
+        for &m in &taken.members {
+            for &(n, class) in &adjacency[m as usize] {
+                if self.piece_of[n as usize] == big {
+                    self.crossing[class as usize] -= 1;
+                    joined_key.add_edge(class);
+                    if self.crossing[class as usize] == 0 {
+                        self.set_mergeable(class, false);
+                    }
+                }
+            }
+        }
+        for &m in &taken.members {
+            self.piece_of[m as usize] = big;
+        }
+        let old_bounds = self.piece(big).bounds;
+        let old_raw = self.piece(big).raw;
+        let raw = BoundingBox {
+            min: old_raw.min.min(taken.raw.min),
+            max: old_raw.max.max(taken.raw.max),
+        };
+        let bounds = cost::padded(&raw, simplifier.box_thickness);
+        // The big piece's neighbours lose its old box.
+        let big_neighbours: Vec<u32> = self.piece(big).neighbours.keys().copied().collect();
+        for &q in &big_neighbours {
+            if q != small {
+                let other = self.piece_mut(q);
+                other.overlap -= shared_volume(&other.bounds, &old_bounds);
+            }
+        }
+        // The small piece's neighbours lose its box and become the big one's.
+        for (&q, &count) in &taken.neighbours {
+            if q == big {
+                continue;
+            }
+            let other = self.piece_mut(q);
+            other.overlap -= shared_volume(&other.bounds, &taken.bounds);
+            other.neighbours.remove(&small);
+            *other.neighbours.entry(big).or_insert(0) += count;
+        }
+        let piece = self.pieces[big as usize].as_mut().expect("a live piece");
+        piece.neighbours.remove(&small);
+        for (&q, &count) in &taken.neighbours {
+            if q != big {
+                *piece.neighbours.entry(q).or_insert(0) += count;
+            }
+        }
+        piece.members = merge_sorted(&piece.members, &taken.members);
+        piece.key = joined_key;
+        piece.member_hash = piece.member_hash.wrapping_add(taken.member_hash);
+        piece.raw = raw;
+        piece.bounds = bounds;
+        piece.volume = cost::volume(&bounds);
+        // Every neighbour now gains the new box; the merged piece's sum is new.
+        let neighbours: Vec<u32> = piece.neighbours.keys().copied().collect();
+        let mut own: i128 = 0;
+        for &q in &neighbours {
+            let other = self.piece_mut(q);
+            let shared = shared_volume(&other.bounds, &bounds);
+            other.overlap += shared;
+            own += shared;
+            self.set_term(q);
+        }
+        self.piece_mut(big).overlap = own;
+        self.set_term(big);
+        // Counted in again with a provisional shape; `settle` gives the real one.
+        self.enter(big);
+        big
+    }
+
+    /// Split piece `p` into the connected parts its collapsed edges leave; returns
+    /// the new pieces.
+    fn split(&mut self, p: u32) -> Vec<u32> {
+        let simplifier = self.simplifier;
+        let adjacency = &simplifier.shapes.adjacency;
+        let members = self.piece(p).members.clone();
+        // Parts by search over collapsed edges inside the piece (collapsed edges
+        // never leave a piece), marked in a scratch array that is cleared after.
+        let mut parts: Vec<Vec<u32>> = Vec::new();
+        let mut covered = 0;
+        for &start in &members {
+            if covered == members.len() {
+                break;
+            }
+            if self.mark[start as usize] {
+                continue;
+            }
+            let mut part = vec![start];
+            self.mark[start as usize] = true;
+            let mut i = 0;
+            while i < part.len() {
+                let m = part[i];
+                i += 1;
+                for &(n, class) in &adjacency[m as usize] {
+                    if self.collapsed[class as usize] && !self.mark[n as usize] {
+                        self.mark[n as usize] = true;
+                        part.push(n);
+                    }
+                }
+            }
+            covered += part.len();
+            part.sort_unstable();
+            parts.push(part);
+        }
+        for &m in &members {
+            self.mark[m as usize] = false;
+        }
+        if parts.len() == 1 {
+            return Vec::new();
+        }
+        self.leave(p);
+        let old = self.pieces[p as usize].take().expect("a live piece");
+        self.term_sum -= old.term;
+        for &q in old.neighbours.keys() {
+            let other = self.piece_mut(q);
+            other.neighbours.remove(&p);
+            other.overlap -= shared_volume(&other.bounds, &old.bounds);
+        }
+        let mut slots = vec![p];
+        for _ in 1..parts.len() {
+            let slot = match self.free.pop() {
+                Some(s) => s,
+                None => {
+                    self.pieces.push(None);
+                    (self.pieces.len() - 1) as u32
+                }
+            };
+            slots.push(slot);
+        }
+        self.live += parts.len() - 1;
+        for (k, part) in parts.iter().enumerate() {
+            for &m in part {
+                self.piece_of[m as usize] = slots[k];
+            }
+        }
+        let graph = simplifier.graph;
+        for (k, part) in parts.into_iter().enumerate() {
+            let slot = slots[k];
+            let mut key = ShapeKey::default();
+            let mut hash = 0u64;
+            let mut bounds = graph.nodes[part[0] as usize].bounds;
+            let mut neighbours: FxHashMap<u32, u32> = FxHashMap::default();
+            for &m in &part {
+                let node = &graph.nodes[m as usize];
+                key.add_member(node.tile_type);
+                hash = hash.wrapping_add(node_hash(m));
+                bounds.min = bounds.min.min(node.bounds.min);
+                bounds.max = bounds.max.max(node.bounds.max);
+                for &(n, class) in &adjacency[m as usize] {
+                    let q = self.piece_of[n as usize];
+                    if q == slot {
+                        if m < n {
+                            key.add_edge(class);
+                        }
+                    } else {
+                        *neighbours.entry(q).or_insert(0) += 1;
+                        // Edges between two new parts were internal and now cross;
+                        // count them once, from their lower end.
+                        if slots.contains(&q) && m < n {
+                            self.crossing[class as usize] += 1;
+                            if self.crossing[class as usize] == 1 {
+                                self.update_mergeable(class);
+                            }
+                        }
+                    }
+                }
+            }
+            let raw = bounds;
+            let bounds = cost::padded(&raw, simplifier.box_thickness);
+            for (&q, &count) in &neighbours {
+                if !slots.contains(&q) {
+                    *self.piece_mut(q).neighbours.entry(slot).or_insert(0) += count;
+                }
+            }
+            // Provisionally the old piece's shape: `settle` gives the real one.
+            self.pieces[slot as usize] = Some(Piece {
+                members: part,
+                key,
+                shape: old.shape,
+                shape_area: old.shape_area,
+                member_hash: hash,
+                volume: cost::volume(&bounds),
+                raw,
+                bounds,
+                neighbours,
+                overlap: 0,
+                term: 0,
+            });
+        }
+        // Shared volumes of the new parts with their neighbours, counted on both
+        // sides (between two new parts, once from each).
+        let mut outside: Vec<u32> = Vec::new();
+        for &slot in &slots {
+            let piece = self.piece(slot);
+            let bounds = piece.bounds;
+            let neighbours: Vec<u32> = piece.neighbours.keys().copied().collect();
+            let mut own: i128 = 0;
+            for q in neighbours {
+                let other = self.piece_mut(q);
+                let shared = shared_volume(&other.bounds, &bounds);
+                own += shared;
+                if !slots.contains(&q) {
+                    other.overlap += shared;
+                    outside.push(q);
+                }
+            }
+            self.piece_mut(slot).overlap = own;
+        }
+        outside.sort_unstable();
+        outside.dedup();
+        for q in outside {
+            self.set_term(q);
+        }
+        for &slot in &slots {
+            self.set_term(slot);
+            self.enter(slot);
+        }
+        slots
+    }
+
+    /// Give the changed pieces their shapes.
+    fn settle(&mut self, changed: &[u32]) {
+        for &p in changed {
+            self.leave(p);
+            let piece = self.piece(p);
+            let (shape, area) = self.simplifier.shape_for(&piece.members, piece.key);
+            let piece = self.piece_mut(p);
+            piece.shape = shape;
+            piece.shape_area = fixed_area(area);
+            self.enter(p);
+        }
+    }
+
+    /// Piece `p`'s C_O term from its shared volume, box and neighbour count.
+    fn set_term(&mut self, p: u32) {
+        let piece = self.piece(p);
+        let term = if piece.neighbours.is_empty() || piece.volume <= 0.0 {
+            0.0
+        } else {
+            piece.overlap.max(0) as f64
+                / VOLUME_SCALE
+                / piece.volume
+                / piece.neighbours.len() as f64
+        };
+        let fixed = (term * TERM_SCALE).round() as i64;
+        let old = piece.term;
+        self.term_sum += fixed - old;
+        self.piece_mut(p).term = fixed;
+    }
+
+    /// The cost of the state (collapses only, no tile replacement).
+    pub fn cost(&self) -> CostTerms {
+        let s = self.simplifier;
+        let config = &s.config.cost;
+        let (replaced_types, replaced_area) = self.replaced();
+        let area = (self.rigid_area.max(0) as f64 / AREA_SCALE - replaced_area).max(0.0);
+        let redundancy = cost::redundancy([area], s.total_area, config.alpha_sa);
+        let complexity =
+            cost::complexity(self.rigid_shapes - replaced_types, s.initial_rigid_types);
+        let overlap = if self.live == 0 {
+            0.0
+        } else {
+            self.term_sum as f64 / TERM_SCALE / self.live as f64
+        };
+        CostTerms::new(
+            config,
+            redundancy,
+            complexity,
+            overlap,
+            cost::cut_term(config.n_target, self.n_cuts),
+        )
+    }
+
+    /// Pieces and rigid pieces now.
+    pub fn piece_counts(&self) -> (usize, usize) {
+        (self.live, self.rigid_pieces)
+    }
+
+    /// Members of every piece, pieces ordered by first member (as [`super::partition::Partition`]).
+    pub fn members(&self) -> Vec<Vec<u32>> {
+        let mut out: Vec<Vec<u32>> = self
+            .pieces
+            .iter()
+            .flatten()
+            .map(|p| p.members.clone())
+            .collect();
+        out.sort_unstable_by_key(|m| m[0]);
+        out
+    }
+}
+
+/// Shared volumes are summed in fixed point (mm³ × 2^40): exact sums and differences.
+const VOLUME_SCALE: f64 = (1u64 << 40) as f64;
+
+fn shared_volume(a: &BoundingBox, b: &BoundingBox) -> i128 {
+    (cost::intersection_volume(a, b) * VOLUME_SCALE).round() as i128
+}
+
+/// Tile replacement's bookkeeping in a state: the present merged shapes, by member
+/// count, and the pairs among them found to agree approximately.
+#[derive(Clone, Default)]
+struct Replacement {
+    present: FxHashMap<u32, Present>,
+    bucket: FxHashMap<u32, Vec<u32>>,
+    links: FxHashMap<u32, Vec<u32>>,
+    /// First member of every piece of each merged shape (the order of the greedy).
+    first_members: FxHashMap<u32, BTreeSet<u32>>,
+    /// Shapes whose counts changed in the current move.
+    dirty: Vec<u32>,
+}
+
+#[derive(Clone, Copy)]
+struct Present {
+    count: u32,
+    members: u32,
+    area: f64,
+}
+
+fn node_hash(n: u32) -> u64 {
+    mix(0x5851_f42d_4c95_7f2d ^ n as u64)
+}
+
+fn plane_hash(p: u32) -> u64 {
+    mix(0x1405_7b7e_f767_814f ^ p as u64)
+}
+
+fn merge_sorted(a: &[u32], b: &[u32]) -> Vec<u32> {
+    let mut out = Vec::with_capacity(a.len() + b.len());
+    let (mut i, mut j) = (0, 0);
+    while i < a.len() && j < b.len() {
+        if a[i] < b[j] {
+            out.push(a[i]);
+            i += 1;
+        } else {
+            out.push(b[j]);
+            j += 1;
+        }
+    }
+    out.extend_from_slice(&a[i..]);
+    out.extend_from_slice(&b[j..]);
+    out
+}
