@@ -124,6 +124,7 @@ impl<'a> InspectReport<'a> {
                 "t_junctions": f.count_corners(|k| k.t_junction),
             },
             "repairs": m.repairs,
+            "notes": m.notes,
             "seconds": { "load": self.load_seconds, "features": self.feature_seconds },
         })
     }
@@ -134,6 +135,9 @@ impl<'a> InspectReport<'a> {
         let size = b.size();
         for line in &m.repairs {
             println!("  repaired:       {line}");
+        }
+        for line in &m.notes {
+            println!("  note:           {line}");
         }
         println!("  verdict:        valid closed solid");
         println!(

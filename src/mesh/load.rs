@@ -9,6 +9,7 @@ use thiserror::Error;
 
 use super::io::{self, ReadError};
 use super::repair::{self, RepairReport};
+use super::slivers;
 use super::topology;
 use super::validate::{self, Defect, DefectKind, ValidationTolerances};
 use super::{BoundingBox, Mesh};
@@ -43,6 +44,9 @@ pub struct Model {
     pub bodies: Vec<Body>,
     /// Changes `--repair` made (empty without repair or when none were needed).
     pub repairs: Vec<String>,
+    /// What loading changed without being asked, because it does not change the solid
+    /// (e.g. "removed 12 slivers ..."; see [`super::slivers`]). Not errors.
+    pub notes: Vec<String>,
 }
 
 impl Model {
@@ -61,6 +65,8 @@ pub struct InvalidMesh {
     pub defects: Vec<Defect>,
     /// What repair changed before the remaining defects were found.
     pub repairs: Vec<String>,
+    /// What the sliver pass removed before the remaining defects were found.
+    pub notes: Vec<String>,
 }
 
 impl fmt::Display for InvalidMesh {
@@ -71,6 +77,9 @@ impl fmt::Display for InvalidMesh {
         }
         if !self.repairs.is_empty() {
             write!(f, "\n  (after repair: {})", self.repairs.join("; "))?;
+        }
+        if !self.notes.is_empty() {
+            write!(f, "\n  (after {})", self.notes.join("; "))?;
         }
         Ok(())
     }
@@ -162,22 +171,32 @@ pub fn model_from_mesh(mesh: Mesh, options: &LoadOptions) -> Result<Model, LoadE
         return Err(LoadError::Invalid(InvalidMesh {
             defects: non_finite,
             repairs: Vec::new(),
+            notes: Vec::new(),
         }));
     }
 
-    let (welded, merged) = super::weld::weld(&mesh, tolerances.epsilon);
-    let mut mesh = welded;
+    // Slivers (zero-area caps and needles, many made by the weld itself) go without
+    // --repair: removing them topologically leaves the same closed solid.
+    let welded = slivers::weld_and_remove_slivers(&mesh, &check);
+    let (mut mesh, merged, mut slivers) = (welded.mesh, welded.merged, welded.slivers);
     let mut report = RepairReport::default();
     if options.repair {
         // Merging exact copies is what every reader does anyway; only count real welds.
         report.welded_vertices = merged;
         repair::repair(&mut mesh, &check, &mut report);
-        mesh = mesh.compacted();
+        // A fill may close a hole on collinear vertices; leave no sliver behind.
+        slivers.add(slivers::remove_slivers(&mut mesh, &check));
     }
+    mesh = mesh.compacted();
     let repairs = report.lines();
+    let notes: Vec<String> = slivers.note().into_iter().collect();
     let defects = validate::validate(&mesh, &check);
     if !defects.is_empty() {
-        return Err(LoadError::Invalid(InvalidMesh { defects, repairs }));
+        return Err(LoadError::Invalid(InvalidMesh {
+            defects,
+            repairs,
+            notes,
+        }));
     }
 
     let edges = topology::edge_uses(&mesh);
@@ -198,6 +217,7 @@ pub fn model_from_mesh(mesh: Mesh, options: &LoadOptions) -> Result<Model, LoadE
         tolerances,
         bodies,
         repairs,
+        notes,
     })
 }
 

@@ -10,6 +10,7 @@ pub mod io;
 pub mod load;
 pub mod remesh;
 pub mod repair;
+pub mod slivers;
 pub mod topology;
 pub mod validate;
 pub mod weld;

@@ -10,6 +10,14 @@ use super::Mesh;
 /// merged away (exact copies, as in STL's triangle soup, are not counted). Triangles
 /// that collapse keep their repeated indices so validation can report them.
 pub fn weld(mesh: &Mesh, epsilon: f64) -> (Mesh, usize) {
+    let (welded, merged, _) = weld_apart(mesh, epsilon, &[]);
+    (welded, merged)
+}
+
+/// [`weld`], except that the vertices marked in `apart` (by input index; missing
+/// entries count as unmarked) are neither merged nor merged into. Also returns the
+/// welded index of every input vertex (`u32::MAX` for unused ones).
+pub fn weld_apart(mesh: &Mesh, epsilon: f64, apart: &[bool]) -> (Mesh, usize, Vec<u32>) {
     let cell = epsilon.max(f64::MIN_POSITIVE);
     let key = |p: DVec3| -> [i64; 3] {
         let q = (p / cell).floor();
@@ -30,6 +38,13 @@ pub fn weld(mesh: &Mesh, epsilon: f64) -> (Mesh, usize) {
     let mut merged = 0;
     for (i, &p) in mesh.positions.iter().enumerate() {
         if !used[i] {
+            continue;
+        }
+        if apart.get(i).copied().unwrap_or(false) {
+            remap[i] = kept.len() as u32;
+            kept.push(p);
+            // Never found in the grid, so never merged into.
+            next.push(u32::MAX);
             continue;
         }
         let k = key(p);
@@ -77,5 +92,6 @@ pub fn weld(mesh: &Mesh, epsilon: f64) -> (Mesh, usize) {
             triangles,
         },
         merged,
+        remap,
     )
 }
