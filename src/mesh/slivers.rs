@@ -124,13 +124,24 @@ pub fn weld_and_remove_slivers(mesh: &Mesh, tol: &ValidationTolerances) -> Welde
         let mut slivers = remove_slivers(&mut welded, tol);
         slivers.kept_apart = kept_apart;
         let pinched = pinched_vertices(&welded);
-        let mut sources = vec![0u32; welded.positions.len()];
-        for &w in remap.iter().filter(|&&w| w != u32::MAX) {
-            sources[w as usize] += 1;
+        // Welded vertices made of input vertices at more than one position: exact
+        // copies are one point, and a pinch there is the input's own.
+        let mut first = vec![None; welded.positions.len()];
+        let mut several = vec![false; welded.positions.len()];
+        for (i, &w) in remap.iter().enumerate() {
+            if w == u32::MAX {
+                continue;
+            }
+            let p = mesh.positions[i];
+            match first[w as usize] {
+                None => first[w as usize] = Some(p),
+                Some(q) if q != p => several[w as usize] = true,
+                Some(_) => {}
+            }
         }
         let mut more = 0;
         for (i, &w) in remap.iter().enumerate() {
-            if w != u32::MAX && pinched[w as usize] && sources[w as usize] > 1 && !apart[i] {
+            if w != u32::MAX && pinched[w as usize] && several[w as usize] && !apart[i] {
                 apart[i] = true;
                 more += 1;
             }
@@ -316,6 +327,12 @@ fn split_caps(mesh: &mut Mesh, limit: f64) -> SliverReport {
             .max_by(|&i, &j| lengths[i].total_cmp(&lengths[j]))
             .unwrap_or(0);
         let (t, p, q) = (tri[k], tri[(k + 1) % 3], tri[(k + 2) % 3]);
+        // The cap must close its two short edges against one triangle each; on an
+        // open or broken surface it is left for validation to report.
+        let single = |key: (u32, u32)| half.get(&key).is_some_and(|u| u.len() == 1);
+        if !single((p, t)) || !single((t, q)) {
+            continue;
+        }
         let Some(across) = half.get(&(q, p)) else {
             continue;
         };

@@ -34,6 +34,7 @@ pub fn weld_apart(mesh: &Mesh, epsilon: f64, apart: &[bool]) -> (Mesh, usize, Ve
             used[v as usize] = true;
         }
     }
+    let mut exact: FxHashMap<[u64; 3], u32> = FxHashMap::default();
     let eps2 = epsilon * epsilon;
     let mut merged = 0;
     for (i, &p) in mesh.positions.iter().enumerate() {
@@ -41,10 +42,13 @@ pub fn weld_apart(mesh: &Mesh, epsilon: f64, apart: &[bool]) -> (Mesh, usize, Ve
             continue;
         }
         if apart.get(i).copied().unwrap_or(false) {
-            remap[i] = kept.len() as u32;
-            kept.push(p);
-            // Never found in the grid, so never merged into.
-            next.push(u32::MAX);
+            // Merged with exact copies only; never in the grid, so never merged into.
+            let bits = [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()];
+            remap[i] = *exact.entry(bits).or_insert_with(|| {
+                kept.push(p);
+                next.push(u32::MAX);
+                kept.len() as u32 - 1
+            });
             continue;
         }
         let k = key(p);

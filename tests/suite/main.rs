@@ -6,6 +6,8 @@ mod loaders;
 mod fuzz;
 // Welding, validation of closed oriented solids, and repair.
 mod validation;
+// The sliver pass at load: the corpus, OpenSCAD renders, inserted caps and needles.
+mod slivers;
 // Features (regions, lines, corners) and their invariance under re-triangulation.
 mod features;
 // The bundled fixtures: known structure, committed files, metamorphic invariance.

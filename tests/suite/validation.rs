@@ -144,20 +144,27 @@ fn degenerate_triangle_is_named() {
 }
 
 #[test]
-fn collapsed_triangle_after_welding_is_degenerate_and_repair_drops_it() {
+fn collapsed_triangle_after_welding_is_a_sliver_removed_with_a_note() {
     let mut mesh = cube(1.0);
-    // A vertex within ε of vertex 0 used by an extra triangle: welding collapses it.
+    // A vertex within ε of vertex 0 used by an extra triangle: welding collapses it
+    // into a needle on edge 0–1, which the sliver pass drops (issue 13).
     mesh.positions.push(DVec3::new(1e-9, 0.0, 0.0));
     mesh.triangles.push([0, 8, 1]);
-    let (kinds, _) = defects_of(mesh.clone());
-    assert!(kinds.contains(&DefectKind::DegenerateTriangle), "{kinds:?}");
-    let model = repaired(mesh);
-    assert!(
-        model.repairs.iter().any(|r| r.contains("degenerate")),
-        "{:?}",
-        model.repairs
-    );
+    let model = model_from_mesh(mesh.clone(), &LoadOptions::default()).unwrap();
     assert_eq!(model.mesh.triangles.len(), 12);
+    assert!((model.volume() - 1.0).abs() < 1e-12);
+    assert!(model.repairs.is_empty());
+    assert!(
+        model
+            .notes
+            .iter()
+            .any(|n| n.starts_with("removed 1 sliver")),
+        "{:?}",
+        model.notes
+    );
+    let model = repaired(mesh);
+    assert_eq!(model.mesh.triangles.len(), 12);
+    assert!(model.notes.iter().any(|n| n.contains("sliver")));
 }
 
 #[test]
