@@ -4,6 +4,7 @@ use std::collections::BTreeSet;
 use std::time::Instant;
 
 use glam::DVec3;
+use rustc_hash::FxHashMap;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -149,11 +150,9 @@ pub fn build_tile_graph(
         corners.for_each_near_segment(stretch.start, stretch.end, 2.0 * radius, |c, _| {
             add(node, c)
         });
-        for (t, other) in stretches.iter().enumerate().skip(s + 1) {
-            if segment_distance(stretch, other) <= 2.0 * radius {
-                add(node, layout.stretch_node(t as u32));
-            }
-        }
+    }
+    for (s, t) in stretches_within(&stretches, 2.0 * radius) {
+        add(layout.stretch_node(s), layout.stretch_node(t));
     }
     for &(a, b) in &surface.touching {
         add(layout.node_of(a), layout.node_of(b));
@@ -248,6 +247,71 @@ fn lines_offset(a: DVec3, da: DVec3, b: DVec3, db: DVec3) -> DVec3 {
     n * n.dot(b - a)
 }
 
+/// Points every at most `step` along the segment a–b, both ends included.
+fn points_along(a: DVec3, b: DVec3, step: f64) -> impl Iterator<Item = DVec3> {
+    let steps = (a.distance(b) / step).ceil().clamp(1.0, 1e9) as usize;
+    (0..=steps).map(move |k| a + (b - a) * (k as f64 / steps as f64))
+}
+
+/// Every pair (s, t), s < t, of stretches within `reach` of each other (closest
+/// points), found through a grid instead of trying all pairs.
+///
+/// Cells are 2·reach wide; every stretch is filed in the cells around points at most
+/// reach/2 apart along it (padded by one cell) and looks itself up in the cells of
+/// its own such points. Two stretches within reach have such points within
+/// reach + reach/2 < one cell of each other, so their cells are neighbours and every
+/// close pair is a candidate; candidates are then tested exactly.
+fn stretches_within(stretches: &[Stretch], reach: f64) -> Vec<(u32, u32)> {
+    let cell = (2.0 * reach).max(f64::MIN_POSITIVE);
+    let step = 0.5 * reach.max(f64::MIN_POSITIVE);
+    let key = |p: DVec3| {
+        let q = (p / cell).floor();
+        [q.x as i64, q.y as i64, q.z as i64]
+    };
+    let cells_of = |st: &Stretch| {
+        let mut cells: Vec<[i64; 3]> = points_along(st.start, st.end, step).map(key).collect();
+        cells.sort_unstable();
+        cells.dedup();
+        cells
+    };
+    let mut grid: FxHashMap<[i64; 3], Vec<u32>> = FxHashMap::default();
+    for (s, st) in stretches.iter().enumerate() {
+        let mut padded: Vec<[i64; 3]> = Vec::new();
+        for c in cells_of(st) {
+            for dx in -1..=1 {
+                for dy in -1..=1 {
+                    for dz in -1..=1 {
+                        padded.push([c[0] + dx, c[1] + dy, c[2] + dz]);
+                    }
+                }
+            }
+        }
+        padded.sort_unstable();
+        padded.dedup();
+        for c in padded {
+            grid.entry(c).or_default().push(s as u32);
+        }
+    }
+    let mut pairs = Vec::new();
+    let mut candidates: Vec<u32> = Vec::new();
+    for (t, st) in stretches.iter().enumerate() {
+        candidates.clear();
+        for c in cells_of(st) {
+            if let Some(list) = grid.get(&c) {
+                candidates.extend(list.iter().filter(|&&s| (s as usize) < t));
+            }
+        }
+        candidates.sort_unstable();
+        candidates.dedup();
+        for &s in &candidates {
+            if segment_distance(&stretches[s as usize], st) <= reach {
+                pairs.push((s, t as u32));
+            }
+        }
+    }
+    pairs
+}
+
 /// Distance between two stretches' segments (closest points).
 fn segment_distance(a: &Stretch, b: &Stretch) -> f64 {
     let (d1, d2) = (a.end - a.start, b.end - b.start);
@@ -339,6 +403,10 @@ fn tile_types(
     layout: &Layout,
 ) -> Vec<TileType> {
     let mut types = Vec::new();
+    let mut profile_instances = vec![0usize; profiles.representatives.len()];
+    for &t in &profiles.type_of_stretch {
+        profile_instances[t as usize] += 1;
+    }
     for (k, class) in symmetry.classes.iter().enumerate() {
         types.push(TileType {
             kind: TileKind::Rigid,
@@ -353,11 +421,7 @@ fn tile_types(
             kind: TileKind::OneSlippable,
             label: format!("L{k}"),
             area: surface.stretch_area[rep as usize],
-            instances: profiles
-                .type_of_stretch
-                .iter()
-                .filter(|&&t| t == k as u32)
-                .count(),
+            instances: profile_instances[k],
             self_symmetries: Vec::new(),
         });
     }

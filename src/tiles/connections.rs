@@ -8,6 +8,7 @@
 //! position along its free directions does not matter.
 
 use glam::DVec3;
+use rustc_hash::FxHashMap;
 
 use crate::symmetry::RigidMotion;
 
@@ -54,35 +55,49 @@ fn close(a: &Placement, b: &Placement, tol: &PlacementTolerance) -> bool {
 }
 
 /// A sort key that picks one variant deterministically as the class's canonical
-/// placement (rounded, so noise does not decide).
-fn order_key(p: &Placement) -> Vec<i64> {
+/// placement (rounded, so noise does not decide). Variants of one edge are all of one
+/// kind, so padding the shorter keys with zeros does not change their order.
+fn order_key(p: &Placement) -> [i64; 12] {
     let q = |x: f64| (x * 1e4).round() as i64;
-    match p {
-        Placement::Pose(m) => {
-            let r = m.rotation;
-            [r.x_axis, r.y_axis, r.z_axis, m.translation]
-                .iter()
-                .flat_map(|c| [q(c.x), q(c.y), q(c.z)])
-                .collect()
+    let mut key = [0; 12];
+    let (columns, used) = match p {
+        Placement::Pose(m) => (
+            [
+                m.rotation.x_axis,
+                m.rotation.y_axis,
+                m.rotation.z_axis,
+                m.translation,
+            ],
+            4,
+        ),
+        Placement::Line { offset, direction } => {
+            ([*offset, *direction, DVec3::ZERO, DVec3::ZERO], 2)
         }
-        Placement::Line { offset, direction } => [offset, direction]
-            .iter()
-            .flat_map(|c| [q(c.x), q(c.y), q(c.z)])
-            .collect(),
-        Placement::None => Vec::new(),
+        Placement::None => ([DVec3::ZERO; 4], 0),
+    };
+    for (k, c) in columns[..used].iter().enumerate() {
+        key[3 * k..3 * k + 3].copy_from_slice(&[q(c.x), q(c.y), q(c.z)]);
     }
+    key
 }
 
 /// Groups edges into classes by (type a, type b, placement up to the given variants).
+///
+/// Only classes of the same type pair can match, so they are looked up through the
+/// pair: a model with a hundred thousand classes has a handful per pair, and a linear
+/// scan over all classes made building the tile graph quadratic in its edges.
 #[derive(Debug, Default)]
 pub struct ClassBuilder {
     /// (type a, type b, canonical placement, edge count)
     pub classes: Vec<(u32, u32, Placement, usize)>,
+    /// Indices into `classes` of each type pair's classes, in creation order.
+    by_types: FxHashMap<(u32, u32), Vec<u32>>,
 }
 
 impl ClassBuilder {
     /// Class of an edge between types `a` ≤ `b` whose placement can be any of
-    /// `variants` (all equivalent descriptions of the same connection).
+    /// `variants` (all equivalent descriptions of the same connection): the first
+    /// class of that type pair, in creation order, that one of them is close to.
     pub fn classify(
         &mut self,
         a: u32,
@@ -90,19 +105,23 @@ impl ClassBuilder {
         variants: &[Placement],
         tol: &PlacementTolerance,
     ) -> u32 {
-        for (k, (ta, tb, placement, count)) in self.classes.iter_mut().enumerate() {
-            if *ta == a && *tb == b && variants.iter().any(|v| close(v, placement, tol)) {
+        let of_pair = self.by_types.entry((a, b)).or_default();
+        for &k in of_pair.iter() {
+            let (_, _, placement, count) = &mut self.classes[k as usize];
+            if variants.iter().any(|v| close(v, placement, tol)) {
                 *count += 1;
-                return k as u32;
+                return k;
             }
         }
         let canonical = variants
             .iter()
-            .min_by(|x, y| order_key(x).cmp(&order_key(y)))
+            .min_by_key(|v| order_key(v))
             .copied()
             .unwrap_or(Placement::None);
+        let k = self.classes.len() as u32;
         self.classes.push((a, b, canonical, 1));
-        self.classes.len() as u32 - 1
+        of_pair.push(k);
+        k
     }
 }
 
