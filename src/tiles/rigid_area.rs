@@ -17,9 +17,10 @@ use crate::symmetry::context::plane_basis;
 
 const DISK_SIDES: usize = 96;
 
-/// Keep the part of a convex polygon where `normal · p ≤ offset`.
-fn clip(polygon: &[DVec2], normal: DVec2, offset: f64) -> Vec<DVec2> {
-    let mut out = Vec::with_capacity(polygon.len() + 1);
+/// Keep the part of a convex polygon where `normal · p ≤ offset`, written into `out`
+/// (a reused buffer: this runs about a hundred times per triangle near a corner).
+fn clip_into(polygon: &[DVec2], normal: DVec2, offset: f64, out: &mut Vec<DVec2>) {
+    out.clear();
     for k in 0..polygon.len() {
         let (a, b) = (polygon[k], polygon[(k + 1) % polygon.len()]);
         let (da, db) = (normal.dot(a) - offset, normal.dot(b) - offset);
@@ -30,7 +31,17 @@ fn clip(polygon: &[DVec2], normal: DVec2, offset: f64) -> Vec<DVec2> {
             out.push(a + (b - a) * (da / (da - db)));
         }
     }
-    out
+}
+
+/// Clip `polygon` in place (through the scratch buffer `spare`). A half-plane that
+/// holds every vertex leaves the polygon exactly as it is, so it is skipped: most of
+/// the disk's sides miss a small triangle.
+fn clip(polygon: &mut Vec<DVec2>, spare: &mut Vec<DVec2>, normal: DVec2, offset: f64) {
+    if polygon.iter().all(|&p| normal.dot(p) - offset <= 0.0) {
+        return;
+    }
+    clip_into(polygon, normal, offset, spare);
+    std::mem::swap(polygon, spare);
 }
 
 fn polygon_area(polygon: &[DVec2]) -> f64 {
@@ -56,6 +67,13 @@ pub fn rigid_areas(
     // Radius of the regular polygon with the disk's area.
     let step = std::f64::consts::TAU / DISK_SIDES as f64;
     let equal_area = (std::f64::consts::PI / (DISK_SIDES as f64 * 0.5 * step.sin())).sqrt();
+    let sides: Vec<DVec2> = (0..DISK_SIDES)
+        .map(|k| {
+            let angle = (k as f64 + 0.5) * step;
+            DVec2::new(angle.cos(), angle.sin())
+        })
+        .collect();
+    let (mut polygon, mut spare) = (Vec::new(), Vec::new());
     for (c, corner) in features.corners.iter().enumerate() {
         let center = corner.position;
         let mut neighbours: Vec<DVec3> = Vec::new();
@@ -79,15 +97,15 @@ pub fn rigid_areas(
             let origin = center - normal * depth;
             let (u, v) = plane_basis(normal);
             let to2 = |p: DVec3| DVec2::new((p - origin).dot(u), (p - origin).dot(v));
-            let mut polygon = vec![to2(a), to2(b), to2(cc)];
+            polygon.clear();
+            polygon.extend([to2(a), to2(b), to2(cc)]);
             if (polygon[1] - polygon[0]).perp_dot(polygon[2] - polygon[0]) < 0.0 {
                 polygon.swap(1, 2);
             }
             // The disk as an equal-area regular polygon: one half-plane per side.
             let apothem = rho2.sqrt() * equal_area * (0.5 * step).cos();
-            for k in 0..DISK_SIDES {
-                let angle = (k as f64 + 0.5) * step;
-                polygon = clip(&polygon, DVec2::new(angle.cos(), angle.sin()), apothem);
+            for &side in &sides {
+                clip(&mut polygon, &mut spare, side, apothem);
                 if polygon.len() < 3 {
                     break;
                 }
@@ -108,7 +126,7 @@ pub fn rigid_areas(
                     }
                     continue;
                 }
-                polygon = clip(&polygon, w2, bound);
+                clip(&mut polygon, &mut spare, w2, bound);
             }
             if polygon.len() >= 3 {
                 let area = polygon_area(&polygon);
