@@ -31,6 +31,31 @@ impl PointGrid {
         [q.x as i64, q.y as i64, q.z as i64]
     }
 
+    /// The range of cells `for_each_within(p, radius, …)` looks at.
+    pub fn cell_range(&self, p: DVec3, radius: f64) -> ([i64; 3], [i64; 3]) {
+        (
+            Self::key_of(p - DVec3::splat(radius), self.cell),
+            Self::key_of(p + DVec3::splat(radius), self.cell),
+        )
+    }
+
+    /// Append the points of the cells from `lo` to `hi` (inclusive) to `out`, in the
+    /// order `for_each_within` visits them: for many queries in one range (samples
+    /// near each other), collect once and test each query against the list.
+    pub fn points_in_range(&self, lo: [i64; 3], hi: [i64; 3], out: &mut Vec<u32>) {
+        for x in lo[0]..=hi[0] {
+            for y in lo[1]..=hi[1] {
+                for z in lo[2]..=hi[2] {
+                    out.extend(self.cells.get(&[x, y, z]).into_iter().flatten());
+                }
+            }
+        }
+    }
+
+    pub fn point(&self, i: u32) -> DVec3 {
+        self.points[i as usize]
+    }
+
     /// Visit every point within `radius` of `p` (exact distance test).
     pub fn for_each_within(&self, p: DVec3, radius: f64, mut visit: impl FnMut(u32, DVec3)) {
         let lo = Self::key_of(p - DVec3::splat(radius), self.cell);

@@ -52,10 +52,19 @@ pub struct TileMap {
     spacing: f64,
     /// Per region: plane origin and basis.
     frames: Vec<(DVec3, DVec3, DVec3)>,
-    owners: HashMap<(u32, i64, i64), Owner>,
+    /// Sample index of every grid cell.
+    index: CellIndex,
+    /// Owner of every sample (`None` for the few that no tile took).
+    owners: Vec<Option<Owner>>,
 }
 
 impl TileMap {
+    fn owner(&self, region: u32, i: i64, j: i64) -> Option<Owner> {
+        self.index
+            .get(region, i, j)
+            .and_then(|k| self.owners[k as usize])
+    }
+
     /// The tile owning the surface point `p` of region `region` (the nearest sample of
     /// that region within two grid steps).
     pub fn owner_at(&self, p: DVec3, region: u32) -> Option<Owner> {
@@ -65,13 +74,13 @@ impl TileMap {
             (p - origin).dot(v) / self.spacing,
         );
         let (i, j) = (x.round() as i64, y.round() as i64);
-        if let Some(&o) = self.owners.get(&(region, i, j)) {
+        if let Some(o) = self.owner(region, i, j) {
             return Some(o);
         }
         let mut best: Option<(f64, Owner)> = None;
         for di in -2..=2 {
             for dj in -2..=2 {
-                if let Some(&o) = self.owners.get(&(region, i + di, j + dj)) {
+                if let Some(o) = self.owner(region, i.wrapping_add(di), j.wrapping_add(dj)) {
                     let d = (x - (i + di) as f64).powi(2) + (y - (j + dj) as f64).powi(2);
                     if best.is_none_or(|(bd, _)| d < bd) {
                         best = Some((d, o));
@@ -80,7 +89,85 @@ impl TileMap {
             }
         }
         best.map(|(_, o)| o)
-            .or_else(|| self.owners.get(&(region, i64::MIN, i64::MIN)).copied())
+            .or_else(|| self.owner(region, i64::MIN, i64::MIN))
+    }
+}
+
+/// The grid cells of one region that hold a sample, with the sample's index.
+enum RegionCells {
+    /// An array over the region's box of cells (`u32::MAX`: no sample), for regions
+    /// that fill much of their box: 4 bytes a cell instead of a hashed entry.
+    Dense {
+        i0: i64,
+        j0: i64,
+        width: i64,
+        height: i64,
+        cells: Vec<u32>,
+    },
+    /// A hash map, for regions whose box is mostly empty.
+    Sparse(HashMap<(i64, i64), u32>),
+}
+
+impl RegionCells {
+    fn slot(&self, i: i64, j: i64) -> Option<usize> {
+        match self {
+            RegionCells::Dense {
+                i0,
+                j0,
+                width,
+                height,
+                ..
+            } => {
+                let (di, dj) = (i.wrapping_sub(*i0), j.wrapping_sub(*j0));
+                ((0..*width).contains(&di) && (0..*height).contains(&dj))
+                    .then(|| (dj * width + di) as usize)
+            }
+            RegionCells::Sparse(_) => None,
+        }
+    }
+
+    fn get(&self, i: i64, j: i64) -> Option<u32> {
+        match self {
+            RegionCells::Dense { cells, .. } => {
+                self.slot(i, j).map(|s| cells[s]).filter(|&k| k != u32::MAX)
+            }
+            RegionCells::Sparse(map) => map.get(&(i, j)).copied(),
+        }
+    }
+
+    /// The sample at (i, j), made by `make` if there is none yet.
+    fn get_or_insert_with(&mut self, i: i64, j: i64, make: impl FnOnce() -> u32) {
+        match self.slot(i, j) {
+            Some(s) => {
+                if let RegionCells::Dense { cells, .. } = self
+                    && cells[s] == u32::MAX
+                {
+                    cells[s] = make();
+                }
+            }
+            None => match self {
+                RegionCells::Sparse(map) => {
+                    map.entry((i, j)).or_insert_with(make);
+                }
+                RegionCells::Dense { .. } => unreachable!("cell outside its region's box"),
+            },
+        }
+    }
+}
+
+/// Sample index by (region, i, j) cell; (region, `i64::MIN`, `i64::MIN`) is the one
+/// sample of a region smaller than a grid cell.
+struct CellIndex {
+    regions: Vec<RegionCells>,
+    single: Vec<Option<u32>>,
+}
+
+impl CellIndex {
+    fn get(&self, region: u32, i: i64, j: i64) -> Option<u32> {
+        if i == i64::MIN && j == i64::MIN {
+            return self.single.get(region as usize).copied().flatten();
+        }
+        self.regions.get(region as usize)?.get(i, j)
     }
 }
 
@@ -197,7 +284,10 @@ pub fn sample_tiles(
     let segment_grid = SegmentGrid::new(&stretch_segments, radius);
     let r2 = radius * radius;
     // (region, i, j) → sample index; samples hold (point, owner before parts).
-    let mut index: HashMap<(u32, i64, i64), u32> = HashMap::default();
+    let mut index = CellIndex {
+        regions: Vec::with_capacity(features.regions.len()),
+        single: vec![None; features.regions.len()],
+    };
     let mut frames = Vec::with_capacity(features.regions.len());
     let mut points: Vec<DVec3> = Vec::new();
     let mut cells: Vec<(u32, i64, i64)> = Vec::new();
@@ -210,9 +300,42 @@ pub fn sample_tiles(
         };
         frames.push((origin, u, v));
         if n == DVec3::ZERO {
+            index.regions.push(RegionCells::Sparse(HashMap::default()));
             continue;
         }
         let to2 = |p: DVec3| ((p - origin).dot(u), (p - origin).dot(v));
+        // The box of the cells the triangles' loops below visit.
+        let (mut lo, mut hi) = ((i64::MAX, i64::MAX), (i64::MIN, i64::MIN));
+        for &t in &region.triangles {
+            let [a, b, c] = mesh.corners(t as usize);
+            let (pa, pb, pc) = (to2(a), to2(b), to2(c));
+            let (min_x, max_x) = (pa.0.min(pb.0).min(pc.0), pa.0.max(pb.0).max(pc.0));
+            let (min_y, max_y) = (pa.1.min(pb.1).min(pc.1), pa.1.max(pb.1).max(pc.1));
+            lo.0 = lo.0.min((min_x / spacing).ceil() as i64);
+            lo.1 = lo.1.min((min_y / spacing).ceil() as i64);
+            hi.0 = hi.0.max((max_x / spacing).floor() as i64);
+            hi.1 = hi.1.max((max_y / spacing).floor() as i64);
+        }
+        let (width, height) = (
+            (hi.0 as i128 - lo.0 as i128 + 1).max(0),
+            (hi.1 as i128 - lo.1 as i128 + 1).max(0),
+        );
+        // Dense when the box is at most a few times the samples the area needs.
+        let expected = region.area / (spacing * spacing);
+        let boxed = width * height;
+        let cells_of_region = if (boxed as f64) <= 4.0 * expected + 4096.0 {
+            RegionCells::Dense {
+                i0: lo.0,
+                j0: lo.1,
+                width: width as i64,
+                height: height as i64,
+                cells: vec![u32::MAX; boxed as usize],
+            }
+        } else {
+            RegionCells::Sparse(HashMap::default())
+        };
+        index.regions.push(cells_of_region);
+        let region_cells = index.regions.last_mut().expect("just pushed");
         let before = points.len();
         for &t in &region.triangles {
             let [a, b, c] = mesh.corners(t as usize);
@@ -233,10 +356,9 @@ pub fn sample_tiles(
                         w.iter().all(|&x| x <= 0.0)
                     };
                     if inside {
-                        let key = (r as u32, i, j);
-                        index.entry(key).or_insert_with(|| {
+                        region_cells.get_or_insert_with(i, j, || {
                             points.push(origin + u * p.0 + v * p.1);
-                            cells.push(key);
+                            cells.push((r as u32, i, j));
                             points.len() as u32 - 1
                         });
                     }
@@ -249,26 +371,35 @@ pub fn sample_tiles(
             // A region smaller than one grid cell still gets one sample, at the centroid
             // of its first triangle, so its area is not lost.
             let [a, b, c] = mesh.corners(t as usize);
-            let key = (r as u32, i64::MIN, i64::MIN);
-            index.insert(key, points.len() as u32);
+            index.single[r] = Some(points.len() as u32);
             points.push((a + b + c) / 3.0);
-            cells.push(key);
+            cells.push((r as u32, i64::MIN, i64::MIN));
         }
     }
 
     // Owners before 2-slippable parts are known: region parts start as None.
+    // Neighbouring samples look at the same cells of the corner grid: the corners of
+    // the last range are kept (the nearest corner does not depend on their order).
+    let mut range: Option<([i64; 3], [i64; 3])> = None;
+    let mut near_corners: Vec<u32> = Vec::new();
     let mut owners: Vec<Option<Owner>> = points
         .iter()
         .map(|&p| {
             // Rigid tiles are exactly the corners' r-balls split by nearest corner, so
             // tiles of one corner class are congruent.
+            let here = corners.cell_range(p, radius);
+            if range != Some(here) {
+                near_corners.clear();
+                corners.points_in_range(here.0, here.1, &mut near_corners);
+                range = Some(here);
+            }
             let mut best: Option<(f64, u32)> = None;
-            corners.for_each_within(p, radius, |c, q| {
-                let d = q.distance_squared(p);
-                if best.is_none_or(|(bd, bc)| d < bd || (d == bd && c < bc)) {
+            for &c in &near_corners {
+                let d = corners.point(c).distance_squared(p);
+                if d <= r2 && best.is_none_or(|(bd, bc)| d < bd || (d == bd && c < bc)) {
                     best = Some((d, c));
                 }
-            });
+            }
             if let Some((_, c)) = best {
                 return Some(Owner::Corner(c));
             }
@@ -294,7 +425,7 @@ pub fn sample_tiles(
             continue;
         }
         for (di, dj) in [(1, 0), (0, 1)] {
-            if let Some(&m) = index.get(&(r, i + di, j + dj))
+            if let Some(m) = index.get(r, i.wrapping_add(di), j.wrapping_add(dj))
                 && owners[m as usize].is_none()
             {
                 uf.union(k as u32, m);
@@ -342,7 +473,7 @@ pub fn sample_tiles(
                 (-1, 1),
                 (-1, -1),
             ] {
-                if let Some(&m) = index.get(&(r, i + di, j + dj))
+                if let Some(m) = index.get(r, i.wrapping_add(di), j.wrapping_add(dj))
                     && let Some(owner) = owners[m as usize]
                 {
                     *votes.entry(owner).or_default() += 1;
@@ -401,11 +532,8 @@ pub fn sample_tiles(
         map: TileMap {
             spacing,
             frames,
-            owners: cells
-                .iter()
-                .zip(&owners)
-                .filter_map(|(&cell, owner)| owner.map(|o| (cell, o)))
-                .collect(),
+            index,
+            owners: Vec::new(),
         },
     };
     for (k, &p) in points.iter().enumerate() {
@@ -458,5 +586,6 @@ pub fn sample_tiles(
     touching.sort_unstable();
     touching.dedup();
     tiles.touching = touching;
+    tiles.map.owners = owners;
     tiles
 }
