@@ -117,10 +117,14 @@ pub fn samples_on_surface(
     motion: &RigidMotion,
     tol: &MatchTolerances,
 ) -> bool {
-    // Neighbouring samples usually land on the same triangle: try the last one that
-    // held a sample before searching the BVH, which matters on models whose large
-    // faces are cut into long triangles that a BVH cannot separate well.
-    let mut last: Option<u32> = None;
+    // Neighbouring samples usually land on one of the last few triangles that held a
+    // sample: try those (most recent first) before searching the BVH, which matters on
+    // models whose large faces are cut into long triangles that a BVH cannot separate
+    // well (a face with many holes: the triangles' boxes overlap more the more holes
+    // it has). Only whether some triangle holds the sample matters, so the answer is
+    // the BVH's.
+    const RECENT: usize = 4;
+    let mut recent: [u32; RECENT] = [u32::MAX; RECENT];
     let eps2 = tol.epsilon * tol.epsilon;
     samples.iter().all(|s| {
         let q = motion.apply(s.point);
@@ -128,9 +132,14 @@ pub fn samples_on_surface(
         let accept = |t: u32| {
             normal.is_none_or(|n| geometry.triangle_normals[t as usize].dot(n) >= tol.normal_cos)
         };
-        if let Some(t) = last {
+        for k in 0..RECENT {
+            let t = recent[k];
+            if t == u32::MAX {
+                break;
+            }
             let [a, b, c] = geometry.mesh.corners(t as usize);
             if accept(t) && closest_point_on_triangle(q, a, b, c).distance_squared(q) <= eps2 {
+                recent[..=k].rotate_right(1);
                 return true;
             }
         }
@@ -142,8 +151,9 @@ pub fn samples_on_surface(
             }
             ok
         });
-        if hit {
-            last = found;
+        if let Some(t) = found {
+            recent.rotate_right(1);
+            recent[0] = t;
         }
         hit
     })
