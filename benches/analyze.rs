@@ -100,14 +100,12 @@ fn run_case(case: &str) {
     };
     let model = model_from_mesh(mesh, &LoadOptions::default()).expect("valid solid");
     let r = radius.unwrap_or(model.tolerances.radius);
-    // Three runs (the median) for small models, one for large ones.
-    let runs = if model.features.corners.len() < 2000 {
-        3
-    } else {
-        1
-    };
+    // Three runs (the median) for models that analyse within 5 s, one for larger ones.
     let (mut sym_times, mut tile_times, mut last) = (Vec::new(), Vec::new(), None);
-    for _ in 0..runs {
+    let mut runs = 3;
+    while sym_times.len() < runs {
+        // The previous run's results go first, so the peak is one run's.
+        last = None;
         let analysis = pipeline::analyze(&model, r).expect("pipeline");
         let time_of = |stage: &str| {
             let seconds = analysis
@@ -119,6 +117,9 @@ fn run_case(case: &str) {
         };
         sym_times.push(time_of("symmetry"));
         tile_times.push(time_of("tiles"));
+        if (time_of("symmetry") + time_of("tiles")).as_secs_f64() > 5.0 {
+            runs = 1;
+        }
         last = Some(analysis);
     }
     let Some(pipeline::Analysis {
