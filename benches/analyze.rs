@@ -105,7 +105,7 @@ fn run_case(case: &str) {
     let mut runs = 3;
     while sym_times.len() < runs {
         // The previous run's results go first, so the peak is one run's.
-        last = None;
+        drop(last.take());
         let analysis = pipeline::analyze(&model, r).expect("pipeline");
         let time_of = |stage: &str| {
             let seconds = analysis
