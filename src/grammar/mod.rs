@@ -192,6 +192,8 @@ pub struct Simplifier<'a> {
     initial_rigid_types: usize,
     total_area: f64,
     box_thickness: f64,
+    /// The approximate match's offset tolerance (diagonal / 512), for prefilters.
+    approx_offset: f64,
 }
 
 impl<'a> Simplifier<'a> {
@@ -287,6 +289,7 @@ impl<'a> Simplifier<'a> {
             initial_rigid_types,
             total_area,
             box_thickness,
+            approx_offset: graph.model.as_ref().map_or(0.0, |m| m.diagonal / 512.0),
         })
     }
 
@@ -642,13 +645,49 @@ impl<'a> Simplifier<'a> {
         let area =
             |m: &[u32]| -> f64 { m.iter().map(|&n| self.graph.nodes[n as usize].area).sum() };
         let (aa, ab) = (area(a), area(b));
-        let result = if a.len() == b.len() && (aa - ab).abs() <= 0.1 * aa.max(ab) {
+        let result = if a.len() == b.len()
+            && (aa - ab).abs() <= 0.1 * aa.max(ab)
+            && self.corner_spreads_agree(a, b)
+        {
             matcher.matches(self.graph, a, b)
         } else {
             None
         };
         self.approx.lock().expect("match cache").insert(key, result);
         result
+    }
+
+    /// A rigid motion that lands every corner of one piece on a corner of the other
+    /// (the surface matcher's first condition) keeps each corner's distance from the
+    /// corners' centroid within about twice the offset tolerance: compare the sorted
+    /// distances before trying any motion. Graphs without corner positions pass.
+    fn corner_spreads_agree(&self, a: &[u32], b: &[u32]) -> bool {
+        let spread = |members: &[u32]| -> Option<Vec<f64>> {
+            let points: Vec<glam::DVec3> = members
+                .iter()
+                .filter_map(|&m| match self.graph.nodes[m as usize].source {
+                    Some(crate::tiles::TileSource::Corner { position, .. }) => Some(position),
+                    _ => None,
+                })
+                .collect();
+            if points.is_empty() {
+                return None;
+            }
+            let centre = points.iter().copied().sum::<glam::DVec3>() / points.len() as f64;
+            let mut d: Vec<f64> = points.iter().map(|p| p.distance(centre)).collect();
+            d.sort_by(f64::total_cmp);
+            Some(d)
+        };
+        let (Some(da), Some(db)) = (spread(a), spread(b)) else {
+            return true;
+        };
+        if da.len() != db.len() {
+            return false;
+        }
+        let offset = self.approx_offset;
+        da.iter()
+            .zip(&db)
+            .all(|(x, y)| (x - y).abs() <= 4.0 * offset)
     }
 
     /// Run the configured search from the initial graph.

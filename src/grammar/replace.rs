@@ -109,7 +109,8 @@ pub struct SurfaceMatcher<'a> {
     radius: f64,
     spacing: f64,
     tolerances: ApproxTolerances,
-    samples: Mutex<HashMap<Vec<u32>, Samples>>,
+    /// Area samples per member node.
+    samples: Mutex<HashMap<u32, Samples>>,
 }
 
 impl<'a> SurfaceMatcher<'a> {
@@ -139,16 +140,22 @@ impl<'a> SurfaceMatcher<'a> {
     }
 
     /// Area samples (point, normal) of the members' rigid tiles: within r of a member
-    /// corner and nearer to it than to any other corner.
-    fn samples(&self, graph: &TileGraph, members: &[u32]) -> Samples {
-        if let Some(s) = self.samples.lock().expect("sample cache").get(members) {
+    /// corner and nearer to it than to any other corner. Each member's samples depend
+    /// on that member alone, so they are cached per member and concatenated.
+    fn samples(&self, graph: &TileGraph, members: &[u32]) -> Vec<(DVec3, DVec3)> {
+        let mut out = Vec::new();
+        for &m in members {
+            out.extend_from_slice(&self.member_samples(graph, m));
+        }
+        out
+    }
+
+    fn member_samples(&self, graph: &TileGraph, m: u32) -> Samples {
+        if let Some(s) = self.samples.lock().expect("sample cache").get(&m) {
             return s.clone();
         }
         let mut out = Vec::new();
-        for &m in members {
-            let Some(corner) = Self::corner_of(graph, m) else {
-                continue;
-            };
+        if let Some(corner) = Self::corner_of(graph, m) {
             let centre = self.corner_positions[corner as usize];
             for s in self.geometry.samples(centre, self.radius, self.spacing) {
                 let Some(normal) = s.normal else { continue };
@@ -168,17 +175,22 @@ impl<'a> SurfaceMatcher<'a> {
         self.samples
             .lock()
             .expect("sample cache")
-            .insert(members.to_vec(), out.clone());
+            .insert(m, out.clone());
         out
     }
 
     /// Fraction of `samples` that `motion` does not put on the surface, and the largest
-    /// distance of those it does.
+    /// distance of those it does. Stops as soon as more than the allowed fraction is
+    /// unmatched (the motion is refused then, and the fraction returned is above it).
     fn one_way(&self, samples: &[(DVec3, DVec3)], motion: &RigidMotion) -> (f64, f64) {
         let cos = self.tolerances.normal_deg.to_radians().cos();
+        let allowed = (self.tolerances.area_fraction * samples.len() as f64).floor() as usize;
         let mut unmatched = 0usize;
         let mut worst: f64 = 0.0;
         for &(p, n) in samples {
+            if unmatched > allowed {
+                break;
+            }
             let q = motion.apply(p);
             let normal = motion.apply_vector(n);
             let best = self
@@ -218,7 +230,9 @@ impl ShapeMatcher for SurfaceMatcher<'_> {
         };
         let anchor = corners_a[0];
         let anchor_context: CornerContext = self.geometry.corner_context(anchor as usize);
-        let (samples_a, samples_b) = (self.samples(graph, a), self.samples(graph, b));
+        // Sampled only once a candidate motion lands every corner: most pairs never
+        // get that far.
+        let mut sampled: Option<(Vec<(DVec3, DVec3)>, Vec<(DVec3, DVec3)>)> = None;
         for &target in &corners_b {
             let target_context = self.geometry.corner_context(target as usize);
             for rotation in candidate_rotations(&anchor_context, &target_context, &loose) {
@@ -237,11 +251,13 @@ impl ShapeMatcher for SurfaceMatcher<'_> {
                 if !corners_land {
                     continue;
                 }
-                let (miss_ab, far_ab) = self.one_way(&samples_a, &motion);
+                let (samples_a, samples_b) =
+                    sampled.get_or_insert_with(|| (self.samples(graph, a), self.samples(graph, b)));
+                let (miss_ab, far_ab) = self.one_way(samples_a, &motion);
                 if miss_ab > self.tolerances.area_fraction {
                     continue;
                 }
-                let (miss_ba, far_ba) = self.one_way(&samples_b, &motion.inverse());
+                let (miss_ba, far_ba) = self.one_way(samples_b, &motion.inverse());
                 if miss_ba > self.tolerances.area_fraction {
                     continue;
                 }

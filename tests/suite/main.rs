@@ -8,6 +8,8 @@ mod fuzz;
 mod validation;
 // The sliver pass at load: the corpus, OpenSCAD renders, inserted caps and needles.
 mod slivers;
+// The real third-party models of ../shared/corpus: analysis, search, invariance, kits.
+mod corpus;
 // Features (regions, lines, corners) and their invariance under re-triangulation.
 mod features;
 // The bundled fixtures: known structure, committed files, metamorphic invariance.

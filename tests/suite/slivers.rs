@@ -20,7 +20,7 @@ use crate::common::cube;
 
 /// The architectural corpus next to the crate (`../shared/corpus`). Missing is a
 /// failure, not a skip: these are the models the pass exists for.
-fn corpus() -> Vec<PathBuf> {
+pub fn corpus() -> Vec<PathBuf> {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/corpus");
     let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
         .unwrap_or_else(|e| panic!("corpus folder {} missing: {e}", dir.display()))

@@ -1,0 +1,178 @@
+//! Real third-party models (`../shared/corpus`, issue 13): every one loads (the
+//! sliver pass, checked against trimesh in `slivers.rs`), is analysed and simplified
+//! with finite results that a fixed seed reproduces, keeps its features under rigid
+//! motion and re-triangulation, and the small ones go through `tilekit kit`. A missing
+//! corpus folder fails these tests; it never skips them.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use tilekit::cuts::{self, CutConfig};
+use tilekit::grammar::{ApproxTolerances, GrammarConfig, Simplifier, SurfaceMatcher};
+use tilekit::mesh::{self, Model};
+use tilekit::pipeline;
+use tilekit::tiles::TileKind;
+
+use crate::features::check_invariance;
+use crate::slivers::corpus;
+
+fn load(path: &Path) -> Model {
+    mesh::load_model(path, &Default::default())
+        .unwrap_or_else(|e| panic!("{} does not load: {e}", path.display()))
+}
+
+fn name_of(path: &Path) -> String {
+    path.file_stem().unwrap().to_string_lossy().into_owned()
+}
+
+#[test]
+fn the_corpus_has_its_ten_models() {
+    let names: Vec<String> = corpus().iter().map(|p| name_of(p)).collect();
+    assert_eq!(names.len(), 10, "{names:?}");
+}
+
+/// Analysis and simplification of every corpus model: counts that add up, finite
+/// costs no worse than the initial graph's, the hard cut constraint, and the same
+/// result twice for the same seed (no time limit, so nothing depends on the clock).
+#[test]
+fn every_corpus_model_is_analysed_and_simplified_reproducibly() {
+    for path in corpus() {
+        let name = name_of(&path);
+        let model = load(&path);
+        let radius = model.tolerances.radius;
+        let analysis = pipeline::analyze(&model, radius).expect("analysis");
+        let graph = &analysis.tiling.graph;
+        let corners = analysis.features.corners.len();
+        assert!(corners > 0, "{name}: no corners");
+        let rigid = graph
+            .nodes
+            .iter()
+            .filter(|n| graph.types[n.tile_type as usize].kind == TileKind::Rigid)
+            .count();
+        assert_eq!(rigid, corners, "{name}: one rigid tile per corner");
+        assert!(
+            graph.count_types(TileKind::Rigid) <= corners,
+            "{name}: more rigid types than corners"
+        );
+        let area: f64 = graph.nodes.iter().map(|n| n.area).sum();
+        assert!(area.is_finite() && area > 0.0, "{name}: tile area {area}");
+
+        let cut_set = cuts::find_cuts(
+            &model.mesh,
+            &analysis.features,
+            graph,
+            &model.tolerances,
+            &CutConfig::with_radius(radius),
+        );
+        let matcher = SurfaceMatcher::new(
+            &model.mesh,
+            &analysis.features,
+            radius,
+            ApproxTolerances::for_diagonal(model.tolerances.diagonal),
+        );
+        let config = GrammarConfig {
+            time_limit: None,
+            ..Default::default()
+        };
+        let run = || {
+            Simplifier::new(graph, &cut_set, Some(&matcher), config.clone())
+                .expect("simplifier")
+                .run()
+        };
+        let (first, second) = (run(), run());
+        let cost = first.best.summary.cost;
+        for value in [
+            cost.redundancy,
+            cost.complexity,
+            cost.overlap,
+            cost.cuts,
+            cost.total,
+        ] {
+            assert!(value.is_finite(), "{name}: cost {cost:?}");
+        }
+        assert!(
+            cost.total <= first.initial.summary.cost.total + 1e-12,
+            "{name}: {} > initial {}",
+            cost.total,
+            first.initial.summary.cost.total
+        );
+        let floor = first.initial.summary.n_cuts.min(first.config.cost.n_target);
+        assert!(first.best.summary.n_cuts >= floor, "{name}: cuts killed");
+        assert!(!first.search.timed_out, "{name}: no limit was set");
+        assert_eq!(first.best, second.best, "{name}: same seed, other result");
+        assert_eq!(first.alternatives, second.alternatives, "{name}");
+        let instances: usize = first.best.types.iter().map(|t| t.instances).sum();
+        assert_eq!(instances, first.best.pieces.len(), "{name}");
+    }
+}
+
+#[test]
+fn corpus_features_are_invariant_under_motion_and_retriangulation() {
+    for (seed, path) in corpus().iter().enumerate() {
+        let model = load(path);
+        check_invariance(&name_of(path), &model.mesh, 500 + seed as u64);
+    }
+}
+
+/// The three smallest corpus models through the whole `tilekit kit`: it finishes
+/// (checks may fail: the kit's quality on real models is the next issue's), writes
+/// its report with every stage, and says which checks failed.
+#[test]
+fn kit_runs_on_the_small_corpus_models() {
+    let dir = tempfile::tempdir().unwrap();
+    for name in [
+        "fence-picket",
+        "tower-hex-keep-upper",
+        "bridge-baybridge-tower",
+    ] {
+        let model = corpus()
+            .into_iter()
+            .find(|p| name_of(p) == name)
+            .unwrap_or_else(|| panic!("{name} missing from the corpus"));
+        let out: PathBuf = dir.path().join(name);
+        let run = Command::new(env!("CARGO_BIN_EXE_tilekit"))
+            .arg("kit")
+            .arg(&model)
+            .arg("-o")
+            .arg(&out)
+            // Coarser balls and cylinders: the same pieces, cut about twice as fast.
+            .args(["--segments", "8"])
+            .arg("--quiet")
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        let code = run.status.code();
+        assert!(
+            matches!(code, Some(0) | Some(1)),
+            "{name}: exit {code:?}\n{stderr}"
+        );
+        let report: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap())
+                .unwrap();
+        let passed = report["passed"].as_bool().unwrap();
+        assert_eq!(
+            passed,
+            code == Some(0),
+            "{name}: exit status and report agree"
+        );
+        let stages: Vec<&str> = report["stages"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|s| s["stage"].as_str().unwrap())
+            .collect();
+        for stage in ["load", "blocks", "check"] {
+            assert!(
+                stages.iter().any(|s| s.contains(stage)),
+                "{name}: no {stage} stage in {stages:?}"
+            );
+        }
+        if !passed {
+            assert!(
+                stderr.contains("fail") || stderr.contains("FAIL"),
+                "{name}: a failing kit must say what failed:\n{stderr}"
+            );
+        }
+        assert!(out.join("kit.json").exists(), "{name}: no kit.json");
+    }
+}
