@@ -4,10 +4,11 @@
 //! Run with `cargo bench --bench corpus`. It prints Markdown tables for
 //! docs/results.md ("Real models") and docs/performance.md ("Search speed-up on
 //! real graphs"). In parts: `cargo bench --bench corpus -- --models fence-picket,castle`
-//! (names or parts of names), `-- --skip-kit`, `-- --skip-old`, `-- --kit-timeout 600`.
+//! (names or parts of names), `-- --skip-kit`, `-- --skip-old`, `-- --skip-search` (no
+//! simplify runs, new or old), `-- --kit-timeout 600`.
 //!
-//! Every step runs the release binary as a child process, under a timeout, and its
-//! peak memory is that child's own `ru_maxrss` (from `wait4`):
+//! Every step runs the release binary as a child process (its own process group,
+//! killed after a timeout) under GNU time, whose `%M` is the step's peak memory:
 //!
 //! - `tilekit inspect MODEL --json`: triangles and the load notes (slivers removed);
 //! - `tilekit analyze MODEL -o tiles.json`: corners, rigid tiles and types, connection
@@ -41,6 +42,7 @@
 //! too, the row says "old loader refuses the model".
 
 use std::fs::File;
+use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -98,16 +100,32 @@ impl Run {
     }
 }
 
-/// Run `cmd` with stdout and stderr to files in `dir`, killing it after `timeout`.
-/// The child is reaped by `wait4` (which also gives its own peak memory), not by
-/// `Child::wait`.
+/// Run `cmd` with stdout and stderr to files in `dir`, killing it (its whole process
+/// group) after `timeout`. Peak memory comes from GNU time (`/usr/bin/time -f %M`):
+/// the child's own `ru_maxrss` would also count this bench's resident set at the
+/// fork. Without GNU time it falls back to that (an upper bound). The child is reaped
+/// by `wait4`, not by `Child::wait`.
 #[allow(clippy::zombie_processes)]
-fn run(mut cmd: Command, dir: &Path, tag: &str, timeout: Duration) -> Run {
+fn run(cmd: Command, dir: &Path, tag: &str, timeout: Duration) -> Run {
     let out_path = dir.join(format!("{tag}.stdout"));
     let err_path = dir.join(format!("{tag}.stderr"));
+    let peak_path = dir.join(format!("{tag}.peak"));
+    let gnu_time = Path::new("/usr/bin/time");
+    let mut cmd = if gnu_time.exists() {
+        let mut wrapped = Command::new(gnu_time);
+        wrapped
+            .args(["-f", "%M", "-o"])
+            .arg(&peak_path)
+            .arg(cmd.get_program())
+            .args(cmd.get_args());
+        wrapped
+    } else {
+        cmd
+    };
     cmd.stdin(Stdio::null())
         .stdout(File::create(&out_path).expect("stdout file"))
-        .stderr(File::create(&err_path).expect("stderr file"));
+        .stderr(File::create(&err_path).expect("stderr file"))
+        .process_group(0);
     let start = Instant::now();
     let child = cmd
         .spawn()
@@ -125,8 +143,9 @@ fn run(mut cmd: Command, dir: &Path, tag: &str, timeout: Duration) -> Run {
         assert!(r == 0, "wait4 failed for {tag}");
         if !timed_out && start.elapsed() > timeout {
             timed_out = true;
-            // SAFETY: the child is ours and not yet reaped, so the pid is still its own.
-            unsafe { libc::kill(pid, libc::SIGKILL) };
+            // SAFETY: the child leads its own process group (not yet reaped, so the
+            // group is still its own); this also ends the tilekit under GNU time.
+            unsafe { libc::kill(-pid, libc::SIGKILL) };
         }
         std::thread::sleep(Duration::from_millis(20));
     }
@@ -136,11 +155,15 @@ fn run(mut cmd: Command, dir: &Path, tag: &str, timeout: Duration) -> Run {
     } else {
         None
     };
+    let peak_kib = std::fs::read_to_string(&peak_path)
+        .ok()
+        .and_then(|t| t.lines().last().and_then(|l| l.trim().parse::<f64>().ok()))
+        .unwrap_or(usage.ru_maxrss as f64);
     Run {
-        code,
+        code: if timed_out { None } else { code },
         timed_out,
         seconds,
-        peak_mib: usage.ru_maxrss as f64 / 1024.0,
+        peak_mib: peak_kib / 1024.0,
         stdout: std::fs::read_to_string(&out_path).unwrap_or_default(),
         stderr: std::fs::read_to_string(&err_path).unwrap_or_default(),
     }
@@ -456,7 +479,8 @@ fn main() {
             .cloned()
     };
     let skip_kit = args.iter().any(|a| a == "--skip-kit");
-    let skip_old = args.iter().any(|a| a == "--skip-old");
+    let skip_search = args.iter().any(|a| a == "--skip-search");
+    let skip_old = skip_search || args.iter().any(|a| a == "--skip-old");
     let kit_timeout = Duration::from_secs(
         value("--kit-timeout")
             .map(|s| s.parse().expect("--kit-timeout SECONDS"))
@@ -541,7 +565,7 @@ fn main() {
         }
         let mut peak = inspect.peak_mib.max(analyze.peak_mib);
 
-        let (anneal, random, old_text, speedup) = if analyze.ok() {
+        let (anneal, random, old_text, speedup) = if analyze.ok() && !skip_search {
             eprintln!("{name}: simplify (anneal, random)");
             let anneal = simplify_new(&bin, &model, &tiles, &dir, "anneal");
             let random = simplify_new(&bin, &model, &tiles, &dir, "random");
