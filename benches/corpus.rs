@@ -598,7 +598,7 @@ fn main() {
             (anneal.text, random.text, old_text, speedup)
         } else {
             let no = "—".to_owned();
-            (no.clone(), no.clone(), no.clone(), no)
+            (no.clone(), no.clone(), no, "— | —".to_owned())
         };
 
         let (stages, checks) = if skip_kit {
