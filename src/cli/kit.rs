@@ -294,6 +294,7 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
         keep: 5,
         series: None,
         time_limit: super::search_progress::time_limit(args.time_limit),
+        max_evaluations: None,
     };
     let (cuts, grammar) = {
         let quiet = args.quiet;

@@ -108,6 +108,7 @@ impl SimplifyArgs {
             keep: self.keep,
             series: self.series,
             time_limit: super::search_progress::time_limit(self.time_limit),
+            max_evaluations: None,
         }
     }
 }

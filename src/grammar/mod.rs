@@ -71,6 +71,10 @@ pub struct GrammarConfig {
     /// Stop the search after this many seconds and keep the best found so far
     /// (`None`: no limit).
     pub time_limit: Option<f64>,
+    /// At most this many evaluations for the annealing search (`None`: its own
+    /// budget). Unlike the time limit this keeps a run reproducible; tests use it.
+    #[serde(default)]
+    pub max_evaluations: Option<usize>,
 }
 
 impl Default for GrammarConfig {
@@ -83,6 +87,7 @@ impl Default for GrammarConfig {
             keep: 5,
             series: None,
             time_limit: Some(60.0),
+            max_evaluations: None,
         }
     }
 }

@@ -593,7 +593,8 @@ pub fn run(simplifier: &Simplifier, progress: &(dyn Fn(&SearchProgress) + Sync))
             &mut rng,
             (4 * series * n_c)
                 .max(10 * simplifier.eligible_classes().len())
-                .min(ANNEAL_CAP),
+                .min(ANNEAL_CAP)
+                .min(config.max_evaluations.unwrap_or(usize::MAX)),
         ),
     }
     let timed_out = shared.stopped();

@@ -45,6 +45,7 @@ fn build(name: &str) -> Case {
         keep: 5,
         series: None,
         time_limit: None,
+        max_evaluations: None,
     };
     // 8 segments instead of 16 around the balls and cylinders: the same pieces,
     // coarser, cut about twice as fast (the tests run at opt-level 1).
