@@ -98,7 +98,10 @@ impl ShapeMatcher for BoxMatcher {
     }
 }
 
-/// Area samples (point, region normal) of one piece, shared between comparisons.
+/// Area samples (point, region normal) of one piece.
+type SampleList = Vec<(DVec3, DVec3)>;
+
+/// Area samples (point, region normal) of one member, shared between comparisons.
 type Samples = std::sync::Arc<Vec<(DVec3, DVec3)>>;
 
 /// Graphs from a mesh: sampled surfaces compared under candidate motions.
@@ -142,7 +145,7 @@ impl<'a> SurfaceMatcher<'a> {
     /// Area samples (point, normal) of the members' rigid tiles: within r of a member
     /// corner and nearer to it than to any other corner. Each member's samples depend
     /// on that member alone, so they are cached per member and concatenated.
-    fn samples(&self, graph: &TileGraph, members: &[u32]) -> Vec<(DVec3, DVec3)> {
+    fn samples(&self, graph: &TileGraph, members: &[u32]) -> SampleList {
         let mut out = Vec::new();
         for &m in members {
             out.extend_from_slice(&self.member_samples(graph, m));
@@ -232,7 +235,7 @@ impl ShapeMatcher for SurfaceMatcher<'_> {
         let anchor_context: CornerContext = self.geometry.corner_context(anchor as usize);
         // Sampled only once a candidate motion lands every corner: most pairs never
         // get that far.
-        let mut sampled: Option<(Vec<(DVec3, DVec3)>, Vec<(DVec3, DVec3)>)> = None;
+        let mut sampled: Option<(SampleList, SampleList)> = None;
         for &target in &corners_b {
             let target_context = self.geometry.corner_context(target as usize);
             for rotation in candidate_rotations(&anchor_context, &target_context, &loose) {
