@@ -31,6 +31,9 @@ use crate::mesh::BoundingBox;
 use crate::tiles::{TileGraph, TileKind};
 use partition::{GraphShapes, Partition, ShapeRegistry};
 
+/// Up to this many rigid types, the search counts replacement among single tiles.
+pub const SINGLES_REPLACED_IN_SEARCH: usize = 128;
+
 /// Which operations the search may use (Sec. 4.2, 4.4).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Operations {
@@ -301,6 +304,16 @@ impl<'a> Simplifier<'a> {
     /// Classes the search may collapse, most edges first.
     pub fn eligible_classes(&self) -> &[u32] {
         &self.eligible
+    }
+
+    /// Does the search count tile replacement for this shape? Merged shapes always;
+    /// single tiles only on graphs with at most [`SINGLES_REPLACED_IN_SEARCH`] rigid
+    /// types (every pair of them may be compared, and on real models that is far too
+    /// many; there they are replaced on the best states at the end).
+    fn replaced_in_search(&self, shape: u32) -> bool {
+        shape as usize >= self.graph.types.len()
+            || (self.initial_rigid_types <= SINGLES_REPLACED_IN_SEARCH
+                && self.graph.types[shape as usize].kind == TileKind::Rigid)
     }
 
     pub fn eligible_rank(&self) -> &[u32] {

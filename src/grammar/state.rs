@@ -13,10 +13,11 @@
 //! collapsed classes kill it, with n_cuts cached per set of dead planes.
 //!
 //! The cost it gives is the paper's Eq. 6. Tile replacement (Sec. 4.2.2) is counted
-//! among merged shapes (the paper matches tiles "after merging them"): a merged shape
-//! that appears is compared with the present ones of its member count, once per pair,
-//! where one of the two has two or more instances; the greedy of
-//! [`super::Simplifier::evaluate`] then runs over the few shapes with a match. Single
+//! among merged shapes (the paper matches tiles "after merging them"), and among
+//! single tiles too when the graph has few rigid types: a shape that appears is
+//! compared with the present ones of its member count, once per pair, where one of
+//! the two has two or more instances; the greedy of [`super::Simplifier::evaluate`]
+//! then runs over the few shapes with a match. On graphs with many rigid types single
 //! tiles are replaced at the end, on the best states (`search.rs`).
 
 use std::collections::BTreeSet;
@@ -177,6 +178,7 @@ impl<'s, 'a> State<'s, 'a> {
         }
         state.n_cuts = simplifier.n_cuts(&state.collapsed);
         state.cut_cache.insert(0, state.n_cuts);
+        state.sync_replacement();
         state
     }
 
@@ -535,7 +537,7 @@ impl<'s, 'a> State<'s, 'a> {
         if let Some(r) = self
             .replacement
             .as_mut()
-            .filter(|_| shape as usize >= self.simplifier.graph.types.len())
+            .filter(|_| self.simplifier.replaced_in_search(shape))
         {
             let set = r.first_members.get_mut(&shape).expect("a tracked shape");
             set.remove(&first);
@@ -569,7 +571,7 @@ impl<'s, 'a> State<'s, 'a> {
         if let Some(r) = self
             .replacement
             .as_mut()
-            .filter(|_| shape as usize >= self.simplifier.graph.types.len())
+            .filter(|_| self.simplifier.replaced_in_search(shape))
         {
             r.first_members.entry(shape).or_default().insert(first);
             r.dirty.push(shape);
