@@ -7,8 +7,8 @@
 //!   again; the best graph along the way wins.
 //! - `anneal`, ours and the default: the greedy path, then simulated annealing over
 //!   the set (add or remove one class per step) in chains from the greedy's best and
-//!   from the two best single collapses, with the random search's expected number of
-//!   evaluations (each far cheaper: no list of legal moves per step), then a local
+//!   from the two best single collapses, with at most the random search's expected
+//!   number of evaluations (see `ANNEAL_CAP`), then a local
 //!   descent over single-class toggles from the best state found. Every step is checked against
 //!   the hard cut constraint, so it holds in every state ever visited.
 //!
@@ -384,43 +384,25 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
         let remaining = budget.saturating_sub(self.evaluations);
         let share = remaining / starts.len();
         self.shared.set_phase("annealing", Some(0.0));
-        // The chains are independent: run them on every core, each with its own
-        // generator seeded from the search's, and merge their best lists in chain
-        // order, so the result does not depend on scheduling.
+        // The chains run one after the other, each with its own generator seeded
+        // from the search's. They share the simplifier's shape registry, whose
+        // representatives (and so the areas and approximate matches counted) are the
+        // first member sets seen: side by side on two threads, that order and so the
+        // result would depend on scheduling.
         let seeds: Vec<u64> = starts.iter().map(|_| rng.random()).collect();
-        let simplifier = self.simplifier;
-        let shared = self.shared;
         let keep = self.best.keep;
-        let before = self.shared.evaluations.load(Ordering::Relaxed);
-        let total_share = share * starts.len();
-        let chains: Vec<Run> = std::thread::scope(|scope| {
-            let handles: Vec<_> = starts
-                .into_iter()
-                .zip(seeds)
-                .map(|(start, seed)| {
-                    scope.spawn(move || {
-                        let mut run = Run::new(simplifier, shared, keep);
-                        let mut state = initial.clone();
-                        for c in start {
-                            state.add(c);
-                        }
-                        run.chain(&mut StdRng::seed_from_u64(seed), state, share);
-                        run
-                    })
-                })
-                .collect();
-            // Report progress while the chains run.
-            while !handles.iter().all(|h| h.is_finished()) {
-                std::thread::sleep(Duration::from_millis(50));
-                let done = shared.evaluations.load(Ordering::Relaxed) - before;
-                shared.set_fraction(done as f64 / total_share.max(1) as f64);
-                shared.tick();
+        let mut chains: Vec<Run> = Vec::with_capacity(starts.len());
+        for (k, (start, seed)) in starts.into_iter().zip(seeds).enumerate() {
+            self.shared
+                .set_fraction(k as f64 / chains.capacity().max(1) as f64);
+            let mut run = Run::new(self.simplifier, self.shared, keep);
+            let mut state = initial.clone();
+            for c in start {
+                state.add(c);
             }
-            handles
-                .into_iter()
-                .map(|h| h.join().expect("an annealing chain panicked"))
-                .collect()
-        });
+            run.chain(&mut StdRng::seed_from_u64(seed), state, share);
+            chains.push(run);
+        }
         for chain in chains {
             self.evaluations += chain.evaluations;
             self.trajectory.extend(chain.trajectory);
@@ -428,8 +410,7 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
                 self.best.insert(kept);
             }
         }
-        // Chains ran side by side: keep only the points that improved on everything
-        // found before them.
+        // Keep only the points that improved on everything found before them.
         self.trajectory.sort_by(|a, b| a.0.total_cmp(&b.0));
         let mut best = f64::INFINITY;
         self.trajectory.retain(|&(_, cost)| {
