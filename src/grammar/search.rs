@@ -136,7 +136,8 @@ impl Best {
     }
 }
 
-/// What the threads of one search share.
+/// What every part of one search shares: the clock, the counters and the progress
+/// report (atomics, so that a progress report never waits on the search).
 struct Shared<'p> {
     kind: SearchKind,
     started: Instant,

@@ -512,15 +512,21 @@ impl<'s, 'a> State<'s, 'a> {
         (types, area)
     }
 
-    /// Take piece `p` out of the shape counts and the sums (before it changes).
-    fn leave(&mut self, p: u32) {
+    /// What [`Self::enter`] and [`Self::leave`] count of piece `p`: its shape, the
+    /// shape's instance area, its member hash and its first member.
+    fn counted_figures(&self, p: u32) -> (u32, i128, u64, u32) {
         let piece = self.piece(p);
-        let (shape, area, hash, first) = (
+        (
             piece.shape,
             piece.shape_area,
             piece.member_hash,
             piece.members[0],
-        );
+        )
+    }
+
+    /// Take piece `p` out of the shape counts and the sums (before it changes).
+    fn leave(&mut self, p: u32) {
+        let (shape, area, hash, first) = self.counted_figures(p);
         let rigid = self.simplifier.shape_kind(shape) == TileKind::Rigid;
         let count = self.shape_count.get_mut(&shape).expect("a counted shape");
         *count -= 1;
@@ -551,13 +557,7 @@ impl<'s, 'a> State<'s, 'a> {
 
     /// Count piece `p` in (after it changed).
     fn enter(&mut self, p: u32) {
-        let piece = self.piece(p);
-        let (shape, area, hash, first) = (
-            piece.shape,
-            piece.shape_area,
-            piece.member_hash,
-            piece.members[0],
-        );
+        let (shape, area, hash, first) = self.counted_figures(p);
         let rigid = self.simplifier.shape_kind(shape) == TileKind::Rigid;
         let count = self.shape_count.entry(shape).or_insert(0);
         *count += 1;
