@@ -17,9 +17,8 @@ struct FeatureEdge {
     next: [Option<usize>; 2],
 }
 
-/// Do edges v→a and v→b continue each other straight through v? Directions must be
-/// opposite within the normal tolerance; for an edge shorter than 10ε, whose direction
-/// is noisy, it is enough that its far end lies within ε of the other edge's line.
+/// Do edges v→a and v→b continue each other straight through v? Their directions
+/// must be opposite within the normal tolerance; returns how opposite.
 fn continues(mesh: &Mesh, v: u32, a: u32, b: u32, tolerances: &Tolerances) -> Option<f64> {
     let p = |i: u32| mesh.positions[i as usize];
     let (da, db) = (p(a) - p(v), p(b) - p(v));
@@ -28,22 +27,19 @@ fn continues(mesh: &Mesh, v: u32, a: u32, b: u32, tolerances: &Tolerances) -> Op
         return None;
     }
     let opposition = -da.dot(db) / (la * lb);
-    if opposition <= 0.0 {
-        return None;
-    }
-    if opposition >= tolerances.normal_cos {
-        return Some(opposition);
-    }
-    let short = 10.0 * tolerances.epsilon;
-    let off_line = |point: DVec3, dir: DVec3| (point - dir * point.dot(dir)).length();
-    let straight = if la < short && la <= lb {
-        off_line(da, db / lb) <= tolerances.epsilon
-    } else if lb < short {
-        off_line(db, da / la) <= tolerances.epsilon
-    } else {
-        false
-    };
-    straight.then_some(opposition)
+    (opposition >= tolerances.normal_cos).then_some(opposition)
+}
+
+/// Scores closer than this are a tie, decided by edge order: rounding differs when
+/// the model is turned, the order of edges does not.
+fn tie_key(score: f64) -> i64 {
+    (score * 1e9).round() as i64
+}
+
+/// Distance of `point` from the line through `origin` along unit `direction`.
+fn off_line(point: DVec3, origin: DVec3, direction: DVec3) -> f64 {
+    let d = point - origin;
+    (d - direction * d.dot(direction)).length()
 }
 
 /// Chain the feature edges of `mesh` into maximal straight lines.
@@ -103,7 +99,7 @@ pub fn find_lines(
                 }
             }
         }
-        pairs.sort_by(|x, y| y.0.total_cmp(&x.0).then((x.1, x.2).cmp(&(y.1, y.2))));
+        pairs.sort_by_key(|&(score, e, f)| (std::cmp::Reverse(tie_key(score)), e, f));
         for (_, e, f) in pairs {
             let (se, sf) = (end_slot(&edges[e], v), end_slot(&edges[f], v));
             if edges[e].next[se].is_none() && edges[f].next[sf].is_none() {
@@ -112,6 +108,8 @@ pub fn find_lines(
             }
         }
     }
+
+    join_short_chains(mesh, &mut edges, &incident, tolerances);
 
     let mut visited = vec![false; edges.len()];
     let mut lines = Vec::new();
@@ -157,4 +155,98 @@ pub fn find_lines(
         });
     }
     lines
+}
+
+/// The far end of the chain that leaves vertex `v` along edge `e`: the vertex where
+/// following the links away from `v` stops.
+fn far_end(edges: &[FeatureEdge], e: usize, v: u32) -> u32 {
+    let (mut edge, mut vertex) = (e, v);
+    for _ in 0..edges.len() {
+        let ends = edges[edge].ends;
+        let next_vertex = if ends[0] == vertex { ends[1] } else { ends[0] };
+        let slot = usize::from(ends[0] != next_vertex);
+        match edges[edge].next[slot] {
+            Some(next) if next != e => {
+                edge = next;
+                vertex = next_vertex;
+            }
+            _ => return next_vertex,
+        }
+    }
+    vertex
+}
+
+/// A chain shorter than 10ε has a noisy direction (a stub left by a T-junction, a
+/// rounded vertex): it continues a long chain when its far end lies within ε of the
+/// long chain's line. The rule is applied to whole chains of straight edges, not to
+/// single edges, so that splitting an edge (which makes it shorter, not noisier)
+/// changes nothing; and never between two short chains, whose repeated small turns
+/// would otherwise chain a finely tessellated arc into one "line".
+fn join_short_chains(
+    mesh: &Mesh,
+    edges: &mut [FeatureEdge],
+    incident: &HashMap<u32, Vec<usize>>,
+    tolerances: &Tolerances,
+) {
+    let short = 10.0 * tolerances.epsilon;
+    let p = |i: u32| mesh.positions[i as usize];
+    let mut vertices: Vec<u32> = incident.keys().copied().collect();
+    vertices.sort_unstable();
+    for v in vertices {
+        // Free chain ends at v: (edge, far end of its chain).
+        let free: Vec<(usize, u32)> = incident[&v]
+            .iter()
+            .copied()
+            .filter(|&e| edges[e].next[usize::from(edges[e].ends[0] != v)].is_none())
+            .map(|e| (e, far_end(edges, e, v)))
+            .collect();
+        if free.len() < 2 {
+            continue;
+        }
+        let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
+        for (i, &(e, fe)) in free.iter().enumerate() {
+            for &(f, ff) in &free[i + 1..] {
+                let (de, df) = (p(fe) - p(v), p(ff) - p(v));
+                let (le, lf) = (de.length(), df.length());
+                if le == 0.0 || lf == 0.0 || fe == ff {
+                    continue;
+                }
+                let opposition = -de.dot(df) / (le * lf);
+                if opposition <= 0.0 {
+                    continue;
+                }
+                let straight = if le < short && lf >= short {
+                    off_line(p(fe), p(v), df / lf) <= tolerances.epsilon
+                } else if lf < short && le >= short {
+                    off_line(p(ff), p(v), de / le) <= tolerances.epsilon
+                } else {
+                    false
+                };
+                if straight {
+                    pairs.push((opposition, e, f));
+                }
+            }
+        }
+        pairs.sort_by_key(|&(score, e, f)| (std::cmp::Reverse(tie_key(score)), e, f));
+        for (_, e, f) in pairs {
+            let (se, sf) = (
+                usize::from(edges[e].ends[0] != v),
+                usize::from(edges[f].ends[0] != v),
+            );
+            if edges[e].next[se].is_some() || edges[f].next[sf].is_some() {
+                continue;
+            }
+            // The joined line must stay straight end to end: v within ε of the line
+            // through the two far ends (two long lines joined by a stub need not be).
+            let (fe, ff) = (far_end(edges, e, v), far_end(edges, f, v));
+            let span = p(ff) - p(fe);
+            if span.length() == 0.0
+                || off_line(p(v), p(fe), span / span.length()) > tolerances.epsilon
+            {
+                continue;
+            }
+            edges[e].next[se] = Some(f);
+            edges[f].next[sf] = Some(e);
+        }
+    }
 }

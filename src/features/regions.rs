@@ -1,6 +1,9 @@
 //! Planar regions: maximal edge-connected sets of triangles whose normals agree within
 //! the normal tolerance and whose vertices lie within ε of one plane.
 
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+
 use glam::DVec3;
 
 use super::PlanarRegion;
@@ -20,8 +23,9 @@ fn on_plane(mesh: &Mesh, normal: DVec3, point: DVec3, b: usize, epsilon: f64) ->
 /// region index.
 ///
 /// Triangles thinner than ε ("slivers", common along boolean seams) have normals too
-/// noisy to compare: they never join two regions, but are attached afterwards to the
-/// neighbouring region whose plane holds them and whose normal agrees best.
+/// noisy to compare: they never join two regions of different planes, but are
+/// attached afterwards to the neighbouring region whose plane holds them and whose
+/// normal agrees best; a sliver between two parts of one plane joins them.
 pub fn find_regions(
     mesh: &Mesh,
     edges: &EdgeUses,
@@ -30,15 +34,22 @@ pub fn find_regions(
     let n = mesh.triangles.len();
     let epsilon = tolerances.epsilon;
     let normals: Vec<DVec3> = (0..n).map(|t| mesh.triangle_normal(t)).collect();
-    let reliable: Vec<bool> = (0..n)
-        .map(|t| smallest_height(mesh, t) >= epsilon)
-        .collect();
+    let heights: Vec<f64> = (0..n).map(|t| smallest_height(mesh, t)).collect();
+    let reliable: Vec<bool> = heights.iter().map(|&h| h >= epsilon).collect();
     let mut neighbours: Vec<Vec<u32>> = vec![Vec::new(); n];
     let mut uf = UnionFind::new(n);
+    // The plane of the better-shaped triangle (the larger smallest height) must hold
+    // the other one: a thin triangle's own plane is tilted by its vertices' rounding,
+    // and extrapolated across a big neighbour it would miss the neighbour's far
+    // corners, so whether the two join would depend on how a face is triangulated.
     let coplanar = |a: usize, b: usize| {
+        let (thick, thin) = if heights[a] >= heights[b] {
+            (a, b)
+        } else {
+            (b, a)
+        };
         normals[a].dot(normals[b]) >= tolerances.normal_cos
-            && on_plane(mesh, normals[a], mesh.corners(a)[0], b, epsilon)
-            && on_plane(mesh, normals[b], mesh.corners(b)[0], a, epsilon)
+            && on_plane(mesh, normals[thick], mesh.corners(thick)[0], thin, epsilon)
     };
     for uses in edges.values() {
         if let [a, b] = uses[..] {
@@ -51,43 +62,94 @@ pub fn find_regions(
         }
     }
 
-    // Attach slivers to a neighbouring reliable triangle's region, spreading outwards
-    // through chains of slivers: a worklist keeps this linear in the sliver count.
+    // Attach slivers to a neighbouring region whose plane holds them, spreading
+    // outwards through chains of slivers, best agreement first (a priority queue, not
+    // a plain worklist: a sliver split in three must not let the piece that happens
+    // to be reached first take a worse neighbour than its siblings do). Ties are
+    // common (a sliver on a crease lies in both planes; one inside a face between two
+    // parts of it sees the same plane twice) and must not be decided by rounding,
+    // which changes when the model is turned: normal agreements are compared to 1e-9,
+    // then the larger reliable part wins, then the lower anchor.
+    let reliable_area = {
+        let mut area = vec![0.0; n];
+        for t in 0..n {
+            if reliable[t] {
+                area[uf.find(t as u32) as usize] += mesh.triangle_area(t);
+            }
+        }
+        area
+    };
     let mut anchor: Vec<Option<u32>> = (0..n).map(|t| reliable[t].then_some(t as u32)).collect();
-    let mut queue: std::collections::VecDeque<u32> = (0..n as u32)
-        .filter(|&t| {
-            anchor[t as usize].is_none()
-                && neighbours[t as usize].iter().any(|&u| reliable[u as usize])
-        })
-        .collect();
-    while let Some(t) = queue.pop_front() {
-        let t = t as usize;
-        if anchor[t].is_some() {
+    // (agreement, reliable area of the anchor's part, lower anchor, lower sliver),
+    // the sliver, the neighbour it joins and that neighbour's anchor.
+    type Candidate = (i64, u64, Reverse<u32>, Reverse<u32>, u32, u32);
+    let mut heap: BinaryHeap<Candidate> = BinaryHeap::new();
+    let offer = |heap: &mut BinaryHeap<Candidate>, uf: &mut UnionFind, t: u32, u: u32, a: u32| {
+        let a_normal = normals[a as usize];
+        if !on_plane(
+            mesh,
+            a_normal,
+            mesh.corners(a as usize)[0],
+            t as usize,
+            epsilon,
+        ) {
+            return;
+        }
+        let score = normals[t as usize].dot(a_normal);
+        let area = reliable_area[uf.find(a) as usize];
+        heap.push((
+            (score * 1e9).round() as i64,
+            area.to_bits(),
+            Reverse(a),
+            Reverse(t),
+            u,
+            a,
+        ));
+    };
+    for t in 0..n {
+        if reliable[t] {
             continue;
         }
-        let mut best: Option<(f64, u32, u32)> = None;
         for &u in &neighbours[t] {
-            let Some(a) = anchor[u as usize] else {
-                continue;
-            };
-            let a_normal = normals[a as usize];
-            if !on_plane(mesh, a_normal, mesh.corners(a as usize)[0], t, epsilon) {
-                continue;
-            }
-            let score = normals[t].dot(a_normal);
-            if best.is_none_or(|(s, _, _)| score > s) {
-                best = Some((score, u, a));
+            if reliable[u as usize] {
+                offer(&mut heap, &mut uf, t as u32, u, u);
             }
         }
-        if let Some((_, u, a)) = best {
-            uf.union(t as u32, u);
-            anchor[t] = Some(a);
-            queue.extend(
-                neighbours[t]
-                    .iter()
-                    .copied()
-                    .filter(|&v| anchor[v as usize].is_none()),
-            );
+    }
+    while let Some((_, _, _, Reverse(t), u, a)) = heap.pop() {
+        if anchor[t as usize].is_some() {
+            continue;
+        }
+        uf.union(t, u);
+        anchor[t as usize] = Some(a);
+        for &v in &neighbours[t as usize] {
+            if anchor[v as usize].is_none() {
+                offer(&mut heap, &mut uf, v, t, a);
+            }
+        }
+    }
+    // A strip of slivers inside one plane must not cut that plane's face in two
+    // (CGAL leaves such strips along T-junctions): neighbours across a sliver whose
+    // anchors are coplanar, and whose planes both hold the sliver, are one region.
+    let holds = |a: usize, t: usize| on_plane(mesh, normals[a], mesh.corners(a)[0], t, epsilon);
+    for t in 0..n {
+        if reliable[t] {
+            continue;
+        }
+        let Some(a) = anchor[t] else {
+            continue;
+        };
+        for &u in &neighbours[t] {
+            let Some(b) = anchor[u as usize] else {
+                continue;
+            };
+            if a != b
+                && coplanar(a as usize, b as usize)
+                && holds(b as usize, t)
+                && (reliable[u as usize] || holds(a as usize, u as usize))
+            {
+                uf.union(t as u32, u);
+            }
         }
     }
     // Slivers with no reliable neighbour at all: group them by the plain rule.

@@ -154,11 +154,10 @@ pub fn model_from_mesh(mesh: Mesh, options: &LoadOptions) -> Result<Model, LoadE
     let mut mesh = mesh.compacted();
     apply_scale(&mut mesh, options)?;
 
-    let finite = mesh.positions.iter().filter(|p| p.is_finite()).copied();
-    let diagonal = BoundingBox::around(finite)
-        .map(|b| b.diagonal())
-        .unwrap_or(0.0);
-    let tolerances = Tolerances::for_diagonal(diagonal, &options.tolerances);
+    // The size ε and r derive from: the smallest enclosing ball's diameter, which
+    // does not change when the model is turned (see mesh/extent.rs).
+    let size = super::extent::model_size(&mesh);
+    let tolerances = Tolerances::for_diagonal(size, &options.tolerances);
     let check = ValidationTolerances {
         epsilon: tolerances.epsilon,
     };

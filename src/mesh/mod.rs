@@ -6,6 +6,7 @@
 //! or tells the user precisely why not.
 
 pub mod bvh;
+pub mod extent;
 pub mod io;
 pub mod load;
 pub mod remesh;

@@ -26,6 +26,30 @@ pub fn split_at_centroids(mesh: &Mesh) -> Mesh {
     out
 }
 
+/// [`split_at_centroids`], except for triangles so small that their centroid would
+/// lie within `gap` of a corner: the loader welds points closer than ε, so such a
+/// "split" would not re-triangulate the surface but move it (which vertex survives
+/// the weld depends on the vertex order).
+pub fn split_at_centroids_apart(mesh: &Mesh, gap: f64) -> Mesh {
+    let mut out = Mesh {
+        positions: mesh.positions.clone(),
+        triangles: Vec::with_capacity(mesh.triangles.len() * 3),
+    };
+    for t in 0..mesh.triangles.len() {
+        let [a, b, c] = mesh.triangles[t];
+        let corners = mesh.corners(t);
+        let centroid = (corners[0] + corners[1] + corners[2]) / 3.0;
+        if corners.iter().any(|p| p.distance(centroid) <= gap) {
+            out.triangles.push([a, b, c]);
+            continue;
+        }
+        let m = out.positions.len() as u32;
+        out.positions.push(centroid);
+        out.triangles.extend([[a, b, m], [b, c, m], [c, a, m]]);
+    }
+    out
+}
+
 /// Split every triangle into four at its edge midpoints (shared between the two
 /// triangles of an edge, so the mesh stays closed). Unlike centroid splits, this puts
 /// new vertices on every edge, feature lines included, and keeps triangle shapes.
@@ -131,8 +155,9 @@ pub fn refine_to(mesh: &Mesh, target: usize) -> Mesh {
 }
 
 /// Flip every diagonal shared by two coplanar triangles whose quadrilateral is
-/// strictly convex, each triangle taking part in at most one flip. `cos_tol` is the
-/// cosine of the largest normal angle that counts as coplanar.
+/// strictly convex and planar (each apex within double-precision rounding of the
+/// other triangle's plane), each triangle taking part in at most one flip. `cos_tol` is the cosine of
+/// the largest normal angle that counts as coplanar.
 pub fn flip_planar_diagonals(mesh: &Mesh, cos_tol: f64) -> Mesh {
     let mut out = mesh.clone();
     let edges = topology::edge_uses(mesh);
@@ -151,11 +176,20 @@ pub fn flip_planar_diagonals(mesh: &Mesh, cos_tol: f64) -> Mesh {
         let (Some(c), Some(d)) = (apex(t1), apex(t2)) else {
             continue;
         };
+        // Only a planar quadrilateral is re-triangulated: each apex on the other
+        // triangle's plane up to double-precision rounding (1e-9 of its size; faces
+        // read from single-precision files are exactly planar only where a
+        // coordinate is constant, and only those are flipped). Flipping across a
+        // real, if tiny, fold would change the surface, which this morph must not.
+        let p = |v: u32| mesh.positions[v as usize];
+        let rounding = 1e-9 * p(a).distance(p(b)).max(p(c).distance(p(d)));
+        if n1.dot(p(d) - p(a)).abs() > rounding || n2.dot(p(c) - p(a)).abs() > rounding {
+            continue;
+        }
         // Orient the edge as triangle t1 runs it: x → y, apex c on the left.
         let tri = mesh.triangles[t1];
         let k = (0..3).find(|&k| tri[k] != a && tri[k] != b).unwrap_or(0);
         let (x, y) = (tri[(k + 1) % 3], tri[(k + 2) % 3]);
-        let p = |v: u32| mesh.positions[v as usize];
         // New triangles (c, x, d) and (d, y, c) must both face along n1.
         let new1 = (p(x) - p(c)).cross(p(d) - p(c));
         let new2 = (p(y) - p(d)).cross(p(c) - p(d));

@@ -52,8 +52,11 @@ pub fn weld_apart(mesh: &Mesh, epsilon: f64, apart: &[bool]) -> (Mesh, usize, Ve
             continue;
         }
         let k = key(p);
-        let mut found = None;
-        'search: for dx in -1..=1 {
+        // The earliest kept vertex within ε, not the first one the cell scan meets:
+        // which cells a point's neighbours fall in changes with rotation and
+        // translation, the input order does not.
+        let mut found: Option<u32> = None;
+        for dx in -1..=1 {
             for dy in -1..=1 {
                 for dz in -1..=1 {
                     let mut j = grid
@@ -61,9 +64,10 @@ pub fn weld_apart(mesh: &Mesh, epsilon: f64, apart: &[bool]) -> (Mesh, usize, Ve
                         .copied()
                         .unwrap_or(u32::MAX);
                     while j != u32::MAX {
-                        if kept[j as usize].distance_squared(p) <= eps2 {
+                        if found.is_none_or(|f| j < f)
+                            && kept[j as usize].distance_squared(p) <= eps2
+                        {
                             found = Some(j);
-                            break 'search;
                         }
                         j = next[j as usize];
                     }

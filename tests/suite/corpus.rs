@@ -13,7 +13,7 @@ use tilekit::mesh::{self, Model};
 use tilekit::pipeline;
 use tilekit::tiles::TileKind;
 
-use crate::features::check_invariance;
+use crate::features::check_morphs;
 use crate::slivers::corpus;
 
 fn load(path: &Path) -> Model {
@@ -109,21 +109,26 @@ fn every_corpus_model_is_analysed_and_simplified_reproducibly() {
     }
 }
 
-/// Fails today on 9 of the 10 models (issue 13, open): a random rigid motion alone
-/// changes the regions or lines of tudor-house-body, warehouse, keep-turrets,
-/// brick-base, roof-shingle and hex-keep-upper, and splitting every triangle at its
-/// centroid changes baybridge-tower, greek-temple and hex-fortress; reloading the
-/// same mesh does not. Run it with `cargo test -- --ignored corpus_features`.
+/// Features of every corpus model under random motion, scaling, re-triangulation
+/// and shuffling (tests/suite/features.rs). A model whose load had to keep vertices
+/// closer than ε apart (to avoid pinching the surface: castle-keep-turrets) skips
+/// the vertex-adding splits, which would put new vertices within ε of each other;
+/// the test requires that there be at most one such model, so that it cannot
+/// quietly stop checking splits.
 #[test]
-#[ignore = "issue 13: features of 9 of 10 corpus models change under motion or re-triangulation"]
 fn corpus_features_are_invariant_under_motion_and_retriangulation() {
     let mut failed = Vec::new();
+    let mut without_splits = Vec::new();
     for (seed, path) in corpus().iter().enumerate() {
         let model = load(path);
         let name = name_of(path);
+        let kept_apart = model.notes.iter().any(|n| n.contains("kept"));
+        if kept_apart {
+            without_splits.push(name.clone());
+        }
         let mesh = model.mesh.clone();
         let outcome = std::panic::catch_unwind(move || {
-            check_invariance(&name, &mesh, 500 + seed as u64);
+            check_morphs(&name, &mesh, 500 + seed as u64, !kept_apart);
         });
         if let Err(e) = outcome {
             let message = e
@@ -134,6 +139,7 @@ fn corpus_features_are_invariant_under_motion_and_retriangulation() {
         }
     }
     assert!(failed.is_empty(), "{}", failed.join("\n"));
+    assert!(without_splits.len() <= 1, "{without_splits:?}");
 }
 
 /// The three smallest corpus models through the whole `tilekit kit`: it finishes

@@ -69,12 +69,24 @@ pub fn random_rigid_motion(mesh: &Mesh, rng: &mut StdRng) -> Mesh {
 
 /// Every metamorphic check on one mesh.
 pub fn check_invariance(name: &str, mesh: &Mesh, seed: u64) {
+    check_morphs(name, mesh, seed, true);
+}
+
+/// The metamorphic checks on one mesh; `splits` false leaves out those that add
+/// vertices (centroid and midpoint splits), for a mesh whose load kept vertices
+/// closer than ε apart: new vertices between those land within ε of each other,
+/// and the reload welds them, which changes the surface itself at the scale of ε.
+pub fn check_morphs(name: &str, mesh: &Mesh, seed: u64, splits: bool) {
     let mut rng = StdRng::seed_from_u64(seed);
     // Work on the welded mesh, as the pipeline does (STL files arrive as soups).
     let welded = model_from_mesh(mesh.clone(), &LoadOptions::default())
         .expect("valid solid")
         .mesh;
     let mesh = &welded;
+    let epsilon = model_from_mesh(mesh.clone(), &LoadOptions::default())
+        .expect("valid solid")
+        .tolerances
+        .epsilon;
     let base = features_of(mesh);
     assert!(!base.corners.is_empty(), "{name}: no corners at all");
 
@@ -96,25 +108,9 @@ pub fn check_invariance(name: &str, mesh: &Mesh, seed: u64) {
         3.7 * 3.7,
     );
 
-    let split = remesh::split_at_centroids(mesh);
-    assert_eq!(split.triangles.len(), 3 * mesh.triangles.len());
-    assert_same_features(
-        name,
-        "splitting every triangle at its centroid",
-        &base,
-        &features_of(&split),
-        1.0,
-    );
-
-    let refined = remesh::split_at_midpoints(mesh);
-    assert_eq!(refined.triangles.len(), 4 * mesh.triangles.len());
-    assert_same_features(
-        name,
-        "splitting every edge at its midpoint",
-        &base,
-        &features_of(&refined),
-        1.0,
-    );
+    if splits {
+        check_splits(name, mesh, &base);
+    }
 
     let flipped = remesh::flip_planar_diagonals(mesh, 0.5f64.to_radians().cos());
     let changed = flipped
@@ -145,13 +141,15 @@ pub fn check_invariance(name: &str, mesh: &Mesh, seed: u64) {
     );
 
     // All of them at once, in a different order.
-    let combined = remesh::shuffle(
-        &remesh::flip_planar_diagonals(
-            &remesh::split_at_centroids(&random_rigid_motion(mesh, &mut rng)),
-            0.9999,
-        ),
-        &mut rng,
-    );
+    let moved = random_rigid_motion(mesh, &mut rng);
+    let refined = if splits {
+        // Triangles smaller than 3ε are left whole: their centroid would be within ε
+        // of a corner, which the reload welds (a move, not a re-triangulation).
+        remesh::split_at_centroids_apart(&moved, 2.0 * epsilon)
+    } else {
+        moved
+    };
+    let combined = remesh::shuffle(&remesh::flip_planar_diagonals(&refined, 0.9999), &mut rng);
     assert_same_features(
         name,
         "all transformations combined",
@@ -188,4 +186,27 @@ fn curved_solid_is_invariant() {
     let solid = Solid::cylinder(10.0, 10.0, 5.0, 24)
         .union(&Solid::sphere(6.0, 16).translate(DVec3::new(0.0, 0.0, 5.0)));
     check_invariance("cylinder with dome", &solid.to_mesh(), 2);
+}
+
+/// Centroid and midpoint splits leave the features as they were.
+fn check_splits(name: &str, mesh: &Mesh, base: &Features) {
+    let split = remesh::split_at_centroids(mesh);
+    assert_eq!(split.triangles.len(), 3 * mesh.triangles.len());
+    assert_same_features(
+        name,
+        "splitting every triangle at its centroid",
+        base,
+        &features_of(&split),
+        1.0,
+    );
+
+    let refined = remesh::split_at_midpoints(mesh);
+    assert_eq!(refined.triangles.len(), 4 * mesh.triangles.len());
+    assert_same_features(
+        name,
+        "splitting every edge at its midpoint",
+        base,
+        &features_of(&refined),
+        1.0,
+    );
 }
