@@ -1,6 +1,7 @@
 //! Tolerances shared by every stage (DESIGN.md, "Parameters and tolerances").
 //!
-//! All lengths are derived from the model's bounding-box diagonal so that results do
+//! All lengths are derived from the model's size (`mesh::extent`: the diameter of its
+//! smallest enclosing ball, the bounding-box diagonal for a box) so that results do
 //! not change under uniform scaling. No stage keeps a private `EPS`: it takes these.
 
 use serde::{Deserialize, Serialize};
@@ -8,7 +9,7 @@ use serde::{Deserialize, Serialize};
 /// Relative tolerances; [`Tolerances::for_diagonal`] turns them into lengths.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ToleranceConfig {
-    /// Exact-matching distance as a fraction of the bounding-box diagonal (ε = 1e-4 ×
+    /// Exact-matching distance as a fraction of the model size (ε = 1e-4 ×
     /// diagonal). Absorbs floating-point and triangulation noise, nothing more.
     pub epsilon_rel: f64,
     /// Largest angle between normals that still counts as "the same plane", degrees.
@@ -44,7 +45,7 @@ pub struct Tolerances {
 }
 
 impl Tolerances {
-    /// Derive lengths for a model whose bounding-box diagonal is `diagonal`.
+    /// Derive lengths for a model of size `diagonal` (see `mesh::extent`).
     pub fn for_diagonal(diagonal: f64, config: &ToleranceConfig) -> Tolerances {
         // A zero diagonal (a single point) still needs a usable, non-zero ε.
         let diagonal = if diagonal > 0.0 && diagonal.is_finite() {

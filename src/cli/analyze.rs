@@ -24,7 +24,7 @@ pub struct AnalyzeArgs {
     /// Neighbourhood radius r in mm.
     #[arg(long, value_name = "MM", conflicts_with = "radius_rel")]
     pub radius: Option<f64>,
-    /// Neighbourhood radius r as a fraction of the bounding-box diagonal [default: 0.02].
+    /// Neighbourhood radius r as a fraction of the model's size (the diameter of its smallest enclosing ball; for a box, its diagonal) [default: 0.02].
     #[arg(long, value_name = "FRACTION")]
     pub radius_rel: Option<f64>,
     /// Write the tile graph as JSON (docs/formats.md).

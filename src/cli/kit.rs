@@ -35,7 +35,7 @@ pub struct KitArgs {
     /// nozzle and build volume.
     #[arg(long, value_name = "NAME", default_value = "marlin-generic")]
     pub printer: String,
-    /// Neighbourhood radius r as a fraction of the bounding-box diagonal [default: 0.02].
+    /// Neighbourhood radius r as a fraction of the model's size (the diameter of its smallest enclosing ball; for a box, its diagonal) [default: 0.02].
     #[arg(long, value_name = "FRACTION")]
     pub radius_rel: Option<f64>,
     /// n_target: the number of non-redundant global cut pairs to keep.

@@ -175,7 +175,7 @@ pub fn simplify(args: &SimplifyArgs) -> Result<Simplification, CliError> {
                 let d = model.tolerances.diagonal;
                 if (d - m.diagonal).abs() > 1e-6 * m.diagonal.max(1.0) {
                     return Err(CliError::Output(format!(
-                        "{} has a bounding-box diagonal of {d:.4} mm but the tile graph was \
+                        "{} has a size (smallest enclosing ball diameter) of {d:.4} mm but the tile graph was \
                          computed for {:.4} mm; load it with the same --scale / --fit-height \
                          as `analyze`",
                         path.display(),
