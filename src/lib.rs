@@ -19,6 +19,7 @@ pub mod mesh;
 pub mod pipeline;
 pub mod plate;
 pub mod printer;
+pub mod progress;
 pub mod render;
 pub mod slice;
 pub mod symmetry;

@@ -34,6 +34,9 @@ use congruence::{Signature, find_motion};
 use regions::{Element, ElementError, Elements};
 use shape::{Resolution, Shape};
 
+/// Progress of a long stage (what, how far, out of how many): the crate's own.
+pub use crate::progress::Progress;
+
 /// How the model is divided into pieces.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
@@ -279,9 +282,6 @@ pub struct KitInput<'a> {
     pub cuts: &'a GlobalCuts,
     pub simplified: &'a Simplified,
 }
-
-/// Progress of a long stage: what, how far, out of how many.
-pub type Progress<'a> = &'a mut dyn FnMut(&str, usize, usize);
 
 /// A piece before typing: its shapes and solids.
 struct Cut {
