@@ -24,6 +24,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::Tolerances;
 use crate::features::Features;
 use crate::mesh::Mesh;
+use crate::progress::{self, Progress};
 use crate::symmetry::verify::{MatchTolerances, samples_on_surface};
 use crate::symmetry::{ContextGeometry, RigidMotion};
 use crate::tiles::grid::PointGrid;
@@ -130,6 +131,26 @@ pub fn find_cuts(
     tolerances: &Tolerances,
     config: &CutConfig,
 ) -> GlobalCuts {
+    find_cuts_with_progress(
+        mesh,
+        features,
+        graph,
+        tolerances,
+        config,
+        &mut progress::ignore,
+    )
+}
+
+/// [`find_cuts`], reporting the feature-line directions done as `"cuts: directions"`.
+pub fn find_cuts_with_progress(
+    mesh: &Mesh,
+    features: &Features,
+    graph: &TileGraph,
+    tolerances: &Tolerances,
+    config: &CutConfig,
+    progress: Progress,
+) -> GlobalCuts {
+    const WHAT: &str = "cuts: directions";
     let started = Instant::now();
     let radius = config.radius;
     let epsilon = tolerances.epsilon;
@@ -152,6 +173,7 @@ pub fn find_cuts(
     let mut pairs = Vec::new();
     let mut candidates = 0;
     for (k, &d) in directions.iter().enumerate() {
+        progress(WHAT, k, directions.len());
         let mut projections: Vec<f64> = corners.iter().map(|c| c.dot(d)).collect();
         projections.sort_by(f64::total_cmp);
         projections.dedup_by(|b, a| (*b - *a).abs() <= 2.0 * epsilon);
@@ -246,6 +268,7 @@ pub fn find_cuts(
             }
         }
     }
+    progress(WHAT, directions.len(), directions.len());
     GlobalCuts {
         directions,
         planes,

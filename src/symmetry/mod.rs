@@ -23,6 +23,7 @@ use thiserror::Error;
 use crate::config::Tolerances;
 use crate::features::Features;
 use crate::mesh::Mesh;
+use crate::progress::{self, Progress};
 pub use context::{ContextGeometry, CornerContext, Sample};
 pub use motion::RigidMotion;
 use verify::MatchTolerances;
@@ -101,6 +102,18 @@ pub fn analyze(
     tolerances: &Tolerances,
     config: &SymmetryConfig,
 ) -> Result<Symmetry, SymmetryError> {
+    analyze_with_progress(mesh, features, tolerances, config, &mut progress::ignore)
+}
+
+/// [`analyze`], reporting the corners compared so far as `"symmetry: corners"`.
+pub fn analyze_with_progress(
+    mesh: &Mesh,
+    features: &Features,
+    tolerances: &Tolerances,
+    config: &SymmetryConfig,
+    progress: Progress,
+) -> Result<Symmetry, SymmetryError> {
+    const WHAT: &str = "symmetry: corners";
     let started = Instant::now();
     if !(config.radius > 0.0 && config.radius.is_finite()) {
         return Err(SymmetryError::BadRadius {
@@ -129,6 +142,7 @@ pub fn analyze(
     let mut buckets: signature::Buckets<Vec<i64>> = signature::Buckets::default();
     let angle_slack = tolerances.normal_angle_deg * 2.0;
     for c in 0..n {
+        progress(WHAT, c, n);
         let keys = signature::keys(&contexts[c], nearby[c], angle_slack);
         let candidates = buckets.candidates(&keys);
         let samples = geometry.samples(contexts[c].position, context_radius, spacing);
@@ -169,6 +183,7 @@ pub fn analyze(
         class_of_corner[c] = class;
         buckets.file(keys, class);
     }
+    progress(WHAT, n, n);
     stats.buckets = buckets.len();
     stats.seconds = started.elapsed().as_secs_f64();
     Ok(Symmetry {

@@ -16,11 +16,13 @@ use super::graph::{
 };
 use super::grid::PointGrid;
 use super::profiles::{self, Profiles};
+use super::rigid_area;
 use super::sampling::{self, Owner, SurfaceTiles};
 use super::stretches::{self, Stretch};
 use crate::config::Tolerances;
 use crate::features::Features;
 use crate::mesh::{BoundingBox, Mesh};
+use crate::progress::{self, Progress};
 use crate::symmetry::verify::MatchTolerances;
 use crate::symmetry::{ContextGeometry, RigidMotion, Symmetry};
 
@@ -89,6 +91,28 @@ pub fn build_tile_graph(
     tolerances: &Tolerances,
     config: &TileConfig,
 ) -> Result<Tiling, TileError> {
+    build_tile_graph_with_progress(
+        mesh,
+        features,
+        symmetry,
+        tolerances,
+        config,
+        &mut progress::ignore,
+    )
+}
+
+/// [`build_tile_graph`], reporting its three longest steps in turn:
+/// `"tiles: stretch profiles"` (1-slippable tiles typed), `"tiles: corner areas"`
+/// (rigid tiles' exact areas) and `"tiles: tile pairs"` (edges put into connection
+/// classes).
+pub fn build_tile_graph_with_progress(
+    mesh: &Mesh,
+    features: &Features,
+    symmetry: &Symmetry,
+    tolerances: &Tolerances,
+    config: &TileConfig,
+    progress: Progress,
+) -> Result<Tiling, TileError> {
     let started = Instant::now();
     if (symmetry.radius - config.radius).abs() > 1e-9 * config.radius.abs().max(1.0) {
         return Err(TileError::RadiusMismatch {
@@ -112,16 +136,10 @@ pub fn build_tile_graph(
         epsilon: tolerances.epsilon,
         normal_cos: tolerances.normal_cos,
     };
-    let profiles = profiles::classify(&geometry, &stretches, radius, spacing, &tol);
-    let surface = sampling::sample_tiles(
-        mesh,
-        features,
-        &corners,
-        &stretches,
-        &geometry.bvh,
-        radius,
-        spacing,
-    );
+    let profiles = profiles::classify(&geometry, &stretches, radius, spacing, &tol, progress);
+    let rigid = rigid_area::rigid_areas(mesh, features, &geometry.bvh, &corners, radius, progress);
+    let surface =
+        sampling::sample_tiles(mesh, features, &corners, &stretches, rigid, radius, spacing);
 
     let layout = Layout::new(symmetry, &profiles, &surface);
     let types = tile_types(symmetry, &profiles, &surface, &layout);
@@ -164,7 +182,10 @@ pub fn build_tile_graph(
     };
     let mut builder = ClassBuilder::default();
     let mut edges = Vec::with_capacity(pairs.len());
-    for (a, b) in pairs {
+    const PAIRS: &str = "tiles: tile pairs";
+    let of = pairs.len();
+    for (done, (a, b)) in pairs.into_iter().enumerate() {
+        progress(PAIRS, done, of);
         let (a, b) = if nodes[a as usize].tile_type <= nodes[b as usize].tile_type {
             (a, b)
         } else {
@@ -181,6 +202,7 @@ pub fn build_tile_graph(
         );
         edges.push(TileEdge { a, b, class });
     }
+    progress(PAIRS, of, of);
     let connection_classes = builder
         .classes
         .into_iter()

@@ -16,7 +16,9 @@ mod rigid_area;
 mod sampling;
 mod stretches;
 
-pub use build::{TileConfig, TileError, TileStats, Tiling, build_tile_graph};
+pub use build::{
+    TileConfig, TileError, TileStats, Tiling, build_tile_graph, build_tile_graph_with_progress,
+};
 pub use graph::{
     ConnectionClass, GraphModel, TileEdge, TileGraph, TileKind, TileNode, TileSource, TileType,
 };

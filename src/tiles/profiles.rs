@@ -6,6 +6,7 @@
 
 use super::stretches::Stretch;
 use crate::features::Features;
+use crate::progress::Progress;
 use crate::symmetry::signature::Buckets;
 use crate::symmetry::verify::{self, MatchTolerances};
 use crate::symmetry::{ContextGeometry, CornerContext, RigidMotion, Sample};
@@ -42,7 +43,9 @@ pub fn classify(
     radius: f64,
     spacing: f64,
     tol: &MatchTolerances,
+    progress: Progress,
 ) -> Profiles {
+    const WHAT: &str = "tiles: stretch profiles";
     let mut profiles = Profiles {
         type_of_stretch: Vec::with_capacity(stretches.len()),
         pose_of_stretch: Vec::with_capacity(stretches.len()),
@@ -54,6 +57,7 @@ pub fn classify(
     // a boundary), so only plausible pairs are verified.
     let mut buckets: Buckets<i64> = Buckets::default();
     for (s, stretch) in stretches.iter().enumerate() {
+        progress(WHAT, s, stretches.len());
         let context = stretch_context(stretch, geometry.features);
         let angle = match context.region_normals.as_slice() {
             [a, b] => a.dot(*b).clamp(-1.0, 1.0).acos().to_degrees(),
@@ -97,5 +101,6 @@ pub fn classify(
         profiles.pose_of_stretch.push(pose);
         buckets.file(keys, k);
     }
+    progress(WHAT, stretches.len(), stretches.len());
     profiles
 }

@@ -13,6 +13,7 @@ use super::grid::PointGrid;
 use crate::features::Features;
 use crate::mesh::Mesh;
 use crate::mesh::bvh::Bvh;
+use crate::progress::Progress;
 use crate::symmetry::context::plane_basis;
 
 const DISK_SIDES: usize = 96;
@@ -60,7 +61,9 @@ pub fn rigid_areas(
     bvh: &Bvh,
     corners: &PointGrid,
     radius: f64,
+    progress: Progress,
 ) -> (Vec<f64>, Vec<Vec<(u32, f64)>>) {
+    const WHAT: &str = "tiles: corner areas";
     let n = features.corners.len();
     let mut total = vec![0.0; n];
     let mut per_region: Vec<Vec<(u32, f64)>> = vec![Vec::new(); n];
@@ -75,6 +78,7 @@ pub fn rigid_areas(
         .collect();
     let (mut polygon, mut spare) = (Vec::new(), Vec::new());
     for (c, corner) in features.corners.iter().enumerate() {
+        progress(WHAT, c, n);
         let center = corner.position;
         let mut neighbours: Vec<DVec3> = Vec::new();
         corners.for_each_within(center, 2.0 * radius, |d, q| {
@@ -138,5 +142,6 @@ pub fn rigid_areas(
             }
         }
     }
+    progress(WHAT, n, n);
     (total, per_region)
 }

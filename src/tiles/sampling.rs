@@ -270,12 +270,14 @@ fn cross2(a: (f64, f64), b: (f64, f64), p: (f64, f64)) -> f64 {
     (b.0 - a.0) * (p.1 - a.1) - (b.1 - a.1) * (p.0 - a.0)
 }
 
+/// The samples and their tiles. `rigid` is [`super::rigid_area::rigid_areas`]' result
+/// for the same corners: each corner's exact rigid-tile area and its pieces per region.
 pub fn sample_tiles(
     mesh: &Mesh,
     features: &Features,
     corners: &PointGrid,
     stretches: &[Stretch],
-    bvh: &crate::mesh::bvh::Bvh,
+    rigid: (Vec<f64>, Vec<Vec<(u32, f64)>>),
     radius: f64,
     spacing: f64,
 ) -> SurfaceTiles {
@@ -491,8 +493,7 @@ pub fn sample_tiles(
 
     // Rigid tiles get their exact areas; in every region the other samples share
     // what is left of the region's exact area, so the tiles still add up exactly.
-    let (corner_exact, corner_regions) =
-        super::rigid_area::rigid_areas(mesh, features, bvh, corners, radius);
+    let (corner_exact, corner_regions) = rigid;
     let mut rigid_in_region = vec![0.0; features.regions.len()];
     for pieces in &corner_regions {
         for &(r, a) in pieces {
