@@ -1,6 +1,8 @@
 //! The stages from a loaded model to its tile graph, composed in order (DESIGN.md,
 //! "Pipeline", stages 2–4), with the time each took. The command line, the benchmarks
-//! and the tests all run the stages through here, so they run the same thing.
+//! and the tests all run the stages through here, so they run the same thing. The
+//! `_with_progress` entry points pass each stage's counters on (see
+//! [`crate::progress`]); the plain ones ignore them and compute the same.
 
 use std::time::Instant;
 
@@ -8,6 +10,7 @@ use thiserror::Error;
 
 use crate::features::{self, Features};
 use crate::mesh::Model;
+use crate::progress::{self, Progress};
 use crate::symmetry::{self, Symmetry, SymmetryConfig, SymmetryError};
 use crate::tiles::{self, TileConfig, TileError, Tiling};
 
@@ -30,26 +33,39 @@ pub struct Analysis {
 
 /// Run features → symmetry → tiles on `model` with neighbourhood radius `radius` (mm).
 pub fn analyze(model: &Model, radius: f64) -> Result<Analysis, PipelineError> {
+    analyze_with_progress(model, radius, &mut progress::ignore)
+}
+
+/// [`analyze`], with the symmetry and tile stages' counters passed to `progress`
+/// (`"symmetry: corners"`, then the `"tiles: …"` steps). Features take milliseconds
+/// even on the largest corpus model and report nothing.
+pub fn analyze_with_progress(
+    model: &Model,
+    radius: f64,
+    progress: Progress,
+) -> Result<Analysis, PipelineError> {
     let mut times = Vec::with_capacity(3);
     let started = Instant::now();
     let features = features::extract(&model.mesh, &model.tolerances);
     times.push(("features", started.elapsed().as_secs_f64()));
     let started = Instant::now();
-    let symmetry = symmetry::analyze(
+    let symmetry = symmetry::analyze_with_progress(
         &model.mesh,
         &features,
         &model.tolerances,
         &SymmetryConfig::with_radius(radius),
+        progress,
     )
     .map_err(PipelineError::Symmetry)?;
     times.push(("symmetry", started.elapsed().as_secs_f64()));
     let started = Instant::now();
-    let tiling = tiles::build_tile_graph(
+    let tiling = tiles::build_tile_graph_with_progress(
         &model.mesh,
         &features,
         &symmetry,
         &model.tolerances,
         &TileConfig::with_radius(radius),
+        progress,
     )
     .map_err(PipelineError::Tiles)?;
     times.push(("tiles", started.elapsed().as_secs_f64()));
@@ -69,16 +85,25 @@ pub fn simplify(
     graph: &crate::tiles::TileGraph,
     config: crate::grammar::GrammarConfig,
 ) -> Result<(crate::cuts::GlobalCuts, crate::grammar::Grammar), crate::grammar::GrammarError> {
-    simplify_with_progress(model, features, graph, config, &|_| {})
+    simplify_with_progress(
+        model,
+        features,
+        graph,
+        config,
+        &mut progress::ignore,
+        &|_| {},
+    )
 }
 
-/// [`simplify`], with the search's progress reported a few times a second.
+/// [`simplify`], with the global cuts' counter passed to `progress`
+/// (`"cuts: directions"`) and the search's progress to `search` a few times a second.
 pub fn simplify_with_progress(
     model: &Model,
     features: &Features,
     graph: &crate::tiles::TileGraph,
     config: crate::grammar::GrammarConfig,
-    progress: &(dyn Fn(&crate::grammar::SearchProgress) + Sync),
+    progress: Progress,
+    search: &(dyn Fn(&crate::grammar::SearchProgress) + Sync),
 ) -> Result<(crate::cuts::GlobalCuts, crate::grammar::Grammar), crate::grammar::GrammarError> {
     use crate::grammar::{ApproxTolerances, ShapeMatcher, Simplifier, SurfaceMatcher};
     let radius = graph
@@ -86,17 +111,18 @@ pub fn simplify_with_progress(
         .as_ref()
         .map(|m| m.radius)
         .unwrap_or(model.tolerances.diagonal * 0.02);
-    let cuts = crate::cuts::find_cuts(
+    let cuts = crate::cuts::find_cuts_with_progress(
         &model.mesh,
         features,
         graph,
         &model.tolerances,
         &crate::cuts::CutConfig::with_radius(radius),
+        progress,
     );
     let tolerances = ApproxTolerances::for_diagonal(model.tolerances.diagonal);
     let matcher = SurfaceMatcher::new(&model.mesh, features, radius, tolerances);
     let grammar = Simplifier::new(graph, &cuts, Some(&matcher as &dyn ShapeMatcher), config)?
-        .run_with_progress(progress);
+        .run_with_progress(search);
     Ok((cuts, grammar))
 }
 
@@ -137,8 +163,8 @@ pub fn kit(
         cuts: &cuts,
         simplified: &grammar.best,
     };
-    let kit =
-        crate::blocks::build_kit(&input, blocks, &mut |_, _, _| {}).map_err(KitRunError::Blocks)?;
+    let kit = crate::blocks::build_kit(&input, blocks, &mut progress::ignore)
+        .map_err(KitRunError::Blocks)?;
     Ok(KitRun {
         features: analysis.features,
         graph,

@@ -7,6 +7,7 @@ use std::time::Instant;
 
 use clap::Args;
 
+use super::progress::Counter;
 use super::{CliError, LoadArgs};
 use crate::features::Features;
 use crate::mesh::{self, Model, remesh};
@@ -36,6 +37,9 @@ pub struct AnalyzeArgs {
     /// List every type, not just a summary.
     #[arg(long)]
     pub verbose: bool,
+    /// No progress lines.
+    #[arg(long, short)]
+    pub quiet: bool,
 }
 
 /// The loaded model and everything the pipeline computed from it.
@@ -61,12 +65,17 @@ pub fn analyze(args: &AnalyzeArgs) -> Result<Analysis, CliError> {
         (None, Some(rel)) => rel * model.tolerances.diagonal,
         (None, None) => model.tolerances.radius,
     };
+    let mut counter = Counter::new(args.quiet, "  ");
+    let analysed = pipeline::analyze_with_progress(&model, radius, &mut |what, done, of| {
+        counter.step(what, done, of)
+    });
+    counter.clear();
     let pipeline::Analysis {
         features,
         symmetry,
         mut tiling,
         times: stage_times,
-    } = pipeline::analyze(&model, radius).map_err(CliError::Pipeline)?;
+    } = analysed.map_err(CliError::Pipeline)?;
     if let Some(m) = tiling.graph.model.as_mut() {
         m.file = Some(args.model.display().to_string());
     }
@@ -84,13 +93,20 @@ pub fn analyze(args: &AnalyzeArgs) -> Result<Analysis, CliError> {
 pub fn run(args: AnalyzeArgs) -> Result<ExitCode, CliError> {
     let analysis = analyze(&args)?;
     print_report(&args, &analysis);
+    // A large model's graph and picture take seconds each: say which is being made.
+    let mut counter = Counter::new(args.quiet, "  ");
     if let Some(path) = &args.output {
-        tiles::json::write_tile_graph(path, &analysis.tiling.graph).map_err(CliError::TileGraph)?;
+        counter.label(&format!("writing {}", path.display()));
+        let written = tiles::json::write_tile_graph(path, &analysis.tiling.graph);
+        counter.clear();
+        written.map_err(CliError::TileGraph)?;
         println!("wrote {}", path.display());
     }
     if let Some(path) = &args.png {
-        let image = tile_picture(&analysis, 1200, 900).map_err(CliError::Render)?;
-        image.save_png(path).map_err(CliError::Render)?;
+        counter.label(&format!("drawing {}", path.display()));
+        let drawn = tile_picture(&analysis, 1200, 900).and_then(|image| image.save_png(path));
+        counter.clear();
+        drawn.map_err(CliError::Render)?;
         println!("wrote {}", path.display());
     }
     Ok(ExitCode::SUCCESS)

@@ -9,6 +9,7 @@ use std::time::Instant;
 
 use clap::Args;
 
+use super::progress::Counter;
 use super::{CliError, LoadArgs};
 use serde::Serialize;
 
@@ -88,7 +89,7 @@ struct Stages {
     total: usize,
     current: usize,
     started: Instant,
-    last_draw: Instant,
+    counter: Counter,
 }
 
 impl Stages {
@@ -101,33 +102,23 @@ impl Stages {
             total,
             current: 0,
             started: Instant::now(),
-            last_draw: Instant::now(),
+            counter: Counter::new(quiet, ""),
         }
     }
 
     fn begin(&mut self, name: &str) {
         self.current += 1;
         self.started = Instant::now();
+        self.counter
+            .start(&format!("[{}/{}] ", self.current, self.total));
         if !self.quiet && self.tty {
             eprint!("\r[{}/{}] {name} …\x1b[K", self.current, self.total);
+            let _ = std::io::stderr().flush();
         }
     }
 
     fn step(&mut self, what: &str, done: usize, of: usize) {
-        if self.quiet || !self.tty || self.last_draw.elapsed().as_millis() < 100 {
-            return;
-        }
-        self.last_draw = Instant::now();
-        let width = 24;
-        let filled = (done * width).checked_div(of).unwrap_or(width).min(width);
-        eprint!(
-            "\r[{}/{}] {what} [{}{}] {done}/{of}\x1b[K",
-            self.current,
-            self.total,
-            "#".repeat(filled),
-            "-".repeat(width - filled)
-        );
-        let _ = std::io::stderr().flush();
+        self.counter.step(what, done, of);
     }
 
     fn end(&mut self, name: &str, detail: &str) -> f64 {
@@ -257,7 +248,11 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
         .unwrap_or(model.tolerances.radius);
 
     stages.begin("analysis");
-    let analysis = pipeline::analyze(&model, radius).map_err(CliError::Pipeline)?;
+    let analysis = {
+        let mut progress = |what: &str, done: usize, of: usize| stages.step(what, done, of);
+        pipeline::analyze_with_progress(&model, radius, &mut progress)
+    }
+    .map_err(CliError::Pipeline)?;
     let mut graph = analysis.tiling.graph.clone();
     if let Some(m) = graph.model.as_mut() {
         m.file = Some(args.model.display().to_string());
@@ -299,11 +294,19 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
     let (cuts, grammar) = {
         let quiet = args.quiet;
         let prefix = format!("[{}/{}] ", stages.current, stages.total);
-        pipeline::simplify_with_progress(&model, &analysis.features, &graph, config, &|p| {
-            if !quiet {
-                super::search_progress::draw(p, &prefix)
-            }
-        })
+        let mut progress = |what: &str, done: usize, of: usize| stages.step(what, done, of);
+        pipeline::simplify_with_progress(
+            &model,
+            &analysis.features,
+            &graph,
+            config,
+            &mut progress,
+            &|p| {
+                if !quiet {
+                    super::search_progress::draw(p, &prefix)
+                }
+            },
+        )
     }
     .map_err(CliError::Grammar)?;
     let best = &grammar.best.summary;

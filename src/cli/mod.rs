@@ -7,6 +7,7 @@ mod kit;
 mod plate;
 mod print;
 mod printer_sim;
+mod progress;
 mod render;
 mod search_progress;
 mod simplify;

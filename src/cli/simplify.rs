@@ -6,6 +6,7 @@ use std::process::ExitCode;
 
 use clap::Args;
 
+use super::progress::Counter;
 use super::{CliError, LoadArgs};
 use crate::cuts::GlobalCuts;
 use crate::features::{self, Features};
@@ -85,6 +86,9 @@ pub struct SimplifyArgs {
     /// Draw the model with every piece coloured by its simplified type.
     #[arg(long, value_name = "PICTURE.png")]
     pub png: Option<PathBuf>,
+    /// No progress lines.
+    #[arg(long, short)]
+    pub quiet: bool,
 }
 
 impl SimplifyArgs {
@@ -162,7 +166,12 @@ fn find_model(args: &SimplifyArgs, graph: &TileGraph) -> Result<Option<PathBuf>,
 }
 
 pub fn simplify(args: &SimplifyArgs) -> Result<Simplification, CliError> {
-    let graph = tiles::json::read_tile_graph(&args.tiles).map_err(CliError::TileGraph)?;
+    let mut counter = Counter::new(args.quiet, "  ");
+    // A large model's graph file takes seconds to read and check.
+    counter.label(&format!("reading {}", args.tiles.display()));
+    let graph = tiles::json::read_tile_graph(&args.tiles);
+    counter.clear();
+    let graph = graph.map_err(CliError::TileGraph)?;
     let source = match find_model(args, &graph)? {
         None => None,
         Some(path) => {
@@ -192,12 +201,21 @@ pub fn simplify(args: &SimplifyArgs) -> Result<Simplification, CliError> {
         }
     };
     let config = args.config(graph.model.is_none());
-    let (cuts, grammar) = match (&source, &graph.model) {
-        (Some(s), Some(_)) => {
-            pipeline::simplify_with_progress(&s.model, &s.features, &graph, config, &|p| {
-                super::search_progress::draw(p, "  ")
-            })
+    let quiet = args.quiet;
+    let search = |p: &grammar::SearchProgress| {
+        if !quiet {
+            super::search_progress::draw(p, "  ")
         }
+    };
+    let simplified = match (&source, &graph.model) {
+        (Some(s), Some(_)) => pipeline::simplify_with_progress(
+            &s.model,
+            &s.features,
+            &graph,
+            config,
+            &mut |what, done, of| counter.step(what, done, of),
+            &search,
+        ),
         _ => {
             // An abstract graph: no cuts, and shapes compared by their boxes.
             let cuts = GlobalCuts::default();
@@ -212,12 +230,15 @@ pub fn simplify(args: &SimplifyArgs) -> Result<Simplification, CliError> {
                 tolerances: ApproxTolerances::for_diagonal(diagonal),
             };
             Simplifier::new(&graph, &cuts, Some(&matcher as &dyn ShapeMatcher), config)
-                .map(|s| s.run_with_progress(&|p| super::search_progress::draw(p, "  ")))
+                .map(|s| s.run_with_progress(&search))
                 .map(|g| (cuts, g))
         }
+    };
+    counter.clear();
+    if !quiet {
+        super::search_progress::clear();
     }
-    .map_err(CliError::Grammar)?;
-    super::search_progress::clear();
+    let (cuts, grammar) = simplified.map_err(CliError::Grammar)?;
     Ok(Simplification {
         graph,
         source,
