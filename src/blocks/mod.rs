@@ -709,14 +709,16 @@ fn tile_pieces(
         let t = Instant::now();
         let mut cache = RegionCache::new(n);
         let mut out = Vec::new();
+        // Counted over the rigid pieces alone, so the count's rate gives an ETA.
+        let of = pieces.iter().filter(|piece| is_rigid(piece)).count();
         for (p, piece) in pieces.iter().enumerate() {
-            progress("cutting rigid pieces", p, pieces.len());
             // Slippable tiles are not cut one by one: see `slippable_cuts`.
             if is_rigid(piece) {
+                progress("cutting rigid pieces", out.len(), of);
                 out.push(rigid_cut(source, &mut cache, model, p, piece, &piece_of));
             }
         }
-        progress("cutting rigid pieces", pieces.len(), pieces.len());
+        progress("cutting rigid pieces", of, of);
         if trace {
             eprintln!(
                 "\n  rigid pieces {:.2} s (regions {:.2} s)",
