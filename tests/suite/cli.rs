@@ -195,6 +195,103 @@ fn analyze_writes_a_tile_graph_and_a_picture() {
     assert_eq!(&bytes[1..4], b"PNG");
 }
 
+/// Run tilekit with standard error on a pseudo-terminal, where the progress lines
+/// are drawn: its exit status, standard output and what it wrote to the terminal.
+fn tilekit_on_a_terminal(args: &[&str]) -> (std::process::ExitStatus, String, String) {
+    use std::io::Read;
+    use std::os::unix::fs::OpenOptionsExt;
+    use std::process::Stdio;
+    use std::time::Duration;
+
+    let pty = tilekit::printer::pty::Pty::open().expect("a pseudo-terminal");
+    let terminal = std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .custom_flags(libc::O_NOCTTY)
+        .open(pty.path())
+        .expect("the terminal side opens");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_tilekit"))
+        .args(args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::from(terminal))
+        .spawn()
+        .expect("tilekit runs");
+    let mut stdout = child.stdout.take().expect("piped");
+    let stdout = std::thread::spawn(move || {
+        let mut text = String::new();
+        stdout.read_to_string(&mut text).map(|_| text)
+    });
+    // Read the terminal while it runs: a full terminal buffer would block it.
+    let mut written = Vec::new();
+    let mut buf = [0u8; 4096];
+    let status = loop {
+        let exited = child.try_wait().expect("wait for tilekit");
+        while let Ok(n @ 1..) = pty.read(&mut buf) {
+            written.extend_from_slice(&buf[..n]);
+        }
+        if let Some(status) = exited {
+            break status;
+        }
+        pty.wait_readable(Duration::from_millis(50));
+    };
+    let stdout = stdout.join().unwrap().expect("standard output reads");
+    (status, stdout, text(&written))
+}
+
+/// Issue 13, "Progress": on a terminal the analysis stages redraw a counter that
+/// names the stage, with done/of, and clear it before the report; with `--quiet`, or
+/// when standard error is not a terminal, nothing is drawn. The brick fence (1620
+/// corners) takes a second or two: long enough for several frames of each stage.
+#[test]
+fn analyze_draws_a_counter_per_stage_on_a_terminal_and_clears_it() {
+    let model = crate::slivers::corpus()
+        .into_iter()
+        .find(|p| p.ends_with("fence-brick-base.stl"))
+        .expect("fence-brick-base in the corpus");
+    let model = model.to_string_lossy();
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("tiles.json");
+    let json = json.to_string_lossy();
+
+    let (status, stdout, terminal) = tilekit_on_a_terminal(&["analyze", &model, "-o", &json]);
+    assert!(status.success(), "{terminal}");
+    assert!(stdout.contains("1620 corners"), "{stdout}");
+    let frames: Vec<&str> = terminal
+        .split('\r')
+        .map(|f| f.trim_end_matches("\x1b[K"))
+        .filter(|f| !f.is_empty())
+        .collect();
+    let symmetry: Vec<&str> = frames
+        .iter()
+        .copied()
+        .filter(|f| f.starts_with("  symmetry: corners ["))
+        .collect();
+    assert!(!symmetry.is_empty(), "no symmetry counter in {terminal:?}");
+    for f in &symmetry {
+        assert!(f.contains("/1620, "), "{f}");
+    }
+    assert!(
+        frames.iter().any(|f| f.starts_with("  tiles: ")),
+        "no tiles counter in {terminal:?}"
+    );
+    assert!(
+        frames
+            .iter()
+            .any(|f| f.starts_with(&format!("  writing {json} …"))),
+        "no line while the graph is written in {terminal:?}"
+    );
+    // Every line is cleared again: the terminal ends on an empty line.
+    assert!(terminal.ends_with("\r\x1b[K"), "{terminal:?}");
+
+    let (status, _, terminal) = tilekit_on_a_terminal(&["analyze", &model, "--quiet"]);
+    assert!(status.success());
+    assert_eq!(terminal, "", "--quiet draws nothing");
+    let out = tilekit(&["analyze", &model]);
+    assert!(out.status.success());
+    assert_eq!(text(&out.stderr), "", "no terminal, no progress lines");
+}
+
 #[test]
 fn analyze_takes_an_absolute_or_relative_radius_and_refuses_a_bad_one() {
     let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/fence.stl");

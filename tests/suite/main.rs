@@ -20,6 +20,8 @@ mod tile_graph;
 mod tiles;
 // Global cuts and grammar simplification: identities, constraints, fixtures.
 mod grammar;
+// The analysis stages' progress callbacks: results unchanged, counters complete.
+mod progress;
 // Volumetric blocks and kit checks: partition, congruence, invariance, the kit folder.
 mod blocks;
 // The command line: exit codes, messages, output.
