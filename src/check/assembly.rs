@@ -10,6 +10,9 @@
 //! between features smaller than a triangle can slip between them. The order is then
 //! built on these relations alone, so ~500 pieces cost one pass of ray casts.
 
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Duration;
+
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
@@ -17,6 +20,7 @@ use super::sampling::surface_samples;
 use super::{CheckError, positive};
 use crate::mesh::bvh::Bvh;
 use crate::mesh::{BoundingBox, Mesh};
+use crate::progress::{self, Progress};
 
 /// Area-proportional ray origins per piece, on top of one per vertex and triangle.
 const EXTRA_SAMPLES_PER_PIECE: usize = 64;
@@ -61,6 +65,23 @@ pub fn assembly_order(
     directions: &[DVec3],
     clearance_tolerance: f64,
 ) -> Result<AssemblyOrder, CheckError> {
+    assembly_order_with_progress(
+        pieces,
+        directions,
+        clearance_tolerance,
+        &mut progress::ignore,
+    )
+}
+
+/// [`assembly_order`], reporting the (piece, direction) pairs whose blockers are
+/// known as `"checking assembly"`: the ray casts, nearly all of its time (a minute
+/// for the 192 printed parts of the corpus castle keep).
+pub fn assembly_order_with_progress(
+    pieces: &[Mesh],
+    directions: &[DVec3],
+    clearance_tolerance: f64,
+    progress: Progress,
+) -> Result<AssemblyOrder, CheckError> {
     positive("clearance tolerance", clearance_tolerance)?;
     if directions.is_empty() {
         return Err(CheckError::NoDirections);
@@ -77,7 +98,7 @@ pub fn assembly_order(
             }
         })
         .collect::<Result<Vec<_>, _>>()?;
-    let blocking = Blocking::compute(pieces, &units, clearance_tolerance);
+    let blocking = Blocking::compute(pieces, &units, clearance_tolerance, progress);
     let lowest_z: Vec<f64> = pieces
         .iter()
         .map(|m| m.bounding_box().map_or(f64::INFINITY, |b| b.min.z))
@@ -169,21 +190,32 @@ struct Blocking {
 }
 
 impl Blocking {
-    fn compute(pieces: &[Mesh], directions: &[DVec3], tolerance: f64) -> Blocking {
+    fn compute(
+        pieces: &[Mesh],
+        directions: &[DVec3],
+        tolerance: f64,
+        progress: Progress,
+    ) -> Blocking {
+        const WHAT: &str = "checking assembly";
         let probes: Vec<Probe> = pieces
             .iter()
             .map(|m| Probe::new(m, 0.5 * tolerance))
             .collect();
         let n = pieces.len();
+        // (piece, direction) pairs done, counted by the threads below.
+        let done = AtomicUsize::new(0);
+        let of = n * directions.len();
+        progress(WHAT, 0, of);
         // Which pieces block piece i along one direction.
         let blocking_along = |insertion: DVec3| -> Vec<Vec<usize>> {
             let removal = -insertion;
             (0..n)
                 .map(|i| {
                     let Some(bi) = probes[i].bounds else {
+                        done.fetch_add(1, Ordering::Relaxed);
                         return Vec::new();
                     };
-                    (0..n)
+                    let row = (0..n)
                         .filter(|&j| j != i)
                         .filter(|&j| {
                             probes[j].bounds.is_some_and(|bj| {
@@ -192,7 +224,9 @@ impl Blocking {
                                         || probes[j].rays_hit(insertion, &probes[i], &pieces[i]))
                             })
                         })
-                        .collect()
+                        .collect();
+                    done.fetch_add(1, Ordering::Relaxed);
+                    row
                 })
                 .collect()
         };
@@ -214,12 +248,19 @@ impl Blocking {
                     })
                 })
                 .collect();
+            // The callback is not shared with the threads: this one reports their
+            // count while they work.
+            while !handles.iter().all(|h| h.is_finished()) {
+                progress(WHAT, done.load(Ordering::Relaxed), of);
+                std::thread::sleep(Duration::from_millis(50));
+            }
             for handle in handles {
                 for (d, rows) in handle.join().expect("a blocking thread panicked") {
                     per_direction[d] = rows;
                 }
             }
         });
+        progress(WHAT, of, of);
         let mut blockers = vec![vec![Vec::new(); directions.len()]; n];
         let mut blocked_by = vec![Vec::new(); n];
         for (d, rows) in per_direction.into_iter().enumerate() {
@@ -477,12 +518,35 @@ mod tests {
         // The plate's own rays (leaving along −x) all miss the needle...
         assert!(!probes[0].rays_hit(DVec3::NEG_X, &probes[1], &pieces[1]));
         // ...but the needle's rays along +x meet the plate, so the needle blocks it.
-        let blocking = Blocking::compute(&pieces, &[DVec3::X], 0.05);
+        let blocking = Blocking::compute(&pieces, &[DVec3::X], 0.05, &mut crate::progress::ignore);
         assert_eq!(blocking.blockers[0], vec![vec![1]]);
         assert_eq!(blocking.blockers[1], vec![Vec::<usize>::new()]);
         // The plate goes first, then the needle, which comes from −x and stops short.
         let order = assembly_order(&pieces, &[DVec3::X], 0.05).unwrap();
         assert_eq!(steps(&order), vec![(0, DVec3::X), (1, DVec3::X)]);
+    }
+
+    #[test]
+    fn the_progress_counts_every_piece_and_direction_and_changes_nothing() {
+        let pieces = cup_and_box();
+        let directions = all_directions();
+        let plain = assembly_order(&pieces, &directions, 0.05).unwrap();
+        let mut calls: Vec<(String, usize, usize)> = Vec::new();
+        let recorded =
+            assembly_order_with_progress(&pieces, &directions, 0.05, &mut |what, done, of| {
+                calls.push((what.to_owned(), done, of))
+            })
+            .unwrap();
+        assert_eq!(recorded, plain);
+        let of = pieces.len() * directions.len();
+        assert!(
+            calls
+                .iter()
+                .all(|(w, _, o)| w == "checking assembly" && *o == of)
+        );
+        assert!(calls.windows(2).all(|w| w[0].1 <= w[1].1), "{calls:?}");
+        assert_eq!(calls.first().map(|c| c.1), Some(0));
+        assert_eq!(calls.last().map(|c| c.1), Some(of));
     }
 
     #[test]

@@ -10,10 +10,11 @@ use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
 use super::{
-    AssemblyOrder, BuildFit, SolidCheck, WallThickness, assembly_order, fits_build_volume,
-    solid_check, wall_thickness,
+    AssemblyOrder, BuildFit, SolidCheck, WallThickness, assembly_order_with_progress,
+    fits_build_volume, solid_check, wall_thickness,
 };
 use crate::blocks::{BlockKind, Kit};
+use crate::progress::Progress;
 
 /// What the checks need to know about the printer.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -157,18 +158,16 @@ fn kit_insertion_directions(kit: &Kit) -> Vec<DVec3> {
     all
 }
 
-/// Run every check. `progress(done, of)` is called per type.
-pub fn check_kit(
-    kit: &Kit,
-    config: &CheckConfig,
-    progress: &mut dyn FnMut(usize, usize),
-) -> KitReport {
+/// Run every check, reporting `"checking types"` per type, then the assembly's
+/// `"checking assembly"` ([`super::assembly_order_with_progress`]).
+pub fn check_kit(kit: &Kit, config: &CheckConfig, progress: Progress) -> KitReport {
+    const TYPES: &str = "checking types";
     let mut failures = Vec::new();
     let mut warnings = Vec::new();
     let min_wall = 2.0 * config.nozzle_diameter;
     let mut types = Vec::with_capacity(kit.types.len());
     for (t, ty) in kit.types.iter().enumerate() {
-        progress(t, kit.types.len());
+        progress(TYPES, t, kit.types.len());
         // Manifold computes in single precision: the geometric tests use that
         // precision (1e-5 of the model's size, r / 2000), not ε, which would call every
         // sliver of a boolean's output degenerate or intersecting.
@@ -266,7 +265,7 @@ pub fn check_kit(
         warnings.extend(report.warnings.iter().map(|w| format!("{}: {w}", ty.name)));
         types.push(report);
     }
-    progress(kit.types.len(), kit.types.len());
+    progress(TYPES, kit.types.len(), kit.types.len());
 
     let v = &kit.volumes;
     let covered = v.covered.max(1e-12);
@@ -307,7 +306,9 @@ pub fn check_kit(
         }
     }
     let tolerance = (kit.config.clearance * 0.5).max(kit.epsilon);
-    let assembly = assembly_order(&placed, &kit_insertion_directions(kit), tolerance).ok();
+    let assembly =
+        assembly_order_with_progress(&placed, &kit_insertion_directions(kit), tolerance, progress)
+            .ok();
     match &assembly {
         Some(order) if !order.stuck.is_empty() => {
             let first = assembly_parts[order.stuck[0]];

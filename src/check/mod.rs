@@ -15,7 +15,7 @@ mod sampling;
 pub mod solid;
 pub mod thickness;
 
-pub use assembly::{AssemblyOrder, AssemblyStep, assembly_order};
+pub use assembly::{AssemblyOrder, AssemblyStep, assembly_order, assembly_order_with_progress};
 pub use build_volume::{BuildFit, Orientation, fits_build_volume};
 pub use distance::hausdorff;
 pub use kit::{CheckConfig, KitReport, check_kit};

@@ -368,7 +368,7 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
     stages.begin("check");
     let check_config = CheckConfig::for_printer(printer.nozzle_diameter, printer.build_volume);
     let report = {
-        let mut progress = |done: usize, of: usize| stages.step("checking types", done, of);
+        let mut progress = |what: &str, done: usize, of: usize| stages.step(what, done, of);
         check::check_kit(&kit, &check_config, &mut progress)
     };
     record(

@@ -299,7 +299,7 @@ fn assert_every_check_passes(name: &str) {
     let model = fixture(name);
     let kit = kit_of(&model, &BlockConfig::default());
     let config = tilekit::check::CheckConfig::for_printer(0.4, [220.0, 220.0, 250.0]);
-    let report = tilekit::check::check_kit(&kit, &config, &mut |_, _| {});
+    let report = tilekit::check::check_kit(&kit, &config, &mut tilekit::progress::ignore);
     assert!(report.failures.is_empty(), "{name}: {:#?}", report.failures);
     let order = report.assembly.as_ref().expect("assembly computed");
     assert!(order.complete());
