@@ -726,7 +726,12 @@ fn tile_pieces(
                 cache.seconds
             );
         }
-        progress("cutting slippable pieces", 0, 1);
+        // The slippable thread has no count of its own (most of its time is a few
+        // large booleans): while it runs, the line at least keeps its time going.
+        while !slippable.is_finished() {
+            progress("cutting slippable pieces", 0, 1);
+            std::thread::sleep(std::time::Duration::from_millis(100));
+        }
         let slippable = slippable
             .join()
             .expect("cutting the slippable pieces panicked");
