@@ -121,6 +121,11 @@ impl Stages {
         self.counter.step(what, done, of);
     }
 
+    /// A part of a stage that has no count.
+    fn label(&mut self, what: &str) {
+        self.counter.label(what);
+    }
+
     fn end(&mut self, name: &str, detail: &str) -> f64 {
         let seconds = self.started.elapsed().as_secs_f64();
         if !self.quiet {
@@ -410,9 +415,13 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
     stages.begin("write");
     let staging = folder::staging_folder(&args.output).map_err(kit_folder)?;
     let source = args.model.display().to_string();
+    // A few seconds on a corpus kit (3 s of the castle keep's 4 s are the exports):
+    // say which part is being written.
+    stages.label("write: pieces, kit.json, model.stl");
     let written = folder::write_kit_files(&staging, &kit, &model.mesh, Some(&source))
         .map_err(kit_folder)
         .and_then(|()| {
+            stages.label("write: kit.3mf, assembly.3mf, kit.scad, pictures");
             blocks::export::write_exports(&staging, &kit, &model.mesh)
                 .map_err(|e| CliError::Output(format!("kit exports: {e}")))
         })
@@ -441,6 +450,7 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
         })
         .and_then(|()| match &plates {
             Ok(plan) => {
+                stages.label("write: plates");
                 let dir = staging.join("plates");
                 std::fs::create_dir_all(&dir)
                     .map_err(|e| CliError::Output(format!("{}: {e}", dir.display())))?;
