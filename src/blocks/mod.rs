@@ -34,6 +34,9 @@ use congruence::{Signature, find_motion};
 use regions::{Element, ElementError, Elements};
 use shape::{Resolution, Shape};
 
+/// Progress of a long stage (what, how far, out of how many): the crate's own.
+pub use crate::progress::Progress;
+
 /// How the model is divided into pieces.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
@@ -279,9 +282,6 @@ pub struct KitInput<'a> {
     pub cuts: &'a GlobalCuts,
     pub simplified: &'a Simplified,
 }
-
-/// Progress of a long stage: what, how far, out of how many.
-pub type Progress<'a> = &'a mut dyn FnMut(&str, usize, usize);
 
 /// A piece before typing: its shapes and solids.
 struct Cut {
@@ -709,14 +709,16 @@ fn tile_pieces(
         let t = Instant::now();
         let mut cache = RegionCache::new(n);
         let mut out = Vec::new();
+        // Counted over the rigid pieces alone, so the count's rate gives an ETA.
+        let of = pieces.iter().filter(|piece| is_rigid(piece)).count();
         for (p, piece) in pieces.iter().enumerate() {
-            progress("cutting rigid pieces", p, pieces.len());
             // Slippable tiles are not cut one by one: see `slippable_cuts`.
             if is_rigid(piece) {
+                progress("cutting rigid pieces", out.len(), of);
                 out.push(rigid_cut(source, &mut cache, model, p, piece, &piece_of));
             }
         }
-        progress("cutting rigid pieces", pieces.len(), pieces.len());
+        progress("cutting rigid pieces", of, of);
         if trace {
             eprintln!(
                 "\n  rigid pieces {:.2} s (regions {:.2} s)",
@@ -724,7 +726,12 @@ fn tile_pieces(
                 cache.seconds
             );
         }
-        progress("cutting slippable pieces", 0, 1);
+        // The slippable thread has no count of its own (most of its time is a few
+        // large booleans): while it runs, the line at least keeps its time going.
+        while !slippable.is_finished() {
+            progress("cutting slippable pieces", 0, 1);
+            std::thread::sleep(std::time::Duration::from_millis(100));
+        }
         let slippable = slippable
             .join()
             .expect("cutting the slippable pieces panicked");
