@@ -333,7 +333,12 @@ pub fn build_kit(
         PieceMode::Tiles => {
             tile_pieces(input, config, thickness, &model, &world, &planes, progress)?
         }
-        PieceMode::Cuts => cut_cells(config, &model, &planes),
+        PieceMode::Cuts => cut_cells(
+            config,
+            &model,
+            &planes,
+            crate::check::manifold_precision(radius),
+        ),
     };
 
     mark("pieces");
@@ -663,6 +668,9 @@ fn tile_pieces(
         near: &near,
         part_sides: &part_sides,
         clearance,
+        precision: crate::check::manifold_precision(
+            input.graph.model.as_ref().map_or(0.0, |m| m.radius),
+        ),
         res,
     };
     let is_rigid = |piece: &crate::grammar::Piece| {
@@ -750,6 +758,8 @@ struct RegionSource<'a> {
     near: &'a [Vec<usize>],
     part_sides: &'a [Vec<(DVec3, f64)>],
     clearance: f64,
+    /// Manifold's working precision, [`crate::check::manifold_precision`].
+    precision: f64,
     res: Resolution,
 }
 
@@ -893,7 +903,7 @@ fn rigid_cut(
         whole,
         whole_mesh,
         (&base_solid, &grown_solid),
-        source.clearance,
+        (source.clearance, source.precision),
     )
 }
 
@@ -974,7 +984,7 @@ fn slippable_cuts(
             spec,
             exact,
             (&remainder, &rigid_grown),
-            clearance,
+            (clearance, source.precision),
         ));
     }
     out
@@ -1120,7 +1130,12 @@ fn cells_crossing(mesh: &Mesh, planes: &[SplitPlane]) -> Vec<Vec<(DVec3, f64)>> 
 }
 
 /// `--pieces cuts`: the model split along every chosen cut plane.
-fn cut_cells(config: &BlockConfig, model: &Solid, planes: &[SplitPlane]) -> Vec<Cut> {
+fn cut_cells(
+    config: &BlockConfig,
+    model: &Solid,
+    planes: &[SplitPlane],
+    precision: f64,
+) -> Vec<Cut> {
     let mesh = model.to_mesh();
     let nothing = Solid::empty();
     let mut out = Vec::new();
@@ -1141,7 +1156,7 @@ fn cut_cells(config: &BlockConfig, model: &Solid, planes: &[SplitPlane]) -> Vec<
                 spec,
                 body,
                 (model, &nothing),
-                config.clearance,
+                (config.clearance, precision),
             ));
         }
     }
@@ -1157,11 +1172,11 @@ fn make_cut(
     spec: CutSpec,
     exact: Mesh,
     (base, grown): (&Solid, &Solid),
-    clearance: f64,
+    (clearance, precision): (f64, f64),
 ) -> Cut {
     let solid = if clearance > 0.0 {
         let mesh = spec.solid(base, grown, clearance).to_mesh();
-        if spec.selection.is_some() {
+        let cut_mesh = if spec.selection.is_some() {
             // A selection box may reach into another body of the same cut: keep only
             // the parts that lie inside this body. Decided by volume (most of the part
             // inside the exact body), not by a probe point: the part's outer faces
@@ -1182,7 +1197,13 @@ fn make_cut(
             kept
         } else {
             mesh
-        }
+        };
+        // Subtracting the neighbours' grown regions can leave sheets of no volume
+        // where two of their faces coincide within Manifold's rounding: no material,
+        // nothing to print, but the solid check rightly refuses a piece that has
+        // them. They are dropped here, by the check's own definition of a
+        // zero-volume body (|V| ≤ precision · area / 2).
+        variants::drop_slivers(&cut_mesh, precision).0
     } else {
         exact.clone()
     };

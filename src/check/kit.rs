@@ -171,7 +171,7 @@ pub fn check_kit(kit: &Kit, config: &CheckConfig, progress: Progress) -> KitRepo
         // Manifold computes in single precision: the geometric tests use that
         // precision (1e-5 of the model's size, r / 2000), not ε, which would call every
         // sliver of a boolean's output degenerate or intersecting.
-        let precision = kit.radius / 2000.0;
+        let precision = super::manifold_precision(kit.radius);
         let solid = solid_check(&ty.solid, precision);
         let walls = wall_thickness(&ty.solid, min_wall, config.thickness_samples).ok();
         let build = fits_build_volume(&ty.solid, config.build_volume).ok();

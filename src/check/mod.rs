@@ -45,3 +45,10 @@ fn positive(name: &'static str, value: f64) -> Result<f64, CheckError> {
         Err(CheckError::NotPositive { name, value })
     }
 }
+
+/// Manifold computes in single precision: geometric tests on its output use that
+/// precision, 1e-5 of the model's size (r / 2000), not ε, which would call every
+/// sliver of a boolean's output degenerate or intersecting.
+pub fn manifold_precision(radius: f64) -> f64 {
+    radius / 2000.0
+}

@@ -634,7 +634,7 @@ fn a_square_pyramid_apex_has_four_self_symmetries() {
 #[test]
 fn only_bare_trihedral_corners_have_more_than_the_identity_in_the_fixtures() {
     // Free trihedral corners (3 self-symmetries): the fence's post corners, the
-    // house's box corners, the bridge's box corners at z = 0. Every other context in
+    // house's box corners, the bridge's box corners at z = 0, the tower's merlon tops. Every other context in
     // the fixtures reaches some asymmetric feature within 2r or is only mirror
     // symmetric: exactly the identity.
     for name in fixtures::NAMES {
@@ -646,6 +646,10 @@ fn only_bare_trihedral_corners_have_more_than_the_identity_in_the_fixtures() {
                 "fence" => near(p.y.abs(), 5.0),
                 "house" => class.members.len() == 8,
                 "bridge" => near(p.z, 0.0),
+                // The merlons' top corners (z = 65): with r from the tower's size
+                // (87.1 mm, the smallest enclosing ball), 2r = 3.5 mm no longer
+                // reaches the corner across the 4 mm wall.
+                "tower" => near(p.z, 65.0),
                 _ => false,
             };
             let expected = if trihedral { 3 } else { 1 };
