@@ -194,7 +194,7 @@ fn tower_label(p: DVec3) -> String {
     let inner_vertex = near(rho, params.inner_radius());
     if outer_vertex {
         // Bottom (z = 0) and crenel top (z = 60): the turn by 180° about the vertex's
-        // bisector swaps them; the inner polygon is 4.33 away, beyond 2r = 4.07.
+        // bisector swaps them; the inner polygon is 4.33 away, beyond 2r = 3.48.
         assert!(near(p.z, 0.0) || near(p.z, 60.0));
         "outer vertex".into()
     } else if inner_vertex {
@@ -202,37 +202,42 @@ fn tower_label(p: DVec3) -> String {
     } else if near(p.z, 65.0) {
         "merlon top".into()
     } else if near(p.z, 60.0) || near(p.z, 22.0) {
-        // A slab 4 thick with a square notch: merlon bases and door tops alike.
-        "slab notch".into()
+        // One concave edge between two convex ones: merlon bases and door tops alike.
+        "notch corner".into()
     } else {
         assert!(near(p.z, 4.0) && near(p.x.abs(), 5.0), "unexpected {p}");
-        format!("door bottom {:.2}", p)
+        // The door is cut through side 0; its outer face is the one farther from the
+        // axis.
+        if rho > params.inner_radius() + 2.0 {
+            // Sill below jamb, both meeting the outer face: a notch corner too.
+            "notch corner".into()
+        } else {
+            "door inner bottom".into()
+        }
     }
 }
 
 #[test]
 fn tower_merlons_and_polygon_vertices_form_classes_the_door_breaks_only_locally() {
-    // 55.43 × 55.43 × 65: diagonal 101.84, r = 2.04, 2r = 4.07.
+    // 55.43 × 55.43 × 65: smallest enclosing ball 87.1 across, r = 1.74, 2r = 3.48,
+    // less than the 4 mm wall: no corner sees the one across the wall.
     let a = fixture("tower");
-    // - Merlon tops (8 × 4 = 32): a merlon spans the 4 mm wall, so each top corner
-    //   sees the corner across the wall at 4 < 2r (but not the one 6 along the side or
-    //   the base 5 below). That context, a slab 4 thick with a convex quarter, has a
-    //   mirror symmetry of its own, so all four top corners of a merlon (mirror images
-    //   included) are congruent: one class of 32.
-    // - Merlon bases (32) and the door's 4 top corners: a 4 mm slab with a concave
-    //   quarter notch (merlon side on wall top, jamb under lintel), same argument:
-    //   one class of 36.
+    // - Merlon tops (8 × 4 = 32): bare convex trihedral corners: one class of 32.
+    // - Corners where one concave edge lies between two convex ones: merlon bases
+    //   (32; merlon side on wall top), the door's 4 top corners (jamb under lintel)
+    //   and its 2 outer bottom corners (jamb on sill, the outer face going on down to
+    //   the ground 4 below, which is beyond 2r): one class of 38.
     // - Outer polygon vertices at z = 0 and z = 60 (16): see the 135° edge and a
     //   plane; the inner polygon is 30 − 25.67 = 4.33 > 2r away: one class.
     // - Inner vertices at the wall top (8) and where they meet the floor (8): two
     //   classes; the door (x = ±5) is 4.83 from the inner vertices of side 0.
-    // - The door's bottom corners (4): the sill is flush with the floor, so each sees
-    //   the ground 4 below on one side and the floor on the other; no symmetry and
-    //   left/right are mirror images: 4 singletons.
-    assert_eq!(a.symmetry.class_sizes(), vec![36, 32, 16, 8, 8, 1, 1, 1, 1]);
+    // - The door's 2 inner bottom corners: the sill is flush with the floor, so the
+    //   jamb stands on one plane with the inner face; the two are mirror images: a
+    //   class of 2. The door breaks the symmetry only there.
+    assert_eq!(a.symmetry.class_sizes(), vec![38, 32, 16, 8, 8, 2]);
     assert_partition("tower", &a, tower_label);
     // Every class of merlon corners holds corners of all 8 merlons, 4 from each.
-    for class in ["merlon top", "slab notch"] {
+    for class in ["merlon top", "notch corner"] {
         let mut per_merlon = [0usize; 8];
         for c in 0..a.features.corners.len() {
             let p = a.position(c);

@@ -58,9 +58,15 @@ fn every_fixture_has_its_known_tiles() {
         // The flawed window's 4 affected corners (2 face, 2 recess, at its tilted right
         // jamb) are 4 classes of their own.
         ("window-wall-flawed", (104, 7, 104, 3, 14)),
-        // Parts: 8 outer and 8 inner faces, the ground and the floor (with the door
-        // sill); the 4-thick wall top, merlon faces and jambs are all within r of lines.
-        ("tower", (104, 9, 120, 4, 18)),
+        // r = 1.74 (the smallest enclosing ball is 87.1 across), so 2r = 3.48 is less
+        // than the 4 mm wall. Stretches: 120 along the sides, rings and door, and the
+        // 4 mm edges across the wall now leave 0.52 between balls: per merlon 2 on top
+        // and 2 at its base (32), and the door's 2 jamb–lintel and 2 jamb–sill edges:
+        // 156. Parts: 8 outer and 8 inner faces, the ground and the floor (with the
+        // door sill), and the 4 mm faces less r each side: 8 merlon tops, 16 merlon
+        // sides (0.52 × 1.52 > (r/2)²), 8 wall-top strips between merlons, 2 jambs
+        // and the lintel: 53.
+        ("tower", (104, 6, 156, 4, 53)),
         // Parts: the 2 T-shaped ends, the deck top, the 2 wall faces, 5 pier bottoms
         // and 8 arch jambs; deck edges, overhangs and arch facets (3.9 wide) are too
         // narrow.
