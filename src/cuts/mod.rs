@@ -25,7 +25,7 @@ use crate::config::Tolerances;
 use crate::features::Features;
 use crate::mesh::Mesh;
 use crate::progress::{self, Progress};
-use crate::symmetry::verify::{MatchTolerances, samples_on_surface};
+use crate::symmetry::verify::{MatchTolerances, maps_both_ways};
 use crate::symmetry::{ContextGeometry, RigidMotion};
 use crate::tiles::grid::PointGrid;
 use crate::tiles::{TileGraph, TileSource};
@@ -220,8 +220,7 @@ pub fn find_cuts_with_progress(
                     rotation: glam::DMat3::IDENTITY,
                     translation: d * (offset - other_offset),
                 };
-                samples_on_surface(&geometry, &other.samples, &motion, &tol)
-                    && samples_on_surface(&geometry, &slab.samples, &motion.inverse(), &tol)
+                maps_both_ways(&geometry, &other.samples, &slab.samples, &motion, &tol)
             });
             class_of.push(match found {
                 Some(c) => c as u32,

@@ -5,10 +5,12 @@
 
 use glam::DVec3;
 use rustc_hash::FxHashMap;
+use std::sync::OnceLock;
 
 use crate::features::Features;
 use crate::mesh::Mesh;
-use crate::mesh::bvh::Bvh;
+use crate::mesh::bvh::{Bvh, closest_point_on_triangle};
+use crate::mesh::grid::SurfaceGrid;
 
 /// A point on the surface; area samples carry the normal of their planar region,
 /// points on feature lines and mesh vertices do not (their normal is ambiguous).
@@ -43,6 +45,9 @@ pub struct ContextGeometry<'a> {
     /// so a context visits only the lines near it.
     line_cell: f64,
     line_cells: FxHashMap<[i64; 3], Vec<u32>>,
+    /// Triangles by grid cell for the verification's point queries, built on the
+    /// first query at that query's radius (ε).
+    surface_grid: OnceLock<SurfaceGrid>,
 }
 
 fn cell_of(p: DVec3, cell: f64) -> [i64; 3] {
@@ -51,6 +56,42 @@ fn cell_of(p: DVec3, cell: f64) -> [i64; 3] {
 }
 
 impl<'a> ContextGeometry<'a> {
+    /// The first triangle (ascending) within `radius` of `p` that passes `filter`,
+    /// a cheap pure test that runs before the distance. The answer is the BVH's, from
+    /// a grid built for the first radius asked (the verification always asks at ε); a
+    /// larger radius falls back to the BVH.
+    pub fn triangle_within(
+        &self,
+        p: DVec3,
+        radius: f64,
+        filter: impl Fn(u32) -> bool,
+    ) -> Option<u32> {
+        let grid = self
+            .surface_grid
+            .get_or_init(|| SurfaceGrid::new(self.mesh, radius, 0.0));
+        let r2 = radius * radius;
+        let close = |t: u32| {
+            let [a, b, c] = self.mesh.corners(t as usize);
+            closest_point_on_triangle(p, a, b, c).distance_squared(p) <= r2
+        };
+        if radius <= grid.radius() {
+            grid.near(p)
+                .iter()
+                .copied()
+                .find(|&t| filter(t) && close(t))
+        } else {
+            let mut found = None;
+            self.bvh.any_within(self.mesh, p, radius, |t| {
+                let ok = filter(t);
+                if ok {
+                    found = Some(t);
+                }
+                ok
+            });
+            found
+        }
+    }
+
     pub fn new(mesh: &'a Mesh, features: &'a Features) -> ContextGeometry<'a> {
         let triangle_normals = features
             .region_of_triangle
@@ -105,6 +146,7 @@ impl<'a> ContextGeometry<'a> {
             mesh,
             features,
             bvh: Bvh::new(mesh),
+            surface_grid: OnceLock::new(),
             triangle_normals,
             vertex_start,
             vertex_triangles,

@@ -117,16 +117,47 @@ pub fn samples_on_surface(
     motion: &RigidMotion,
     tol: &MatchTolerances,
 ) -> bool {
+    on_surface(geometry, samples.iter(), motion, tol)
+}
+
+/// One sample in this many goes into the quick first pass of [`maps_both_ways`].
+const QUICK_STRIDE: usize = 16;
+
+/// Does `motion` map `from`'s samples onto the surface and the inverse map `to`'s
+/// back? A wrong motion usually fails somewhere in the context, not near its start,
+/// and it may fail in either direction, so every 16th sample of both sides is tried
+/// first: a wrong motion is then rejected after a few dozen queries instead of
+/// hundreds, and a right one costs 1/8 more.
+pub fn maps_both_ways(
+    geometry: &ContextGeometry,
+    from: &[Sample],
+    to: &[Sample],
+    motion: &RigidMotion,
+    tol: &MatchTolerances,
+) -> bool {
+    let inverse = motion.inverse();
+    on_surface(geometry, from.iter().step_by(QUICK_STRIDE), motion, tol)
+        && on_surface(geometry, to.iter().step_by(QUICK_STRIDE), &inverse, tol)
+        && on_surface(geometry, from.iter(), motion, tol)
+        && on_surface(geometry, to.iter(), &inverse, tol)
+}
+
+fn on_surface<'s>(
+    geometry: &ContextGeometry,
+    mut samples: impl Iterator<Item = &'s Sample>,
+    motion: &RigidMotion,
+    tol: &MatchTolerances,
+) -> bool {
     // Neighbouring samples usually land on one of the last few triangles that held a
     // sample: try those (most recent first) before searching the BVH, which matters on
     // models whose large faces are cut into long triangles that a BVH cannot separate
     // well (a face with many holes: the triangles' boxes overlap more the more holes
     // it has). Only whether some triangle holds the sample matters, so the answer is
-    // the BVH's.
+    // the grid's.
     const RECENT: usize = 4;
     let mut recent: [u32; RECENT] = [u32::MAX; RECENT];
     let eps2 = tol.epsilon * tol.epsilon;
-    samples.iter().all(|s| {
+    samples.all(|s| {
         let q = motion.apply(s.point);
         let normal = s.normal.map(|n| motion.apply_vector(n));
         let accept = |t: u32| {
@@ -143,19 +174,14 @@ pub fn samples_on_surface(
                 return true;
             }
         }
-        let mut found = None;
-        let hit = geometry.bvh.any_within(geometry.mesh, q, tol.epsilon, |t| {
-            let ok = accept(t);
-            if ok {
-                found = Some(t);
+        match geometry.triangle_within(q, tol.epsilon, accept) {
+            Some(t) => {
+                recent.rotate_right(1);
+                recent[0] = t;
+                true
             }
-            ok
-        });
-        if let Some(t) = found {
-            recent.rotate_right(1);
-            recent[0] = t;
+            None => false,
         }
-        hit
     })
 }
 
@@ -171,9 +197,7 @@ pub fn find_match(
         .into_iter()
         .find_map(|rotation| {
             let motion = RigidMotion::mapping_point(rotation, a.0.position, b.0.position);
-            (samples_on_surface(geometry, a.1, &motion, tol)
-                && samples_on_surface(geometry, b.1, &motion.inverse(), tol))
-            .then_some(motion)
+            maps_both_ways(geometry, a.1, b.1, &motion, tol).then_some(motion)
         })
 }
 
@@ -186,7 +210,10 @@ pub fn self_symmetries(
     let mut found: Vec<RigidMotion> = candidate_rotations(a.0, a.0, tol)
         .into_iter()
         .map(|rotation| RigidMotion::mapping_point(rotation, a.0.position, a.0.position))
-        .filter(|motion| samples_on_surface(geometry, a.1, motion, tol))
+        .filter(|motion| {
+            on_surface(geometry, a.1.iter().step_by(QUICK_STRIDE), motion, tol)
+                && samples_on_surface(geometry, a.1, motion, tol)
+        })
         .collect();
     // Identity first, then by angle, for stable output.
     found.sort_by(|x, y| x.angle_deg().total_cmp(&y.angle_deg()));
