@@ -196,16 +196,11 @@ impl<'a> SurfaceMatcher<'a> {
             }
             let q = motion.apply(p);
             let normal = motion.apply_vector(n);
-            let best = self
-                .geometry
-                .bvh
-                .triangles_within(self.geometry.mesh, q, self.tolerances.offset)
-                .into_iter()
-                .filter(|&(t, _)| self.geometry.triangle_normals[t as usize].dot(normal) >= cos)
-                .map(|(_, c)| c.distance(q))
-                .fold(f64::INFINITY, f64::min);
-            if best.is_finite() {
-                worst = worst.max(best);
+            let nearest = self.geometry.nearest_within(q, self.tolerances.offset, |t| {
+                self.geometry.triangle_normals[t as usize].dot(normal) >= cos
+            });
+            if let Some(distance) = nearest {
+                worst = worst.max(distance);
             } else {
                 unmatched += 1;
             }

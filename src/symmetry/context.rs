@@ -56,6 +56,40 @@ fn cell_of(p: DVec3, cell: f64) -> [i64; 3] {
 }
 
 impl<'a> ContextGeometry<'a> {
+    /// The distance from `p` to the nearest triangle within `radius` that passes
+    /// `filter`, if any; from the grid when it was built for at least `radius` (see
+    /// [`Self::triangle_within`]), else from the BVH.
+    pub fn nearest_within(
+        &self,
+        p: DVec3,
+        radius: f64,
+        filter: impl Fn(u32) -> bool,
+    ) -> Option<f64> {
+        let grid = self
+            .surface_grid
+            .get_or_init(|| SurfaceGrid::new(self.mesh, radius, 0.0));
+        let r2 = radius * radius;
+        let best2 = if radius <= grid.radius() {
+            grid.near(p)
+                .iter()
+                .filter(|&&t| filter(t))
+                .map(|&t| {
+                    let [a, b, c] = self.mesh.corners(t as usize);
+                    closest_point_on_triangle(p, a, b, c).distance_squared(p)
+                })
+                .filter(|&d2| d2 <= r2)
+                .fold(f64::INFINITY, f64::min)
+        } else {
+            self.bvh
+                .triangles_within(self.mesh, p, radius)
+                .into_iter()
+                .filter(|&(t, _)| filter(t))
+                .map(|(_, c)| c.distance_squared(p))
+                .fold(f64::INFINITY, f64::min)
+        };
+        best2.is_finite().then(|| best2.sqrt())
+    }
+
     /// The first triangle (ascending) within `radius` of `p` that passes `filter`,
     /// a cheap pure test that runs before the distance. The answer is the BVH's, from
     /// a grid built for the first radius asked (the verification always asks at ε); a
