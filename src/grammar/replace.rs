@@ -196,9 +196,11 @@ impl<'a> SurfaceMatcher<'a> {
             }
             let q = motion.apply(p);
             let normal = motion.apply_vector(n);
-            let nearest = self.geometry.nearest_within(q, self.tolerances.offset, |t| {
-                self.geometry.triangle_normals[t as usize].dot(normal) >= cos
-            });
+            let nearest = self
+                .geometry
+                .nearest_within(q, self.tolerances.offset, |t| {
+                    self.geometry.triangle_normals[t as usize].dot(normal) >= cos
+                });
             if let Some(distance) = nearest {
                 worst = worst.max(distance);
             } else {
