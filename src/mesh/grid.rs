@@ -236,7 +236,7 @@ mod tests {
                 rng.random_range(-1.0..51.0),
                 rng.random_range(-0.02..0.02),
             );
-            let accept = |t: u32| t % 3 != 0;
+            let accept = |t: u32| !t.is_multiple_of(3);
             let want = bvh.any_within(&mesh, p, eps, accept);
             assert_eq!(grid.any_within(&mesh, p, eps, accept), want, "{p}");
             hits += want as usize;
