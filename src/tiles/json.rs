@@ -1223,16 +1223,25 @@ fn check_motion(
 /// then every validation check.
 pub fn parse_tile_graph(text: &str) -> Result<TileGraph, TileGraphError> {
     // First the header alone, so that a wrong format or version is reported as such
-    // and not as a schema mismatch further down.
-    let value: serde_json::Value = serde_json::from_str(text).map_err(json_error)?;
-    let Some(header) = value.as_object() else {
+    // and not as a schema mismatch further down. Only the two fields are kept; the
+    // rest is skipped without building a tree (that tree cost half the load time of
+    // a corpus graph).
+    #[derive(Deserialize)]
+    struct Header {
+        format: Option<serde_json::Value>,
+        version: Option<serde_json::Value>,
+    }
+    if !text.trim_start().starts_with('{') {
+        // Broken JSON is reported as such; valid JSON that is no object as that.
+        serde_json::from_str::<de::IgnoredAny>(text).map_err(json_error)?;
         return Err(TileGraphError::Schema {
             line: 1,
             column: 1,
             message: "the file is not a JSON object".to_owned(),
         });
-    };
-    match header.get("format") {
+    }
+    let header: Header = serde_json::from_str(text).map_err(json_error)?;
+    match &header.format {
         Some(serde_json::Value::String(s)) if s == FORMAT => {}
         Some(other) => {
             return Err(TileGraphError::WrongFormat {
@@ -1245,7 +1254,7 @@ pub fn parse_tile_graph(text: &str) -> Result<TileGraph, TileGraphError> {
             });
         }
     }
-    let version = header.get("version");
+    let version = header.version.as_ref();
     let supported = version
         .and_then(serde_json::Value::as_u64)
         .is_some_and(|v| SUPPORTED_VERSIONS.iter().any(|&s| s as u64 == v));
