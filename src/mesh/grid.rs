@@ -14,7 +14,6 @@ use glam::DVec3;
 use rustc_hash::FxHashMap;
 
 use super::Mesh;
-use super::bvh::closest_point_on_triangle;
 
 /// Triangles by grid cell, each in every cell that its points within `radius` reach.
 #[derive(Debug, Clone)]
@@ -96,23 +95,6 @@ impl SurfaceGrid {
             None => &[],
         }
     }
-
-    /// Is there a triangle within `radius` (at most the grid's) of `p` for which
-    /// `accept(triangle)` holds? Triangles are tried in ascending index order.
-    pub fn any_within(
-        &self,
-        mesh: &Mesh,
-        p: DVec3,
-        radius: f64,
-        mut accept: impl FnMut(u32) -> bool,
-    ) -> bool {
-        debug_assert!(radius <= self.radius);
-        let r2 = radius * radius;
-        self.near(p).iter().any(|&t| {
-            let [a, b, c] = mesh.corners(t as usize);
-            closest_point_on_triangle(p, a, b, c).distance_squared(p) <= r2 && accept(t)
-        })
-    }
 }
 
 fn bounds(mesh: &Mesh) -> (DVec3, DVec3) {
@@ -158,7 +140,7 @@ fn triangle_overlaps_box(a: DVec3, b: DVec3, c: DVec3, half: DVec3) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mesh::bvh::Bvh;
+    use crate::mesh::bvh::{Bvh, closest_point_on_triangle};
     use rand::{RngExt, SeedableRng, rngs::StdRng};
 
     #[test]
@@ -238,7 +220,11 @@ mod tests {
             );
             let accept = |t: u32| !t.is_multiple_of(3);
             let want = bvh.any_within(&mesh, p, eps, accept);
-            assert_eq!(grid.any_within(&mesh, p, eps, accept), want, "{p}");
+            let got = grid.near(p).iter().any(|&t| {
+                let [a, b, c] = mesh.corners(t as usize);
+                closest_point_on_triangle(p, a, b, c).distance(p) <= eps && accept(t)
+            });
+            assert_eq!(got, want, "{p}");
             hits += want as usize;
         }
         assert!(hits > 1000 && hits < 19000, "{hits}");

@@ -56,6 +56,15 @@ fn cell_of(p: DVec3, cell: f64) -> [i64; 3] {
 }
 
 impl<'a> ContextGeometry<'a> {
+    /// The surface grid, built on the first call at that call's radius; `None` when
+    /// `radius` is larger than the grid was built for (callers use the BVH then).
+    fn grid_for(&self, radius: f64) -> Option<&SurfaceGrid> {
+        let grid = self
+            .surface_grid
+            .get_or_init(|| SurfaceGrid::new(self.mesh, radius, 0.0));
+        (radius <= grid.radius()).then_some(grid)
+    }
+
     /// The distance from `p` to the nearest triangle within `radius` that passes
     /// `filter`, if any; from the grid when it was built for at least `radius` (see
     /// [`Self::triangle_within`]), else from the BVH.
@@ -65,11 +74,8 @@ impl<'a> ContextGeometry<'a> {
         radius: f64,
         filter: impl Fn(u32) -> bool,
     ) -> Option<f64> {
-        let grid = self
-            .surface_grid
-            .get_or_init(|| SurfaceGrid::new(self.mesh, radius, 0.0));
         let r2 = radius * radius;
-        let best2 = if radius <= grid.radius() {
+        let best2 = if let Some(grid) = self.grid_for(radius) {
             grid.near(p)
                 .iter()
                 .filter(|&&t| filter(t))
@@ -100,15 +106,12 @@ impl<'a> ContextGeometry<'a> {
         radius: f64,
         filter: impl Fn(u32) -> bool,
     ) -> Option<u32> {
-        let grid = self
-            .surface_grid
-            .get_or_init(|| SurfaceGrid::new(self.mesh, radius, 0.0));
         let r2 = radius * radius;
         let close = |t: u32| {
             let [a, b, c] = self.mesh.corners(t as usize);
             closest_point_on_triangle(p, a, b, c).distance_squared(p) <= r2
         };
-        if radius <= grid.radius() {
+        if let Some(grid) = self.grid_for(radius) {
             grid.near(p)
                 .iter()
                 .copied()
