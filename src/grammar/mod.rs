@@ -337,10 +337,10 @@ impl<'a> Simplifier<'a> {
         self.registry.lock().expect("shape registry").areas[tile_type as usize]
     }
 
-    /// Shape id and instance area of a merged node whose key is known.
-    fn shape_for(&self, members: &[u32], key: partition::ShapeKey) -> (u32, f64) {
+    /// Shape id and instance area of a merged node whose key and set hash are known.
+    fn shape_for(&self, members: &[u32], key: partition::ShapeKey, set_hash: u64) -> (u32, f64) {
         let mut registry = self.registry.lock().expect("shape registry");
-        let shape = registry.shape_with_key(&self.shapes, members, key);
+        let shape = registry.shape_of_set(&self.shapes, members, key, set_hash);
         (shape, registry.areas[shape as usize])
     }
 

@@ -299,6 +299,13 @@ impl ShapeKey {
             .wrapping_add(mix(0x9e37_79b9_7f4a_7c15 ^ tile_type as u64));
     }
 
+    pub fn remove_member(&mut self, tile_type: u32) {
+        self.members -= 1;
+        self.types = self
+            .types
+            .wrapping_sub(mix(0x9e37_79b9_7f4a_7c15 ^ tile_type as u64));
+    }
+
     pub fn add_edge(&mut self, class: u32) {
         self.edges = self
             .edges
@@ -337,6 +344,10 @@ pub struct ShapeRegistry {
     pub representatives: Vec<Vec<u32>>,
     /// Area of the representative (the area of one instance), mm².
     pub areas: Vec<f64>,
+    /// Member sets looked up before, by key and a hash of the set: the search
+    /// meets the same pieces again and again (a move undone re-forms them), and a
+    /// lookup compares with every shape of its key, at the cost of the piece's size.
+    seen: FxHashMap<(ShapeKey, u64), u32>,
 }
 
 impl ShapeRegistry {
@@ -362,6 +373,31 @@ impl ShapeRegistry {
         }
         let key = shapes.coarse_key(members);
         self.shape_with_key(shapes, members, key)
+    }
+
+    /// [`Self::shape_with_key`] for a member set that `set_hash` identifies (a
+    /// 64-bit hash that the caller keeps per piece), answered from the sets seen
+    /// before when it can be. The answer is the same as a fresh lookup's: a lookup
+    /// returns the first congruent shape of its key, and shapes are only ever
+    /// appended. Two different sets with equal key and hash (about 2^-64 per pair)
+    /// would share an answer; the search only ranks states with it, and the chosen
+    /// states are evaluated afresh.
+    pub fn shape_of_set(
+        &mut self,
+        shapes: &GraphShapes,
+        members: &[u32],
+        key: ShapeKey,
+        set_hash: u64,
+    ) -> u32 {
+        if members.len() == 1 {
+            return self.shape_with_key(shapes, members, key);
+        }
+        if let Some(&shape) = self.seen.get(&(key, set_hash)) {
+            return shape;
+        }
+        let shape = self.shape_with_key(shapes, members, key);
+        self.seen.insert((key, set_hash), shape);
+        shape
     }
 
     /// [`Self::shape_of`] when the key is known already.

@@ -86,14 +86,19 @@ pub struct State<'s, 'a> {
     plane_kills: Vec<u32>,
     /// Tile replacement among merged shapes (when it is on): see [`Replacement`].
     replacement: Option<Replacement>,
-    /// Scratch marks for `split`, all false between calls.
-    mark: Vec<bool>,
+    /// Scratch for splits: the side of each node in [`Self::cut_off_side`] (0
+    /// between calls) and the part it was cut off into ([`UNLABELLED`] between calls).
+    side: Vec<u8>,
+    label: Vec<u32>,
     dead_hash: u64,
     n_cuts: usize,
     cut_cache: FxHashMap<u64, usize>,
 }
 
 const NOT_MERGEABLE: u32 = u32::MAX;
+
+/// A node in no part cut off during the current split.
+const UNLABELLED: u32 = u32::MAX;
 
 /// Areas are summed in fixed point too (mm² × 2^40).
 const AREA_SCALE: f64 = (1u64 << 40) as f64;
@@ -129,7 +134,8 @@ impl<'s, 'a> State<'s, 'a> {
             plane_kills: vec![0; simplifier.cuts.planes.len()],
             replacement: (simplifier.matcher.is_some() && simplifier.config.operations.replace)
                 .then(Replacement::default),
-            mark: vec![false; nodes],
+            side: vec![0; nodes],
+            label: vec![UNLABELLED; nodes],
             dead_hash: 0,
             n_cuts: 0,
             cut_cache: FxHashMap::default(),
@@ -387,17 +393,7 @@ impl<'s, 'a> State<'s, 'a> {
             self.collapsed_place[last as usize] = at as u32;
         }
         self.collapsed_place[c as usize] = NOT_MERGEABLE;
-        let simplifier = self.simplifier;
-        let mut held: Vec<u32> = simplifier.class_edges[c as usize]
-            .iter()
-            .map(|&e| self.piece_of[simplifier.graph.edges[e as usize].a as usize])
-            .collect();
-        held.sort_unstable();
-        held.dedup();
-        let mut touched = Vec::new();
-        for p in held {
-            touched.extend(self.split(p));
-        }
+        let mut touched = self.split_class(c);
         self.update_mergeable(c);
         touched.sort_unstable();
         touched.dedup();
@@ -667,54 +663,136 @@ impl<'s, 'a> State<'s, 'a> {
         big
     }
 
-    /// Split piece `p` into the connected parts its collapsed edges leave; returns
-    /// the new pieces.
-    fn split(&mut self, p: u32) -> Vec<u32> {
-        let simplifier = self.simplifier;
-        let adjacency = &simplifier.shapes.adjacency;
-        let members = self.piece(p).members.clone();
-        // Parts by search over collapsed edges inside the piece (collapsed edges
-        // never leave a piece), marked in a scratch array that is cleared after.
-        let mut parts: Vec<Vec<u32>> = Vec::new();
-        let mut covered = 0;
-        for &start in &members {
-            if covered == members.len() {
-                break;
-            }
-            if self.mark[start as usize] {
-                continue;
-            }
-            let mut part = vec![start];
-            self.mark[start as usize] = true;
-            let mut i = 0;
-            while i < part.len() {
-                let m = part[i];
-                i += 1;
+    /// After the edges of an undone class stopped being collapsed: are `a` and `b`
+    /// (ends of one of them, in one component so far) still joined by collapsed
+    /// edges? Two searches, one from each end, advance one node at a time in turn;
+    /// they stop when they meet (still joined: usually within a few steps, as the
+    /// other edges around a tile close the loop) or when one runs out, whose nodes
+    /// are then a component of their own and are returned. So a split costs about
+    /// the size of the smaller part, not of the piece.
+    fn cut_off_side(&mut self, a: u32, b: u32) -> Option<Vec<u32>> {
+        let adjacency = &self.simplifier.shapes.adjacency;
+        let mut sides = [vec![a], vec![b]];
+        let mut heads = [0usize; 2];
+        self.side[a as usize] = 1;
+        self.side[b as usize] = 2;
+        let separate = 'search: loop {
+            for s in 0..2 {
+                if heads[s] == sides[s].len() {
+                    break 'search Some(s);
+                }
+                let m = sides[s][heads[s]];
+                heads[s] += 1;
+                let mine = s as u8 + 1;
                 for &(n, class) in &adjacency[m as usize] {
-                    if self.collapsed[class as usize] && !self.mark[n as usize] {
-                        self.mark[n as usize] = true;
-                        part.push(n);
+                    if !self.collapsed[class as usize] {
+                        continue;
+                    }
+                    match self.side[n as usize] {
+                        0 => {
+                            self.side[n as usize] = mine;
+                            sides[s].push(n);
+                        }
+                        x if x == mine => {}
+                        _ => break 'search None,
                     }
                 }
             }
-            covered += part.len();
-            part.sort_unstable();
-            parts.push(part);
+        };
+        for side in &sides {
+            for &m in side {
+                self.side[m as usize] = 0;
+            }
         }
-        for &m in &members {
-            self.mark[m as usize] = false;
+        separate.map(|s| std::mem::take(&mut sides[s]))
+    }
+
+    /// Split the pieces that held the edges of class `c`, just undone, into the
+    /// connected parts their collapsed edges leave; returns the changed pieces.
+    ///
+    /// Parts are found by [`Self::cut_off_side`] between the ends of the class's
+    /// edges and labelled in a scratch array (the remainder, never cut off, keeps
+    /// no label). The result is
+    /// the same as a search over the whole piece would give, slot by slot: per piece,
+    /// the part with the lowest member keeps the piece's slot and the others take
+    /// free slots in the order of their lowest members. The cut-off parts are built
+    /// afresh; the remainder, usually most of the piece, is updated by what left it.
+    fn split_class(&mut self, c: u32) -> Vec<u32> {
+        let simplifier = self.simplifier;
+        // The ends of the class's edges, by piece. Every part a piece falls into
+        // holds one of them.
+        let mut ends: Vec<(u32, u32)> = Vec::new();
+        for &e in &simplifier.class_edges[c as usize] {
+            let edge = &simplifier.graph.edges[e as usize];
+            if edge.a != edge.b {
+                let piece = self.piece_of[edge.a as usize];
+                ends.push((piece, edge.a));
+                ends.push((piece, edge.b));
+            }
         }
-        if parts.len() == 1 {
-            return Vec::new();
+        ends.sort_unstable();
+        ends.dedup();
+        // Per piece, each end against one that is not cut off yet (the
+        // representative): joined, or one of the two sides is a part of its own and
+        // is labelled. What is never labelled is the representative's part, the
+        // remainder.
+        let mut cut_off: Vec<Vec<u32>> = Vec::new();
+        let mut affected: Vec<u32> = Vec::new();
+        for group in ends.chunk_by(|x, y| x.0 == y.0) {
+            let (piece, mut representative) = group[0];
+            for &(_, end) in &group[1..] {
+                if self.label[end as usize] != UNLABELLED {
+                    continue;
+                }
+                if let Some(part) = self.cut_off_side(representative, end) {
+                    let label = cut_off.len() as u32;
+                    for &m in &part {
+                        self.label[m as usize] = label;
+                    }
+                    cut_off.push(part);
+                    affected.push(piece);
+                    if self.label[representative as usize] != UNLABELLED {
+                        representative = end;
+                    }
+                }
+            }
         }
+        affected.sort_unstable();
+        affected.dedup();
+        let mut touched = Vec::new();
+        for p in affected {
+            touched.extend(self.split_piece(p));
+        }
+        for part in &cut_off {
+            for &m in part {
+                self.label[m as usize] = UNLABELLED;
+            }
+        }
+        touched
+    }
+
+    /// Give piece `p` the parts its members' labels say (see [`Self::split_class`]).
+    fn split_piece(&mut self, p: u32) -> Vec<u32> {
+        let simplifier = self.simplifier;
+        let adjacency = &simplifier.shapes.adjacency;
+        let graph = simplifier.graph;
         self.leave(p);
         let old = self.pieces[p as usize].take().expect("a live piece");
         self.term_sum -= old.term;
-        for &q in old.neighbours.keys() {
-            let other = self.piece_mut(q);
-            other.neighbours.remove(&p);
-            other.overlap -= shared_volume(&other.bounds, &old.bounds);
+        // Parts in the order of their lowest members, with their labels.
+        let mut labels: Vec<u32> = Vec::new();
+        let mut index: FxHashMap<u32, usize> = FxHashMap::default();
+        let mut parts: Vec<Vec<u32>> = Vec::new();
+        for &m in &old.members {
+            let label = self.label[m as usize];
+            let k = *index.entry(label).or_insert_with(|| {
+                labels.push(label);
+                parts.push(Vec::new());
+                labels.len() - 1
+            });
+            parts[k].push(m);
         }
+        let remainder = index.get(&UNLABELLED).copied();
         let mut slots = vec![p];
         for _ in 1..parts.len() {
             let slot = match self.free.pop() {
@@ -727,35 +805,73 @@ impl<'s, 'a> State<'s, 'a> {
             slots.push(slot);
         }
         self.live += parts.len() - 1;
-        for (k, part) in parts.iter().enumerate() {
-            for &m in part {
-                self.piece_of[m as usize] = slots[k];
-            }
+        let slot_of = |label: u32| slots[index[&label]];
+        // The old piece's neighbours lose it and its box.
+        for &q in old.neighbours.keys() {
+            let other = self.piece_mut(q);
+            other.neighbours.remove(&p);
+            other.overlap -= shared_volume(&other.bounds, &old.bounds);
         }
-        let graph = simplifier.graph;
-        for (k, part) in parts.into_iter().enumerate() {
-            let slot = slots[k];
+        let mut built: Vec<Piece> = Vec::with_capacity(parts.len());
+        for (k, part) in parts.iter().enumerate() {
+            let label = labels[k];
             let mut key = ShapeKey::default();
             let mut hash = 0u64;
-            let mut bounds = graph.nodes[part[0] as usize].bounds;
             let mut neighbours: FxHashMap<u32, u32> = FxHashMap::default();
-            for &m in &part {
-                let node = &graph.nodes[m as usize];
-                key.add_member(node.tile_type);
-                hash = hash.wrapping_add(node_hash(m));
-                bounds.min = bounds.min.min(node.bounds.min);
-                bounds.max = bounds.max.max(node.bounds.max);
-                for &(n, class) in &adjacency[m as usize] {
-                    let q = self.piece_of[n as usize];
-                    if q == slot {
-                        if m < n {
-                            key.add_edge(class);
+            if Some(k) == remainder {
+                // What the cut-off members took with them.
+                key = old.key;
+                hash = old.member_hash;
+                neighbours = old.neighbours.clone();
+                for (j, other) in parts.iter().enumerate() {
+                    if j == k {
+                        continue;
+                    }
+                    for &m in other {
+                        let node = &graph.nodes[m as usize];
+                        key.remove_member(node.tile_type);
+                        hash = hash.wrapping_sub(node_hash(m));
+                        for &(n, class) in &adjacency[m as usize] {
+                            if self.piece_of[n as usize] != p {
+                                let count = neighbours
+                                    .get_mut(&self.piece_of[n as usize])
+                                    .expect("a counted neighbour");
+                                *count -= 1;
+                                if *count == 0 {
+                                    neighbours.remove(&self.piece_of[n as usize]);
+                                }
+                            } else if self.label[n as usize] == UNLABELLED {
+                                key.remove_edge(class);
+                                *neighbours.entry(slots[j]).or_insert(0) += 1;
+                            } else if m < n {
+                                // Between cut-off members: once, from the lower end.
+                                key.remove_edge(class);
+                            }
                         }
-                    } else {
-                        *neighbours.entry(q).or_insert(0) += 1;
-                        // Edges between two new parts were internal and now cross;
-                        // count them once, from their lower end.
-                        if slots.contains(&q) && m < n {
+                    }
+                }
+            } else {
+                for &m in part {
+                    key.add_member(graph.nodes[m as usize].tile_type);
+                    hash = hash.wrapping_add(node_hash(m));
+                    for &(n, class) in &adjacency[m as usize] {
+                        let q = self.piece_of[n as usize];
+                        if q != p {
+                            *neighbours.entry(q).or_insert(0) += 1;
+                            continue;
+                        }
+                        let other = self.label[n as usize];
+                        if other == label {
+                            if m < n {
+                                key.add_edge(class);
+                            }
+                            continue;
+                        }
+                        *neighbours.entry(slot_of(other)).or_insert(0) += 1;
+                        // An edge between two parts was internal and now crosses;
+                        // counted once: from the cut-off end when the other is the
+                        // remainder, else from the lower end.
+                        if other == UNLABELLED || m < n {
                             self.crossing[class as usize] += 1;
                             if self.crossing[class as usize] == 1 {
                                 self.update_mergeable(class);
@@ -764,17 +880,17 @@ impl<'s, 'a> State<'s, 'a> {
                     }
                 }
             }
-            let raw = bounds;
-            let bounds = cost::padded(&raw, simplifier.box_thickness);
-            for (&q, &count) in &neighbours {
-                if !slots.contains(&q) {
-                    *self.piece_mut(q).neighbours.entry(slot).or_insert(0) += count;
-                }
+            let mut raw = graph.nodes[part[0] as usize].bounds;
+            for &m in &part[1..] {
+                let b = &graph.nodes[m as usize].bounds;
+                raw.min = raw.min.min(b.min);
+                raw.max = raw.max.max(b.max);
             }
-            // Provisionally the old piece's shape: `settle` gives the real one.
-            self.pieces[slot as usize] = Some(Piece {
-                members: part,
+            let bounds = cost::padded(&raw, simplifier.box_thickness);
+            built.push(Piece {
+                members: Vec::new(),
                 key,
+                // Provisionally the old piece's shape: `settle` gives the real one.
                 shape: old.shape,
                 shape_area: old.shape_area,
                 member_hash: hash,
@@ -785,6 +901,27 @@ impl<'s, 'a> State<'s, 'a> {
                 overlap: 0,
                 term: 0,
             });
+        }
+        for (k, (part, mut piece)) in parts.into_iter().zip(built).enumerate() {
+            let slot = slots[k];
+            for &m in &part {
+                self.piece_of[m as usize] = slot;
+            }
+            piece.members = part;
+            self.pieces[slot as usize] = Some(piece);
+        }
+        // Outside neighbours count the new parts in.
+        for &slot in &slots {
+            let counts: Vec<(u32, u32)> = self
+                .piece(slot)
+                .neighbours
+                .iter()
+                .filter(|(q, _)| !slots.contains(q))
+                .map(|(&q, &n)| (q, n))
+                .collect();
+            for (q, count) in counts {
+                *self.piece_mut(q).neighbours.entry(slot).or_insert(0) += count;
+            }
         }
         // Shared volumes of the new parts with their neighbours, counted on both
         // sides (between two new parts, once from each).
@@ -822,7 +959,9 @@ impl<'s, 'a> State<'s, 'a> {
         for &p in changed {
             self.leave(p);
             let piece = self.piece(p);
-            let (shape, area) = self.simplifier.shape_for(&piece.members, piece.key);
+            let (shape, area) =
+                self.simplifier
+                    .shape_for(&piece.members, piece.key, piece.member_hash);
             let piece = self.piece_mut(p);
             piece.shape = shape;
             piece.shape_area = fixed_area(area);

@@ -138,8 +138,17 @@ fn incremental_state_equals_the_full_evaluation() {
             none.summary.cost
         );
         let mut checked = 0;
-        for step in 0..400 {
-            let k = eligible[rng.random_range(0..eligible.len())];
+        for step in 0..600 {
+            // After a first phase of collapses, mostly undos: splits of large pieces.
+            let k = if step >= 300
+                && rng.random::<f64>() < 0.7
+                && !state.collapsed_classes().is_empty()
+            {
+                let collapsed = state.collapsed_classes();
+                collapsed[rng.random_range(0..collapsed.len())]
+            } else {
+                eligible[rng.random_range(0..eligible.len())]
+            };
             let legal = if state.is_collapsed(k) {
                 state.can_remove(k)
             } else {
@@ -149,13 +158,35 @@ fn incremental_state_equals_the_full_evaluation() {
                 continue;
             }
             state.toggle(k);
-            if step % 7 != 0 {
+            if step % 3 != 0 {
                 continue;
             }
             checked += 1;
             let full = simplifier.evaluate_collapses(state.collapsed());
             let partition = Partition::new(&c.graph, |class| state.collapsed()[class as usize]);
             assert_eq!(state.members(), partition.members, "{name} step {step}");
+            // The classes a collapse can use now: eligible, not collapsed, with an edge
+            // between two pieces.
+            let mut piece_of = vec![0usize; c.graph.nodes.len()];
+            for (p, members) in partition.members.iter().enumerate() {
+                for &m in members {
+                    piece_of[m as usize] = p;
+                }
+            }
+            let mut expected: Vec<u32> = eligible
+                .iter()
+                .copied()
+                .filter(|&k| {
+                    !state.is_collapsed(k)
+                        && c.graph.edges.iter().any(|e| {
+                            e.class == k && piece_of[e.a as usize] != piece_of[e.b as usize]
+                        })
+                })
+                .collect();
+            expected.sort_unstable();
+            let mut mergeable = state.mergeable().to_vec();
+            mergeable.sort_unstable();
+            assert_eq!(mergeable, expected, "{name} step {step}: mergeable classes");
             let (pieces, rigid) = state.piece_counts();
             assert_eq!(pieces, full.pieces.len(), "{name} step {step}");
             assert_eq!(rigid, full.summary.rigid_pieces, "{name} step {step}");
