@@ -198,7 +198,7 @@ impl<'a> SurfaceMatcher<'a> {
             let normal = motion.apply_vector(n);
             let nearest = self
                 .geometry
-                .nearest_within(q, self.tolerances.offset, |t| {
+                .nearest_within(q, self.tolerances.offset, worst, |t| {
                     self.geometry.triangle_normals[t as usize].dot(normal) >= cos
                 });
             if let Some(distance) = nearest {
@@ -248,9 +248,11 @@ impl ShapeMatcher for SurfaceMatcher<'_> {
                         self.corner_positions[d as usize].distance(q) <= self.tolerances.offset
                     })
                 });
+
                 if !corners_land {
                     continue;
                 }
+
                 let (samples_a, samples_b) =
                     sampled.get_or_insert_with(|| (self.samples(graph, a), self.samples(graph, b)));
                 let (miss_ab, far_ab) = self.one_way(samples_a, &motion);
@@ -261,6 +263,7 @@ impl ShapeMatcher for SurfaceMatcher<'_> {
                 if miss_ba > self.tolerances.area_fraction {
                     continue;
                 }
+
                 return Some(Deviation {
                     distance: far_ab.max(far_ba),
                     unmatched_area: miss_ab.max(miss_ba),

@@ -97,6 +97,13 @@ pub struct State<'s, 'a> {
 
 const NOT_MERGEABLE: u32 = u32::MAX;
 
+/// The search over the part known to hold a split's representative end: the nodes
+/// found so far (marked in [`State::side`]) and how many of them were expanded.
+struct KnownSearch {
+    nodes: Vec<u32>,
+    head: usize,
+}
+
 /// A node in no part cut off during the current split.
 const UNLABELLED: u32 = u32::MAX;
 
@@ -663,60 +670,111 @@ impl<'s, 'a> State<'s, 'a> {
         big
     }
 
-    /// After the edges of an undone class stopped being collapsed: are `a` and `b`
-    /// (ends of one of them, in one component so far) still joined by collapsed
-    /// edges? Two searches, one from each end, advance one node at a time in turn;
-    /// they stop when they meet (still joined: usually within a few steps, as the
-    /// other edges around a tile close the loop) or when one runs out, whose nodes
-    /// are then a component of their own and are returned. So a split costs about
-    /// the size of the smaller part, not of the piece.
-    fn cut_off_side(&mut self, a: u32, b: u32) -> Option<Vec<u32>> {
+    /// After the edges of an undone class stopped being collapsed: is `end` still
+    /// joined by collapsed edges to the representative's part, whose search `known`
+    /// has found so far? A search from `end` and the representative's search advance
+    /// one node at a time in turn. They stop when they meet, or when `end`'s side
+    /// reaches a node already known to be joined (usually within a few steps, as the
+    /// other edges around a tile close the loop): joined, and `end`'s side joins the
+    /// known nodes. Or one side runs out and is a part of its own, returned (when it
+    /// is the representative's, `end`'s side becomes the known search). So a split
+    /// costs about the size of the smaller parts, and the representative's side is
+    /// searched once per piece, not once per end.
+    fn cut_off_side(&mut self, known: &mut KnownSearch, end: u32) -> Option<Vec<u32>> {
+        const KNOWN: u8 = 1;
+        const MINE: u8 = 2;
+        if self.side[end as usize] == KNOWN {
+            return None;
+        }
         let adjacency = &self.simplifier.shapes.adjacency;
-        let mut sides = [vec![a], vec![b]];
-        let mut heads = [0usize; 2];
-        self.side[a as usize] = 1;
-        self.side[b as usize] = 2;
-        let separate = 'search: loop {
-            for s in 0..2 {
-                if heads[s] == sides[s].len() {
-                    break 'search Some(s);
+        let mut mine = vec![end];
+        let mut head = 0usize;
+        self.side[end as usize] = MINE;
+        let joined = loop {
+            // One step from `end`'s side.
+            if head == mine.len() {
+                break false;
+            }
+            let m = mine[head];
+            head += 1;
+            let mut met = false;
+            for &(n, class) in &adjacency[m as usize] {
+                if !self.collapsed[class as usize] {
+                    continue;
                 }
-                let m = sides[s][heads[s]];
-                heads[s] += 1;
-                let mine = s as u8 + 1;
-                for &(n, class) in &adjacency[m as usize] {
-                    if !self.collapsed[class as usize] {
-                        continue;
+                match self.side[n as usize] {
+                    0 => {
+                        self.side[n as usize] = MINE;
+                        mine.push(n);
                     }
-                    match self.side[n as usize] {
-                        0 => {
-                            self.side[n as usize] = mine;
-                            sides[s].push(n);
-                        }
-                        x if x == mine => {}
-                        _ => break 'search None,
+                    KNOWN => {
+                        met = true;
+                        break;
                     }
+                    _ => {}
                 }
+            }
+            if met {
+                break true;
+            }
+            // One step from the representative's side.
+            if known.head == known.nodes.len() {
+                // The representative's part is closed: it is cut off, and `end`'s
+                // side, half searched, carries on as the known search.
+                for &k in &known.nodes {
+                    self.side[k as usize] = 0;
+                }
+                for &k in &mine {
+                    self.side[k as usize] = KNOWN;
+                }
+                let part = std::mem::replace(&mut known.nodes, mine);
+                known.head = head;
+                return Some(part);
+            }
+            let k = known.nodes[known.head];
+            known.head += 1;
+            for &(n, class) in &adjacency[k as usize] {
+                if !self.collapsed[class as usize] {
+                    continue;
+                }
+                match self.side[n as usize] {
+                    0 => {
+                        self.side[n as usize] = KNOWN;
+                        known.nodes.push(n);
+                    }
+                    MINE => met = true,
+                    _ => {}
+                }
+            }
+            if met {
+                break true;
             }
         };
-        for side in &sides {
-            for &m in side {
+        if joined {
+            for &m in &mine {
+                self.side[m as usize] = KNOWN;
+            }
+            known.nodes.extend_from_slice(&mine);
+            None
+        } else {
+            for &m in &mine {
                 self.side[m as usize] = 0;
             }
+            Some(mine)
         }
-        separate.map(|s| std::mem::take(&mut sides[s]))
     }
 
     /// Split the pieces that held the edges of class `c`, just undone, into the
     /// connected parts their collapsed edges leave; returns the changed pieces.
     ///
-    /// Parts are found by [`Self::cut_off_side`] between the ends of the class's
-    /// edges and labelled in a scratch array (the remainder, never cut off, keeps
-    /// no label). The result is
-    /// the same as a search over the whole piece would give, slot by slot: per piece,
-    /// the part with the lowest member keeps the piece's slot and the others take
-    /// free slots in the order of their lowest members. The cut-off parts are built
-    /// afresh; the remainder, usually most of the piece, is updated by what left it.
+    /// Per piece, the ends of the class's edges are checked in turn against the
+    /// part of the first one (the representative) by [`Self::cut_off_side`]; parts
+    /// cut off are labelled in a scratch array, and the remainder, never cut off,
+    /// keeps no label. The result is the same as a search over the whole piece
+    /// would give, slot by slot: per piece, the part with the lowest member keeps
+    /// the piece's slot and the others take free slots in the order of their lowest
+    /// members. The cut-off parts are built afresh; the remainder, usually most of
+    /// the piece, is updated by what left it.
     fn split_class(&mut self, c: u32) -> Vec<u32> {
         let simplifier = self.simplifier;
         // The ends of the class's edges, by piece. Every part a piece falls into
@@ -732,67 +790,71 @@ impl<'s, 'a> State<'s, 'a> {
         }
         ends.sort_unstable();
         ends.dedup();
-        // Per piece, each end against one that is not cut off yet (the
-        // representative): joined, or one of the two sides is a part of its own and
-        // is labelled. What is never labelled is the representative's part, the
-        // remainder.
         let mut cut_off: Vec<Vec<u32>> = Vec::new();
-        let mut affected: Vec<u32> = Vec::new();
+        // Per affected piece, the labels of its cut-off parts.
+        let mut affected: Vec<(u32, Vec<u32>)> = Vec::new();
         for group in ends.chunk_by(|x, y| x.0 == y.0) {
-            let (piece, mut representative) = group[0];
+            let (piece, representative) = group[0];
+            self.side[representative as usize] = 1;
+            let mut known = KnownSearch {
+                nodes: vec![representative],
+                head: 0,
+            };
+            let mut labels = Vec::new();
             for &(_, end) in &group[1..] {
                 if self.label[end as usize] != UNLABELLED {
                     continue;
                 }
-                if let Some(part) = self.cut_off_side(representative, end) {
+                if let Some(mut part) = self.cut_off_side(&mut known, end) {
                     let label = cut_off.len() as u32;
                     for &m in &part {
                         self.label[m as usize] = label;
                     }
+                    part.sort_unstable();
                     cut_off.push(part);
-                    affected.push(piece);
-                    if self.label[representative as usize] != UNLABELLED {
-                        representative = end;
-                    }
+                    labels.push(label);
                 }
             }
-        }
-        affected.sort_unstable();
-        affected.dedup();
-        let mut touched = Vec::new();
-        for p in affected {
-            touched.extend(self.split_piece(p));
-        }
-        for part in &cut_off {
-            for &m in part {
-                self.label[m as usize] = UNLABELLED;
+            for &k in &known.nodes {
+                self.side[k as usize] = 0;
             }
+            if !labels.is_empty() {
+                affected.push((piece, labels));
+            }
+        }
+        let mut touched = Vec::new();
+        for (p, labels) in affected {
+            let parts: Vec<(u32, Vec<u32>)> = labels
+                .into_iter()
+                .map(|l| (l, std::mem::take(&mut cut_off[l as usize])))
+                .collect();
+            touched.extend(self.split_piece(p, parts));
         }
         touched
     }
 
-    /// Give piece `p` the parts its members' labels say (see [`Self::split_class`]).
-    fn split_piece(&mut self, p: u32) -> Vec<u32> {
+    /// Split piece `p` into the given cut-off parts (label, members ascending; the
+    /// members carry the label) and the remainder, what keeps no label (see
+    /// [`Self::split_class`]). The labels are cleared again.
+    fn split_piece(&mut self, p: u32, cut_off: Vec<(u32, Vec<u32>)>) -> Vec<u32> {
         let simplifier = self.simplifier;
         let adjacency = &simplifier.shapes.adjacency;
         let graph = simplifier.graph;
         self.leave(p);
-        let old = self.pieces[p as usize].take().expect("a live piece");
+        let mut old = self.pieces[p as usize].take().expect("a live piece");
         self.term_sum -= old.term;
-        // Parts in the order of their lowest members, with their labels.
-        let mut labels: Vec<u32> = Vec::new();
-        let mut index: FxHashMap<u32, usize> = FxHashMap::default();
-        let mut parts: Vec<Vec<u32>> = Vec::new();
-        for &m in &old.members {
-            let label = self.label[m as usize];
-            let k = *index.entry(label).or_insert_with(|| {
-                labels.push(label);
-                parts.push(Vec::new());
-                labels.len() - 1
-            });
-            parts[k].push(m);
+        let mut remainder_members = std::mem::take(&mut old.members);
+        {
+            let label = &self.label;
+            remainder_members.retain(|&m| label[m as usize] == UNLABELLED);
         }
-        let remainder = index.get(&UNLABELLED).copied();
+        // Parts in the order of their lowest members, with their labels; the
+        // remainder is labelled UNLABELLED.
+        let mut parts: Vec<(u32, Vec<u32>)> = cut_off;
+        parts.push((UNLABELLED, remainder_members));
+        parts.sort_unstable_by_key(|(_, members)| members[0]);
+        let remainder = parts.iter().position(|(label, _)| *label == UNLABELLED);
+        let (labels, parts): (Vec<u32>, Vec<Vec<u32>>) = parts.into_iter().unzip();
         let mut slots = vec![p];
         for _ in 1..parts.len() {
             let slot = match self.free.pop() {
@@ -804,8 +866,13 @@ impl<'s, 'a> State<'s, 'a> {
             };
             slots.push(slot);
         }
+        // Slot by label: cut-off labels are this split's indices, small and dense.
+        let mut slot_by_label: FxHashMap<u32, u32> = FxHashMap::default();
+        for (k, &label) in labels.iter().enumerate() {
+            slot_by_label.insert(label, slots[k]);
+        }
+        let slot_of = |label: u32| slot_by_label[&label];
         self.live += parts.len() - 1;
-        let slot_of = |label: u32| slots[index[&label]];
         // The old piece's neighbours lose it and its box.
         for &q in old.neighbours.keys() {
             let other = self.piece_mut(q);
@@ -822,7 +889,7 @@ impl<'s, 'a> State<'s, 'a> {
                 // What the cut-off members took with them.
                 key = old.key;
                 hash = old.member_hash;
-                neighbours = old.neighbours.clone();
+                neighbours = std::mem::take(&mut old.neighbours);
                 for (j, other) in parts.iter().enumerate() {
                     if j == k {
                         continue;
@@ -906,6 +973,7 @@ impl<'s, 'a> State<'s, 'a> {
             let slot = slots[k];
             for &m in &part {
                 self.piece_of[m as usize] = slot;
+                self.label[m as usize] = UNLABELLED;
             }
             piece.members = part;
             self.pieces[slot as usize] = Some(piece);

@@ -66,25 +66,39 @@ impl<'a> ContextGeometry<'a> {
     }
 
     /// The distance from `p` to the nearest triangle within `radius` that passes
-    /// `filter`, if any; from the grid when it was built for at least `radius` (see
-    /// [`Self::triangle_within`]), else from the BVH.
+    /// `filter`, if any — but a caller that only needs to know whether that distance
+    /// exceeds `enough` gets the first passing triangle at or within `enough` instead
+    /// of the nearest (a maximum of such minima, as the replacement matcher takes, is
+    /// unchanged by that, and most points lie on the surface). From the grid when it
+    /// was built for at least `radius` (see [`Self::triangle_within`]), else from the
+    /// BVH.
     pub fn nearest_within(
         &self,
         p: DVec3,
         radius: f64,
+        enough: f64,
         filter: impl Fn(u32) -> bool,
     ) -> Option<f64> {
         let r2 = radius * radius;
+        let enough2 = enough * enough;
         let best2 = if let Some(grid) = self.grid_for(radius) {
-            grid.near(p)
-                .iter()
-                .filter(|&&t| filter(t))
-                .map(|&t| {
-                    let [a, b, c] = self.mesh.corners(t as usize);
-                    closest_point_on_triangle(p, a, b, c).distance_squared(p)
-                })
-                .filter(|&d2| d2 <= r2)
-                .fold(f64::INFINITY, f64::min)
+            let mut best2 = f64::INFINITY;
+            for &t in grid.near(p) {
+                if !filter(t) {
+                    continue;
+                }
+                let [a, b, c] = self.mesh.corners(t as usize);
+                let d2 = closest_point_on_triangle(p, a, b, c).distance_squared(p);
+                if d2 <= r2 && d2 < best2 {
+                    best2 = d2;
+                    if d2 <= enough2 {
+                        // Reported as `enough` itself, so the caller's maximum
+                        // stays bit for bit what the nearest would give.
+                        return Some(enough);
+                    }
+                }
+            }
+            best2
         } else {
             self.bvh
                 .triangles_within(self.mesh, p, radius)
