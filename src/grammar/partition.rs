@@ -242,17 +242,8 @@ impl<'a> GraphShapes<'a> {
                 Some(TileSource::Corner { position: p, .. }),
                 Some(TileSource::Corner { position: q, .. }),
             ) => {
-                if motion.apply(*p).distance(*q) > tol {
-                    return false;
-                }
-                let (Some(pa), Some(pb)) = (node.pose, other.pose) else {
-                    return true;
-                };
-                // (motion ∘ pa)⁻¹ ∘ pb must be one of the type's self-symmetries.
-                let relative = motion.after(&pa).inverse().after(&pb);
-                self.symmetries(node.tile_type)
-                    .iter()
-                    .any(|s| s.same_rotation(&relative, 1e-3))
+                motion.apply(*p).distance(*q) <= tol
+                    && orientation_carried(self.graph, motion, node, other)
             }
             (
                 Some(TileSource::LineStretch {
@@ -272,6 +263,27 @@ impl<'a> GraphShapes<'a> {
             }
             _ => false,
         }
+    }
+}
+
+/// Does `motion` turn rigid tile `node`'s pose into `other`'s, up to a
+/// self-symmetry of the type (true when either has no pose)? Both are of one type.
+pub(crate) fn orientation_carried(
+    graph: &TileGraph,
+    motion: &RigidMotion,
+    node: &crate::tiles::TileNode,
+    other: &crate::tiles::TileNode,
+) -> bool {
+    let (Some(pa), Some(pb)) = (node.pose, other.pose) else {
+        return true;
+    };
+    // (motion ∘ pa)⁻¹ ∘ pb must be one of the type's self-symmetries.
+    let relative = motion.after(&pa).inverse().after(&pb);
+    let listed = &graph.types[node.tile_type as usize].self_symmetries;
+    if listed.is_empty() {
+        RigidMotion::IDENTITY.same_rotation(&relative, 1e-3)
+    } else {
+        listed.iter().any(|s| s.same_rotation(&relative, 1e-3))
     }
 }
 

@@ -19,6 +19,7 @@ use std::sync::Mutex;
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
+use super::partition::orientation_carried;
 use crate::features::Features;
 use crate::mesh::{BoundingBox, Mesh};
 use crate::symmetry::verify::{MatchTolerances, candidate_rotations};
@@ -98,9 +99,6 @@ impl ShapeMatcher for BoxMatcher {
     }
 }
 
-/// Area samples (point, region normal) of one piece.
-type SampleList = Vec<(DVec3, DVec3)>;
-
 /// Area samples (point, region normal) of one member, shared between comparisons.
 type Samples = std::sync::Arc<Vec<(DVec3, DVec3)>>;
 
@@ -142,17 +140,9 @@ impl<'a> SurfaceMatcher<'a> {
         }
     }
 
-    /// Area samples (point, normal) of the members' rigid tiles: within r of a member
-    /// corner and nearer to it than to any other corner. Each member's samples depend
-    /// on that member alone, so they are cached per member and concatenated.
-    fn samples(&self, graph: &TileGraph, members: &[u32]) -> SampleList {
-        let mut out = Vec::new();
-        for &m in members {
-            out.extend_from_slice(&self.member_samples(graph, m));
-        }
-        out
-    }
-
+    /// Area samples (point, normal) of one member's rigid tile: within r of its
+    /// corner and nearer to it than to any other corner. They depend on that member
+    /// alone, so they are cached per member.
     fn member_samples(&self, graph: &TileGraph, m: u32) -> Samples {
         if let Some(s) = self.samples.lock().expect("sample cache").get(&m) {
             return s.clone();
@@ -182,58 +172,90 @@ impl<'a> SurfaceMatcher<'a> {
         out
     }
 
-    /// Fraction of `samples` that `motion` does not put on the surface, and the largest
-    /// distance of those it does. Stops as soon as more than the allowed fraction is
-    /// unmatched (the motion is refused then, and the fraction returned is above it).
-    fn one_way(&self, samples: &[(DVec3, DVec3)], motion: &RigidMotion) -> (f64, f64) {
+    /// Fraction of the samples of `members` that `motion` does not put on the
+    /// surface, and the largest distance of those it does. Members whose flag in
+    /// `carried` is set are carried onto a tile of their own type (checked by the
+    /// symmetry stage at ε, far inside the offset): their samples count as matched
+    /// and are not tested. Stops as soon as more than the allowed fraction is
+    /// unmatched (the motion is refused then, and the fraction returned is above
+    /// it).
+    fn one_way(&self, members: &[Samples], carried: &[bool], motion: &RigidMotion) -> (f64, f64) {
         let cos = self.tolerances.normal_deg.to_radians().cos();
-        let allowed = (self.tolerances.area_fraction * samples.len() as f64).floor() as usize;
+        let total: usize = members.iter().map(|s| s.len()).sum();
+        let allowed = (self.tolerances.area_fraction * total as f64).floor() as usize;
         let mut unmatched = 0usize;
         let mut worst: f64 = 0.0;
-        for &(p, n) in samples {
-            if unmatched > allowed {
-                break;
-            }
-            let q = motion.apply(p);
-            let normal = motion.apply_vector(n);
-            let nearest = self
-                .geometry
-                .nearest_within(q, self.tolerances.offset, worst, |t| {
-                    self.geometry.triangle_normals[t as usize].dot(normal) >= cos
-                });
-            if let Some(distance) = nearest {
-                worst = worst.max(distance);
-            } else {
-                unmatched += 1;
+        for (samples, _) in members.iter().zip(carried).filter(|(_, c)| !**c) {
+            for &(p, n) in samples.iter() {
+                if unmatched > allowed {
+                    return (unmatched as f64 / total.max(1) as f64, worst);
+                }
+                let q = motion.apply(p);
+                let normal = motion.apply_vector(n);
+                let nearest = self
+                    .geometry
+                    .nearest_within(q, self.tolerances.offset, worst, |t| {
+                        self.geometry.triangle_normals[t as usize].dot(normal) >= cos
+                    });
+                if let Some(distance) = nearest {
+                    worst = worst.max(distance);
+                } else {
+                    unmatched += 1;
+                }
             }
         }
-        (unmatched as f64 / samples.len().max(1) as f64, worst)
+        (unmatched as f64 / total.max(1) as f64, worst)
     }
+}
+
+/// The first corner (by index) of `by_x` (positions with their index, sorted by x)
+/// within `tolerance` of `q`.
+fn landing_on(by_x: &[(DVec3, usize)], q: DVec3, tolerance: f64) -> Option<usize> {
+    let from = by_x.partition_point(|p| p.0.x < q.x - tolerance);
+    by_x[from..]
+        .iter()
+        .take_while(|p| p.0.x <= q.x + tolerance)
+        .filter(|p| p.0.distance(q) <= tolerance)
+        .map(|p| p.1)
+        .min()
 }
 
 impl ShapeMatcher for SurfaceMatcher<'_> {
     fn matches(&self, graph: &TileGraph, a: &[u32], b: &[u32]) -> Option<Deviation> {
-        let corners_a: Vec<u32> = a
-            .iter()
-            .filter_map(|&m| Self::corner_of(graph, m))
-            .collect();
-        let corners_b: Vec<u32> = b
-            .iter()
-            .filter_map(|&m| Self::corner_of(graph, m))
-            .collect();
-        if corners_a.len() != corners_b.len() || corners_a.is_empty() || a.len() != b.len() {
+        // Rigid members with their corners.
+        let rigid = |members: &[u32]| -> Vec<(u32, u32)> {
+            members
+                .iter()
+                .filter_map(|&m| Self::corner_of(graph, m).map(|c| (m, c)))
+                .collect()
+        };
+        let (rigid_a, rigid_b) = (rigid(a), rigid(b));
+        if rigid_a.len() != rigid_b.len() || rigid_a.is_empty() || a.len() != b.len() {
             return None;
         }
         let loose = MatchTolerances {
             epsilon: self.tolerances.offset,
             normal_cos: self.tolerances.normal_deg.to_radians().cos(),
         };
-        let anchor = corners_a[0];
+        // Poses agree within the congruence test's tolerance (partition.rs).
+        let pose_tolerance = graph.model.as_ref().map_or(1e-6, |m| 8.0 * m.epsilon);
+        let nodes = &graph.nodes;
+        let anchor = rigid_a[0].1;
         let anchor_context: CornerContext = self.geometry.corner_context(anchor as usize);
         // Sampled only once a candidate motion lands every corner: most pairs never
         // get that far.
-        let mut sampled: Option<(SampleList, SampleList)> = None;
-        for &target in &corners_b {
+        let mut sampled: Option<(Vec<Samples>, Vec<Samples>)> = None;
+        let mut carried_a = vec![false; rigid_a.len()];
+        let mut carried_b = vec![false; rigid_b.len()];
+        let mut landing: Vec<Option<usize>> = vec![None; rigid_a.len()];
+        // The other piece's corners by x, for the landing test.
+        let mut by_x: Vec<(DVec3, usize)> = rigid_b
+            .iter()
+            .enumerate()
+            .map(|(j, &(_, d))| (self.corner_positions[d as usize], j))
+            .collect();
+        by_x.sort_by(|p, q| p.0.x.total_cmp(&q.0.x));
+        for &(_, target) in &rigid_b {
             let target_context = self.geometry.corner_context(target as usize);
             for rotation in candidate_rotations(&anchor_context, &target_context, &loose) {
                 let motion = RigidMotion::mapping_point(
@@ -241,29 +263,51 @@ impl ShapeMatcher for SurfaceMatcher<'_> {
                     anchor_context.position,
                     target_context.position,
                 );
-                // Every corner must land near a corner of the other piece.
-                let corners_land = corners_a.iter().all(|&c| {
+                // Every corner must land near a corner of the other piece; where it
+                // lands on one of its own type in the same pose, its tile is known
+                // to agree (both ways).
+                let corners_land = rigid_a.iter().enumerate().all(|(i, &(_, c))| {
                     let q = motion.apply(self.corner_positions[c as usize]);
-                    corners_b.iter().any(|&d| {
-                        self.corner_positions[d as usize].distance(q) <= self.tolerances.offset
-                    })
+                    landing[i] = landing_on(&by_x, q, self.tolerances.offset);
+                    landing[i].is_some()
                 });
-
                 if !corners_land {
                     continue;
                 }
-
-                let (samples_a, samples_b) =
-                    sampled.get_or_insert_with(|| (self.samples(graph, a), self.samples(graph, b)));
-                let (miss_ab, far_ab) = self.one_way(samples_a, &motion);
+                carried_a.fill(false);
+                carried_b.fill(false);
+                for (i, &(m, c)) in rigid_a.iter().enumerate() {
+                    let j = landing[i].expect("every corner landed");
+                    let (node, other) = (&nodes[m as usize], &nodes[rigid_b[j].0 as usize]);
+                    let q = motion.apply(self.corner_positions[c as usize]);
+                    if node.tile_type == other.tile_type
+                        && node.pose.is_some()
+                        && other.pose.is_some()
+                        && !carried_b[j]
+                        && self.corner_positions[rigid_b[j].1 as usize].distance(q)
+                            <= pose_tolerance
+                        && orientation_carried(graph, &motion, node, other)
+                    {
+                        carried_a[i] = true;
+                        carried_b[j] = true;
+                    }
+                }
+                let (samples_a, samples_b) = sampled.get_or_insert_with(|| {
+                    let of = |r: &[(u32, u32)]| -> Vec<Samples> {
+                        r.iter()
+                            .map(|&(m, _)| self.member_samples(graph, m))
+                            .collect()
+                    };
+                    (of(&rigid_a), of(&rigid_b))
+                });
+                let (miss_ab, far_ab) = self.one_way(samples_a, &carried_a, &motion);
                 if miss_ab > self.tolerances.area_fraction {
                     continue;
                 }
-                let (miss_ba, far_ba) = self.one_way(samples_b, &motion.inverse());
+                let (miss_ba, far_ba) = self.one_way(samples_b, &carried_b, &motion.inverse());
                 if miss_ba > self.tolerances.area_fraction {
                     continue;
                 }
-
                 return Some(Deviation {
                     distance: far_ab.max(far_ba),
                     unmatched_area: miss_ab.max(miss_ba),
