@@ -622,23 +622,41 @@ impl<'s, 'a> State<'s, 'a> {
             max: old_raw.max.max(taken.raw.max),
         };
         let bounds = cost::padded(&raw, simplifier.box_thickness);
-        // The big piece's neighbours lose its old box.
-        let big_neighbours: Vec<u32> = self.piece(big).neighbours.keys().copied().collect();
-        for &q in &big_neighbours {
-            if q != small {
-                let other = self.piece_mut(q);
-                other.overlap -= shared_volume(&other.bounds, &old_bounds);
+        // Where the big piece's box does not grow (a small piece merged into a big
+        // one, usually), its old neighbours' shared volumes with it stay as they
+        // are: only the small piece's neighbours are visited. Sums are fixed point,
+        // so this gives what recounting every neighbour would.
+        let same_box = bounds == old_bounds;
+        if !same_box {
+            // The big piece's neighbours lose its old box.
+            let big_neighbours: Vec<u32> = self.piece(big).neighbours.keys().copied().collect();
+            for &q in &big_neighbours {
+                if q != small {
+                    let other = self.piece_mut(q);
+                    other.overlap -= shared_volume(&other.bounds, &old_bounds);
+                }
             }
         }
         // The small piece's neighbours lose its box and become the big one's.
+        let mut own: i128 = if same_box {
+            self.piece(big).overlap - shared_volume(&old_bounds, &taken.bounds)
+        } else {
+            0
+        };
         for (&q, &count) in &taken.neighbours {
             if q == big {
                 continue;
             }
+            let new_neighbour = !self.piece(big).neighbours.contains_key(&q);
             let other = self.piece_mut(q);
             other.overlap -= shared_volume(&other.bounds, &taken.bounds);
             other.neighbours.remove(&small);
             *other.neighbours.entry(big).or_insert(0) += count;
+            if same_box && new_neighbour {
+                let shared = shared_volume(&other.bounds, &bounds);
+                other.overlap += shared;
+                own += shared;
+            }
         }
         let piece = self.pieces[big as usize].as_mut().expect("a live piece");
         piece.neighbours.remove(&small);
@@ -653,15 +671,23 @@ impl<'s, 'a> State<'s, 'a> {
         piece.raw = raw;
         piece.bounds = bounds;
         piece.volume = cost::volume(&bounds);
-        // Every neighbour now gains the new box; the merged piece's sum is new.
-        let neighbours: Vec<u32> = piece.neighbours.keys().copied().collect();
-        let mut own: i128 = 0;
-        for &q in &neighbours {
-            let other = self.piece_mut(q);
-            let shared = shared_volume(&other.bounds, &bounds);
-            other.overlap += shared;
-            own += shared;
-            self.set_term(q);
+        if same_box {
+            // Only the small piece's neighbours changed (count or shared volume).
+            for &q in taken.neighbours.keys() {
+                if q != big {
+                    self.set_term(q);
+                }
+            }
+        } else {
+            // Every neighbour now gains the new box; the merged piece's sum is new.
+            let neighbours: Vec<u32> = piece.neighbours.keys().copied().collect();
+            for &q in &neighbours {
+                let other = self.piece_mut(q);
+                let shared = shared_volume(&other.bounds, &bounds);
+                other.overlap += shared;
+                own += shared;
+                self.set_term(q);
+            }
         }
         self.piece_mut(big).overlap = own;
         self.set_term(big);
@@ -873,19 +899,42 @@ impl<'s, 'a> State<'s, 'a> {
         }
         let slot_of = |label: u32| slot_by_label[&label];
         self.live += parts.len() - 1;
-        // The old piece's neighbours lose it and its box.
-        for &q in old.neighbours.keys() {
-            let other = self.piece_mut(q);
-            other.neighbours.remove(&p);
-            other.overlap -= shared_volume(&other.bounds, &old.bounds);
+        let raws: Vec<BoundingBox> = parts
+            .iter()
+            .map(|part| {
+                let mut raw = graph.nodes[part[0] as usize].bounds;
+                for &m in &part[1..] {
+                    let b = &graph.nodes[m as usize].bounds;
+                    raw.min = raw.min.min(b.min);
+                    raw.max = raw.max.max(b.max);
+                }
+                raw
+            })
+            .collect();
+        let remainder = remainder.expect("a split keeps a remainder");
+        // Usually the remainder is most of the piece, keeps its slot and its box:
+        // then only the cut-off parts' neighbours change, and the remainder's many
+        // other neighbours are left alone (sums are fixed point, so this gives what
+        // recounting them would).
+        let in_place = remainder == 0
+            && cost::padded(&raws[remainder], simplifier.box_thickness) == old.bounds;
+        if !in_place {
+            // The old piece's neighbours lose it and its box.
+            for &q in old.neighbours.keys() {
+                let other = self.piece_mut(q);
+                other.neighbours.remove(&p);
+                other.overlap -= shared_volume(&other.bounds, &old.bounds);
+            }
         }
+        // Outside pieces the remainder no longer touches.
+        let mut remainder_lost: Vec<u32> = Vec::new();
         let mut built: Vec<Piece> = Vec::with_capacity(parts.len());
         for (k, part) in parts.iter().enumerate() {
             let label = labels[k];
             let mut key = ShapeKey::default();
             let mut hash = 0u64;
             let mut neighbours: FxHashMap<u32, u32> = FxHashMap::default();
-            if Some(k) == remainder {
+            if k == remainder {
                 // What the cut-off members took with them.
                 key = old.key;
                 hash = old.member_hash;
@@ -906,6 +955,7 @@ impl<'s, 'a> State<'s, 'a> {
                                 *count -= 1;
                                 if *count == 0 {
                                     neighbours.remove(&self.piece_of[n as usize]);
+                                    remainder_lost.push(self.piece_of[n as usize]);
                                 }
                             } else if self.label[n as usize] == UNLABELLED {
                                 key.remove_edge(class);
@@ -947,12 +997,7 @@ impl<'s, 'a> State<'s, 'a> {
                     }
                 }
             }
-            let mut raw = graph.nodes[part[0] as usize].bounds;
-            for &m in &part[1..] {
-                let b = &graph.nodes[m as usize].bounds;
-                raw.min = raw.min.min(b.min);
-                raw.max = raw.max.max(b.max);
-            }
+            let raw = raws[k];
             let bounds = cost::padded(&raw, simplifier.box_thickness);
             built.push(Piece {
                 members: Vec::new(),
@@ -978,37 +1023,81 @@ impl<'s, 'a> State<'s, 'a> {
             piece.members = part;
             self.pieces[slot as usize] = Some(piece);
         }
-        // Outside neighbours count the new parts in.
-        for &slot in &slots {
-            let counts: Vec<(u32, u32)> = self
-                .piece(slot)
-                .neighbours
-                .iter()
-                .filter(|(q, _)| !slots.contains(q))
-                .map(|(&q, &n)| (q, n))
-                .collect();
-            for (q, count) in counts {
-                *self.piece_mut(q).neighbours.entry(slot).or_insert(0) += count;
-            }
-        }
-        // Shared volumes of the new parts with their neighbours, counted on both
-        // sides (between two new parts, once from each).
         let mut outside: Vec<u32> = Vec::new();
-        for &slot in &slots {
-            let piece = self.piece(slot);
-            let bounds = piece.bounds;
-            let neighbours: Vec<u32> = piece.neighbours.keys().copied().collect();
-            let mut own: i128 = 0;
-            for q in neighbours {
-                let other = self.piece_mut(q);
-                let shared = shared_volume(&other.bounds, &bounds);
-                own += shared;
-                if !slots.contains(&q) {
-                    other.overlap += shared;
-                    outside.push(q);
+        if in_place {
+            // Outside pieces: the edges to a cut-off part were the piece's; they
+            // gain the part's box, and lose the piece's where no edge to it is left.
+            for (k, &slot) in slots.iter().enumerate() {
+                if k == remainder {
+                    continue;
+                }
+                let piece = self.piece(slot);
+                let bounds = piece.bounds;
+                let neighbours: Vec<(u32, u32)> =
+                    piece.neighbours.iter().map(|(&q, &n)| (q, n)).collect();
+                let mut own: i128 = 0;
+                for (q, count) in neighbours {
+                    let other = self.piece_mut(q);
+                    let shared = shared_volume(&other.bounds, &bounds);
+                    own += shared;
+                    if !slots.contains(&q) {
+                        let to_piece = other.neighbours.get_mut(&p).expect("a counted neighbour");
+                        *to_piece -= count;
+                        if *to_piece == 0 {
+                            other.neighbours.remove(&p);
+                            other.overlap -= shared_volume(&other.bounds, &old.bounds);
+                        }
+                        *other.neighbours.entry(slot).or_insert(0) += count;
+                        other.overlap += shared;
+                        outside.push(q);
+                    }
+                }
+                self.piece_mut(slot).overlap = own;
+            }
+            // The remainder: the old sum, less the pieces it lost, plus its new
+            // neighbours among the cut-off parts.
+            let mut own = old.overlap;
+            for &q in &remainder_lost {
+                own -= shared_volume(&self.piece(q).bounds, &old.bounds);
+            }
+            for (k, &slot) in slots.iter().enumerate() {
+                if k != remainder && self.piece(p).neighbours.contains_key(&slot) {
+                    own += shared_volume(&self.piece(slot).bounds, &old.bounds);
                 }
             }
-            self.piece_mut(slot).overlap = own;
+            self.piece_mut(p).overlap = own;
+        } else {
+            // Outside neighbours count the new parts in.
+            for &slot in &slots {
+                let counts: Vec<(u32, u32)> = self
+                    .piece(slot)
+                    .neighbours
+                    .iter()
+                    .filter(|(q, _)| !slots.contains(q))
+                    .map(|(&q, &n)| (q, n))
+                    .collect();
+                for (q, count) in counts {
+                    *self.piece_mut(q).neighbours.entry(slot).or_insert(0) += count;
+                }
+            }
+            // Shared volumes of the new parts with their neighbours, counted on both
+            // sides (between two new parts, once from each).
+            for &slot in &slots {
+                let piece = self.piece(slot);
+                let bounds = piece.bounds;
+                let neighbours: Vec<u32> = piece.neighbours.keys().copied().collect();
+                let mut own: i128 = 0;
+                for q in neighbours {
+                    let other = self.piece_mut(q);
+                    let shared = shared_volume(&other.bounds, &bounds);
+                    own += shared;
+                    if !slots.contains(&q) {
+                        other.overlap += shared;
+                        outside.push(q);
+                    }
+                }
+                self.piece_mut(slot).overlap = own;
+            }
         }
         outside.sort_unstable();
         outside.dedup();
