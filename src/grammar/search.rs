@@ -435,7 +435,7 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
 
     /// Local descent from the best state found: toggle each eligible class in turn
     /// (legal moves only) and keep every change that lowers the cost, until a whole
-    /// pass changes nothing (at most a few passes).
+    /// pass gains next to nothing ([`POLISH_GAIN`]; at most four passes).
     fn polish(&mut self, initial: &State) {
         let Some(best) = self.best.list.first() else {
             return;
@@ -448,6 +448,7 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
         let mut cost = state.cost().total;
         let rank = self.simplifier.eligible_rank();
         for _pass in 0..4 {
+            let pass_start = cost;
             let mut improved = false;
             // Only classes that can move (mergeable or collapsed) can be toggled; in
             // the eligible order. A class that becomes movable during the pass waits
@@ -475,7 +476,10 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
                     self.shared.set_fraction(k as f64 / eligible.len() as f64);
                 }
             }
-            if !improved {
+            // A pass that gained less than POLISH_GAIN of the cost has settled the
+            // state: on the largest graphs each pass costs seconds, and a further
+            // one finds next to nothing (docs/performance.md).
+            if !improved || pass_start - cost < POLISH_GAIN * pass_start.abs() {
                 break;
             }
         }
@@ -532,6 +536,9 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
         }
     }
 }
+
+/// The polish stops after a pass that lowered the cost by less than this fraction.
+const POLISH_GAIN: f64 = 2e-3;
 
 /// How many of the largest classes the annealing search tries as first moves.
 const FIRST_MOVES: usize = 2048;
