@@ -5,8 +5,10 @@
 //! its whole decomposition from scratch, which costs the size of the graph; the
 //! search instead keeps one [`State`] and changes it one class at a time. Collapsing
 //! a class merges only the pieces its edges join (smaller into larger), and undoing
-//! one splits only the pieces that held its edges, so a move costs the size of the
-//! pieces it touches and their neighbours, not the size of the graph. Kept up to date
+//! one splits only the pieces that held its edges, searching from the edges' ends
+//! so that a split costs about the size of the parts it cuts off; where a piece
+//! keeps its box, its other neighbours are not visited. So a move costs the size of
+//! what it changes, not the size of the graph. Kept up to date
 //! per piece: members, shape (looked up once per new piece, [`ShapeKey`] updated as
 //! pieces merge), padded box and its C_O term; per class: how many of its edges still
 //! join two pieces (a class with none cannot merge anything); per cut plane: how many
