@@ -357,7 +357,10 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
     fn anneal(&mut self, initial: &State, rng: &mut StdRng, budget: usize) {
         let mut starts = vec![self.greedy(&mut initial.clone())];
         self.shared.set_phase("first moves", Some(0.0));
+        // Each single collapse is tried and then thrown away by restoring the
+        // initial state (cheaper than undoing it, which splits what it merged).
         let mut scan = initial.clone();
+        scan.start_trials();
         let mut singles: Vec<(f64, u32)> = Vec::new();
         // The largest classes only: on real models most classes join one pair of
         // tiles, and collapsing one of those alone adds a type, never the best start.
@@ -370,7 +373,7 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
             if scan.can_add(c) {
                 scan.add(c);
                 singles.push((self.record(&scan).total, c));
-                scan.remove(c);
+                scan.restore(initial);
             }
             if k % 256 == 0 {
                 self.shared.set_fraction(k as f64 / eligible.len() as f64);
@@ -446,6 +449,10 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
             state.add(c);
         }
         let mut cost = state.cost().total;
+        // Rejected toggles are thrown away by restoring from a copy that follows
+        // the kept ones (cheaper than toggling back: undoing a collapse splits).
+        let mut kept = state.clone();
+        state.start_trials();
         let rank = self.simplifier.eligible_rank();
         for _pass in 0..4 {
             let pass_start = cost;
@@ -469,8 +476,10 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
                 if total < cost {
                     cost = total;
                     improved = true;
+                    kept.toggle(c);
+                    state.commit();
                 } else {
-                    state.toggle(c);
+                    state.restore(&kept);
                 }
                 if k % 256 == 0 {
                     self.shared.set_fraction(k as f64 / eligible.len() as f64);
@@ -499,6 +508,10 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
             .max(8);
         let mut chain_best = current_cost;
         let mut since_best = 0;
+        // A rejected step is toggled back. (Restoring it from a copy, as `polish`
+        // does, must keep the copy up to date at the cost of every accepted step:
+        // on the corpus graphs that gained at most 10 %, within the run-to-run
+        // scatter; docs/performance.md.)
         for step in 0..steps {
             if since_best >= patience || self.stopped() || state.movable_count() == 0 {
                 break;

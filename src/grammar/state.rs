@@ -8,7 +8,9 @@
 //! one splits only the pieces that held its edges, searching from the edges' ends
 //! so that a split costs about the size of the parts it cuts off; where a piece
 //! keeps its box, its other neighbours are not visited. So a move costs the size of
-//! what it changes, not the size of the graph. Kept up to date
+//! what it changes, not the size of the graph. A move that is tried and thrown away
+//! need not be undone: [`State::restore`] copies back what it changed from a copy
+//! of the state before it (trial moves). Kept up to date
 //! per piece: members, shape (looked up once per new piece, [`ShapeKey`] updated as
 //! pieces merge), padded box and its C_O term; per class: how many of its edges still
 //! join two pieces (a class with none cannot merge anything); per cut plane: how many
@@ -36,7 +38,6 @@ use crate::tiles::TileKind;
 /// of updates and equal states give equal costs whatever the path to them.
 const TERM_SCALE: f64 = (1u64 << 40) as f64;
 
-#[derive(Clone)]
 struct Piece {
     /// Tile-graph nodes, ascending.
     members: Vec<u32>,
@@ -56,6 +57,39 @@ struct Piece {
     overlap: i128,
     /// Its C_O term (mean overlap ratio with its neighbours), fixed point.
     term: i64,
+}
+
+impl Clone for Piece {
+    fn clone(&self) -> Piece {
+        Piece {
+            members: self.members.clone(),
+            key: self.key,
+            shape: self.shape,
+            shape_area: self.shape_area,
+            member_hash: self.member_hash,
+            raw: self.raw,
+            bounds: self.bounds,
+            volume: self.volume,
+            neighbours: self.neighbours.clone(),
+            overlap: self.overlap,
+            term: self.term,
+        }
+    }
+
+    /// Keeps the allocations: [`State::restore`] copies many pieces back.
+    fn clone_from(&mut self, source: &Piece) {
+        self.members.clone_from(&source.members);
+        self.key = source.key;
+        self.shape = source.shape;
+        self.shape_area = source.shape_area;
+        self.member_hash = source.member_hash;
+        self.raw = source.raw;
+        self.bounds = source.bounds;
+        self.volume = source.volume;
+        self.neighbours.clone_from(&source.neighbours);
+        self.overlap = source.overlap;
+        self.term = source.term;
+    }
 }
 
 /// The decomposition of one set of collapsed classes, kept up to date move by move.
@@ -95,6 +129,11 @@ pub struct State<'s, 'a> {
     dead_hash: u64,
     n_cuts: usize,
     cut_cache: FxHashMap<u64, usize>,
+    /// Trial moves ([`Self::start_trials`], [`Self::restore`]): the piece slots
+    /// changed since the state last equalled its pristine copy, each once.
+    journaling: bool,
+    journal: Vec<u32>,
+    journaled: Vec<bool>,
 }
 
 const NOT_MERGEABLE: u32 = u32::MAX;
@@ -148,6 +187,9 @@ impl<'s, 'a> State<'s, 'a> {
             dead_hash: 0,
             n_cuts: 0,
             cut_cache: FxHashMap::default(),
+            journaling: false,
+            journal: Vec::new(),
+            journaled: Vec::new(),
         };
         for (n, node) in graph.nodes.iter().enumerate() {
             let mut key = ShapeKey::default();
@@ -202,7 +244,77 @@ impl<'s, 'a> State<'s, 'a> {
     }
 
     fn piece_mut(&mut self, p: u32) -> &mut Piece {
+        self.log_slot(p);
         self.pieces[p as usize].as_mut().expect("a live piece")
+    }
+
+    /// Note that slot `p` changes (when trial moves are on).
+    fn log_slot(&mut self, p: u32) {
+        if !self.journaling {
+            return;
+        }
+        let p = p as usize;
+        if p >= self.journaled.len() {
+            self.journaled.resize(p + 1, false);
+        }
+        if !self.journaled[p] {
+            self.journaled[p] = true;
+            self.journal.push(p as u32);
+        }
+    }
+
+    /// From now on, note what moves change, so that [`Self::restore`] can bring the
+    /// state back to `self` as it is now (its pristine copy) at the cost of what
+    /// changed: cheaper than undoing a move, which splits what it merged.
+    pub fn start_trials(&mut self) {
+        self.journaling = true;
+        self.journal.clear();
+        self.journaled.clear();
+        self.journaled.resize(self.pieces.len(), false);
+    }
+
+    /// The moves since [`Self::start_trials`] (or the last commit or restore) are
+    /// kept: the caller has made the same moves on the pristine copy, so the two
+    /// are equal again.
+    pub fn commit(&mut self) {
+        for p in std::mem::take(&mut self.journal) {
+            self.journaled[p as usize] = false;
+        }
+    }
+
+    /// Make the state equal to `pristine`, a copy that equals this state as it was
+    /// at the last [`Self::start_trials`], [`Self::commit`] or restore: the changed
+    /// pieces are copied back, and the per-class and per-node arrays wholesale (a
+    /// copy of plain numbers, much cheaper than the hash maps of the pieces).
+    pub fn restore(&mut self, pristine: &State<'s, 'a>) {
+        debug_assert!(self.journaling, "restore without start_trials");
+        for p in std::mem::take(&mut self.journal) {
+            let p = p as usize;
+            self.journaled[p] = false;
+            if p < pristine.pieces.len() {
+                self.pieces[p].clone_from(&pristine.pieces[p]);
+            }
+        }
+        self.pieces.truncate(pristine.pieces.len());
+        self.collapsed.clone_from(&pristine.collapsed);
+        self.piece_of.clone_from(&pristine.piece_of);
+        self.free.clone_from(&pristine.free);
+        self.live = pristine.live;
+        self.crossing.clone_from(&pristine.crossing);
+        self.mergeable.clone_from(&pristine.mergeable);
+        self.place.clone_from(&pristine.place);
+        self.collapsed_list.clone_from(&pristine.collapsed_list);
+        self.collapsed_place.clone_from(&pristine.collapsed_place);
+        self.shape_count.clone_from(&pristine.shape_count);
+        self.rigid_shapes = pristine.rigid_shapes;
+        self.rigid_area = pristine.rigid_area;
+        self.rigid_pieces = pristine.rigid_pieces;
+        self.term_sum = pristine.term_sum;
+        self.signature = pristine.signature;
+        self.plane_kills.clone_from(&pristine.plane_kills);
+        self.replacement.clone_from(&pristine.replacement);
+        self.dead_hash = pristine.dead_hash;
+        self.n_cuts = pristine.n_cuts;
     }
 
     pub fn is_collapsed(&self, c: u32) -> bool {
@@ -595,6 +707,7 @@ impl<'s, 'a> State<'s, 'a> {
         };
         self.leave(big);
         self.leave(small);
+        self.log_slot(small);
         let taken = self.pieces[small as usize].take().expect("a live piece");
         self.term_sum -= taken.term;
         self.free.push(small);
@@ -660,7 +773,7 @@ impl<'s, 'a> State<'s, 'a> {
                 own += shared;
             }
         }
-        let piece = self.pieces[big as usize].as_mut().expect("a live piece");
+        let piece = self.piece_mut(big);
         piece.neighbours.remove(&small);
         for (&q, &count) in &taken.neighbours {
             if q != big {
@@ -798,11 +911,11 @@ impl<'s, 'a> State<'s, 'a> {
     /// Per piece, the ends of the class's edges are checked in turn against the
     /// part of the first one (the representative) by [`Self::cut_off_side`]; parts
     /// cut off are labelled in a scratch array, and the remainder, never cut off,
-    /// keeps no label. The result is the same as a search over the whole piece
-    /// would give, slot by slot: per piece, the part with the lowest member keeps
-    /// the piece's slot and the others take free slots in the order of their lowest
-    /// members. The cut-off parts are built afresh; the remainder, usually most of
-    /// the piece, is updated by what left it.
+    /// keeps no label. The parts are those a search over the whole piece would
+    /// give; the remainder keeps the piece's slot (so its neighbours' maps, which
+    /// name it by slot, stay as they are) and the cut-off parts take free slots in
+    /// the order of their lowest members. The cut-off parts are built afresh; the
+    /// remainder, usually most of the piece, is updated by what left it.
     fn split_class(&mut self, c: u32) -> Vec<u32> {
         let simplifier = self.simplifier;
         // The ends of the class's edges, by piece. Every part a piece falls into
@@ -869,6 +982,7 @@ impl<'s, 'a> State<'s, 'a> {
         let adjacency = &simplifier.shapes.adjacency;
         let graph = simplifier.graph;
         self.leave(p);
+        self.log_slot(p);
         let mut old = self.pieces[p as usize].take().expect("a live piece");
         self.term_sum -= old.term;
         let mut remainder_members = std::mem::take(&mut old.members);
@@ -876,12 +990,14 @@ impl<'s, 'a> State<'s, 'a> {
             let label = &self.label;
             remainder_members.retain(|&m| label[m as usize] == UNLABELLED);
         }
-        // Parts in the order of their lowest members, with their labels; the
-        // remainder is labelled UNLABELLED.
+        // The remainder, usually most of the piece, keeps its slot (and so its
+        // many neighbours' maps stay as they are); the cut-off parts follow in the
+        // order of their lowest members and take free slots. The remainder is
+        // labelled UNLABELLED.
         let mut parts: Vec<(u32, Vec<u32>)> = cut_off;
-        parts.push((UNLABELLED, remainder_members));
         parts.sort_unstable_by_key(|(_, members)| members[0]);
-        let remainder = parts.iter().position(|(label, _)| *label == UNLABELLED);
+        parts.insert(0, (UNLABELLED, remainder_members));
+        let remainder = 0;
         let (labels, parts): (Vec<u32>, Vec<Vec<u32>>) = parts.into_iter().unzip();
         let mut slots = vec![p];
         for _ in 1..parts.len() {
@@ -913,21 +1029,6 @@ impl<'s, 'a> State<'s, 'a> {
                 raw
             })
             .collect();
-        let remainder = remainder.expect("a split keeps a remainder");
-        // Usually the remainder is most of the piece, keeps its slot and its box:
-        // then only the cut-off parts' neighbours change, and the remainder's many
-        // other neighbours are left alone (sums are fixed point, so this gives what
-        // recounting them would).
-        let in_place = remainder == 0
-            && cost::padded(&raws[remainder], simplifier.box_thickness) == old.bounds;
-        if !in_place {
-            // The old piece's neighbours lose it and its box.
-            for &q in old.neighbours.keys() {
-                let other = self.piece_mut(q);
-                other.neighbours.remove(&p);
-                other.overlap -= shared_volume(&other.bounds, &old.bounds);
-            }
-        }
         // Outside pieces the remainder no longer touches.
         let mut remainder_lost: Vec<u32> = Vec::new();
         let mut built: Vec<Piece> = Vec::with_capacity(parts.len());
@@ -1023,41 +1124,45 @@ impl<'s, 'a> State<'s, 'a> {
                 self.label[m as usize] = UNLABELLED;
             }
             piece.members = part;
+            self.log_slot(slot);
             self.pieces[slot as usize] = Some(piece);
         }
         let mut outside: Vec<u32> = Vec::new();
-        if in_place {
-            // Outside pieces: the edges to a cut-off part were the piece's; they
-            // gain the part's box, and lose the piece's where no edge to it is left.
-            for (k, &slot) in slots.iter().enumerate() {
-                if k == remainder {
-                    continue;
-                }
-                let piece = self.piece(slot);
-                let bounds = piece.bounds;
-                let neighbours: Vec<(u32, u32)> =
-                    piece.neighbours.iter().map(|(&q, &n)| (q, n)).collect();
-                let mut own: i128 = 0;
-                for (q, count) in neighbours {
-                    let other = self.piece_mut(q);
-                    let shared = shared_volume(&other.bounds, &bounds);
-                    own += shared;
-                    if !slots.contains(&q) {
-                        let to_piece = other.neighbours.get_mut(&p).expect("a counted neighbour");
-                        *to_piece -= count;
-                        if *to_piece == 0 {
-                            other.neighbours.remove(&p);
-                            other.overlap -= shared_volume(&other.bounds, &old.bounds);
-                        }
-                        *other.neighbours.entry(slot).or_insert(0) += count;
-                        other.overlap += shared;
-                        outside.push(q);
-                    }
-                }
-                self.piece_mut(slot).overlap = own;
+        // Outside pieces: the edges to a cut-off part were the piece's; they gain
+        // the part's box, and lose the piece's where no edge to it is left.
+        for (k, &slot) in slots.iter().enumerate() {
+            if k == remainder {
+                continue;
             }
-            // The remainder: the old sum, less the pieces it lost, plus its new
-            // neighbours among the cut-off parts.
+            let piece = self.piece(slot);
+            let bounds = piece.bounds;
+            let neighbours: Vec<(u32, u32)> =
+                piece.neighbours.iter().map(|(&q, &n)| (q, n)).collect();
+            let mut own: i128 = 0;
+            for (q, count) in neighbours {
+                let other = self.piece_mut(q);
+                let shared = shared_volume(&other.bounds, &bounds);
+                own += shared;
+                if !slots.contains(&q) {
+                    let to_piece = other.neighbours.get_mut(&p).expect("a counted neighbour");
+                    *to_piece -= count;
+                    if *to_piece == 0 {
+                        other.neighbours.remove(&p);
+                        other.overlap -= shared_volume(&other.bounds, &old.bounds);
+                    }
+                    *other.neighbours.entry(slot).or_insert(0) += count;
+                    other.overlap += shared;
+                    outside.push(q);
+                }
+            }
+            self.piece_mut(slot).overlap = own;
+        }
+        let new_bounds = self.piece(p).bounds;
+        if new_bounds == old.bounds {
+            // The remainder keeps its box: the old sum, less the pieces it lost,
+            // plus its new neighbours among the cut-off parts; its other
+            // neighbours are not visited (sums are fixed point, so this gives what
+            // recounting them would).
             let mut own = old.overlap;
             for &q in &remainder_lost {
                 own -= shared_volume(&self.piece(q).bounds, &old.bounds);
@@ -1069,37 +1174,20 @@ impl<'s, 'a> State<'s, 'a> {
             }
             self.piece_mut(p).overlap = own;
         } else {
-            // Outside neighbours count the new parts in.
-            for &slot in &slots {
-                let counts: Vec<(u32, u32)> = self
-                    .piece(slot)
-                    .neighbours
-                    .iter()
-                    .filter(|(q, _)| !slots.contains(q))
-                    .map(|(&q, &n)| (q, n))
-                    .collect();
-                for (q, count) in counts {
-                    *self.piece_mut(q).neighbours.entry(slot).or_insert(0) += count;
+            // Its box shrank: every neighbour it keeps trades the old box for the
+            // new one (those it lost were settled above).
+            let neighbours: Vec<u32> = self.piece(p).neighbours.keys().copied().collect();
+            let mut own: i128 = 0;
+            for q in neighbours {
+                let other = self.piece_mut(q);
+                let shared = shared_volume(&other.bounds, &new_bounds);
+                own += shared;
+                if !slots.contains(&q) {
+                    other.overlap += shared - shared_volume(&other.bounds, &old.bounds);
+                    outside.push(q);
                 }
             }
-            // Shared volumes of the new parts with their neighbours, counted on both
-            // sides (between two new parts, once from each).
-            for &slot in &slots {
-                let piece = self.piece(slot);
-                let bounds = piece.bounds;
-                let neighbours: Vec<u32> = piece.neighbours.keys().copied().collect();
-                let mut own: i128 = 0;
-                for q in neighbours {
-                    let other = self.piece_mut(q);
-                    let shared = shared_volume(&other.bounds, &bounds);
-                    own += shared;
-                    if !slots.contains(&q) {
-                        other.overlap += shared;
-                        outside.push(q);
-                    }
-                }
-                self.piece_mut(slot).overlap = own;
-            }
+            self.piece_mut(p).overlap = own;
         }
         outside.sort_unstable();
         outside.dedup();

@@ -217,6 +217,112 @@ fn incremental_state_equals_the_full_evaluation() {
     }
 }
 
+/// A state that made trial moves and was restored equals its pristine copy (pieces,
+/// signature, cost, the classes it can move), and moves on from there as a state
+/// that never made them: the same decomposition as the full evaluation. With and
+/// without tile replacement in the search (its links are restored too).
+#[test]
+fn restored_trial_state_equals_the_pristine_one() {
+    for (name, with_matcher) in [("castle", false), ("house", false), ("house", true)] {
+        let c = case(name);
+        let matcher = SurfaceMatcher::new(
+            &c.model.mesh,
+            &c.features,
+            c.graph.model.as_ref().unwrap().radius,
+            ApproxTolerances::for_diagonal(c.model.tolerances.diagonal),
+        );
+        let simplifier = Simplifier::new(
+            &c.graph,
+            &c.cuts,
+            with_matcher.then_some(&matcher),
+            config(SearchKind::Anneal, unsafe_ops()),
+        )
+        .unwrap();
+        let eligible = simplifier.eligible_classes().to_vec();
+        let mut rng = StdRng::seed_from_u64(5);
+        let mut pristine = State::initial(&simplifier);
+        // Some collapses first, so that trials also split pieces.
+        for _ in 0..40 {
+            let k = eligible[rng.random_range(0..eligible.len())];
+            if !pristine.is_collapsed(k) && pristine.can_add(k) {
+                pristine.add(k);
+            }
+        }
+        let mut state = pristine.clone();
+        state.start_trials();
+        let mut trials = 0;
+        for round in 0..30 {
+            for _ in 0..1 + round % 4 {
+                let k = eligible[rng.random_range(0..eligible.len())];
+                let legal = if state.is_collapsed(k) {
+                    state.can_remove(k)
+                } else {
+                    state.can_add(k)
+                };
+                if legal {
+                    state.toggle(k);
+                    trials += 1;
+                }
+            }
+            state.restore(&pristine);
+            assert_eq!(state.members(), pristine.members(), "{name} round {round}");
+            assert_eq!(
+                state.signature(),
+                pristine.signature(),
+                "{name} round {round}"
+            );
+            assert_eq!(state.cost(), pristine.cost(), "{name} round {round}");
+            assert_eq!(
+                state.mergeable(),
+                pristine.mergeable(),
+                "{name} round {round}"
+            );
+            assert_eq!(
+                state.collapsed(),
+                pristine.collapsed(),
+                "{name} round {round}"
+            );
+            assert_eq!(state.n_cuts(), pristine.n_cuts(), "{name} round {round}");
+        }
+        assert!(trials > 20, "{name}: only {trials} trial moves");
+        // Moving on from the restored state: still the full evaluation's pieces and
+        // cost (exact terms, without replacement).
+        for _ in 0..60 {
+            let k = eligible[rng.random_range(0..eligible.len())];
+            let legal = if state.is_collapsed(k) {
+                state.can_remove(k)
+            } else {
+                state.can_add(k)
+            };
+            if legal {
+                state.toggle(k);
+            }
+        }
+        let partition = Partition::new(&c.graph, |class| state.collapsed()[class as usize]);
+        assert_eq!(state.members(), partition.members, "{name}");
+        if !with_matcher {
+            let full = simplifier.evaluate_collapses(state.collapsed());
+            assert!(
+                (state.cost().total - full.summary.cost.total).abs() <= 1e-9,
+                "{name}: {:?} vs {:?}",
+                state.cost(),
+                full.summary.cost
+            );
+        } else {
+            let mut fresh = State::initial(&simplifier);
+            for k in state.collapsed_classes() {
+                fresh.add(k);
+            }
+            assert!(
+                (state.cost().total - fresh.cost().total).abs() <= 1e-9,
+                "{name}: {:?} vs {:?}",
+                state.cost(),
+                fresh.cost()
+            );
+        }
+    }
+}
+
 #[test]
 fn collapsing_never_changes_area_or_tiles() {
     let c = case("bridge");
