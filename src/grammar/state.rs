@@ -134,6 +134,12 @@ pub struct State<'s, 'a> {
     journaling: bool,
     journal: Vec<u32>,
     journaled: Vec<bool>,
+    /// Also noted while journaling: classes whose entries in the per-class arrays
+    /// changed, positions in `mergeable` written or emptied, nodes that changed
+    /// piece (repeats allowed: restoring one twice does no harm).
+    class_log: Vec<u32>,
+    mergeable_log: Vec<u32>,
+    node_log: Vec<u32>,
 }
 
 const NOT_MERGEABLE: u32 = u32::MAX;
@@ -190,6 +196,9 @@ impl<'s, 'a> State<'s, 'a> {
             journaling: false,
             journal: Vec::new(),
             journaled: Vec::new(),
+            class_log: Vec::new(),
+            mergeable_log: Vec::new(),
+            node_log: Vec::new(),
         };
         for (n, node) in graph.nodes.iter().enumerate() {
             let mut key = ShapeKey::default();
@@ -263,6 +272,24 @@ impl<'s, 'a> State<'s, 'a> {
         }
     }
 
+    fn log_class(&mut self, c: u32) {
+        if self.journaling {
+            self.class_log.push(c);
+        }
+    }
+
+    fn log_node(&mut self, n: u32) {
+        if self.journaling {
+            self.node_log.push(n);
+        }
+    }
+
+    fn log_mergeable_position(&mut self, i: usize) {
+        if self.journaling {
+            self.mergeable_log.push(i as u32);
+        }
+    }
+
     /// From now on, note what moves change, so that [`Self::restore`] can bring the
     /// state back to `self` as it is now (its pristine copy) at the cost of what
     /// changed: cheaper than undoing a move, which splits what it merged.
@@ -280,12 +307,14 @@ impl<'s, 'a> State<'s, 'a> {
         for p in std::mem::take(&mut self.journal) {
             self.journaled[p as usize] = false;
         }
+        self.class_log.clear();
+        self.mergeable_log.clear();
+        self.node_log.clear();
     }
 
     /// Make the state equal to `pristine`, a copy that equals this state as it was
     /// at the last [`Self::start_trials`], [`Self::commit`] or restore: the changed
-    /// pieces are copied back, and the per-class and per-node arrays wholesale (a
-    /// copy of plain numbers, much cheaper than the hash maps of the pieces).
+    /// pieces, classes and nodes are copied back from it.
     pub fn restore(&mut self, pristine: &State<'s, 'a>) {
         debug_assert!(self.journaling, "restore without start_trials");
         for p in std::mem::take(&mut self.journal) {
@@ -296,15 +325,36 @@ impl<'s, 'a> State<'s, 'a> {
             }
         }
         self.pieces.truncate(pristine.pieces.len());
-        self.collapsed.clone_from(&pristine.collapsed);
-        self.piece_of.clone_from(&pristine.piece_of);
+        // Per class, per node and in `mergeable`, only what was noted (on the
+        // largest graphs a whole copy of these is a megabyte per trial).
+        let mut classes = std::mem::take(&mut self.class_log);
+        for &c in &classes {
+            let c = c as usize;
+            self.collapsed[c] = pristine.collapsed[c];
+            self.collapsed_place[c] = pristine.collapsed_place[c];
+            self.crossing[c] = pristine.crossing[c];
+            self.place[c] = pristine.place[c];
+        }
+        classes.clear();
+        self.class_log = classes;
+        self.mergeable.resize(pristine.mergeable.len(), 0);
+        let mut positions = std::mem::take(&mut self.mergeable_log);
+        for &i in &positions {
+            if let Some(&c) = pristine.mergeable.get(i as usize) {
+                self.mergeable[i as usize] = c;
+            }
+        }
+        positions.clear();
+        self.mergeable_log = positions;
+        let mut nodes = std::mem::take(&mut self.node_log);
+        for &n in &nodes {
+            self.piece_of[n as usize] = pristine.piece_of[n as usize];
+        }
+        nodes.clear();
+        self.node_log = nodes;
         self.free.clone_from(&pristine.free);
         self.live = pristine.live;
-        self.crossing.clone_from(&pristine.crossing);
-        self.mergeable.clone_from(&pristine.mergeable);
-        self.place.clone_from(&pristine.place);
         self.collapsed_list.clone_from(&pristine.collapsed_list);
-        self.collapsed_place.clone_from(&pristine.collapsed_place);
         self.shape_count.clone_from(&pristine.shape_count);
         self.rigid_shapes = pristine.rigid_shapes;
         self.rigid_area = pristine.rigid_area;
@@ -315,6 +365,15 @@ impl<'s, 'a> State<'s, 'a> {
         self.replacement.clone_from(&pristine.replacement);
         self.dead_hash = pristine.dead_hash;
         self.n_cuts = pristine.n_cuts;
+        debug_assert!(
+            self.collapsed == pristine.collapsed
+                && self.collapsed_place == pristine.collapsed_place
+                && self.crossing == pristine.crossing
+                && self.place == pristine.place
+                && self.mergeable == pristine.mergeable
+                && self.piece_of == pristine.piece_of,
+            "a restored state differs from its copy"
+        );
     }
 
     pub fn is_collapsed(&self, c: u32) -> bool {
@@ -366,6 +425,10 @@ impl<'s, 'a> State<'s, 'a> {
     /// Swap two entries of [`Self::mergeable`] (the random search parks refused
     /// classes at its end).
     pub fn swap_mergeable(&mut self, i: usize, j: usize) {
+        self.log_mergeable_position(i);
+        self.log_mergeable_position(j);
+        self.log_class(self.mergeable[i]);
+        self.log_class(self.mergeable[j]);
         self.mergeable.swap(i, j);
         self.place[self.mergeable[i] as usize] = i as u32;
         self.place[self.mergeable[j] as usize] = j as u32;
@@ -374,10 +437,16 @@ impl<'s, 'a> State<'s, 'a> {
     fn set_mergeable(&mut self, c: u32, on: bool) {
         let at = self.place[c as usize];
         if on && at == NOT_MERGEABLE {
+            self.log_class(c);
+            self.log_mergeable_position(self.mergeable.len());
             self.place[c as usize] = self.mergeable.len() as u32;
             self.mergeable.push(c);
         } else if !on && at != NOT_MERGEABLE {
             let last = *self.mergeable.last().expect("non-empty");
+            self.log_class(c);
+            self.log_class(last);
+            self.log_mergeable_position(at as usize);
+            self.log_mergeable_position(self.mergeable.len() - 1);
             self.mergeable.swap_remove(at as usize);
             if last != c {
                 self.place[last as usize] = at;
@@ -479,6 +548,7 @@ impl<'s, 'a> State<'s, 'a> {
     pub fn add(&mut self, c: u32) {
         debug_assert!(!self.collapsed[c as usize]);
         self.set_kills(c, 1);
+        self.log_class(c);
         self.collapsed[c as usize] = true;
         self.collapsed_place[c as usize] = self.collapsed_list.len() as u32;
         self.collapsed_list.push(c);
@@ -506,9 +576,11 @@ impl<'s, 'a> State<'s, 'a> {
     pub fn remove(&mut self, c: u32) {
         debug_assert!(self.collapsed[c as usize]);
         self.set_kills(c, -1);
+        self.log_class(c);
         self.collapsed[c as usize] = false;
         let at = self.collapsed_place[c as usize] as usize;
         let last = *self.collapsed_list.last().expect("a collapsed class");
+        self.log_class(last);
         self.collapsed_list.swap_remove(at);
         if last != c {
             self.collapsed_place[last as usize] = at as u32;
@@ -719,6 +791,7 @@ impl<'s, 'a> State<'s, 'a> {
         for &m in &taken.members {
             for &(n, class) in &adjacency[m as usize] {
                 if self.piece_of[n as usize] == big {
+                    self.log_class(class);
                     self.crossing[class as usize] -= 1;
                     joined_key.add_edge(class);
                     if self.crossing[class as usize] == 0 {
@@ -728,6 +801,7 @@ impl<'s, 'a> State<'s, 'a> {
             }
         }
         for &m in &taken.members {
+            self.log_node(m);
             self.piece_of[m as usize] = big;
         }
         let old_bounds = self.piece(big).bounds;
@@ -1092,6 +1166,7 @@ impl<'s, 'a> State<'s, 'a> {
                         // counted once: from the cut-off end when the other is the
                         // remainder, else from the lower end.
                         if other == UNLABELLED || m < n {
+                            self.log_class(class);
                             self.crossing[class as usize] += 1;
                             if self.crossing[class as usize] == 1 {
                                 self.update_mergeable(class);
@@ -1120,6 +1195,7 @@ impl<'s, 'a> State<'s, 'a> {
         for (k, (part, mut piece)) in parts.into_iter().zip(built).enumerate() {
             let slot = slots[k];
             for &m in &part {
+                self.log_node(m);
                 self.piece_of[m as usize] = slot;
                 self.label[m as usize] = UNLABELLED;
             }
