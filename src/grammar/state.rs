@@ -140,6 +140,10 @@ pub struct State<'s, 'a> {
     class_log: Vec<u32>,
     mergeable_log: Vec<u32>,
     node_log: Vec<u32>,
+    /// Pieces of which only the overlap, term, shape or shape area changed (a
+    /// neighbour's shared volume and term, mostly): restored without copying their
+    /// maps.
+    figures_log: Vec<u32>,
 }
 
 const NOT_MERGEABLE: u32 = u32::MAX;
@@ -199,6 +203,7 @@ impl<'s, 'a> State<'s, 'a> {
             class_log: Vec::new(),
             mergeable_log: Vec::new(),
             node_log: Vec::new(),
+            figures_log: Vec::new(),
         };
         for (n, node) in graph.nodes.iter().enumerate() {
             let mut key = ShapeKey::default();
@@ -257,6 +262,14 @@ impl<'s, 'a> State<'s, 'a> {
         self.pieces[p as usize].as_mut().expect("a live piece")
     }
 
+    /// Piece `p`, of which only its overlap, term, shape or shape area will change.
+    fn piece_figures_mut(&mut self, p: u32) -> &mut Piece {
+        if self.journaling {
+            self.figures_log.push(p);
+        }
+        self.pieces[p as usize].as_mut().expect("a live piece")
+    }
+
     /// Note that slot `p` changes (when trial moves are on).
     fn log_slot(&mut self, p: u32) {
         if !self.journaling {
@@ -310,6 +323,7 @@ impl<'s, 'a> State<'s, 'a> {
         self.class_log.clear();
         self.mergeable_log.clear();
         self.node_log.clear();
+        self.figures_log.clear();
     }
 
     /// Make the state equal to `pristine`, a copy that equals this state as it was
@@ -317,6 +331,20 @@ impl<'s, 'a> State<'s, 'a> {
     /// pieces, classes and nodes are copied back from it.
     pub fn restore(&mut self, pristine: &State<'s, 'a>) {
         debug_assert!(self.journaling, "restore without start_trials");
+        let mut figures = std::mem::take(&mut self.figures_log);
+        for &p in &figures {
+            if let (Some(Some(piece)), Some(Some(before))) = (
+                self.pieces.get_mut(p as usize),
+                pristine.pieces.get(p as usize),
+            ) {
+                piece.overlap = before.overlap;
+                piece.term = before.term;
+                piece.shape = before.shape;
+                piece.shape_area = before.shape_area;
+            }
+        }
+        figures.clear();
+        self.figures_log = figures;
         for p in std::mem::take(&mut self.journal) {
             let p = p as usize;
             self.journaled[p] = false;
@@ -821,7 +849,7 @@ impl<'s, 'a> State<'s, 'a> {
             let big_neighbours: Vec<u32> = self.piece(big).neighbours.keys().copied().collect();
             for &q in &big_neighbours {
                 if q != small {
-                    let other = self.piece_mut(q);
+                    let other = self.piece_figures_mut(q);
                     other.overlap -= shared_volume(&other.bounds, &old_bounds);
                 }
             }
@@ -871,7 +899,7 @@ impl<'s, 'a> State<'s, 'a> {
             // Every neighbour now gains the new box; the merged piece's sum is new.
             let neighbours: Vec<u32> = piece.neighbours.keys().copied().collect();
             for &q in &neighbours {
-                let other = self.piece_mut(q);
+                let other = self.piece_figures_mut(q);
                 let shared = shared_volume(&other.bounds, &bounds);
                 other.overlap += shared;
                 own += shared;
@@ -1255,7 +1283,7 @@ impl<'s, 'a> State<'s, 'a> {
             let neighbours: Vec<u32> = self.piece(p).neighbours.keys().copied().collect();
             let mut own: i128 = 0;
             for q in neighbours {
-                let other = self.piece_mut(q);
+                let other = self.piece_figures_mut(q);
                 let shared = shared_volume(&other.bounds, &new_bounds);
                 own += shared;
                 if !slots.contains(&q) {
@@ -1295,18 +1323,10 @@ impl<'s, 'a> State<'s, 'a> {
     /// Piece `p`'s C_O term from its shared volume, box and neighbour count.
     fn set_term(&mut self, p: u32) {
         let piece = self.piece(p);
-        let term = if piece.neighbours.is_empty() || piece.volume <= 0.0 {
-            0.0
-        } else {
-            piece.overlap.max(0) as f64
-                / VOLUME_SCALE
-                / piece.volume
-                / piece.neighbours.len() as f64
-        };
-        let fixed = (term * TERM_SCALE).round() as i64;
+        let fixed = term_of(piece);
         let old = piece.term;
         self.term_sum += fixed - old;
-        self.piece_mut(p).term = fixed;
+        self.piece_figures_mut(p).term = fixed;
     }
 
     /// The cost of the state (collapses only, no tile replacement).
@@ -1337,6 +1357,70 @@ impl<'s, 'a> State<'s, 'a> {
         (self.live, self.rigid_pieces)
     }
 
+    /// Check what the state keeps per piece against a recount (for tests): each
+    /// piece's members point to it, its neighbour counts are the graph edges to
+    /// other pieces, both ways, its shared volume is the sum over its neighbours,
+    /// and its term and the sum of terms agree with those. The first disagreement.
+    pub fn check_invariants(&self) -> Result<(), String> {
+        let graph = self.simplifier.graph;
+        let mut term_sum: i64 = 0;
+        for (slot, piece) in self.pieces.iter().enumerate() {
+            let Some(piece) = piece else { continue };
+            let slot = slot as u32;
+            let mut counts: FxHashMap<u32, u32> = FxHashMap::default();
+            for &m in &piece.members {
+                if self.piece_of[m as usize] != slot {
+                    return Err(format!("node {m} of piece {slot} points elsewhere"));
+                }
+                for &(n, _) in &self.simplifier.shapes.adjacency[m as usize] {
+                    let q = self.piece_of[n as usize];
+                    if q != slot {
+                        *counts.entry(q).or_insert(0) += 1;
+                    }
+                }
+            }
+            if counts != piece.neighbours {
+                return Err(format!(
+                    "piece {slot}: neighbour counts differ from the graph"
+                ));
+            }
+            let overlap: i128 = counts
+                .keys()
+                .map(|&q| shared_volume(&piece.bounds, &self.piece(q).bounds))
+                .sum();
+            if overlap != piece.overlap {
+                return Err(format!(
+                    "piece {slot}: shared volume {} kept, {overlap} recounted",
+                    piece.overlap
+                ));
+            }
+            let mut raw = graph.nodes[piece.members[0] as usize].bounds;
+            for &m in &piece.members {
+                let b = &graph.nodes[m as usize].bounds;
+                raw.min = raw.min.min(b.min);
+                raw.max = raw.max.max(b.max);
+            }
+            if raw != piece.raw {
+                return Err(format!("piece {slot}: box differs from its members'"));
+            }
+            if term_of(piece) != piece.term {
+                return Err(format!(
+                    "piece {slot}: term {} kept, {} recounted",
+                    piece.term,
+                    term_of(piece)
+                ));
+            }
+            term_sum += piece.term;
+        }
+        if term_sum != self.term_sum {
+            return Err(format!(
+                "sum of terms {} kept, {term_sum} recounted",
+                self.term_sum
+            ));
+        }
+        Ok(())
+    }
+
     /// Members of every piece, pieces ordered by first member (as [`super::partition::Partition`]).
     pub fn members(&self) -> Vec<Vec<u32>> {
         let mut out: Vec<Vec<u32>> = self
@@ -1348,6 +1432,16 @@ impl<'s, 'a> State<'s, 'a> {
         out.sort_unstable_by_key(|m| m[0]);
         out
     }
+}
+
+/// A piece's C_O term (its mean overlap ratio with its neighbours), fixed point.
+fn term_of(piece: &Piece) -> i64 {
+    let term = if piece.neighbours.is_empty() || piece.volume <= 0.0 {
+        0.0
+    } else {
+        piece.overlap.max(0) as f64 / VOLUME_SCALE / piece.volume / piece.neighbours.len() as f64
+    };
+    (term * TERM_SCALE).round() as i64
 }
 
 /// Shared volumes are summed in fixed point (mm³ × 2^40): exact sums and differences.

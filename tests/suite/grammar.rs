@@ -162,6 +162,9 @@ fn incremental_state_equals_the_full_evaluation() {
                 continue;
             }
             checked += 1;
+            if let Err(e) = state.check_invariants() {
+                panic!("{name} step {step}: {e}");
+            }
             let full = simplifier.evaluate_collapses(state.collapsed());
             let partition = Partition::new(&c.graph, |class| state.collapsed()[class as usize]);
             assert_eq!(state.members(), partition.members, "{name} step {step}");
@@ -265,6 +268,9 @@ fn restored_trial_state_equals_the_pristine_one() {
                 }
             }
             state.restore(&pristine);
+            if let Err(e) = state.check_invariants() {
+                panic!("{name} round {round}: {e}");
+            }
             assert_eq!(state.members(), pristine.members(), "{name} round {round}");
             assert_eq!(
                 state.signature(),
@@ -297,6 +303,9 @@ fn restored_trial_state_equals_the_pristine_one() {
             if legal {
                 state.toggle(k);
             }
+        }
+        if let Err(e) = state.check_invariants() {
+            panic!("{name} after the trials: {e}");
         }
         let partition = Partition::new(&c.graph, |class| state.collapsed()[class as usize]);
         assert_eq!(state.members(), partition.members, "{name}");
