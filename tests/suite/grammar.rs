@@ -120,6 +120,19 @@ fn collapse_order_does_not_change_the_partition_or_the_cost() {
     }
 }
 
+/// Collapse or undo class `k` when that is a legal move; whether it was.
+fn toggle_if_legal(state: &mut State, k: u32) -> bool {
+    let legal = if state.is_collapsed(k) {
+        state.can_remove(k)
+    } else {
+        state.can_add(k)
+    };
+    if legal {
+        state.toggle(k);
+    }
+    legal
+}
+
 /// The search's incremental state, moved by random collapses and undos, always equals
 /// the decomposition evaluated from scratch: the same pieces, cost terms and cuts.
 #[test]
@@ -149,15 +162,9 @@ fn incremental_state_equals_the_full_evaluation() {
             } else {
                 eligible[rng.random_range(0..eligible.len())]
             };
-            let legal = if state.is_collapsed(k) {
-                state.can_remove(k)
-            } else {
-                state.can_add(k)
-            };
-            if !legal {
+            if !toggle_if_legal(&mut state, k) {
                 continue;
             }
-            state.toggle(k);
             if step % 3 != 0 {
                 continue;
             }
@@ -257,13 +264,7 @@ fn restored_trial_state_equals_the_pristine_one() {
         for round in 0..30 {
             for _ in 0..1 + round % 4 {
                 let k = eligible[rng.random_range(0..eligible.len())];
-                let legal = if state.is_collapsed(k) {
-                    state.can_remove(k)
-                } else {
-                    state.can_add(k)
-                };
-                if legal {
-                    state.toggle(k);
+                if toggle_if_legal(&mut state, k) {
                     trials += 1;
                 }
             }
@@ -295,14 +296,7 @@ fn restored_trial_state_equals_the_pristine_one() {
         // cost (exact terms, without replacement).
         for _ in 0..60 {
             let k = eligible[rng.random_range(0..eligible.len())];
-            let legal = if state.is_collapsed(k) {
-                state.can_remove(k)
-            } else {
-                state.can_add(k)
-            };
-            if legal {
-                state.toggle(k);
-            }
+            toggle_if_legal(&mut state, k);
         }
         if let Err(e) = state.check_invariants() {
             panic!("{name} after the trials: {e}");
