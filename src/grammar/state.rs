@@ -331,8 +331,7 @@ impl<'s, 'a> State<'s, 'a> {
     /// pieces, classes and nodes are copied back from it.
     pub fn restore(&mut self, pristine: &State<'s, 'a>) {
         debug_assert!(self.journaling, "restore without start_trials");
-        let mut figures = std::mem::take(&mut self.figures_log);
-        for &p in &figures {
+        for &p in &self.figures_log {
             if let (Some(Some(piece)), Some(Some(before))) = (
                 self.pieces.get_mut(p as usize),
                 pristine.pieces.get(p as usize),
@@ -343,8 +342,7 @@ impl<'s, 'a> State<'s, 'a> {
                 piece.shape_area = before.shape_area;
             }
         }
-        figures.clear();
-        self.figures_log = figures;
+        self.figures_log.clear();
         for p in std::mem::take(&mut self.journal) {
             let p = p as usize;
             self.journaled[p] = false;
@@ -355,31 +353,25 @@ impl<'s, 'a> State<'s, 'a> {
         self.pieces.truncate(pristine.pieces.len());
         // Per class, per node and in `mergeable`, only what was noted (on the
         // largest graphs a whole copy of these is a megabyte per trial).
-        let mut classes = std::mem::take(&mut self.class_log);
-        for &c in &classes {
+        for &c in &self.class_log {
             let c = c as usize;
             self.collapsed[c] = pristine.collapsed[c];
             self.collapsed_place[c] = pristine.collapsed_place[c];
             self.crossing[c] = pristine.crossing[c];
             self.place[c] = pristine.place[c];
         }
-        classes.clear();
-        self.class_log = classes;
+        self.class_log.clear();
         self.mergeable.resize(pristine.mergeable.len(), 0);
-        let mut positions = std::mem::take(&mut self.mergeable_log);
-        for &i in &positions {
+        for &i in &self.mergeable_log {
             if let Some(&c) = pristine.mergeable.get(i as usize) {
                 self.mergeable[i as usize] = c;
             }
         }
-        positions.clear();
-        self.mergeable_log = positions;
-        let mut nodes = std::mem::take(&mut self.node_log);
-        for &n in &nodes {
+        self.mergeable_log.clear();
+        for &n in &self.node_log {
             self.piece_of[n as usize] = pristine.piece_of[n as usize];
         }
-        nodes.clear();
-        self.node_log = nodes;
+        self.node_log.clear();
         self.free.clone_from(&pristine.free);
         self.live = pristine.live;
         self.collapsed_list.clone_from(&pristine.collapsed_list);
