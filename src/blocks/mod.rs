@@ -828,6 +828,92 @@ impl RegionSource<'_> {
             .expect("just filled")
     }
 
+    /// `piece` (an exact piece's solid, `mesh` its mesh, `members` its nodes) minus
+    /// the regions of `nodes` grown by the clearance.
+    ///
+    /// Only the parts of each region within a few boxes are built: the piece's
+    /// material near a member lies inside that member's box (by the clearance at
+    /// least), so the boxes of the members, merged where they overlap and cut to the
+    /// piece's box (grown by [`CLIP_MARGIN`]), hold all of it. The regions are then
+    /// subtracted one box at a time, until nothing is left. The result is the same
+    /// as subtracting the union of the whole regions; but a line's or a planar
+    /// part's region can run the length of a column or across the model, and
+    /// uniting dozens of those whole, overlapping each other, was most of a big
+    /// kit's time (the temple's 466 rigid pieces: 2 s per piece for the union, now
+    /// 0.1 s on average).
+    fn clear_of(
+        &self,
+        cache: &mut RegionCache,
+        members: &[usize],
+        nodes: &[usize],
+        piece: &Solid,
+        mesh: &Mesh,
+    ) -> Solid {
+        let Some(bounds) = mesh.bounding_box() else {
+            return Solid::empty();
+        };
+        let piece_box = (
+            bounds.min - DVec3::splat(CLIP_MARGIN),
+            bounds.max + DVec3::splat(CLIP_MARGIN),
+        );
+        let clips: Vec<((DVec3, DVec3), Solid)> = member_boxes(self.elements, members)
+            .into_iter()
+            .filter_map(|b| overlap(b, piece_box))
+            .map(|b| (b, Solid::box_between(b.0, b.1)))
+            .collect();
+        let mut regions = Vec::new();
+        for &q in nodes {
+            for (clip, clip_solid) in &clips {
+                if overlap(self.elements.bounds(q), *clip).is_some() {
+                    regions.push((q, *clip, clip_solid));
+                }
+            }
+        }
+        piece.subtract_each(
+            regions
+                .into_iter()
+                .map(|(q, clip, clip_solid)| self.solid_within(cache, q, true, clip, clip_solid)),
+        )
+    }
+
+    /// The region of `node` within the box `clip` (`clip_solid`). A line's or a
+    /// planar part's region is built within the box alone (see
+    /// [`regions::Elements::region_solid_within`]) unless the whole one is at hand:
+    /// a temple column's flutes are lines 6 mm long, each losing to some 170
+    /// neighbours (0.2 s each, whole). A corner's ball is small and shared by many
+    /// pieces: whole, cached.
+    fn solid_within(
+        &self,
+        cache: &mut RegionCache,
+        node: usize,
+        grown: bool,
+        clip: (DVec3, DVec3),
+        clip_solid: &Solid,
+    ) -> Solid {
+        let is_corner = matches!(self.elements.elements[node], Element::Corner { .. });
+        if is_corner || cache.solids[node][grown as usize].is_some() {
+            return self.solid(cache, node, grown).intersection(clip_solid);
+        }
+        let t = Instant::now();
+        let delta = if grown { self.clearance } else { 0.0 };
+        let region = self.elements.region_solid_within(
+            node,
+            &self.near[node],
+            delta,
+            &mut cache.primitives,
+            self.res,
+            clip,
+        );
+        let solid = self.part_sides[node]
+            .iter()
+            .fold(region, |s, &(normal, offset)| {
+                s.trim_by_plane(normal, offset - delta)
+            });
+        let _ = solid.is_empty();
+        cache.seconds += t.elapsed().as_secs_f64();
+        solid
+    }
+
     /// Nodes standing for distinct solids: parts that share a planar region without
     /// a selection box all stand for the same (whole-region) solid, kept once.
     fn distinct(&self, nodes: impl IntoIterator<Item = usize>) -> Vec<usize> {
@@ -879,11 +965,9 @@ fn rigid_cut(
     } else {
         Vec::new()
     };
-    let grown_solids: Vec<Solid> = others
-        .iter()
-        .map(|&q| source.solid(cache, q, true))
-        .collect();
-    let grown_solid = Solid::union_all(grown_solids);
+    let whole_mesh = base_solid.to_mesh();
+    let member_nodes: Vec<usize> = piece.members.iter().map(|&m| m as usize).collect();
+    let cleared = source.clear_of(cache, &member_nodes, &others, &base_solid, &whole_mesh);
     let whole = CutSpec {
         base: vec![Shape::Model, Shape::union(shapes)],
         cell: Vec::new(),
@@ -893,7 +977,6 @@ fn rigid_cut(
             .map(|&q| source.shape(q, source.clearance))
             .collect(),
     };
-    let whole_mesh = base_solid.to_mesh();
     // A rigid piece stays one piece even if it falls apart (reported).
     make_cut(
         BlockKind::Rigid,
@@ -902,7 +985,7 @@ fn rigid_cut(
         Some(piece.piece_type),
         whole,
         whole_mesh,
-        (&base_solid, &grown_solid),
+        (&cleared, &Solid::empty()),
         (source.clearance, source.precision),
     )
 }
@@ -1093,6 +1176,38 @@ impl CutSpec {
             .collect()
     }
 }
+
+/// The common part of two boxes, if they meet.
+fn overlap(a: (DVec3, DVec3), b: (DVec3, DVec3)) -> Option<(DVec3, DVec3)> {
+    let (lo, hi) = (a.0.max(b.0), a.1.min(b.1));
+    lo.cmple(hi).all().then_some((lo, hi))
+}
+
+/// The boxes of `members`' regions, those that overlap merged into one (their
+/// bounding box): a few boxes that hold all of a piece's material.
+fn member_boxes(elements: &regions::Elements, members: &[usize]) -> Vec<(DVec3, DVec3)> {
+    let boxes: Vec<(DVec3, DVec3)> = members.iter().map(|&m| elements.bounds(m)).collect();
+    let mut sets = crate::mesh::topology::UnionFind::new(boxes.len());
+    for a in 0..boxes.len() {
+        for b in a + 1..boxes.len() {
+            if overlap(boxes[a], boxes[b]).is_some() {
+                sets.union(a as u32, b as u32);
+            }
+        }
+    }
+    let mut merged: std::collections::BTreeMap<u32, (DVec3, DVec3)> = Default::default();
+    for (k, b) in boxes.iter().enumerate() {
+        merged
+            .entry(sets.find(k as u32))
+            .and_modify(|m| *m = (m.0.min(b.0), m.1.max(b.1)))
+            .or_insert(*b);
+    }
+    merged.into_values().collect()
+}
+
+/// How far the box that clips neighbours' grown regions reaches beyond a piece, mm:
+/// any margin above Manifold's rounding keeps the box's faces off the piece.
+const CLIP_MARGIN: f64 = 0.05;
 
 /// How far a selection box reaches beyond the body it selects, mm: enough for
 /// rounding, far less than any gap between bodies.

@@ -50,6 +50,8 @@ pub struct Elements<'a> {
     mesh: &'a Mesh,
     /// Axis-aligned box of each element's largest region (grown by the largest δ).
     boxes: Vec<(DVec3, DVec3)>,
+    /// Axis-aligned box of each planar region's prism (depth t, not grown).
+    region_boxes: Vec<(DVec3, DVec3)>,
     /// Region planes: outward normal and offset.
     planes: Vec<(DVec3, f64)>,
     /// The frame each ball or cylinder is tessellated in, from the tile's pose.
@@ -226,6 +228,7 @@ impl<'a> Elements<'a> {
             features,
             mesh,
             boxes,
+            region_boxes,
             planes,
         })
     }
@@ -333,6 +336,69 @@ impl<'a> Elements<'a> {
             own
         } else {
             own.difference(&Solid::union_all(minus))
+        }
+    }
+
+    /// The same region within the box `clip` only: the own primitive clipped to the
+    /// box, minus those of the others' primitives that reach into it. Equal to
+    /// `region_solid(..) ∩ box`, but a planar part's whole region can span the model
+    /// and lose hundreds of balls and cylinders, of which a box around one piece
+    /// meets a few.
+    pub fn region_solid_within(
+        &self,
+        node: usize,
+        near: &[usize],
+        delta: f64,
+        cache: &mut PrimitiveCache,
+        res: Resolution,
+        clip: (DVec3, DVec3),
+    ) -> Solid {
+        let recipe = self.recipe(node, near, delta);
+        let clip_solid = Solid::box_between(clip.0, clip.1);
+        let own = cache.get(self, recipe.own, res).intersection(&clip_solid);
+        // What is left of the own primitive lies in its box too.
+        let own_box = self.key_box(recipe.own);
+        let clip = (clip.0.max(own_box.0), clip.1.min(own_box.1));
+        if clip.0.cmpgt(clip.1).any() {
+            return Solid::empty();
+        }
+        let minus = recipe
+            .minus
+            .iter()
+            .filter(|(key, _)| {
+                let (lo, hi) = self.key_box(*key);
+                lo.cmple(clip.1).all() && clip.0.cmple(hi).all()
+            })
+            .filter_map(|(key, plane)| {
+                let prim = cache.get(self, *key, res);
+                match plane {
+                    Some(Shape::HalfSpace { normal, offset }) => {
+                        // Within the box only: a plane that misses it either keeps
+                        // all of the primitive there or none of it (no boolean).
+                        let (low, high) = plane_range(*normal, clip);
+                        if low >= *offset {
+                            Some(prim)
+                        } else if high < *offset {
+                            None
+                        } else {
+                            Some(prim.trim_by_plane(*normal, *offset))
+                        }
+                    }
+                    _ => Some(prim),
+                }
+            });
+        own.subtract_each(minus)
+    }
+
+    /// A box holding a primitive (grown by the largest growth, so by any delta).
+    fn key_box(&self, key: PrimitiveKey) -> (DVec3, DVec3) {
+        match key.element {
+            KeyElement::Node(n) => self.boxes[n],
+            KeyElement::Region(g) => {
+                let (lo, hi) = self.region_boxes[g as usize];
+                let grow = DVec3::splat(self.growth);
+                (lo - grow, hi + grow)
+            }
         }
     }
 
@@ -646,6 +712,13 @@ fn swept_box(center: DVec3, sweep: DVec3, grow: DVec3) -> (DVec3, DVec3) {
 }
 
 /// Points nearer `a` than `b`, grown by `delta`.
+/// The least and greatest `normal · p` over the box's corners.
+fn plane_range(normal: DVec3, (lo, hi): (DVec3, DVec3)) -> (f64, f64) {
+    let low = normal.dot(DVec3::select(normal.cmpge(DVec3::ZERO), lo, hi));
+    let high = normal.dot(DVec3::select(normal.cmpge(DVec3::ZERO), hi, lo));
+    (low, high)
+}
+
 fn bisector(a: DVec3, b: DVec3, delta: f64) -> Shape {
     let normal = (a - b).normalize();
     Shape::HalfSpace {

@@ -112,6 +112,22 @@ impl Solid {
         }
     }
 
+    /// This solid minus each of `others` in turn, every step evaluated, stopping
+    /// once nothing is left. For a small solid and many large, overlapping ones
+    /// (a piece and its neighbours' regions), this keeps every boolean small:
+    /// uniting the others first meets all their mutual overlaps, and Manifold
+    /// unites a lazy chain of differences on its own unless each step is forced.
+    pub fn subtract_each(&self, others: impl IntoIterator<Item = Solid>) -> Solid {
+        let mut left = self.clone();
+        for other in others {
+            if left.is_empty() {
+                break;
+            }
+            left = left.difference(&other);
+        }
+        left
+    }
+
     /// Union of many solids, combined pairwise so that each boolean stays small.
     pub fn union_all(solids: impl IntoIterator<Item = Solid>) -> Solid {
         let mut layer: Vec<Solid> = solids.into_iter().collect();
