@@ -692,10 +692,28 @@ fn tile_pieces(
         let source = &source;
         let rigid_members = &rigid_members;
         let slippable_nodes = &slippable_nodes;
+        // The union of the rigid regions grown by the clearance, which the slippable
+        // pieces are cleared of, is as much work as the exact union they are cut
+        // from (the temple: about a minute each): a third thread builds it, so that
+        // both cores stay busy once the rigid pieces are cut. It hands over a mesh.
+        let rigid_grown = scope.spawn(move || -> Result<Mesh, BlockError> {
+            if clearance <= 0.0 {
+                return Ok(Mesh::default());
+            }
+            let mut cache = RegionCache::new(n);
+            let grown = Solid::union_all(
+                rigid_members
+                    .iter()
+                    .map(|&m| source.solid(&mut cache, m, true))
+                    .collect::<Vec<_>>(),
+            );
+            Ok(grown.to_mesh())
+        });
         let slippable = scope.spawn(move || -> Result<Vec<Cut>, BlockError> {
             let t = Instant::now();
             let model = Solid::from_mesh(input.mesh)?;
             let mut cache = RegionCache::new(n);
+            let mut handover = Ok(());
             let cuts = slippable_cuts(
                 graph,
                 source,
@@ -704,7 +722,26 @@ fn tile_pieces(
                 planes,
                 rigid_members,
                 slippable_nodes,
+                || {
+                    let mesh = rigid_grown
+                        .join()
+                        .expect("uniting the grown rigid regions panicked");
+                    match mesh.and_then(|m| {
+                        if m.triangles.is_empty() {
+                            Ok(Solid::empty())
+                        } else {
+                            Solid::from_mesh(&m).map_err(BlockError::from)
+                        }
+                    }) {
+                        Ok(solid) => solid,
+                        Err(e) => {
+                            handover = Err(e);
+                            Solid::empty()
+                        }
+                    }
+                },
             );
+            handover?;
             if trace {
                 eprintln!(
                     "\n  slippable pieces {:.2} s (regions {:.2} s)",
@@ -1004,6 +1041,7 @@ fn slippable_cuts(
     planes: &[SplitPlane],
     rigid_members: &[usize],
     slippable_nodes: &[usize],
+    rigid_grown: impl FnOnce() -> Solid,
 ) -> Vec<Cut> {
     let clearance = source.clearance;
     let rigid_shapes: Vec<Shape> = rigid_members
@@ -1020,18 +1058,9 @@ fn slippable_cuts(
             .map(|&m| source.solid(cache, m, false))
             .collect::<Vec<_>>(),
     );
-    let rigid_grown = if clearance > 0.0 {
-        Solid::union_all(
-            rigid_members
-                .iter()
-                .map(|&m| source.solid(cache, m, true))
-                .collect::<Vec<_>>(),
-        )
-    } else {
-        Solid::empty()
-    };
     let remainder = model.difference(&rigid_exact);
     let remainder_mesh = remainder.to_mesh();
+    let rigid_grown = rigid_grown();
     let slippable = CutSpec {
         base: vec![Shape::difference(Shape::Model, rigid_shapes)],
         cell: Vec::new(),

@@ -176,7 +176,15 @@ impl Solid {
     }
 
     /// Keep the part on the side of the plane `normal · p ≥ offset`.
+    ///
+    /// An empty solid stays empty. (Manifold trims with a box made from the solid's
+    /// bounding box, which for an empty solid is inverted: the trim then comes out
+    /// *invalid*, and any boolean with an invalid operand is invalid too, so a
+    /// piece minus such a trimmed nothing vanished.)
     pub fn trim_by_plane(&self, normal: DVec3, offset: f64) -> Solid {
+        if self.is_empty() {
+            return Solid::empty();
+        }
         Solid {
             inner: self
                 .inner
@@ -259,5 +267,25 @@ impl Solid {
             });
         }
         Ok(Solid { inner })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn trimming_nothing_leaves_a_nothing_that_subtracts_nothing() {
+        let cube = Solid::box_between(DVec3::ZERO, DVec3::ONE);
+        let nothing = cube.trim_by_plane(DVec3::X, 5.0);
+        assert!(nothing.is_empty());
+        // Trimmed again, it must stay a valid empty solid: an invalid one made
+        // every boolean it took part in come out empty.
+        let still_nothing = nothing.trim_by_plane(DVec3::Z, 0.5);
+        assert!(still_nothing.is_empty());
+        let left = cube.difference(&still_nothing);
+        assert!((left.volume() - 1.0).abs() < 1e-9, "{}", left.volume());
+        let joined = cube.union(&still_nothing);
+        assert!((joined.volume() - 1.0).abs() < 1e-9, "{}", joined.volume());
     }
 }
