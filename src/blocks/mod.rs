@@ -1033,6 +1033,7 @@ fn rigid_cut(
 /// Cutting every bar and plate tile on its own instead gave dozens of types of
 /// slivers. Each connected body of a cell is one piece; its clearance keeps it back
 /// from the rigid regions grown by c and from the cut planes by c.
+#[allow(clippy::too_many_arguments)]
 fn slippable_cuts(
     graph: &TileGraph,
     source: &RegionSource,
