@@ -837,6 +837,16 @@ impl RegionSource<'_> {
         Shape::intersection(clip)
     }
 
+    /// A part's region kept on its side of the planes between it and the other
+    /// parts of its planar region (grown by `delta`); other regions as they are.
+    fn on_its_side(&self, node: usize, region: Solid, delta: f64) -> Solid {
+        self.part_sides[node]
+            .iter()
+            .fold(region, |s, &(normal, offset)| {
+                s.trim_by_plane(normal, offset - delta)
+            })
+    }
+
     /// The region of `node` as a solid, exact or grown by the clearance; each is
     /// evaluated once per cache, however many pieces use it.
     fn solid(&self, cache: &mut RegionCache, node: usize, grown: bool) -> Solid {
@@ -850,11 +860,7 @@ impl RegionSource<'_> {
                 &mut cache.primitives,
                 self.res,
             );
-            let solid = self.part_sides[node]
-                .iter()
-                .fold(region, |s, &(normal, offset)| {
-                    s.trim_by_plane(normal, offset - delta)
-                });
+            let solid = self.on_its_side(node, region, delta);
             // Force the evaluation (Manifold is lazy) so the time lands here.
             let _ = solid.is_empty();
             cache.solids[node][grown as usize] = Some(solid);
@@ -941,11 +947,7 @@ impl RegionSource<'_> {
             self.res,
             clip,
         );
-        let solid = self.part_sides[node]
-            .iter()
-            .fold(region, |s, &(normal, offset)| {
-                s.trim_by_plane(normal, offset - delta)
-            });
+        let solid = self.on_its_side(node, region, delta);
         let _ = solid.is_empty();
         cache.seconds += t.elapsed().as_secs_f64();
         solid
