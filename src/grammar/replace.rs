@@ -112,6 +112,29 @@ pub struct SurfaceMatcher<'a> {
     tolerances: ApproxTolerances,
     /// Area samples per member node.
     samples: Mutex<HashMap<u32, Samples>>,
+    /// Candidate rotations per (anchor corner, target corner): they depend on the
+    /// two corners' contexts alone.
+    rotations: Mutex<HashMap<(u32, u32), Rotations>>,
+    /// One member's fit under one candidate motion ([`MemberFit`]). A candidate
+    /// motion is fixed bit for bit by its anchor corner, target corner and rotation,
+    /// and the search compares piece after piece that share both corners and most
+    /// members (on the temple 2.2 million member tests in one search, 41 000 of them
+    /// distinct), so each member is tested once per motion.
+    fits: Mutex<HashMap<FitKey, MemberFit>>,
+}
+
+type Rotations = std::sync::Arc<Vec<glam::DMat3>>;
+
+/// A member's fit is cached under (anchor corner, target corner, rotation index,
+/// member node, whether the member is on the target's side: moved by the inverse).
+type FitKey = (u32, u32, u32, u32, bool);
+
+/// How one member's samples fare under one motion: how many find no surface within
+/// the offset, and the largest distance of those that do.
+#[derive(Clone, Copy)]
+struct MemberFit {
+    unmatched: u32,
+    worst: f64,
 }
 
 impl<'a> SurfaceMatcher<'a> {
@@ -130,6 +153,8 @@ impl<'a> SurfaceMatcher<'a> {
             spacing: radius / 4.0,
             tolerances,
             samples: Mutex::new(HashMap::new()),
+            rotations: Mutex::new(HashMap::new()),
+            fits: Mutex::new(HashMap::new()),
         }
     }
 
@@ -176,35 +201,85 @@ impl<'a> SurfaceMatcher<'a> {
     /// surface, and the largest distance of those it does. Members whose flag in
     /// `carried` is set are carried onto a tile of their own type (checked by the
     /// symmetry stage at ε, far inside the offset): their samples count as matched
-    /// and are not tested. Stops as soon as more than the allowed fraction is
-    /// unmatched (the motion is refused then, and the fraction returned is above
-    /// it).
-    fn one_way(&self, members: &[Samples], carried: &[bool], motion: &RigidMotion) -> (f64, f64) {
-        let cos = self.tolerances.normal_deg.to_radians().cos();
-        let total: usize = members.iter().map(|s| s.len()).sum();
+    /// and are not tested. Stops after the first member that takes the unmatched
+    /// samples past the allowed fraction (the motion is refused then, and the
+    /// fraction returned is above it). `key` names the motion for the cache of
+    /// member fits: (anchor corner, target corner, rotation index, inverse or not).
+    fn one_way(
+        &self,
+        members: &[(u32, Samples)],
+        carried: &[bool],
+        motion: &RigidMotion,
+        key: (u32, u32, u32, bool),
+    ) -> (f64, f64) {
+        let total: usize = members.iter().map(|(_, s)| s.len()).sum();
         let allowed = (self.tolerances.area_fraction * total as f64).floor() as usize;
         let mut unmatched = 0usize;
         let mut worst: f64 = 0.0;
-        for (samples, _) in members.iter().zip(carried).filter(|(_, c)| !**c) {
-            for &(p, n) in samples.iter() {
-                if unmatched > allowed {
-                    return (unmatched as f64 / total.max(1) as f64, worst);
-                }
-                let q = motion.apply(p);
-                let normal = motion.apply_vector(n);
-                let nearest = self
-                    .geometry
-                    .nearest_within(q, self.tolerances.offset, worst, |t| {
-                        self.geometry.triangle_normals[t as usize].dot(normal) >= cos
-                    });
-                if let Some(distance) = nearest {
-                    worst = worst.max(distance);
-                } else {
-                    unmatched += 1;
-                }
+        for ((member, samples), _) in members.iter().zip(carried).filter(|(_, c)| !**c) {
+            let fit_key = (key.0, key.1, key.2, *member, key.3);
+            let cached = self.fits.lock().expect("fit cache").get(&fit_key).copied();
+            let fit = cached.unwrap_or_else(|| {
+                let fit = self.member_fit(samples, motion);
+                self.fits.lock().expect("fit cache").insert(fit_key, fit);
+                fit
+            });
+            unmatched += fit.unmatched as usize;
+            // The maximum of the members' maxima is the maximum over all samples,
+            // bit for bit (see `nearest_within`'s `enough`).
+            worst = worst.max(fit.worst);
+            if unmatched > allowed {
+                return (unmatched as f64 / total.max(1) as f64, worst);
             }
         }
         (unmatched as f64 / total.max(1) as f64, worst)
+    }
+
+    /// One member's samples under `motion`: those that find no surface within the
+    /// offset with a normal within the angle, and the largest distance of the rest.
+    fn member_fit(&self, samples: &[(DVec3, DVec3)], motion: &RigidMotion) -> MemberFit {
+        let cos = self.tolerances.normal_deg.to_radians().cos();
+        let mut unmatched = 0u32;
+        let mut worst: f64 = 0.0;
+        for &(p, n) in samples {
+            let q = motion.apply(p);
+            let normal = motion.apply_vector(n);
+            let nearest = self
+                .geometry
+                .nearest_within(q, self.tolerances.offset, worst, |t| {
+                    self.geometry.triangle_normals[t as usize].dot(normal) >= cos
+                });
+            match nearest {
+                Some(distance) => worst = worst.max(distance),
+                None => unmatched += 1,
+            }
+        }
+        MemberFit { unmatched, worst }
+    }
+
+    /// Candidate rotations that take the anchor corner's frame onto the target's.
+    fn rotations_between(
+        &self,
+        anchor: u32,
+        anchor_context: &CornerContext,
+        target: u32,
+        loose: &MatchTolerances,
+    ) -> Rotations {
+        if let Some(found) = self
+            .rotations
+            .lock()
+            .expect("rotation cache")
+            .get(&(anchor, target))
+        {
+            return found.clone();
+        }
+        let target_context = self.geometry.corner_context(target as usize);
+        let found = std::sync::Arc::new(candidate_rotations(anchor_context, &target_context, loose));
+        self.rotations
+            .lock()
+            .expect("rotation cache")
+            .insert((anchor, target), found.clone());
+        found
     }
 }
 
@@ -244,7 +319,7 @@ impl ShapeMatcher for SurfaceMatcher<'_> {
         let anchor_context: CornerContext = self.geometry.corner_context(anchor as usize);
         // Sampled only once a candidate motion lands every corner: most pairs never
         // get that far.
-        let mut sampled: Option<(Vec<Samples>, Vec<Samples>)> = None;
+        let mut sampled: Option<(Vec<(u32, Samples)>, Vec<(u32, Samples)>)> = None;
         let mut carried_a = vec![false; rigid_a.len()];
         let mut carried_b = vec![false; rigid_b.len()];
         let mut landing: Vec<Option<usize>> = vec![None; rigid_a.len()];
@@ -256,13 +331,14 @@ impl ShapeMatcher for SurfaceMatcher<'_> {
             .collect();
         by_x.sort_by(|p, q| p.0.x.total_cmp(&q.0.x));
         for &(_, target) in &rigid_b {
-            let target_context = self.geometry.corner_context(target as usize);
-            for rotation in candidate_rotations(&anchor_context, &target_context, &loose) {
+            let rotations = self.rotations_between(anchor, &anchor_context, target, &loose);
+            for (rotation_index, &rotation) in rotations.iter().enumerate() {
                 let motion = RigidMotion::mapping_point(
                     rotation,
                     anchor_context.position,
-                    target_context.position,
+                    self.corner_positions[target as usize],
                 );
+                let motion_key = (anchor, target, rotation_index as u32);
                 // Every corner must land near a corner of the other piece; where it
                 // lands on one of its own type in the same pose, its tile is known
                 // to agree (both ways).
@@ -293,18 +369,28 @@ impl ShapeMatcher for SurfaceMatcher<'_> {
                     }
                 }
                 let (samples_a, samples_b) = sampled.get_or_insert_with(|| {
-                    let of = |r: &[(u32, u32)]| -> Vec<Samples> {
+                    let of = |r: &[(u32, u32)]| -> Vec<(u32, Samples)> {
                         r.iter()
-                            .map(|&(m, _)| self.member_samples(graph, m))
+                            .map(|&(m, _)| (m, self.member_samples(graph, m)))
                             .collect()
                     };
                     (of(&rigid_a), of(&rigid_b))
                 });
-                let (miss_ab, far_ab) = self.one_way(samples_a, &carried_a, &motion);
+                let (miss_ab, far_ab) = self.one_way(
+                    samples_a,
+                    &carried_a,
+                    &motion,
+                    (motion_key.0, motion_key.1, motion_key.2, false),
+                );
                 if miss_ab > self.tolerances.area_fraction {
                     continue;
                 }
-                let (miss_ba, far_ba) = self.one_way(samples_b, &carried_b, &motion.inverse());
+                let (miss_ba, far_ba) = self.one_way(
+                    samples_b,
+                    &carried_b,
+                    &motion.inverse(),
+                    (motion_key.0, motion_key.1, motion_key.2, true),
+                );
                 if miss_ba > self.tolerances.area_fraction {
                     continue;
                 }
