@@ -301,6 +301,31 @@ impl<'a> Simplifier<'a> {
         })
     }
 
+    /// A copy whose shape registry and match cache start as this one's are now and
+    /// then grow on their own: a search thread works on a fork, so that what it
+    /// finds (and so the representatives, areas and matches it counts) depends on
+    /// its own moves only, never on how the threads were scheduled.
+    pub fn fork(&self) -> Simplifier<'a> {
+        Simplifier {
+            graph: self.graph,
+            cuts: self.cuts,
+            config: self.config.clone(),
+            matcher: self.matcher,
+            shapes: self.shapes.clone(),
+            registry: Mutex::new(self.registry.lock().expect("shape registry").clone()),
+            approx: Mutex::new(self.approx.lock().expect("match cache").clone()),
+            class_edges: self.class_edges.clone(),
+            class_kills: self.class_kills.clone(),
+            eligible: self.eligible.clone(),
+            eligible_mask: self.eligible_mask.clone(),
+            eligible_rank: self.eligible_rank.clone(),
+            initial_rigid_types: self.initial_rigid_types,
+            total_area: self.total_area,
+            box_thickness: self.box_thickness,
+            approx_offset: self.approx_offset,
+        }
+    }
+
     /// Classes the search may collapse, most edges first.
     pub fn eligible_classes(&self) -> &[u32] {
         &self.eligible

@@ -64,6 +64,7 @@ impl Partition {
 }
 
 /// What the congruence test needs to know about the graph, computed once.
+#[derive(Clone)]
 pub struct GraphShapes<'a> {
     graph: &'a TileGraph,
     /// (neighbour, class) per node.

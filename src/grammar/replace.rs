@@ -102,6 +102,9 @@ impl ShapeMatcher for BoxMatcher {
 /// Area samples (point, region normal) of one member, shared between comparisons.
 type Samples = std::sync::Arc<Vec<(DVec3, DVec3)>>;
 
+/// A member node with its samples.
+type MemberSamples = (u32, Samples);
+
 /// Graphs from a mesh: sampled surfaces compared under candidate motions.
 pub struct SurfaceMatcher<'a> {
     geometry: ContextGeometry<'a>,
@@ -207,7 +210,7 @@ impl<'a> SurfaceMatcher<'a> {
     /// member fits: (anchor corner, target corner, rotation index, inverse or not).
     fn one_way(
         &self,
-        members: &[(u32, Samples)],
+        members: &[MemberSamples],
         carried: &[bool],
         motion: &RigidMotion,
         key: (u32, u32, u32, bool),
@@ -274,7 +277,8 @@ impl<'a> SurfaceMatcher<'a> {
             return found.clone();
         }
         let target_context = self.geometry.corner_context(target as usize);
-        let found = std::sync::Arc::new(candidate_rotations(anchor_context, &target_context, loose));
+        let found =
+            std::sync::Arc::new(candidate_rotations(anchor_context, &target_context, loose));
         self.rotations
             .lock()
             .expect("rotation cache")
@@ -319,7 +323,7 @@ impl ShapeMatcher for SurfaceMatcher<'_> {
         let anchor_context: CornerContext = self.geometry.corner_context(anchor as usize);
         // Sampled only once a candidate motion lands every corner: most pairs never
         // get that far.
-        let mut sampled: Option<(Vec<(u32, Samples)>, Vec<(u32, Samples)>)> = None;
+        let mut sampled: Option<(Vec<MemberSamples>, Vec<MemberSamples>)> = None;
         let mut carried_a = vec![false; rigid_a.len()];
         let mut carried_b = vec![false; rigid_b.len()];
         let mut landing: Vec<Option<usize>> = vec![None; rigid_a.len()];
@@ -369,7 +373,7 @@ impl ShapeMatcher for SurfaceMatcher<'_> {
                     }
                 }
                 let (samples_a, samples_b) = sampled.get_or_insert_with(|| {
-                    let of = |r: &[(u32, u32)]| -> Vec<(u32, Samples)> {
+                    let of = |r: &[(u32, u32)]| -> Vec<MemberSamples> {
                         r.iter()
                             .map(|&(m, _)| (m, self.member_samples(graph, m)))
                             .collect()

@@ -354,30 +354,50 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
     /// and one from each of the two best single collapses of the initial graph (a
     /// chain that starts by descending from the initial graph falls into whichever
     /// basin its first random move picks; scanning the first move once avoids that).
+    ///
+    /// The scan and the chains run on threads, each on its own fork of the
+    /// simplifier ([`Simplifier::fork`]), whose shape registry (and so the
+    /// representatives, areas and matches it counts) grows with that thread's moves
+    /// alone. The work is split the same way whatever the number of cores, so the
+    /// result depends on the seed only.
     fn anneal(&mut self, initial: &State, rng: &mut StdRng, budget: usize) {
         let mut starts = vec![self.greedy(&mut initial.clone())];
         self.shared.set_phase("first moves", Some(0.0));
-        // Each single collapse is tried and then thrown away by restoring the
-        // initial state (cheaper than undoing it, which splits what it merged).
-        let mut scan = initial.clone();
-        scan.start_trials();
-        let mut singles: Vec<(f64, u32)> = Vec::new();
         // The largest classes only: on real models most classes join one pair of
         // tiles, and collapsing one of those alone adds a type, never the best start.
         let eligible = &self.simplifier.eligible_classes()
             [..self.simplifier.eligible_classes().len().min(FIRST_MOVES)];
-        for (k, &c) in eligible.iter().enumerate() {
-            if self.stopped() {
-                break;
-            }
-            if scan.can_add(c) {
-                scan.add(c);
-                singles.push((self.record(&scan).total, c));
-                scan.restore(initial);
-            }
-            if k % 256 == 0 {
-                self.shared.set_fraction(k as f64 / eligible.len() as f64);
-            }
+        let keep = self.best.keep;
+        let (simplifier, shared) = (self.simplifier, self.shared);
+        let forks: Vec<Simplifier> = (0..SCAN_PARTS).map(|_| simplifier.fork()).collect();
+        let scanned = AtomicUsize::new(0);
+        let parts: Vec<(Run, Vec<(f64, u32)>)> = std::thread::scope(|scope| {
+            let handles: Vec<_> = forks
+                .iter()
+                .enumerate()
+                .map(|(part, fork)| {
+                    let scanned = &scanned;
+                    scope.spawn(move || {
+                        let mut run = Run::new(fork, shared, keep);
+                        let singles = run.scan_first_moves(
+                            initial,
+                            eligible.iter().copied().skip(part).step_by(SCAN_PARTS),
+                            scanned,
+                            eligible.len(),
+                        );
+                        (run, singles)
+                    })
+                })
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| h.join().expect("a first-move scan"))
+                .collect()
+        });
+        let mut singles: Vec<(f64, u32)> = Vec::new();
+        for (run, found) in parts {
+            self.absorb(run);
+            singles.extend(found);
         }
         singles.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         for &(_, c) in singles.iter().take(2) {
@@ -388,31 +408,41 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
         let remaining = budget.saturating_sub(self.evaluations);
         let share = remaining / starts.len();
         self.shared.set_phase("annealing", Some(0.0));
-        // The chains run one after the other, each with its own generator seeded
-        // from the search's. They share the simplifier's shape registry, whose
-        // representatives (and so the areas and approximate matches counted) are the
-        // first member sets seen: side by side on two threads, that order and so the
-        // result would depend on scheduling.
+        // One thread per chain, each with its own generator seeded from the
+        // search's (the chains take about as long as each other, so three threads on
+        // two cores finish sooner than two that share the third chain).
         let seeds: Vec<u64> = starts.iter().map(|_| rng.random()).collect();
-        let keep = self.best.keep;
-        let mut chains: Vec<Run> = Vec::with_capacity(starts.len());
-        for (k, (start, seed)) in starts.into_iter().zip(seeds).enumerate() {
-            self.shared
-                .set_fraction(k as f64 / chains.capacity().max(1) as f64);
-            let mut run = Run::new(self.simplifier, self.shared, keep);
-            let mut state = initial.clone();
-            for c in start {
-                state.add(c);
-            }
-            run.chain(&mut StdRng::seed_from_u64(seed), state, share);
-            chains.push(run);
-        }
+        let forks: Vec<Simplifier> = starts.iter().map(|_| simplifier.fork()).collect();
+        let finished = AtomicUsize::new(0);
+        let count = starts.len();
+        let chains: Vec<Run> = std::thread::scope(|scope| {
+            let handles: Vec<_> = starts
+                .into_iter()
+                .zip(seeds)
+                .zip(&forks)
+                .map(|((start, seed), fork)| {
+                    let finished = &finished;
+                    scope.spawn(move || {
+                        let mut run = Run::new(fork, shared, keep);
+                        let mut state = initial.clone();
+                        state.rebind(fork);
+                        for c in start {
+                            state.add(c);
+                        }
+                        run.chain(&mut StdRng::seed_from_u64(seed), state, share);
+                        let done = finished.fetch_add(1, Ordering::Relaxed) + 1;
+                        shared.set_fraction(done as f64 / count as f64);
+                        run
+                    })
+                })
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| h.join().expect("an annealing chain"))
+                .collect()
+        });
         for chain in chains {
-            self.evaluations += chain.evaluations;
-            self.trajectory.extend(chain.trajectory);
-            for kept in chain.best.list {
-                self.best.insert(kept);
-            }
+            self.absorb(chain);
         }
         // Keep only the points that improved on everything found before them.
         self.trajectory.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -423,6 +453,48 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
             better
         });
         self.polish(initial);
+    }
+
+    /// Try each of `classes` alone on the initial state, each thrown away by
+    /// restoring the initial state (cheaper than undoing it, which splits what it
+    /// merged); the cost of each legal one. `scanned` counts the classes tried by
+    /// every part, out of `total`, for the progress report.
+    fn scan_first_moves(
+        &mut self,
+        initial: &State,
+        classes: impl Iterator<Item = u32>,
+        scanned: &AtomicUsize,
+        total: usize,
+    ) -> Vec<(f64, u32)> {
+        let mut scan = initial.clone();
+        scan.rebind(self.simplifier);
+        scan.start_trials();
+        let mut singles = Vec::new();
+        for c in classes {
+            if self.stopped() {
+                break;
+            }
+            if scan.can_add(c) {
+                scan.add(c);
+                singles.push((self.record(&scan).total, c));
+                scan.restore(initial);
+            }
+            let k = scanned.fetch_add(1, Ordering::Relaxed);
+            if k.is_multiple_of(256) {
+                self.shared.set_fraction(k as f64 / total.max(1) as f64);
+            }
+        }
+        singles
+    }
+
+    /// Take in what another run (a thread's) found: its evaluations, trajectory and
+    /// best states.
+    fn absorb(&mut self, other: Run) {
+        self.evaluations += other.evaluations;
+        self.trajectory.extend(other.trajectory);
+        for kept in other.best.list {
+            self.best.insert(kept);
+        }
     }
 
     /// Is toggling `c` legal in `state`: a new collapse must merge something and keep
@@ -555,6 +627,10 @@ const POLISH_GAIN: f64 = 2e-3;
 
 /// How many of the largest classes the annealing search tries as first moves.
 const FIRST_MOVES: usize = 2048;
+
+/// The first-move scan is split into this many parts (every second class), each
+/// on a thread of its own.
+const SCAN_PARTS: usize = 2;
 
 /// The most states the annealing search evaluates, whatever the graph's size: on
 /// real models N_C² (the random search's expectation) runs into millions, while the

@@ -166,6 +166,13 @@ fn fixed_area(area: f64) -> i128 {
 }
 
 impl<'s, 'a> State<'s, 'a> {
+    /// Look shapes up in `simplifier` from now on: a fork of the one this state was
+    /// built with ([`Simplifier::fork`]), made when this state's shapes were all in
+    /// the registry already, so their ids mean the same there.
+    pub fn rebind(&mut self, simplifier: &'s Simplifier<'a>) {
+        self.simplifier = simplifier;
+    }
+
     /// Nothing collapsed: every tile its own piece.
     pub fn initial(simplifier: &'s Simplifier<'a>) -> State<'s, 'a> {
         let graph = simplifier.graph;
