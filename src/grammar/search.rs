@@ -444,7 +444,13 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
         for chain in chains {
             self.absorb(chain);
         }
-        // Keep only the points that improved on everything found before them.
+        self.polish(initial);
+        self.settle_trajectory();
+    }
+
+    /// Keep only the points of the trajectory that improved on everything found
+    /// before them (the threads' runs each kept their own).
+    fn settle_trajectory(&mut self) {
         self.trajectory.sort_by(|a, b| a.0.total_cmp(&b.0));
         let mut best = f64::INFINITY;
         self.trajectory.retain(|&(_, cost)| {
@@ -452,7 +458,6 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
             best = best.min(cost);
             better
         });
-        self.polish(initial);
     }
 
     /// Try each of `classes` alone on the initial state, each thrown away by
@@ -508,9 +513,14 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
         }
     }
 
-    /// Local descent from the best state found: toggle each eligible class in turn
-    /// (legal moves only) and keep every change that lowers the cost, until a whole
-    /// pass gains next to nothing ([`POLISH_GAIN`]; at most four passes).
+    /// Local descent from the best state found, in passes (at most four, until a
+    /// pass gains next to nothing: [`POLISH_GAIN`]). A pass first screens every
+    /// class that can move, each toggled alone from the pass's starting state, on
+    /// [`SCAN_PARTS`] threads (every second class, each thread on a fork of the
+    /// simplifier); then it toggles the classes that lowered the cost, in the
+    /// eligible order, on the state itself, and keeps each that still lowers it
+    /// there. A class whose toggle pays only after another's is found in the next
+    /// pass.
     fn polish(&mut self, initial: &State) {
         let Some(best) = self.best.list.first() else {
             return;
@@ -526,6 +536,7 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
         let mut kept = state.clone();
         state.start_trials();
         let rank = self.simplifier.eligible_rank();
+        let (simplifier, shared, keep) = (self.simplifier, self.shared, self.best.keep);
         for _pass in 0..4 {
             let pass_start = cost;
             let mut improved = false;
@@ -536,7 +547,53 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
                 .map(|i| state.movable(i))
                 .collect();
             eligible.sort_unstable_by_key(|&c| rank[c as usize]);
-            for (k, &c) in eligible.iter().enumerate() {
+            let forks: Vec<Simplifier> = (0..SCAN_PARTS).map(|_| simplifier.fork()).collect();
+            let screened = AtomicUsize::new(0);
+            let (start, eligible) = (&kept, &eligible);
+            let parts: Vec<(Run, Vec<u32>)> = std::thread::scope(|scope| {
+                let handles: Vec<_> = forks
+                    .iter()
+                    .enumerate()
+                    .map(|(part, fork)| {
+                        let screened = &screened;
+                        scope.spawn(move || {
+                            let mut run = Run::new(fork, shared, keep);
+                            let mut trial = start.clone();
+                            trial.rebind(fork);
+                            trial.start_trials();
+                            let mut better = Vec::new();
+                            for &c in eligible.iter().skip(part).step_by(SCAN_PARTS) {
+                                if run.stopped() {
+                                    break;
+                                }
+                                if Self::may_toggle(&mut trial, c) {
+                                    trial.toggle(c);
+                                    if run.record(&trial).total < cost {
+                                        better.push(c);
+                                    }
+                                    trial.restore(start);
+                                }
+                                let k = screened.fetch_add(1, Ordering::Relaxed);
+                                if k.is_multiple_of(256) {
+                                    shared.set_fraction(k as f64 / eligible.len().max(1) as f64);
+                                }
+                            }
+                            (run, better)
+                        })
+                    })
+                    .collect();
+                handles
+                    .into_iter()
+                    .map(|h| h.join().expect("a polish screen"))
+                    .collect()
+            });
+            let mut candidates: Vec<u32> = Vec::new();
+            for (run, better) in parts {
+                self.absorb(run);
+                candidates.extend(better);
+            }
+            candidates.sort_unstable_by_key(|&c| rank[c as usize]);
+            for c in candidates {
                 if self.stopped() {
                     return;
                 }
@@ -552,9 +609,6 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
                     state.commit();
                 } else {
                     state.restore(&kept);
-                }
-                if k % 256 == 0 {
-                    self.shared.set_fraction(k as f64 / eligible.len() as f64);
                 }
             }
             // A pass that gained less than POLISH_GAIN of the cost has settled the
