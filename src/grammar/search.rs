@@ -367,38 +367,7 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
         // tiles, and collapsing one of those alone adds a type, never the best start.
         let eligible = &self.simplifier.eligible_classes()
             [..self.simplifier.eligible_classes().len().min(FIRST_MOVES)];
-        let keep = self.best.keep;
-        let (simplifier, shared) = (self.simplifier, self.shared);
-        let forks: Vec<Simplifier> = (0..SCAN_PARTS).map(|_| simplifier.fork()).collect();
-        let scanned = AtomicUsize::new(0);
-        let parts: Vec<(Run, Vec<(f64, u32)>)> = std::thread::scope(|scope| {
-            let handles: Vec<_> = forks
-                .iter()
-                .enumerate()
-                .map(|(part, fork)| {
-                    let scanned = &scanned;
-                    scope.spawn(move || {
-                        let mut run = Run::new(fork, shared, keep);
-                        let singles = run.scan_first_moves(
-                            initial,
-                            eligible.iter().copied().skip(part).step_by(SCAN_PARTS),
-                            scanned,
-                            eligible.len(),
-                        );
-                        (run, singles)
-                    })
-                })
-                .collect();
-            handles
-                .into_iter()
-                .map(|h| h.join().expect("a first-move scan"))
-                .collect()
-        });
-        let mut singles: Vec<(f64, u32)> = Vec::new();
-        for (run, found) in parts {
-            self.absorb(run);
-            singles.extend(found);
-        }
+        let mut singles = self.screen_toggles(initial, eligible);
         singles.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         for &(_, c) in singles.iter().take(2) {
             if !starts.contains(&vec![c]) {
@@ -412,6 +381,7 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
         // search's (the chains take about as long as each other, so three threads on
         // two cores finish sooner than two that share the third chain).
         let seeds: Vec<u64> = starts.iter().map(|_| rng.random()).collect();
+        let (simplifier, shared, keep) = (self.simplifier, self.shared, self.best.keep);
         let forks: Vec<Simplifier> = starts.iter().map(|_| simplifier.fork()).collect();
         let finished = AtomicUsize::new(0);
         let count = starts.len();
@@ -460,36 +430,56 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
         });
     }
 
-    /// Try each of `classes` alone on the initial state, each thrown away by
-    /// restoring the initial state (cheaper than undoing it, which splits what it
-    /// merged); the cost of each legal one. `scanned` counts the classes tried by
-    /// every part, out of `total`, for the progress report.
-    fn scan_first_moves(
-        &mut self,
-        initial: &State,
-        classes: impl Iterator<Item = u32>,
-        scanned: &AtomicUsize,
-        total: usize,
-    ) -> Vec<(f64, u32)> {
-        let mut scan = initial.clone();
-        scan.rebind(self.simplifier);
-        scan.start_trials();
-        let mut singles = Vec::new();
-        for c in classes {
-            if self.stopped() {
-                break;
-            }
-            if scan.can_add(c) {
-                scan.add(c);
-                singles.push((self.record(&scan).total, c));
-                scan.restore(initial);
-            }
-            let k = scanned.fetch_add(1, Ordering::Relaxed);
-            if k.is_multiple_of(256) {
-                self.shared.set_fraction(k as f64 / total.max(1) as f64);
-            }
+    /// Toggle each of `classes` alone on `start` (legal toggles only), each thrown
+    /// away by restoring `start` (cheaper than toggling back: undoing a collapse
+    /// splits); the cost of each. The classes are split into [`SCAN_PARTS`] fixed
+    /// parts (every second one), each tried on a thread of its own, on its own fork
+    /// of the simplifier.
+    fn screen_toggles(&mut self, start: &State, classes: &[u32]) -> Vec<(f64, u32)> {
+        let (shared, keep) = (self.shared, self.best.keep);
+        let forks: Vec<Simplifier> = (0..SCAN_PARTS).map(|_| self.simplifier.fork()).collect();
+        let screened = AtomicUsize::new(0);
+        let parts: Vec<(Run, Vec<(f64, u32)>)> = std::thread::scope(|scope| {
+            let handles: Vec<_> = forks
+                .iter()
+                .enumerate()
+                .map(|(part, fork)| {
+                    let screened = &screened;
+                    scope.spawn(move || {
+                        let mut run = Run::new(fork, shared, keep);
+                        let mut trial = start.clone();
+                        trial.rebind(fork);
+                        trial.start_trials();
+                        let mut costs = Vec::new();
+                        for &c in classes.iter().skip(part).step_by(SCAN_PARTS) {
+                            if run.stopped() {
+                                break;
+                            }
+                            if Self::may_toggle(&mut trial, c) {
+                                trial.toggle(c);
+                                costs.push((run.record(&trial).total, c));
+                                trial.restore(start);
+                            }
+                            let k = screened.fetch_add(1, Ordering::Relaxed);
+                            if k.is_multiple_of(256) {
+                                shared.set_fraction(k as f64 / classes.len().max(1) as f64);
+                            }
+                        }
+                        (run, costs)
+                    })
+                })
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| h.join().expect("a screening thread"))
+                .collect()
+        });
+        let mut costs = Vec::new();
+        for (run, found) in parts {
+            self.absorb(run);
+            costs.extend(found);
         }
-        singles
+        costs
     }
 
     /// Take in what another run (a thread's) found: its evaluations, trajectory and
@@ -536,7 +526,6 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
         let mut kept = state.clone();
         state.start_trials();
         let rank = self.simplifier.eligible_rank();
-        let (simplifier, shared, keep) = (self.simplifier, self.shared, self.best.keep);
         for _pass in 0..4 {
             let pass_start = cost;
             let mut improved = false;
@@ -547,51 +536,12 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
                 .map(|i| state.movable(i))
                 .collect();
             eligible.sort_unstable_by_key(|&c| rank[c as usize]);
-            let forks: Vec<Simplifier> = (0..SCAN_PARTS).map(|_| simplifier.fork()).collect();
-            let screened = AtomicUsize::new(0);
-            let (start, eligible) = (&kept, &eligible);
-            let parts: Vec<(Run, Vec<u32>)> = std::thread::scope(|scope| {
-                let handles: Vec<_> = forks
-                    .iter()
-                    .enumerate()
-                    .map(|(part, fork)| {
-                        let screened = &screened;
-                        scope.spawn(move || {
-                            let mut run = Run::new(fork, shared, keep);
-                            let mut trial = start.clone();
-                            trial.rebind(fork);
-                            trial.start_trials();
-                            let mut better = Vec::new();
-                            for &c in eligible.iter().skip(part).step_by(SCAN_PARTS) {
-                                if run.stopped() {
-                                    break;
-                                }
-                                if Self::may_toggle(&mut trial, c) {
-                                    trial.toggle(c);
-                                    if run.record(&trial).total < cost {
-                                        better.push(c);
-                                    }
-                                    trial.restore(start);
-                                }
-                                let k = screened.fetch_add(1, Ordering::Relaxed);
-                                if k.is_multiple_of(256) {
-                                    shared.set_fraction(k as f64 / eligible.len().max(1) as f64);
-                                }
-                            }
-                            (run, better)
-                        })
-                    })
-                    .collect();
-                handles
-                    .into_iter()
-                    .map(|h| h.join().expect("a polish screen"))
-                    .collect()
-            });
-            let mut candidates: Vec<u32> = Vec::new();
-            for (run, better) in parts {
-                self.absorb(run);
-                candidates.extend(better);
-            }
+            let mut candidates: Vec<u32> = self
+                .screen_toggles(&kept, &eligible)
+                .into_iter()
+                .filter(|&(total, _)| total < cost)
+                .map(|(_, c)| c)
+                .collect();
             candidates.sort_unstable_by_key(|&c| rank[c as usize]);
             for c in candidates {
                 if self.stopped() {
