@@ -150,12 +150,10 @@ impl Probe {
 
     /// Does some ray from this piece's origins along `direction` meet `other`?
     fn rays_hit(&self, direction: DVec3, other: &Probe, other_mesh: &Mesh) -> bool {
-        self.origins.iter().any(|&o| {
-            other
-                .bvh
-                .first_hit(other_mesh, o, direction, f64::INFINITY, |_, _| true)
-                .is_some()
-        })
+        let mut stack = Vec::with_capacity(64);
+        self.origins
+            .iter()
+            .any(|&o| other.bvh.hits_any(other_mesh, o, direction, &mut stack))
     }
 }
 

@@ -372,6 +372,46 @@ impl Bvh {
             point: origin + direction * distance,
         })
     }
+
+    /// Does the ray from `origin` along `direction` meet any triangle? The same
+    /// answer as `first_hit(.., f64::INFINITY, |_, _| true).is_some()`, but it stops
+    /// at the first triangle met, in any order, and keeps its traversal stack in
+    /// `stack` (cleared here), so that a caller casting many rays allocates once.
+    /// The assembly check casts tens of millions of rays.
+    pub fn hits_any(
+        &self,
+        mesh: &Mesh,
+        origin: DVec3,
+        direction: DVec3,
+        stack: &mut Vec<u32>,
+    ) -> bool {
+        let direction = direction.normalize_or_zero();
+        if self.order.is_empty() || direction == DVec3::ZERO {
+            return false;
+        }
+        stack.clear();
+        stack.push(0);
+        while let Some(i) = stack.pop() {
+            let node = &self.nodes[i as usize];
+            if ray_box_entry(&node.bounds, origin, direction, f64::INFINITY).is_none() {
+                continue;
+            }
+            if node.count > 0 {
+                let hit = self.order[node.first as usize..(node.first + node.count) as usize]
+                    .iter()
+                    .any(|&t| {
+                        let [a, b, c] = mesh.corners(t as usize);
+                        ray_triangle(origin, direction, a, b, c).is_some()
+                    });
+                if hit {
+                    return true;
+                }
+            } else {
+                stack.extend([node.first, node.first + 1]);
+            }
+        }
+        false
+    }
 }
 
 #[cfg(test)]
@@ -447,7 +487,7 @@ mod tests {
     }
 
     #[test]
-    fn first_hit_matches_brute_force() {
+    fn first_hit_and_hits_any_match_brute_force() {
         let mesh = Solid::sphere(5.0, 24)
             .union(&Solid::cuboid(DVec3::new(4.0, 4.0, 9.0)))
             .to_mesh();
@@ -475,6 +515,14 @@ mod tests {
                 .filter(|&(_, d)| d <= max_distance)
                 .min_by(|x, y| x.1.total_cmp(&y.1).then(x.0.cmp(&y.0)));
             assert_eq!(fast.map(|h| (h.triangle, h.distance)), slow);
+            if max_distance.is_infinite() {
+                let mut stack = Vec::new();
+                assert_eq!(
+                    bvh.hits_any(&mesh, origin, direction, &mut stack),
+                    slow.is_some(),
+                    "hits_any disagrees with the brute force at {origin} along {direction}"
+                );
+            }
             if let Some(hit) = fast {
                 hits += 1;
                 let [a, b, c] = mesh.corners(hit.triangle as usize);
