@@ -204,44 +204,59 @@ impl Blocking {
         let done = AtomicUsize::new(0);
         let of = n * directions.len();
         progress(WHAT, 0, of);
-        // Which pieces block piece i along one direction.
-        let blocking_along = |insertion: DVec3| -> Vec<Vec<usize>> {
+        // Piece i leaving along −d meets piece j exactly when j leaving along d
+        // meets i: the same relative motion, the same boxes and the same rays. So a
+        // direction and its opposite (the 26 come in such pairs) are decided
+        // together, each pair of pieces once: `rows[0][i]` lists the pieces that
+        // block i along d, `rows[1][j]` those that block j along −d.
+        let blocking_along = |insertion: DVec3, both: bool| -> [Vec<Vec<usize>>; 2] {
             let removal = -insertion;
-            (0..n)
-                .map(|i| {
-                    let Some(bi) = probes[i].bounds else {
-                        done.fetch_add(1, Ordering::Relaxed);
-                        return Vec::new();
-                    };
-                    let row = (0..n)
-                        .filter(|&j| j != i)
-                        .filter(|&j| {
-                            probes[j].bounds.is_some_and(|bj| {
-                                sweep_overlaps(&bi, removal, &bj)
-                                    && (probes[i].rays_hit(removal, &probes[j], &pieces[j])
-                                        || probes[j].rays_hit(insertion, &probes[i], &pieces[i]))
-                            })
-                        })
-                        .collect();
-                    done.fetch_add(1, Ordering::Relaxed);
-                    row
-                })
-                .collect()
+            let mut rows = [vec![Vec::new(); n], vec![Vec::new(); n]];
+            for i in 0..n {
+                if let Some(bi) = probes[i].bounds {
+                    for j in (0..n).filter(|&j| j != i) {
+                        let blocks = probes[j].bounds.is_some_and(|bj| {
+                            sweep_overlaps(&bi, removal, &bj)
+                                && (probes[i].rays_hit(removal, &probes[j], &pieces[j])
+                                    || probes[j].rays_hit(insertion, &probes[i], &pieces[i]))
+                        });
+                        if blocks {
+                            rows[0][i].push(j);
+                            if both {
+                                rows[1][j].push(i);
+                            }
+                        }
+                    }
+                }
+                done.fetch_add(1 + both as usize, Ordering::Relaxed);
+            }
+            rows
         };
-        // Directions are independent: spread them over the cores (each thread takes
+        // Each direction with its opposite, when that is among them too (then only
+        // the first of the two is a job).
+        let opposite: Vec<Option<usize>> = directions
+            .iter()
+            .map(|&d| directions.iter().position(|&e| e == -d))
+            .collect();
+        let jobs: Vec<(usize, Option<usize>)> = (0..directions.len())
+            .filter(|&d| opposite[d].is_none_or(|o| o > d))
+            .map(|d| (d, opposite[d]))
+            .collect();
+        // The jobs are independent: spread them over the cores (each thread takes
         // every k-th one), then merge in direction order.
         let threads = std::thread::available_parallelism()
             .map_or(1, |t| t.get())
-            .clamp(1, directions.len().max(1));
+            .clamp(1, jobs.len().max(1));
         let mut per_direction: Vec<Vec<Vec<usize>>> = vec![Vec::new(); directions.len()];
         std::thread::scope(|scope| {
-            let blocking_along = &blocking_along;
+            let (blocking_along, jobs) = (&blocking_along, &jobs);
             let handles: Vec<_> = (0..threads)
                 .map(|k| {
                     scope.spawn(move || {
-                        (k..directions.len())
+                        jobs.iter()
+                            .skip(k)
                             .step_by(threads)
-                            .map(|d| (d, blocking_along(directions[d])))
+                            .map(|&(d, o)| (d, o, blocking_along(directions[d], o.is_some())))
                             .collect::<Vec<_>>()
                     })
                 })
@@ -253,8 +268,13 @@ impl Blocking {
                 std::thread::sleep(Duration::from_millis(50));
             }
             for handle in handles {
-                for (d, rows) in handle.join().expect("a blocking thread panicked") {
+                for (d, o, [rows, opposite_rows]) in
+                    handle.join().expect("a blocking thread panicked")
+                {
                     per_direction[d] = rows;
+                    if let Some(o) = o {
+                        per_direction[o] = opposite_rows;
+                    }
                 }
             }
         });
