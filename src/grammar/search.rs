@@ -314,38 +314,77 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
         path
     }
 
-    fn random(&mut self, initial: &State, rng: &mut StdRng, series: usize, n_c: usize) {
+    /// The paper's random search: `series` series from the initial graph, each
+    /// collapsing uniformly drawn legal classes until Russian roulette (1/N_C) ends
+    /// it. The series are independent, so they run in [`SCAN_PARTS`] fixed parts
+    /// (every second series), each on a thread of its own and a fork of the
+    /// simplifier; series `i` draws from its own generator, seeded from the search's
+    /// seed and `i`, so the result depends on the seed only, not on the cores.
+    fn random(&mut self, initial: &State, seed: u64, series: usize, n_c: usize) {
         self.shared.set_phase("random series", Some(0.0));
         self.record(initial);
-        for done in 0..series {
-            if self.stopped() {
-                break;
-            }
-            self.shared.set_fraction(done as f64 / series.max(1) as f64);
-            let mut state = initial.clone();
-            while !self.stopped() {
-                // A uniform pick among the legal moves: refused ones are parked at the
-                // end of the mergeable list and not drawn again this step.
-                let mut parked = 0;
-                let pick = loop {
-                    let open = state.mergeable().len() - parked;
-                    if open == 0 {
-                        break None;
-                    }
-                    let i = rng.random_range(0..open);
-                    let c = state.mergeable()[i];
-                    if state.add_keeps_cuts(c) {
-                        break Some(c);
-                    }
-                    state.swap_mergeable(i, open - 1);
-                    parked += 1;
-                };
-                let Some(c) = pick else { break };
-                state.add(c);
-                self.record(&state);
-                if rng.random::<f64>() < 1.0 / n_c as f64 {
-                    break;
+        let (shared, keep) = (self.shared, self.best.keep);
+        let forks: Vec<Simplifier> = (0..SCAN_PARTS).map(|_| self.simplifier.fork()).collect();
+        let done = AtomicUsize::new(0);
+        let parts: Vec<Run> = std::thread::scope(|scope| {
+            let handles: Vec<_> = forks
+                .iter()
+                .enumerate()
+                .map(|(part, fork)| {
+                    let done = &done;
+                    scope.spawn(move || {
+                        let mut run = Run::new(fork, shared, keep);
+                        let mut start = initial.clone();
+                        start.rebind(fork);
+                        for i in (part..series).step_by(SCAN_PARTS) {
+                            if run.stopped() {
+                                break;
+                            }
+                            let mut rng = StdRng::seed_from_u64(series_seed(seed, i));
+                            run.random_series(&start, &mut rng, n_c);
+                            let k = done.fetch_add(1, Ordering::Relaxed) + 1;
+                            shared.set_fraction(k as f64 / series.max(1) as f64);
+                        }
+                        run
+                    })
+                })
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| h.join().expect("a random-search thread"))
+                .collect()
+        });
+        for run in parts {
+            self.absorb(run);
+        }
+        self.settle_trajectory();
+    }
+
+    /// One series of the random search from `initial`.
+    fn random_series(&mut self, initial: &State, rng: &mut StdRng, n_c: usize) {
+        let mut state = initial.clone();
+        while !self.stopped() {
+            // A uniform pick among the legal moves: refused ones are parked at the
+            // end of the mergeable list and not drawn again this step.
+            let mut parked = 0;
+            let pick = loop {
+                let open = state.mergeable().len() - parked;
+                if open == 0 {
+                    break None;
                 }
+                let i = rng.random_range(0..open);
+                let c = state.mergeable()[i];
+                if state.add_keeps_cuts(c) {
+                    break Some(c);
+                }
+                state.swap_mergeable(i, open - 1);
+                parked += 1;
+            };
+            let Some(c) = pick else { break };
+            state.add(c);
+            self.record(&state);
+            if rng.random::<f64>() < 1.0 / n_c as f64 {
+                break;
             }
         }
     }
@@ -632,6 +671,19 @@ const POLISH_GAIN: f64 = 2e-3;
 /// How many of the largest classes the annealing search tries as first moves.
 const FIRST_MOVES: usize = 2048;
 
+/// The seed of series `i` of the random search: SplitMix64 of the search's seed
+/// and the index, so that neighbouring series draw unrelated sequences.
+fn series_seed(seed: u64, i: usize) -> u64 {
+    let mut z = seed.wrapping_add(
+        (i as u64)
+            .wrapping_add(1)
+            .wrapping_mul(0x9E37_79B9_7F4A_7C15),
+    );
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
 /// The first-move scan is split into this many parts (every second class), each
 /// on a thread of its own.
 const SCAN_PARTS: usize = 2;
@@ -669,7 +721,7 @@ pub fn run(simplifier: &Simplifier, progress: &(dyn Fn(&SearchProgress) + Sync))
         SearchKind::Greedy => {
             run.greedy(&mut initial_state.clone());
         }
-        SearchKind::Random => run.random(&initial_state, &mut rng, series, n_c),
+        SearchKind::Random => run.random(&initial_state, config.seed, series, n_c),
         SearchKind::Anneal => run.anneal(
             &initial_state,
             &mut rng,
@@ -704,10 +756,18 @@ pub fn run(simplifier: &Simplifier, progress: &(dyn Fn(&SearchProgress) + Sync))
     let mut trajectory = run.trajectory;
     // The trajectory ends at the reported cost: replacement of single tiles may lower
     // it once more, and the full evaluation may differ from the incremental one in
-    // the last bits.
+    // the last bits (fixed-point sums; and a thread's fork of the shape registry may
+    // have typed a shape from another of its instances, whose area differs in the
+    // last bits: 2e-9 of the cost on the bridge fixture).
     let reported = best.summary.cost.total;
     match trajectory.last_mut() {
-        Some(last) if (last.1 - reported).abs() <= 1e-9 => last.1 = reported,
+        Some(last) if (last.1 - reported).abs() <= 1e-6 * reported.abs().max(1.0) => {
+            last.1 = reported;
+            // Still falling: drop what the adjustment put at or below.
+            while trajectory.len() >= 2 && trajectory[trajectory.len() - 2].1 <= reported {
+                trajectory.remove(trajectory.len() - 2);
+            }
+        }
         Some(last) if reported > last.1 => {}
         _ => trajectory.push((started.elapsed().as_secs_f64(), reported)),
     }
