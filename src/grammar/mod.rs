@@ -187,7 +187,7 @@ pub struct Simplifier<'a> {
     matcher: Option<&'a dyn ShapeMatcher>,
     shapes: GraphShapes<'a>,
     registry: Mutex<ShapeRegistry>,
-    approx: Mutex<HashMap<(u32, u32), Option<Deviation>>>,
+    approx: Mutex<rustc_hash::FxHashMap<(u32, u32), Option<Deviation>>>,
     /// Edges of every class.
     class_edges: Vec<Vec<u32>>,
     /// Planes every class kills (sorted).
@@ -288,7 +288,7 @@ impl<'a> Simplifier<'a> {
             matcher,
             shapes: GraphShapes::new(graph),
             registry: Mutex::new(ShapeRegistry::new(graph)),
-            approx: Mutex::new(HashMap::new()),
+            approx: Mutex::new(rustc_hash::FxHashMap::default()),
             class_edges,
             class_kills,
             eligible,

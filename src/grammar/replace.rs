@@ -13,8 +13,9 @@
 //! when their boxes have the same extents within the offset tolerance and their
 //! areas differ by at most the area fraction.
 
-use std::collections::HashMap;
-use std::sync::Mutex;
+use std::sync::{Mutex, OnceLock};
+
+use rustc_hash::FxHashMap;
 
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
@@ -113,17 +114,20 @@ pub struct SurfaceMatcher<'a> {
     radius: f64,
     spacing: f64,
     tolerances: ApproxTolerances,
-    /// Area samples per member node.
-    samples: Mutex<HashMap<u32, Samples>>,
+    /// Area samples per corner (a rigid member's samples depend on its corner
+    /// alone), and each corner's context: filled once, read without a lock by every
+    /// search thread.
+    samples: Vec<OnceLock<Samples>>,
+    contexts: Vec<OnceLock<CornerContext>>,
     /// Candidate rotations per (anchor corner, target corner): they depend on the
     /// two corners' contexts alone.
-    rotations: Mutex<HashMap<(u32, u32), Rotations>>,
+    rotations: Mutex<FxHashMap<(u32, u32), Rotations>>,
     /// One member's fit under one candidate motion ([`MemberFit`]). A candidate
     /// motion is fixed bit for bit by its anchor corner, target corner and rotation,
     /// and the search compares piece after piece that share both corners and most
     /// members (on the temple 2.2 million member tests in one search, 41 000 of them
     /// distinct), so each member is tested once per motion.
-    fits: Mutex<HashMap<FitKey, MemberFit>>,
+    fits: Mutex<FxHashMap<FitKey, MemberFit>>,
 }
 
 type Rotations = std::sync::Arc<Vec<glam::DMat3>>;
@@ -155,9 +159,14 @@ impl<'a> SurfaceMatcher<'a> {
             radius,
             spacing: radius / 4.0,
             tolerances,
-            samples: Mutex::new(HashMap::new()),
-            rotations: Mutex::new(HashMap::new()),
-            fits: Mutex::new(HashMap::new()),
+            samples: (0..features.corners.len())
+                .map(|_| OnceLock::new())
+                .collect(),
+            contexts: (0..features.corners.len())
+                .map(|_| OnceLock::new())
+                .collect(),
+            rotations: Mutex::new(FxHashMap::default()),
+            fits: Mutex::new(FxHashMap::default()),
         }
     }
 
@@ -172,32 +181,34 @@ impl<'a> SurfaceMatcher<'a> {
     /// corner and nearer to it than to any other corner. They depend on that member
     /// alone, so they are cached per member.
     fn member_samples(&self, graph: &TileGraph, m: u32) -> Samples {
-        if let Some(s) = self.samples.lock().expect("sample cache").get(&m) {
-            return s.clone();
-        }
-        let mut out = Vec::new();
-        if let Some(corner) = Self::corner_of(graph, m) {
-            let centre = self.corner_positions[corner as usize];
-            for s in self.geometry.samples(centre, self.radius, self.spacing) {
-                let Some(normal) = s.normal else { continue };
-                let own = s.point.distance_squared(centre);
-                let mut nearest = true;
-                self.corners.for_each_within(s.point, self.radius, |c, q| {
-                    if c != corner && q.distance_squared(s.point) < own {
-                        nearest = false;
+        let Some(corner) = Self::corner_of(graph, m) else {
+            return Samples::default();
+        };
+        self.samples[corner as usize]
+            .get_or_init(|| {
+                let centre = self.corner_positions[corner as usize];
+                let mut out = Vec::new();
+                for s in self.geometry.samples(centre, self.radius, self.spacing) {
+                    let Some(normal) = s.normal else { continue };
+                    let own = s.point.distance_squared(centre);
+                    let mut nearest = true;
+                    self.corners.for_each_within(s.point, self.radius, |c, q| {
+                        if c != corner && q.distance_squared(s.point) < own {
+                            nearest = false;
+                        }
+                    });
+                    if nearest {
+                        out.push((s.point, normal));
                     }
-                });
-                if nearest {
-                    out.push((s.point, normal));
                 }
-            }
-        }
-        let out = std::sync::Arc::new(out);
-        self.samples
-            .lock()
-            .expect("sample cache")
-            .insert(m, out.clone());
-        out
+                std::sync::Arc::new(out)
+            })
+            .clone()
+    }
+
+    /// A corner's context (line directions and region normals), computed once.
+    fn context(&self, corner: u32) -> &CornerContext {
+        self.contexts[corner as usize].get_or_init(|| self.geometry.corner_context(corner as usize))
     }
 
     /// Fraction of the samples of `members` that `motion` does not put on the
@@ -276,9 +287,11 @@ impl<'a> SurfaceMatcher<'a> {
         {
             return found.clone();
         }
-        let target_context = self.geometry.corner_context(target as usize);
-        let found =
-            std::sync::Arc::new(candidate_rotations(anchor_context, &target_context, loose));
+        let found = std::sync::Arc::new(candidate_rotations(
+            anchor_context,
+            self.context(target),
+            loose,
+        ));
         self.rotations
             .lock()
             .expect("rotation cache")
@@ -320,7 +333,7 @@ impl ShapeMatcher for SurfaceMatcher<'_> {
         let pose_tolerance = graph.model.as_ref().map_or(1e-6, |m| 8.0 * m.epsilon);
         let nodes = &graph.nodes;
         let anchor = rigid_a[0].1;
-        let anchor_context: CornerContext = self.geometry.corner_context(anchor as usize);
+        let anchor_context = self.context(anchor);
         // Sampled only once a candidate motion lands every corner: most pairs never
         // get that far.
         let mut sampled: Option<(Vec<MemberSamples>, Vec<MemberSamples>)> = None;
@@ -335,7 +348,7 @@ impl ShapeMatcher for SurfaceMatcher<'_> {
             .collect();
         by_x.sort_by(|p, q| p.0.x.total_cmp(&q.0.x));
         for &(_, target) in &rigid_b {
-            let rotations = self.rotations_between(anchor, &anchor_context, target, &loose);
+            let rotations = self.rotations_between(anchor, anchor_context, target, &loose);
             for (rotation_index, &rotation) in rotations.iter().enumerate() {
                 let motion = RigidMotion::mapping_point(
                     rotation,
