@@ -56,6 +56,10 @@ pub struct BlockConfig {
     /// Gap per side at mating surfaces, mm (the printer profile's).
     pub clearance: f64,
     pub resolution: Resolution,
+    /// Rigid grammar types any of whose pieces breaks this rule are not cut out
+    /// but stay in the slippable pieces around them; `None` cuts every rigid piece.
+    #[serde(default)]
+    pub print_rule: Option<crate::check::PrintRule>,
 }
 
 impl Default for BlockConfig {
@@ -65,6 +69,8 @@ impl Default for BlockConfig {
             thickness: None,
             clearance: 0.15,
             resolution: Resolution::default(),
+            // The generic Marlin profile's 0.4 mm nozzle.
+            print_rule: Some(crate::check::PrintRule::for_nozzle(0.4)),
         }
     }
 }
@@ -249,7 +255,25 @@ pub struct Kit {
     pub volumes: KitVolumes,
     /// Slippable variants the chosen cut pairs allow: 2^n for n pairs (Sec. 6).
     pub slippable_variants: u64,
+    /// Rigid grammar types left in the slippable pieces because their pieces break
+    /// the printability rule ([`BlockConfig::print_rule`]).
+    #[serde(default)]
+    pub absorbed: Vec<AbsorbedType>,
     pub seconds: f64,
+}
+
+/// A rigid grammar type whose pieces are not cut out: they break the printability
+/// rule, so their material stays in the slippable piece around them (the paper's
+/// "do not separate", Figs. 16–18).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AbsorbedType {
+    /// Index into the grammar's types, and its label there.
+    pub grammar_type: u32,
+    pub name: String,
+    /// Pieces of the type (as far as they were cut before one broke the rule).
+    pub pieces: usize,
+    /// What the first offending piece breaks.
+    pub violations: Vec<crate::check::PrintViolation>,
 }
 
 impl Kit {
@@ -329,15 +353,18 @@ pub fn build_kit(
         }
         lap = Instant::now();
     };
-    let cuts = match config.mode {
+    let (cuts, absorbed) = match config.mode {
         PieceMode::Tiles => {
             tile_pieces(input, config, thickness, &model, &world, &planes, progress)?
         }
-        PieceMode::Cuts => cut_cells(
-            config,
-            &model,
-            &planes,
-            crate::check::manifold_precision(radius),
+        PieceMode::Cuts => (
+            cut_cells(
+                config,
+                &model,
+                &planes,
+                crate::check::manifold_precision(radius),
+            ),
+            Vec::new(),
         ),
     };
 
@@ -411,6 +438,7 @@ pub fn build_kit(
             exact_area,
         },
         slippable_variants: 1u64 << counted.min(63),
+        absorbed,
         seconds: started.elapsed().as_secs_f64(),
     })
 }
@@ -568,7 +596,7 @@ fn tile_pieces(
     _world: &(DVec3, DVec3),
     planes: &[SplitPlane],
     progress: Progress,
-) -> Result<Vec<Cut>, BlockError> {
+) -> Result<(Vec<Cut>, Vec<AbsorbedType>), BlockError> {
     let graph = input.graph;
     let radius = primitive_radius(graph.model.as_ref().ok_or(BlockError::Abstract)?.radius);
     let clearance = config.clearance;
@@ -676,26 +704,62 @@ fn tile_pieces(
     let is_rigid = |piece: &crate::grammar::Piece| {
         input.simplified.types[piece.piece_type as usize].kind == TileKind::Rigid
     };
+    let trace = std::env::var_os("TILEKIT_TRACE").is_some();
+    // First the rigid pieces, on this thread: which of their types stay rigid
+    // depends on what they come out as.
+    let t = Instant::now();
+    let mut cache = RegionCache::new(n);
+    let mut rigid: Vec<Cut> = Vec::new();
+    // Counted over the rigid pieces alone, so the count's rate gives an ETA.
+    let of = pieces.iter().filter(|piece| is_rigid(piece)).count();
+    for (p, piece) in pieces.iter().enumerate() {
+        // Slippable tiles are not cut one by one: see `slippable_cuts`.
+        if is_rigid(piece) {
+            progress("cutting rigid pieces", rigid.len(), of);
+            rigid.push(rigid_cut(&source, &mut cache, model, p, piece, &piece_of));
+        }
+    }
+    progress("cutting rigid pieces", of, of);
+    if trace {
+        eprintln!(
+            "\n  rigid pieces {:.2} s (regions {:.2} s)",
+            t.elapsed().as_secs_f64(),
+            cache.seconds
+        );
+    }
+    // Rigid types whose pieces a person could not print or pick up are not cut
+    // out: they stay in the slippable piece around them (DESIGN.md "Blocks").
+    let absorbed = match &config.print_rule {
+        Some(rule) => unprintable_types(&rigid, rule, &input.simplified.types, progress),
+        None => Vec::new(),
+    };
+    let absorbed_type = |piece: &crate::grammar::Piece| {
+        absorbed
+            .iter()
+            .any(|a: &AbsorbedType| a.grammar_type == piece.piece_type)
+    };
+    rigid.retain(|c| {
+        c.grammar_type
+            .is_none_or(|t| !absorbed.iter().any(|a| a.grammar_type == t))
+    });
+    let stays_rigid = |piece: &crate::grammar::Piece| is_rigid(piece) && !absorbed_type(piece);
     let rigid_members: Vec<usize> = pieces
         .iter()
-        .filter(|piece| is_rigid(piece))
+        .filter(|piece| stays_rigid(piece))
         .flat_map(|piece| piece.members.iter().map(|&m| m as usize))
         .collect();
     let slippable_nodes: Vec<usize> = (0..n)
-        .filter(|&m| piece_of[m] == usize::MAX || !is_rigid(&pieces[piece_of[m]]))
+        .filter(|&m| piece_of[m] == usize::MAX || !stays_rigid(&pieces[piece_of[m]]))
         .collect();
-    let trace = std::env::var_os("TILEKIT_TRACE").is_some();
-    // The slippable rest depends only on the rigid regions, not on the rigid cuts: it
-    // is cut on a second thread, with its own Manifold objects (they cannot cross
-    // threads) and its own region cache, while this one cuts the rigid pieces.
-    let (rigid, slippable) = std::thread::scope(|scope| {
+    let slippable = std::thread::scope(|scope| {
         let source = &source;
         let rigid_members = &rigid_members;
         let slippable_nodes = &slippable_nodes;
         // The union of the rigid regions grown by the clearance, which the slippable
         // pieces are cleared of, is as much work as the exact union they are cut
-        // from (the temple: about a minute each): a third thread builds it, so that
-        // both cores stay busy once the rigid pieces are cut. It hands over a mesh.
+        // from (the temple: about a minute each): a second thread builds it, while
+        // this one unites the exact regions. It hands over a mesh (Manifold objects
+        // cannot cross threads).
         let rigid_grown = scope.spawn(move || -> Result<Mesh, BlockError> {
             if clearance <= 0.0 {
                 return Ok(Mesh::default());
@@ -751,26 +815,6 @@ fn tile_pieces(
             }
             Ok(cuts)
         });
-        let t = Instant::now();
-        let mut cache = RegionCache::new(n);
-        let mut out = Vec::new();
-        // Counted over the rigid pieces alone, so the count's rate gives an ETA.
-        let of = pieces.iter().filter(|piece| is_rigid(piece)).count();
-        for (p, piece) in pieces.iter().enumerate() {
-            // Slippable tiles are not cut one by one: see `slippable_cuts`.
-            if is_rigid(piece) {
-                progress("cutting rigid pieces", out.len(), of);
-                out.push(rigid_cut(source, &mut cache, model, p, piece, &piece_of));
-            }
-        }
-        progress("cutting rigid pieces", of, of);
-        if trace {
-            eprintln!(
-                "\n  rigid pieces {:.2} s (regions {:.2} s)",
-                t.elapsed().as_secs_f64(),
-                cache.seconds
-            );
-        }
         // The slippable thread has no count of its own (most of its time is a few
         // large booleans): while it runs, the line at least keeps its time going.
         while !slippable.is_finished() {
@@ -781,12 +825,57 @@ fn tile_pieces(
             .join()
             .expect("cutting the slippable pieces panicked");
         progress("cutting slippable pieces", 1, 1);
-        (out, slippable)
+        slippable
     });
     let mut out = rigid;
     out.extend(slippable?);
-    Ok(out)
+    Ok((out, absorbed))
 }
+
+/// The rigid grammar types any of whose pieces breaks `rule`, with the first
+/// offending piece's violations. The cheap measures (bodies, width, volume) go
+/// first; a type is settled by its first offending piece.
+fn unprintable_types(
+    rigid: &[Cut],
+    rule: &crate::check::PrintRule,
+    types: &[crate::grammar::PieceType],
+    progress: Progress,
+) -> Vec<AbsorbedType> {
+    let mut out: Vec<AbsorbedType> = Vec::new();
+    for (k, cut) in rigid.iter().enumerate() {
+        progress("checking rigid pieces", k, rigid.len());
+        let Some(t) = cut.grammar_type else { continue };
+        if let Some(a) = out.iter_mut().find(|a| a.grammar_type == t) {
+            a.pieces += 1;
+            continue;
+        }
+        if cut.solid.triangles.is_empty() {
+            continue;
+        }
+        let Ok(found) = crate::check::assess(&cut.solid, rule, PRINTABILITY_SAMPLES) else {
+            continue;
+        };
+        if !found.holds() {
+            // Earlier pieces of this type passed; count them too.
+            let earlier = rigid[..k]
+                .iter()
+                .filter(|c| c.grammar_type == Some(t))
+                .count();
+            out.push(AbsorbedType {
+                grammar_type: t,
+                name: types[t as usize].label.clone(),
+                pieces: earlier + 1,
+                violations: found.violations,
+            });
+        }
+    }
+    progress("checking rigid pieces", rigid.len(), rigid.len());
+    out
+}
+
+/// Surface samples per piece for the printability rule's wall thickness (the
+/// check's own count: the same piece gets the same verdict here and there).
+const PRINTABILITY_SAMPLES: usize = 1500;
 
 /// How a node's region is built: its element, the neighbours the rules split it
 /// against, and the half-spaces that keep a shared planar region's part on its side.

@@ -862,6 +862,7 @@ mod tests {
                 exact_area: 0.0,
             },
             slippable_variants: 2,
+            absorbed: Vec::new(),
             seconds: 0.0,
         };
         (kit, model.to_mesh())

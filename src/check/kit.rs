@@ -3,8 +3,10 @@
 //!
 //! Failures stop the kit (non-zero exit): a piece that is not a closed solid, a
 //! partition that does not add up, an instance that is not its type, no assembly
-//! order, a piece that fits no build volume. Warnings are reported and do not stop
-//! it: walls thinner than two nozzle widths, a cut that falls apart into bodies.
+//! order, a piece that fits no build volume, a part that breaks the printability
+//! rule (several bodies, too narrow, too little material, thin walls over more than
+//! the allowance). Warnings are reported and do not stop it: thin walls within the
+//! allowance, zero-area slivers, triangles that touch within rounding.
 
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
@@ -26,6 +28,8 @@ pub struct CheckConfig {
     pub volume_tolerance: f64,
     /// Surface samples per piece for the wall-thickness rays.
     pub thickness_samples: usize,
+    /// What every printed part must be ([`super::PrintRule`]).
+    pub rule: super::PrintRule,
 }
 
 impl CheckConfig {
@@ -35,7 +39,14 @@ impl CheckConfig {
             build_volume: DVec3::from_array(build_volume),
             volume_tolerance: 0.005,
             thickness_samples: 1500,
+            rule: super::PrintRule::for_nozzle(nozzle_diameter),
         }
+    }
+
+    /// The same with another printability rule (a profile's `[parts]`).
+    pub fn with_rule(mut self, rule: super::PrintRule) -> CheckConfig {
+        self.rule = rule;
+        self
     }
 }
 
@@ -48,6 +59,11 @@ pub struct TypeReport {
     pub build: Option<BuildFit>,
     /// Connected bodies of the printed solid.
     pub bodies: usize,
+    /// Its narrowest width, mm, and what of the printability rule it breaks.
+    #[serde(default)]
+    pub narrowest: f64,
+    #[serde(default)]
+    pub violations: Vec<super::PrintViolation>,
     /// Instances whose exact cut is not the type's solid at their pose.
     pub incongruent: Vec<usize>,
     /// Largest congruence distance over the instances, mm, and its bound.
@@ -164,7 +180,6 @@ pub fn check_kit(kit: &Kit, config: &CheckConfig, progress: Progress) -> KitRepo
     const TYPES: &str = "checking types";
     let mut failures = Vec::new();
     let mut warnings = Vec::new();
-    let min_wall = 2.0 * config.nozzle_diameter;
     let mut types = Vec::with_capacity(kit.types.len());
     for (t, ty) in kit.types.iter().enumerate() {
         progress(TYPES, t, kit.types.len());
@@ -173,7 +188,11 @@ pub fn check_kit(kit: &Kit, config: &CheckConfig, progress: Progress) -> KitRepo
         // sliver of a boolean's output degenerate or intersecting.
         let precision = super::manifold_precision(kit.radius);
         let solid = solid_check(&ty.solid, precision);
-        let walls = wall_thickness(&ty.solid, min_wall, config.thickness_samples).ok();
+        let printability = super::assess(&ty.solid, &config.rule, config.thickness_samples).ok();
+        let walls = match &printability {
+            Some(p) => Some(p.walls.clone()),
+            None => wall_thickness(&ty.solid, config.rule.min_wall, config.thickness_samples).ok(),
+        };
         let build = fits_build_volume(&ty.solid, config.build_volume).ok();
         let bodies = crate::blocks::split_bodies(&ty.solid).len();
         let mut report = TypeReport {
@@ -182,6 +201,11 @@ pub fn check_kit(kit: &Kit, config: &CheckConfig, progress: Progress) -> KitRepo
             walls,
             build,
             bodies,
+            narrowest: printability.as_ref().map_or(0.0, |p| p.narrowest),
+            violations: printability
+                .as_ref()
+                .map(|p| p.violations.clone())
+                .unwrap_or_default(),
             incongruent: Vec::new(),
             worst_congruence: 0.0,
             congruence_tolerance: 0.0,
@@ -247,19 +271,27 @@ pub fn check_kit(kit: &Kit, config: &CheckConfig, progress: Progress) -> KitRepo
                 .push("its build-volume fit could not be checked".to_owned()),
             _ => {}
         }
-        if let Some(w) = report.walls.as_ref().filter(|w| w.thin_area > 0.0) {
-            {
-                report.warnings.push(format!(
-                    "walls thinner than {min_wall:.2} mm over {:.0} % of its surface (thinnest {:.2} mm)",
-                    w.thin_fraction * 100.0,
-                    w.min_found.unwrap_or(0.0)
-                ));
-            }
+        // A part a person cannot print or pick up fails (issue 14): one body, wide
+        // and heavy enough, walls thick enough but on a tiny part of the surface.
+        for v in &report.violations {
+            report.failures.push(format!("not printable: {v}"));
         }
-        if report.bodies > 1 {
+        if printability.is_none() {
             report
-                .warnings
-                .push(format!("falls apart into {} bodies", report.bodies));
+                .failures
+                .push("its printability could not be checked".to_owned());
+        }
+        let min_wall = config.rule.min_wall;
+        if let Some(w) = report
+            .walls
+            .as_ref()
+            .filter(|w| w.thin_area > 0.0 && w.thin_fraction <= config.rule.thin_allowance)
+        {
+            report.warnings.push(format!(
+                "walls thinner than {min_wall:.2} mm over {:.1} % of its surface (thinnest {:.2} mm)",
+                w.thin_fraction * 100.0,
+                w.min_found.unwrap_or(0.0)
+            ));
         }
         failures.extend(report.failures.iter().map(|f| format!("{}: {f}", ty.name)));
         warnings.extend(report.warnings.iter().map(|w| format!("{}: {w}", ty.name)));

@@ -11,6 +11,7 @@ pub mod assembly;
 pub mod build_volume;
 pub mod distance;
 pub mod kit;
+pub mod printability;
 mod sampling;
 pub mod solid;
 pub mod thickness;
@@ -19,6 +20,7 @@ pub use assembly::{AssemblyOrder, AssemblyStep, assembly_order, assembly_order_w
 pub use build_volume::{BuildFit, Orientation, fits_build_volume};
 pub use distance::hausdorff;
 pub use kit::{CheckConfig, KitReport, check_kit};
+pub use printability::{PrintRule, PrintViolation, Printability, assess};
 pub use solid::{SolidCheck, solid_check};
 pub use thickness::{WallThickness, wall_thickness};
 

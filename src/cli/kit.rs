@@ -345,6 +345,7 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
         resolution: blocks::shape::Resolution {
             segments: args.segments.max(8),
         },
+        print_rule: Some(printer.print_rule()),
     };
     let input = KitInput {
         mesh: &model.mesh,
@@ -371,7 +372,8 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
     );
 
     stages.begin("check");
-    let check_config = CheckConfig::for_printer(printer.nozzle_diameter, printer.build_volume);
+    let check_config = CheckConfig::for_printer(printer.nozzle_diameter, printer.build_volume)
+        .with_rule(printer.print_rule());
     let report = {
         let mut progress = |what: &str, done: usize, of: usize| stages.step(what, done, of);
         check::check_kit(&kit, &check_config, &mut progress)
@@ -519,6 +521,15 @@ fn print_summary(kit: &Kit, report: &KitReport) {
         f.cut_pairs,
         f.slippable_variants
     );
+    for a in &kit.absorbed {
+        let why: Vec<String> = a.violations.iter().map(|v| v.to_string()).collect();
+        println!(
+            "kept in the slippable pieces: grammar type {} ({} pieces), alone it {}",
+            a.name,
+            a.pieces,
+            why.join("; ")
+        );
+    }
     let p = &report.partition;
     println!(
         "partition: pieces {:+.3} % of the covered volume ({:.0} % of the model), overlaps {:.4} %, clearance loss {:.1} mm³ — {}",

@@ -68,9 +68,41 @@ pub struct Profile {
     pub gcode: GcodeSnippets,
     #[serde(default)]
     pub marlin: MarlinSettings,
+    /// The printability rule for kit parts ([`crate::check::PrintRule`]); each key
+    /// left out takes its default from the nozzle.
+    #[serde(default)]
+    pub parts: PartRules,
     /// Machine constants for the x3g encoder; required when `protocol = "s3g"`.
     #[serde(default)]
     pub s3g: Option<S3gMachine>,
+}
+
+/// `[parts]`: what a printed kit part must be (issue 14's printability rule).
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PartRules {
+    /// Narrowest width of a part, mm (default max(3, 6 × nozzle)).
+    pub min_extent: Option<f64>,
+    /// Least volume of a part, mm³ (default 30).
+    pub min_volume: Option<f64>,
+    /// Thinnest wall, mm (default 2 × nozzle).
+    pub min_wall: Option<f64>,
+    /// Largest fraction of a part's surface that may be thinner (default 0.01).
+    pub thin_allowance: Option<f64>,
+}
+
+impl Profile {
+    /// The printability rule: the profile's `[parts]` over the nozzle's defaults.
+    pub fn print_rule(&self) -> crate::check::PrintRule {
+        let defaults = crate::check::PrintRule::for_nozzle(self.nozzle_diameter);
+        let p = &self.parts;
+        crate::check::PrintRule {
+            min_extent: p.min_extent.unwrap_or(defaults.min_extent),
+            min_volume: p.min_volume.unwrap_or(defaults.min_volume),
+            min_wall: p.min_wall.unwrap_or(defaults.min_wall),
+            thin_allowance: p.thin_allowance.unwrap_or(defaults.thin_allowance),
+        }
+    }
 }
 
 /// Where the firmware's X0 Y0 lies on the bed.
@@ -361,6 +393,26 @@ pub fn load_path(path: &Path) -> Result<Profile, ProfileError> {
             path: path.to_path_buf(),
             message: e.to_string().trim().to_owned(),
         })?;
+    let p = &profile.parts;
+    for (key, value, zero_ok) in [
+        ("parts.min_extent", p.min_extent, false),
+        ("parts.min_volume", p.min_volume, false),
+        ("parts.min_wall", p.min_wall, false),
+        ("parts.thin_allowance", p.thin_allowance, true),
+    ] {
+        if let Some(v) = value
+            && (!v.is_finite() || v < 0.0 || (v == 0.0 && !zero_ok) || (zero_ok && v > 1.0))
+        {
+            return Err(ProfileError::Schema {
+                path: path.to_path_buf(),
+                message: if zero_ok {
+                    format!("`{key}` must be a fraction from 0 to 1, got {v}")
+                } else {
+                    format!("`{key}` must be a positive number, got {v}")
+                },
+            });
+        }
+    }
     if profile.protocol == Protocol::S3g && profile.s3g.is_none() {
         return Err(ProfileError::MissingS3g {
             path: path.to_path_buf(),

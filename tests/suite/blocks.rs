@@ -29,9 +29,12 @@ fn kit_of(model: &Model, config: &BlockConfig) -> Kit {
 }
 
 fn coarse() -> BlockConfig {
-    // Coarse balls keep the test quick; the identities do not depend on it.
+    // Coarse balls keep the test quick; the identities do not depend on it. Every
+    // rigid piece is cut, printable or not: these tests are about the cutting (the
+    // printability rule's own tests are below).
     BlockConfig {
         resolution: tilekit::blocks::shape::Resolution { segments: 12 },
+        print_rule: None,
         ..BlockConfig::default()
     }
 }
@@ -325,9 +328,93 @@ fn the_house_kit_passes_every_check() {
     assert_every_check_passes("house");
 }
 
+/// The tower's kit as it stands (issue 14 is open): every rigid type is a crumb and
+/// stays in the slabs, and the cut planes leave wedges of the merlons as slabs of
+/// their own (1.3 mm across, 7 mm³), which the printability rule fails. Everything
+/// else holds: partition, congruence, the assembly. When the tower's pieces become
+/// printable this test fails, and `assert_every_check_passes("tower")` replaces it.
 #[test]
-fn the_tower_kit_passes_every_check() {
-    assert_every_check_passes("tower");
+fn the_tower_kit_fails_only_on_its_wedges() {
+    let model = fixture("tower");
+    let kit = kit_of(&model, &BlockConfig::default());
+    let config = tilekit::check::CheckConfig::for_printer(0.4, [220.0, 220.0, 250.0]);
+    let report = tilekit::check::check_kit(&kit, &config, &mut tilekit::progress::ignore);
+    assert!(
+        !report.failures.is_empty(),
+        "the tower's wedges are printable now"
+    );
+    for f in &report.failures {
+        assert!(f.contains("not printable"), "{f}");
+        let name = f.split(':').next().unwrap();
+        let ty = kit.types.iter().find(|t| t.name == name).unwrap();
+        assert_eq!(ty.kind, BlockKind::Plate, "{f}");
+    }
+    assert_eq!(kit.count_instances(BlockKind::Rigid), 0);
+    assert!(
+        report
+            .assembly
+            .as_ref()
+            .expect("assembly computed")
+            .complete()
+    );
+    assert!(report.types.iter().all(|t| t.incongruent.is_empty()));
+    assert!(report.partition.holds);
+    assert!((kit.volumes.pieces_exact - kit.volumes.model).abs() < 1e-5 * kit.volumes.model);
+}
+
+/// Today's rigid pieces are crumbs: the check fails them when they are cut, and by
+/// default they stay in the slabs, so that no printed part breaks the rule. The
+/// house's 104 corner nubs (22.6 mm³, walls down to 0.01 mm) were reported "ok".
+#[test]
+fn crumbs_fail_the_check_and_stay_in_the_slabs() {
+    let model = fixture("house");
+    let config = tilekit::check::CheckConfig::for_printer(0.4, [220.0, 220.0, 250.0]);
+    let every = kit_of(
+        &model,
+        &BlockConfig {
+            print_rule: None,
+            ..BlockConfig::default()
+        },
+    );
+    let cut = tilekit::check::check_kit(&every, &config, &mut tilekit::progress::ignore);
+    let rigid: Vec<&str> = every
+        .types
+        .iter()
+        .filter(|t| t.kind == BlockKind::Rigid)
+        .map(|t| t.name.as_str())
+        .collect();
+    assert!(!rigid.is_empty());
+    for name in &rigid {
+        assert!(
+            cut.failures
+                .iter()
+                .any(|f| f.starts_with(&format!("{name}:")) && f.contains("not printable")),
+            "{name} passes: {:#?}",
+            cut.failures
+        );
+    }
+    let kit = kit_of(&model, &BlockConfig::default());
+    assert_partition(&kit);
+    assert_congruence(&kit);
+    // The absorbed types are the crumbs, with all their pieces.
+    let absorbed: usize = kit.absorbed.iter().map(|a| a.pieces).sum();
+    assert_eq!(absorbed, every.count_instances(BlockKind::Rigid));
+    assert!(kit.absorbed.iter().all(|a| !a.violations.is_empty()));
+    assert_eq!(kit.count_instances(BlockKind::Rigid), 0);
+    // Every printed part, body by body, keeps the rule.
+    let rule = tilekit::check::PrintRule::for_nozzle(0.4);
+    let mut parts = 0;
+    for t in &kit.types {
+        for body in tilekit::blocks::split_bodies(&t.solid) {
+            let p = tilekit::check::assess(&body, &rule, 1500).unwrap();
+            assert!(p.holds(), "{}: {:?}", t.name, p.violations);
+            parts += t.instances.len();
+        }
+    }
+    // Issue 14's bound for the house.
+    assert!(parts <= 30, "{parts} printed parts");
+    let report = tilekit::check::check_kit(&kit, &config, &mut tilekit::progress::ignore);
+    assert!(report.failures.is_empty(), "{:#?}", report.failures);
 }
 
 #[test]
