@@ -521,13 +521,24 @@ fn print_summary(kit: &Kit, report: &KitReport) {
         f.cut_pairs,
         f.slippable_variants
     );
-    for a in &kit.absorbed {
+    // The crumbs left in the slabs: the first few with their reasons, then a count
+    // (a corpus model has hundreds; kit.json lists them all).
+    const ABSORBED_SHOWN: usize = 6;
+    for a in kit.absorbed.iter().take(ABSORBED_SHOWN) {
         let why: Vec<String> = a.violations.iter().map(|v| v.to_string()).collect();
         println!(
             "kept in the slippable pieces: grammar type {} ({} pieces), alone it {}",
             a.name,
             a.pieces,
             why.join("; ")
+        );
+    }
+    if kit.absorbed.len() > ABSORBED_SHOWN {
+        let more = &kit.absorbed[ABSORBED_SHOWN..];
+        println!(
+            "kept in the slippable pieces: {} more grammar types ({} pieces; kit.json lists them under \"absorbed\")",
+            more.len(),
+            more.iter().map(|a| a.pieces).sum::<usize>()
         );
     }
     let p = &report.partition;
