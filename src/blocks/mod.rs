@@ -60,6 +60,10 @@ pub struct BlockConfig {
     /// but stay in the slippable pieces around them; `None` cuts every rigid piece.
     #[serde(default)]
     pub print_rule: Option<crate::check::PrintRule>,
+    /// Rigid grammar types kept in the slippable pieces whatever they come out as:
+    /// the kit stage puts here the types whose pieces the assembly check found stuck.
+    #[serde(default)]
+    pub absorb: Vec<u32>,
 }
 
 impl Default for BlockConfig {
@@ -71,6 +75,7 @@ impl Default for BlockConfig {
             resolution: Resolution::default(),
             // The generic Marlin profile's 0.4 mm nozzle.
             print_rule: Some(crate::check::PrintRule::for_nozzle(0.4)),
+            absorb: Vec::new(),
         }
     }
 }
@@ -274,6 +279,10 @@ pub struct AbsorbedType {
     pub pieces: usize,
     /// What the first offending piece breaks.
     pub violations: Vec<crate::check::PrintViolation>,
+    /// Kept in because its pieces could not be put in by a straight motion
+    /// ([`BlockConfig::absorb`]).
+    #[serde(default)]
+    pub stuck: bool,
 }
 
 impl Kit {
@@ -729,10 +738,23 @@ fn tile_pieces(
     }
     // Rigid types whose pieces a person could not print or pick up are not cut
     // out: they stay in the slippable piece around them (DESIGN.md "Blocks").
-    let absorbed = match &config.print_rule {
+    let mut absorbed = match &config.print_rule {
         Some(rule) => unprintable_types(&rigid, rule, &input.simplified.types, progress),
         None => Vec::new(),
     };
+    for &t in &config.absorb {
+        if (t as usize) < input.simplified.types.len()
+            && !absorbed.iter().any(|a| a.grammar_type == t)
+        {
+            absorbed.push(AbsorbedType {
+                grammar_type: t,
+                name: input.simplified.types[t as usize].label.clone(),
+                pieces: rigid.iter().filter(|c| c.grammar_type == Some(t)).count(),
+                violations: Vec::new(),
+                stuck: true,
+            });
+        }
+    }
     let absorbed_type = |piece: &crate::grammar::Piece| {
         absorbed
             .iter()
@@ -866,6 +888,7 @@ fn unprintable_types(
                 name: types[t as usize].label.clone(),
                 pieces: earlier + 1,
                 violations: found.violations,
+                stuck: false,
             });
         }
     }

@@ -139,6 +139,28 @@ impl Stages {
     }
 }
 
+/// How many times the kit stage cuts again after keeping stuck rigid types in the
+/// slabs (each round can only free pieces, and a few suffice on every model tried).
+const MAX_ABSORB_ROUNDS: usize = 3;
+
+/// The grammar types of the rigid pieces the assembly check found stuck.
+fn stuck_rigid_types(kit: &blocks::Kit, report: &KitReport) -> Vec<u32> {
+    let Some(order) = &report.assembly else {
+        return Vec::new();
+    };
+    let mut types: Vec<u32> = order
+        .stuck
+        .iter()
+        .filter_map(|&k| report.assembly_parts.get(k))
+        .map(|part| &kit.types[kit.instances[part.instance].block_type])
+        .filter(|t| t.kind == blocks::BlockKind::Rigid)
+        .filter_map(|t| t.grammar_type)
+        .collect();
+    types.sort_unstable();
+    types.dedup();
+    types
+}
+
 /// One stage's figures for the report.
 #[derive(Debug, Clone, Serialize)]
 struct StageFigures {
@@ -337,8 +359,7 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
         ),
     );
 
-    stages.begin("blocks");
-    let block_config = BlockConfig {
+    let mut block_config = BlockConfig {
         mode: args.pieces,
         thickness: args.thickness,
         clearance: args.clearance.unwrap_or(printer.clearance),
@@ -346,6 +367,7 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
             segments: args.segments.max(8),
         },
         print_rule: Some(printer.print_rule()),
+        absorb: Vec::new(),
     };
     let input = KitInput {
         mesh: &model.mesh,
@@ -354,41 +376,69 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
         cuts: &cuts,
         simplified: &grammar.best,
     };
-    let kit = {
-        let mut progress = |what: &str, done: usize, of: usize| stages.step(what, done, of);
-        blocks::build_kit(&input, &block_config, &mut progress)
-    }
-    .map_err(|e| CliError::Output(format!("cutting blocks: {e}")))?;
-    record(
-        "blocks",
-        stages.end(
-            "blocks",
-            &format!(
-                "{} pieces of {} types",
-                kit.instances.len(),
-                kit.types.len()
-            ),
-        ),
-    );
-
-    stages.begin("check");
     let check_config = CheckConfig::for_printer(printer.nozzle_diameter, printer.build_volume)
         .with_rule(printer.print_rule());
-    let report = {
-        let mut progress = |what: &str, done: usize, of: usize| stages.step(what, done, of);
-        check::check_kit(&kit, &check_config, &mut progress)
-    };
-    record(
-        "check",
-        stages.end(
-            "check",
-            &format!(
-                "{} failures, {} warnings",
-                report.failures.len(),
-                report.warnings.len()
+    // Cut and check; while rigid types are stuck in the assembly, keep them in the
+    // slabs and cut again (issue 14: no kit ships with stuck pieces that a change of
+    // the decomposition can free).
+    let mut rounds = 0;
+    let (kit, report) = loop {
+        stages.begin("blocks");
+        let kit = {
+            let mut progress = |what: &str, done: usize, of: usize| stages.step(what, done, of);
+            blocks::build_kit(&input, &block_config, &mut progress)
+        }
+        .map_err(|e| CliError::Output(format!("cutting blocks: {e}")))?;
+        record(
+            "blocks",
+            stages.end(
+                "blocks",
+                &format!(
+                    "{} pieces of {} types",
+                    kit.instances.len(),
+                    kit.types.len()
+                ),
             ),
-        ),
-    );
+        );
+
+        stages.begin("check");
+        let report = {
+            let mut progress = |what: &str, done: usize, of: usize| stages.step(what, done, of);
+            check::check_kit(&kit, &check_config, &mut progress)
+        };
+        record(
+            "check",
+            stages.end(
+                "check",
+                &format!(
+                    "{} failures, {} warnings",
+                    report.failures.len(),
+                    report.warnings.len()
+                ),
+            ),
+        );
+        let stuck: Vec<u32> = stuck_rigid_types(&kit, &report)
+            .into_iter()
+            .filter(|t| !block_config.absorb.contains(t))
+            .collect();
+        if stuck.is_empty() || rounds >= MAX_ABSORB_ROUNDS {
+            break (kit, report);
+        }
+        if !args.quiet {
+            let names: Vec<&str> = stuck
+                .iter()
+                .map(|&t| grammar.best.types[t as usize].label.as_str())
+                .collect();
+            eprintln!(
+                "      rigid types stuck in the assembly ({}): kept in the slippable pieces, cutting again",
+                names.join(", ")
+            );
+        }
+        block_config.absorb.extend(stuck);
+        rounds += 1;
+        // The same stage numbers again.
+        stages.current -= 2;
+    };
 
     // The pieces on the printer's plates (`tilekit plate` with its defaults). A
     // piece too large for the printer has failed the build-volume check already:
@@ -525,7 +575,10 @@ fn print_summary(kit: &Kit, report: &KitReport) {
     // (a corpus model has hundreds; kit.json lists them all).
     const ABSORBED_SHOWN: usize = 6;
     for a in kit.absorbed.iter().take(ABSORBED_SHOWN) {
-        let why: Vec<String> = a.violations.iter().map(|v| v.to_string()).collect();
+        let mut why: Vec<String> = a.violations.iter().map(|v| v.to_string()).collect();
+        if a.stuck {
+            why.push("cannot be put in by a straight motion".to_owned());
+        }
         println!(
             "kept in the slippable pieces: grammar type {} ({} pieces), alone it {}",
             a.name,

@@ -362,6 +362,46 @@ fn the_tower_kit_fails_only_on_its_wedges() {
     assert!((kit.volumes.pieces_exact - kit.volumes.model).abs() < 1e-5 * kit.volumes.model);
 }
 
+/// A rigid type named in `absorb` (what the kit stage does with types stuck in the
+/// assembly) is not cut out: its pieces' material goes to the slabs, the partition
+/// still adds up, and the kit says so.
+#[test]
+fn an_absorbed_type_stays_in_the_slabs() {
+    let model = fixture("fence");
+    let every = kit_of(&model, &coarse());
+    let rigid_types: Vec<u32> = every
+        .types
+        .iter()
+        .filter(|t| t.kind == BlockKind::Rigid)
+        .filter_map(|t| t.grammar_type)
+        .collect();
+    assert!(rigid_types.len() >= 2);
+    let gone = rigid_types[0];
+    let pieces = every
+        .instances
+        .iter()
+        .filter(|i| every.types[i.block_type].grammar_type == Some(gone))
+        .count();
+    let kit = kit_of(
+        &model,
+        &BlockConfig {
+            absorb: vec![gone],
+            ..coarse()
+        },
+    );
+    assert_partition(&kit);
+    assert_congruence(&kit);
+    assert!(kit.types.iter().all(|t| t.grammar_type != Some(gone)));
+    assert_eq!(
+        kit.count_instances(BlockKind::Rigid),
+        every.count_instances(BlockKind::Rigid) - pieces
+    );
+    assert_eq!(kit.absorbed.len(), 1);
+    let a = &kit.absorbed[0];
+    assert!(a.stuck && a.violations.is_empty());
+    assert_eq!((a.grammar_type, a.pieces), (gone, pieces));
+}
+
 /// Today's rigid pieces are crumbs: the check fails them when they are cut, and by
 /// default they stay in the slabs, so that no printed part breaks the rule. The
 /// house's 104 corner nubs (22.6 mm³, walls down to 0.01 mm) were reported "ok".

@@ -209,5 +209,16 @@ fn kit_runs_on_the_small_corpus_models() {
             );
         }
         assert!(out.join("kit.json").exists(), "{name}: no kit.json");
+        // No rigid piece ships stuck: the kit stage keeps stuck rigid types in the
+        // slabs and cuts again (issue 14).
+        let kit: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("kit.json")).unwrap()).unwrap();
+        let checks = &report["checks"];
+        for k in checks["assembly"]["stuck"].as_array().unwrap() {
+            let part = &checks["assembly_parts"][k.as_u64().unwrap() as usize];
+            let instance = &kit["instances"][part["instance"].as_u64().unwrap() as usize];
+            let ty = &kit["types"][instance["block_type"].as_u64().unwrap() as usize];
+            assert_ne!(ty["kind"], "rigid", "{name}: rigid {} stuck", ty["name"]);
+        }
     }
 }
