@@ -76,9 +76,22 @@ pub struct KitArgs {
     /// mating surfaces, slower cutting).
     #[arg(long, value_name = "N", default_value_t = blocks::shape::Resolution::default().segments)]
     pub segments: u32,
+    /// When a check fails, write the kit anyway, into DIR-failed, to look at what
+    /// failed. Without it a kit that fails its checks writes nothing (exit 1).
+    #[arg(long)]
+    pub keep_failed: bool,
     /// No progress lines.
     #[arg(long, short)]
     pub quiet: bool,
+}
+
+/// Where `--keep-failed` writes a kit that failed its checks: DIR-failed, beside DIR.
+pub fn failed_folder(dir: &std::path::Path) -> std::path::PathBuf {
+    let name = dir
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "kit".to_owned());
+    dir.with_file_name(format!("{name}-failed"))
 }
 
 /// Stage lines on standard error: a line per stage with its time, and a redrawn
@@ -240,6 +253,10 @@ fn kit_figures(kit: &Kit) -> KitFigures {
 
 pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
     folder::check_destination(&args.output, args.force).map_err(kit_folder)?;
+    let failed_dir = failed_folder(&args.output);
+    if args.keep_failed {
+        folder::check_destination(&failed_dir, args.force).map_err(kit_folder)?;
+    }
     let printer = profile::load(&args.printer, &profile::default_dir())
         .map_err(|e| CliError::Output(format!("printer profile: {e}")))?;
     let mut stages = Stages::new(args.quiet, 7);
@@ -463,9 +480,28 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
     };
     record("plates", stages.end("plates", &plates_detail));
 
+    // A kit that failed its checks is written only on request, and under another
+    // name, so that a folder called DIR always holds a kit that passed.
+    if !report.passed() && !args.keep_failed {
+        print_summary(&kit, &report);
+        eprintln!(
+            "no kit written: {} check(s) failed (--keep-failed writes it to {} to look at):",
+            report.failures.len(),
+            failed_dir.display()
+        );
+        for f in &report.failures {
+            eprintln!("  {f}");
+        }
+        return Ok(ExitCode::from(1));
+    }
+    let target = if report.passed() {
+        args.output.clone()
+    } else {
+        failed_dir.clone()
+    };
     // Everything goes into a staging folder first, renamed into place at the end.
     stages.begin("write");
-    let staging = folder::staging_folder(&args.output).map_err(kit_folder)?;
+    let staging = folder::staging_folder(&target).map_err(kit_folder)?;
     let source = args.model.display().to_string();
     // A few seconds on a corpus kit (3 s of the castle keep's 4 s are the exports):
     // say which part is being written.
@@ -510,12 +546,12 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
             }
             Err(_) => Ok(()),
         })
-        .and_then(|()| folder::publish(&staging, &args.output, args.force).map_err(kit_folder));
+        .and_then(|()| folder::publish(&staging, &target, args.force).map_err(kit_folder));
     if let Err(e) = written {
         let _ = std::fs::remove_dir_all(&staging);
         return Err(e);
     }
-    stages.end("write", &args.output.display().to_string());
+    stages.end("write", &target.display().to_string());
 
     print_summary(&kit, &report);
     if report.passed() {
@@ -526,8 +562,8 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
         Ok(ExitCode::SUCCESS)
     } else {
         eprintln!(
-            "kit written to {}, but {} check(s) failed:",
-            args.output.display(),
+            "failed kit written to {} (--keep-failed): {} check(s) failed:",
+            target.display(),
             report.failures.len()
         );
         for f in &report.failures {

@@ -253,6 +253,54 @@ fn kit_refuses_a_non_empty_folder_and_leaves_nothing_half_written() {
     assert!(leftovers.is_empty());
 }
 
+/// A kit whose checks fail writes nothing, unless `--keep-failed`, and then into
+/// DIR-failed: a folder named DIR always holds a kit that passed.
+#[test]
+fn a_failing_kit_is_written_only_when_asked_and_named_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("tower");
+    let failed = dir.path().join("tower-failed");
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/tower.stl");
+    let kit = |extra: &[&str]| {
+        tilekit()
+            .arg("kit")
+            .arg(&model)
+            .arg("-o")
+            .arg(&out)
+            .args(["--segments", "12", "--quiet"])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let run = kit(&[]);
+    assert_eq!(run.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        stderr.contains("no kit written") && stderr.contains("--keep-failed"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("not printable"), "{stderr}");
+    assert!(!out.exists() && !failed.exists());
+    let run = kit(&["--keep-failed"]);
+    assert_eq!(run.status.code(), Some(1));
+    assert!(!out.exists());
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(failed.join("report.json")).unwrap())
+            .unwrap();
+    assert_eq!(report["passed"], false);
+    // A second failing run does not replace it unasked.
+    let run = kit(&["--keep-failed"]);
+    assert_eq!(run.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&run.stderr).contains("not empty"));
+    assert!(failed.join("report.json").is_file());
+    let leftovers = std::fs::read_dir(dir.path())
+        .unwrap()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().contains("partial"))
+        .count();
+    assert_eq!(leftovers, 0);
+}
+
 #[test]
 fn kit_writes_a_folder_that_reads_back() {
     let dir = tempfile::tempdir().unwrap();

@@ -172,6 +172,8 @@ fn kit_runs_on_the_small_corpus_models() {
             .arg(&out)
             // Coarser balls and cylinders: the same pieces, cut about twice as fast.
             .args(["--segments", "8"])
+            // A failing kit is written only on request, into DIR-failed.
+            .arg("--keep-failed")
             .arg("--quiet")
             .output()
             .unwrap();
@@ -181,6 +183,16 @@ fn kit_runs_on_the_small_corpus_models() {
             matches!(code, Some(0) | Some(1)),
             "{name}: exit {code:?}\n{stderr}"
         );
+        let failed = dir.path().join(format!("{name}-failed"));
+        // Exactly one of the two folders, by the exit status.
+        assert_eq!(out.exists(), code == Some(0), "{name}: {}", out.display());
+        assert_eq!(
+            failed.exists(),
+            code == Some(1),
+            "{name}: {}",
+            failed.display()
+        );
+        let out = if code == Some(0) { out } else { failed };
         let report: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap())
                 .unwrap();
