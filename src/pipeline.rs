@@ -173,3 +173,110 @@ pub fn kit(
         kit,
     })
 }
+
+/// What [`cut_and_check`] tells its caller as it goes: each stage's start, its
+/// counters and its end, and why it cuts again.
+pub trait KitRounds {
+    fn begin(&mut self, stage: &'static str);
+    fn step(&mut self, what: &str, done: usize, of: usize);
+    /// `stage` ended; `detail` is its one-line result.
+    fn end(&mut self, stage: &'static str, detail: &str);
+    /// The kit is cut again, for `reason`.
+    fn again(&mut self, reason: &str);
+}
+
+/// Why [`cut_and_check`] cut the kit again.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Recut {
+    /// These rigid grammar types were stuck in the assembly: kept in the slabs.
+    Stuck(Vec<u32>),
+    /// This cut pair's planes left slippable parts (these types) that break the
+    /// printability rule: not cut along.
+    DroppedPair { pair: u32, parts: Vec<String> },
+}
+
+/// Cut the kit and check it (stages 7 and 8); while rigid types are stuck in the
+/// assembly, keep them in the slabs, and while a cut pair's planes leave slippable
+/// parts that cannot be printed, drop that pair; then cut and check again (issue 14:
+/// the tool changes the decomposition itself rather than ship what cannot be
+/// built). Each round can only join pieces, and there are at most
+/// [`MAX_STUCK_ROUNDS`] plus one per cut pair. Returns the kit, its report, the
+/// block configuration of the last round and the reasons for each round after the
+/// first.
+pub fn cut_and_check(
+    input: &crate::blocks::KitInput,
+    config: &crate::blocks::BlockConfig,
+    check: &crate::check::CheckConfig,
+    rounds: &mut dyn KitRounds,
+) -> Result<
+    (
+        crate::blocks::Kit,
+        crate::check::KitReport,
+        crate::blocks::BlockConfig,
+        Vec<Recut>,
+    ),
+    crate::blocks::BlockError,
+> {
+    let mut config = config.clone();
+    let mut recuts = Vec::new();
+    loop {
+        rounds.begin("blocks");
+        let kit = crate::blocks::build_kit(input, &config, &mut |what: &str, d, n| {
+            rounds.step(what, d, n)
+        })?;
+        rounds.end(
+            "blocks",
+            &format!(
+                "{} pieces of {} types",
+                kit.instances.len(),
+                kit.types.len()
+            ),
+        );
+        rounds.begin("check");
+        let report =
+            crate::check::check_kit(&kit, check, &mut |what: &str, d, n| rounds.step(what, d, n));
+        rounds.end(
+            "check",
+            &format!(
+                "{} failures, {} warnings",
+                report.failures.len(),
+                report.warnings.len()
+            ),
+        );
+        if config.mode == crate::blocks::PieceMode::Cuts
+            || recuts.len() >= MAX_STUCK_ROUNDS + input.simplified.counted_pairs.len()
+        {
+            return Ok((kit, report, config, recuts));
+        }
+        let stuck: Vec<u32> = crate::check::kit::stuck_rigid_types(&kit, &report)
+            .into_iter()
+            .filter(|t| !config.absorb.contains(t))
+            .collect();
+        let recut = if !stuck.is_empty() {
+            let names: Vec<&str> = stuck
+                .iter()
+                .map(|&t| input.simplified.types[t as usize].label.as_str())
+                .collect();
+            rounds.again(&format!(
+                "rigid types stuck in the assembly ({}): kept in the slippable pieces",
+                names.join(", ")
+            ));
+            config.absorb.extend(stuck.iter().copied());
+            Recut::Stuck(stuck)
+        } else if let Some((pair, parts)) = crate::check::kit::pair_to_drop(&kit, &report) {
+            rounds.again(&format!(
+                "the planes of cut pair {pair} leave slippable parts that break the printability rule ({}): not cut along",
+                parts.join(", ")
+            ));
+            config.skip_pairs.push(pair);
+            Recut::DroppedPair { pair, parts }
+        } else {
+            return Ok((kit, report, config, recuts));
+        };
+        recuts.push(recut);
+    }
+}
+
+/// Rounds of [`cut_and_check`] for stuck rigid types (each can only free pieces;
+/// one sufficed on every model tried).
+pub const MAX_STUCK_ROUNDS: usize = 3;

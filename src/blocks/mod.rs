@@ -64,6 +64,10 @@ pub struct BlockConfig {
     /// the kit stage puts here the types whose pieces the assembly check found stuck.
     #[serde(default)]
     pub absorb: Vec<u32>,
+    /// Chosen cut pairs (indices into the cuts' pairs) not to cut along: the kit
+    /// stage drops a pair whose planes leave slippable parts that cannot be printed.
+    #[serde(default)]
+    pub skip_pairs: Vec<u32>,
 }
 
 impl Default for BlockConfig {
@@ -76,6 +80,7 @@ impl Default for BlockConfig {
             // The generic Marlin profile's 0.4 mm nozzle.
             print_rule: Some(crate::check::PrintRule::for_nozzle(0.4)),
             absorb: Vec::new(),
+            skip_pairs: Vec::new(),
         }
     }
 }
@@ -352,7 +357,7 @@ pub fn build_kit(
     let margin = DVec3::splat(bbox.diagonal() + 1.0);
     let world = (bbox.min - margin, bbox.max + margin);
     let res = config.resolution;
-    let planes = split_planes(input);
+    let planes = split_planes(input, &config.skip_pairs);
 
     let trace = std::env::var_os("TILEKIT_TRACE").is_some();
     let mut lap = Instant::now();
@@ -405,7 +410,7 @@ pub fn build_kit(
     mark("types");
     let overlaps = overlap_volume(&cuts);
     mark("overlaps");
-    let counted = input.simplified.counted_pairs.len() as u32;
+    let counted = kept_pairs(input, &config.skip_pairs).count() as u32;
     Ok(Kit {
         config: config.clone(),
         radius,
@@ -415,10 +420,7 @@ pub fn build_kit(
         types,
         instances,
         planes,
-        pairs: input
-            .simplified
-            .counted_pairs
-            .iter()
+        pairs: kept_pairs(input, &config.skip_pairs)
             .map(|&pair| {
                 let p = &input.cuts.pairs[pair as usize];
                 let normal = input.cuts.directions[p.direction as usize];
@@ -469,9 +471,9 @@ struct Tolerances {
 }
 
 /// The planes of the chosen (counted) cut pairs, without repeats.
-fn split_planes(input: &KitInput) -> Vec<SplitPlane> {
+fn split_planes(input: &KitInput, skip: &[u32]) -> Vec<SplitPlane> {
     let mut out: Vec<SplitPlane> = Vec::new();
-    for &pair in &input.simplified.counted_pairs {
+    for &pair in kept_pairs(input, skip) {
         let p = &input.cuts.pairs[pair as usize];
         let normal = input.cuts.directions[p.direction as usize];
         for offset in p.offsets {
@@ -489,6 +491,15 @@ fn split_planes(input: &KitInput) -> Vec<SplitPlane> {
         }
     }
     out
+}
+
+/// The grammar's counted cut pairs less those `skip` names.
+fn kept_pairs<'a>(input: &'a KitInput, skip: &'a [u32]) -> impl Iterator<Item = &'a u32> {
+    input
+        .simplified
+        .counted_pairs
+        .iter()
+        .filter(move |p| !skip.contains(p))
 }
 
 /// Nodes whose boxes overlap, per node (a sweep along x).

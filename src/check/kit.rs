@@ -369,3 +369,59 @@ pub fn check_kit(kit: &Kit, config: &CheckConfig, progress: Progress) -> KitRepo
         warnings,
     }
 }
+
+/// The chosen cut pair whose planes bound the most slippable parts that break the
+/// printability rule (ties: the lower pair), with those parts' type names; `None`
+/// when no such part lies on a cut plane. A part's surface lies within the
+/// clearance of the plane it was cut along.
+pub fn pair_to_drop(kit: &Kit, report: &KitReport) -> Option<(u32, Vec<String>)> {
+    let touch = kit.config.clearance + 1e-2;
+    let mut counts: std::collections::BTreeMap<u32, (usize, Vec<String>)> = Default::default();
+    for (t, ty) in kit.types.iter().enumerate() {
+        let broken = report
+            .types
+            .get(t)
+            .is_some_and(|r| !r.violations.is_empty());
+        if ty.kind == BlockKind::Rigid || !broken {
+            continue;
+        }
+        for &i in &ty.instances {
+            let placed = kit.placed(i);
+            for plane in &kit.planes {
+                let on = placed
+                    .positions
+                    .iter()
+                    .any(|p| (plane.normal.dot(*p) - plane.offset).abs() <= touch);
+                if on {
+                    let entry = counts.entry(plane.pair).or_default();
+                    entry.0 += 1;
+                    if !entry.1.contains(&ty.name) {
+                        entry.1.push(ty.name.clone());
+                    }
+                }
+            }
+        }
+    }
+    counts
+        .into_iter()
+        .max_by(|a, b| a.1.0.cmp(&b.1.0).then(b.0.cmp(&a.0)))
+        .map(|(pair, (_, names))| (pair, names))
+}
+
+/// The grammar types of the rigid pieces the assembly check found stuck.
+pub fn stuck_rigid_types(kit: &Kit, report: &KitReport) -> Vec<u32> {
+    let Some(order) = &report.assembly else {
+        return Vec::new();
+    };
+    let mut types: Vec<u32> = order
+        .stuck
+        .iter()
+        .filter_map(|&k| report.assembly_parts.get(k))
+        .map(|part| &kit.types[kit.instances[part.instance].block_type])
+        .filter(|t| t.kind == BlockKind::Rigid)
+        .filter_map(|t| t.grammar_type)
+        .collect();
+    types.sort_unstable();
+    types.dedup();
+    types
+}

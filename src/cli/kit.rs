@@ -14,7 +14,7 @@ use super::{CliError, LoadArgs};
 use serde::Serialize;
 
 use crate::blocks::{self, BlockConfig, BlockKind, Kit, KitInput, PieceMode, folder};
-use crate::check::{self, CheckConfig, KitReport};
+use crate::check::{CheckConfig, KitReport};
 use crate::grammar::{CostConfig, GrammarConfig, Operations, SearchKind};
 use crate::mesh;
 use crate::pipeline;
@@ -152,26 +152,40 @@ impl Stages {
     }
 }
 
-/// How many times the kit stage cuts again after keeping stuck rigid types in the
-/// slabs (each round can only free pieces, and a few suffice on every model tried).
-const MAX_ABSORB_ROUNDS: usize = 3;
+/// The kit's blocks and check stages as `pipeline::cut_and_check` runs them: a
+/// stage line each, their figures in the report, and a line when it cuts again
+/// (the stage numbers repeat).
+struct StageRounds<'a, R: FnMut(&'static str, f64)> {
+    stages: &'a mut Stages,
+    record: &'a mut R,
+    quiet: bool,
+    /// Whether a round has begun: the next `blocks` takes the same numbers again.
+    started: bool,
+}
 
-/// The grammar types of the rigid pieces the assembly check found stuck.
-fn stuck_rigid_types(kit: &blocks::Kit, report: &KitReport) -> Vec<u32> {
-    let Some(order) = &report.assembly else {
-        return Vec::new();
-    };
-    let mut types: Vec<u32> = order
-        .stuck
-        .iter()
-        .filter_map(|&k| report.assembly_parts.get(k))
-        .map(|part| &kit.types[kit.instances[part.instance].block_type])
-        .filter(|t| t.kind == blocks::BlockKind::Rigid)
-        .filter_map(|t| t.grammar_type)
-        .collect();
-    types.sort_unstable();
-    types.dedup();
-    types
+impl<R: FnMut(&'static str, f64)> pipeline::KitRounds for StageRounds<'_, R> {
+    fn begin(&mut self, stage: &'static str) {
+        if stage == "blocks" && self.started {
+            self.stages.current -= 2;
+        }
+        self.started = true;
+        self.stages.begin(stage);
+    }
+
+    fn step(&mut self, what: &str, done: usize, of: usize) {
+        self.stages.step(what, done, of);
+    }
+
+    fn end(&mut self, stage: &'static str, detail: &str) {
+        let seconds = self.stages.end(stage, detail);
+        (self.record)(stage, seconds);
+    }
+
+    fn again(&mut self, reason: &str) {
+        if !self.quiet {
+            eprintln!("      {reason}: cutting again");
+        }
+    }
 }
 
 /// One stage's figures for the report.
@@ -376,7 +390,7 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
         ),
     );
 
-    let mut block_config = BlockConfig {
+    let block_config = BlockConfig {
         mode: args.pieces,
         thickness: args.thickness,
         clearance: args.clearance.unwrap_or(printer.clearance),
@@ -385,6 +399,7 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
         },
         print_rule: Some(printer.print_rule()),
         absorb: Vec::new(),
+        skip_pairs: Vec::new(),
     };
     let input = KitInput {
         mesh: &model.mesh,
@@ -395,66 +410,19 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
     };
     let check_config = CheckConfig::for_printer(printer.nozzle_diameter, printer.build_volume)
         .with_rule(printer.print_rule());
-    // Cut and check; while rigid types are stuck in the assembly, keep them in the
-    // slabs and cut again (issue 14: no kit ships with stuck pieces that a change of
-    // the decomposition can free).
-    let mut rounds = 0;
-    let (kit, report) = loop {
-        stages.begin("blocks");
-        let kit = {
-            let mut progress = |what: &str, done: usize, of: usize| stages.step(what, done, of);
-            blocks::build_kit(&input, &block_config, &mut progress)
-        }
-        .map_err(|e| CliError::Output(format!("cutting blocks: {e}")))?;
-        record(
-            "blocks",
-            stages.end(
-                "blocks",
-                &format!(
-                    "{} pieces of {} types",
-                    kit.instances.len(),
-                    kit.types.len()
-                ),
-            ),
-        );
-
-        stages.begin("check");
-        let report = {
-            let mut progress = |what: &str, done: usize, of: usize| stages.step(what, done, of);
-            check::check_kit(&kit, &check_config, &mut progress)
+    // Cut and check, and again while the decomposition can be changed to free stuck
+    // pieces or printable slabs (pipeline::cut_and_check).
+    let (kit, report) = {
+        let mut rounds = StageRounds {
+            stages: &mut stages,
+            record: &mut record,
+            quiet: args.quiet,
+            started: false,
         };
-        record(
-            "check",
-            stages.end(
-                "check",
-                &format!(
-                    "{} failures, {} warnings",
-                    report.failures.len(),
-                    report.warnings.len()
-                ),
-            ),
-        );
-        let stuck: Vec<u32> = stuck_rigid_types(&kit, &report)
-            .into_iter()
-            .filter(|t| !block_config.absorb.contains(t))
-            .collect();
-        if stuck.is_empty() || rounds >= MAX_ABSORB_ROUNDS {
-            break (kit, report);
-        }
-        if !args.quiet {
-            let names: Vec<&str> = stuck
-                .iter()
-                .map(|&t| grammar.best.types[t as usize].label.as_str())
-                .collect();
-            eprintln!(
-                "      rigid types stuck in the assembly ({}): kept in the slippable pieces, cutting again",
-                names.join(", ")
-            );
-        }
-        block_config.absorb.extend(stuck);
-        rounds += 1;
-        // The same stage numbers again.
-        stages.current -= 2;
+        let (kit, report, _, _) =
+            pipeline::cut_and_check(&input, &block_config, &check_config, &mut rounds)
+                .map_err(|e| CliError::Output(format!("cutting blocks: {e}")))?;
+        (kit, report)
     };
 
     // The pieces on the printer's plates (`tilekit plate` with its defaults). A
@@ -607,6 +575,18 @@ fn print_summary(kit: &Kit, report: &KitReport) {
         f.cut_pairs,
         f.slippable_variants
     );
+    if !kit.config.skip_pairs.is_empty() {
+        let pairs: Vec<String> = kit
+            .config
+            .skip_pairs
+            .iter()
+            .map(|p| p.to_string())
+            .collect();
+        println!(
+            "cut pairs not cut along (their planes left slippable parts that cannot be printed): {}",
+            pairs.join(", ")
+        );
+    }
     // The crumbs left in the slabs: the first few with their reasons, then a count
     // (a corpus model has hundreds; kit.json lists them all).
     const ABSORBED_SHOWN: usize = 6;

@@ -261,12 +261,24 @@ fn a_failing_kit_is_written_only_when_asked_and_named_so() {
     let out = dir.path().join("tower");
     let failed = dir.path().join("tower-failed");
     let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/tower.stl");
+    // A printer whose bed takes 40 mm at most: the tower's 65 mm slabs fit it in no
+    // orientation.
+    let printer = dir.path().join("small.toml");
+    std::fs::write(
+        &printer,
+        "name = \"Small\"\nprotocol = \"marlin\"\nbaud = 115200\n\
+         build_volume = [40.0, 40.0, 40.0]\nnozzle_diameter = 0.4\n\
+         filament_diameter = 1.75\nheated_bed = true\nclearance = 0.15\n",
+    )
+    .unwrap();
     let kit = |extra: &[&str]| {
         tilekit()
             .arg("kit")
             .arg(&model)
             .arg("-o")
             .arg(&out)
+            .arg("--printer")
+            .arg(&printer)
             .args(["--segments", "12", "--quiet"])
             .args(extra)
             .output()
@@ -279,7 +291,10 @@ fn a_failing_kit_is_written_only_when_asked_and_named_so() {
         stderr.contains("no kit written") && stderr.contains("--keep-failed"),
         "{stderr}"
     );
-    assert!(stderr.contains("not printable"), "{stderr}");
+    assert!(
+        stderr.contains("fits the build volume in no orientation"),
+        "{stderr}"
+    );
     assert!(!out.exists() && !failed.exists());
     let run = kit(&["--keep-failed"]);
     assert_eq!(run.status.code(), Some(1));
@@ -344,13 +359,34 @@ fn kit_writes_a_folder_that_reads_back() {
     assert_eq!(run.status.success(), report["passed"].as_bool().unwrap());
 }
 
-/// The kit as `tilekit kit` checks it, with the default resolution and a common
-/// printer: no failed check, and every printed part goes in by a straight motion.
-fn assert_every_check_passes(name: &str) {
+/// The kit as `tilekit kit` makes and checks it (`pipeline::cut_and_check`, with the
+/// default resolution and a common printer): no failed check, and every printed
+/// part goes in by a straight motion.
+fn assert_every_check_passes(name: &str) -> Kit {
+    struct Quiet;
+    impl tilekit::pipeline::KitRounds for Quiet {
+        fn begin(&mut self, _: &'static str) {}
+        fn step(&mut self, _: &str, _: usize, _: usize) {}
+        fn end(&mut self, _: &'static str, _: &str) {}
+        fn again(&mut self, _: &str) {}
+    }
     let model = fixture(name);
-    let kit = kit_of(&model, &BlockConfig::default());
+    let analysis = tilekit::pipeline::analyze(&model, model.tolerances.radius).expect("analysis");
+    let graph = analysis.tiling.graph;
+    let (cuts, grammar) =
+        tilekit::pipeline::simplify(&model, &analysis.features, &graph, GrammarConfig::default())
+            .expect("grammar");
+    let input = tilekit::blocks::KitInput {
+        mesh: &model.mesh,
+        features: &analysis.features,
+        graph: &graph,
+        cuts: &cuts,
+        simplified: &grammar.best,
+    };
     let config = tilekit::check::CheckConfig::for_printer(0.4, [220.0, 220.0, 250.0]);
-    let report = tilekit::check::check_kit(&kit, &config, &mut tilekit::progress::ignore);
+    let (kit, report, _, _) =
+        tilekit::pipeline::cut_and_check(&input, &BlockConfig::default(), &config, &mut Quiet)
+            .expect("kit");
     assert!(report.failures.is_empty(), "{name}: {:#?}", report.failures);
     let order = report.assembly.as_ref().expect("assembly computed");
     assert!(order.complete());
@@ -364,6 +400,7 @@ fn assert_every_check_passes(name: &str) {
     assert_eq!(instances, (0..kit.instances.len()).collect::<Vec<_>>());
     // The pieces cover the whole model.
     assert!((kit.volumes.pieces_exact - kit.volumes.model).abs() < 1e-5 * kit.volumes.model);
+    kit
 }
 
 #[test]
@@ -376,38 +413,13 @@ fn the_house_kit_passes_every_check() {
     assert_every_check_passes("house");
 }
 
-/// The tower's kit as it stands (issue 14 is open): every rigid type is a crumb and
-/// stays in the slabs, and the cut planes leave wedges of the merlons as slabs of
-/// their own (1.3 mm across, 7 mm³), which the printability rule fails. Everything
-/// else holds: partition, congruence, the assembly. When the tower's pieces become
-/// printable this test fails, and `assert_every_check_passes("tower")` replaces it.
 #[test]
-fn the_tower_kit_fails_only_on_its_wedges() {
-    let model = fixture("tower");
-    let kit = kit_of(&model, &BlockConfig::default());
-    let config = tilekit::check::CheckConfig::for_printer(0.4, [220.0, 220.0, 250.0]);
-    let report = tilekit::check::check_kit(&kit, &config, &mut tilekit::progress::ignore);
-    assert!(
-        !report.failures.is_empty(),
-        "the tower's wedges are printable now"
-    );
-    for f in &report.failures {
-        assert!(f.contains("not printable"), "{f}");
-        let name = f.split(':').next().unwrap();
-        let ty = kit.types.iter().find(|t| t.name == name).unwrap();
-        assert_eq!(ty.kind, BlockKind::Plate, "{f}");
-    }
-    assert_eq!(kit.count_instances(BlockKind::Rigid), 0);
-    assert!(
-        report
-            .assembly
-            .as_ref()
-            .expect("assembly computed")
-            .complete()
-    );
-    assert!(report.types.iter().all(|t| t.incongruent.is_empty()));
-    assert!(report.partition.holds);
-    assert!((kit.volumes.pieces_exact - kit.volumes.model).abs() < 1e-5 * kit.volumes.model);
+fn the_tower_kit_passes_every_check() {
+    // Its cut planes first leave wedges of the floor (1.3 mm across, 7 mm³) as slabs
+    // of their own: the kit stage drops those pairs and cuts again, and keeps one.
+    let kit = assert_every_check_passes("tower");
+    assert!(!kit.config.skip_pairs.is_empty());
+    assert!(!kit.pairs.is_empty());
 }
 
 /// A rigid type named in `absorb` (what the kit stage does with types stuck in the
