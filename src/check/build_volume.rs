@@ -67,12 +67,7 @@ pub fn fits_build_volume(mesh: &Mesh, build_size: DVec3) -> Result<BuildFit, Che
     if mesh.is_empty() {
         return Err(CheckError::EmptyMesh);
     }
-    let used: Vec<DVec3> = mesh
-        .triangles
-        .iter()
-        .flatten()
-        .map(|&v| mesh.positions[v as usize])
-        .collect();
+    let used: Vec<DVec3> = mesh.used_positions().collect();
     let extents_under = |rotation: DMat3| {
         let (lo, hi) = used.iter().fold(
             (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),

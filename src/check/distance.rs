@@ -23,11 +23,7 @@ pub fn hausdorff(a: &Mesh, b: &Mesh, samples: usize) -> Result<f64, CheckError> 
 /// Largest distance from a point of `from` to the surface of `to`.
 fn directed_hausdorff(from: &Mesh, to: &Mesh, samples: usize) -> f64 {
     let bvh = Bvh::new(to);
-    let used_vertices = from
-        .triangles
-        .iter()
-        .flatten()
-        .map(|&v| from.positions[v as usize]);
+    let used_vertices = from.used_positions();
     let sample_points = surface_samples(from, samples).into_iter().map(|s| s.point);
     used_vertices
         .chain(sample_points)

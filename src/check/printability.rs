@@ -155,12 +155,7 @@ pub fn narrowest_width(mesh: &Mesh) -> f64 {
             directions.push(n);
         }
     }
-    let used: Vec<DVec3> = mesh
-        .triangles
-        .iter()
-        .flatten()
-        .map(|&v| mesh.positions[v as usize])
-        .collect();
+    let used: Vec<DVec3> = mesh.used_positions().collect();
     directions
         .iter()
         .map(|d| {

@@ -167,6 +167,15 @@ impl Mesh {
         self.transformed(DMat3::from_diagonal(DVec3::splat(factor)), DVec3::ZERO)
     }
 
+    /// The positions the triangles use, once per corner of each triangle (a vertex
+    /// no triangle uses is left out; one used by several appears as often).
+    pub fn used_positions(&self) -> impl Iterator<Item = DVec3> + '_ {
+        self.triangles
+            .iter()
+            .flatten()
+            .map(|&v| self.positions[v as usize])
+    }
+
     /// Append another mesh (as a separate body).
     pub fn append(&mut self, other: &Mesh) {
         let offset = self.positions.len() as u32;

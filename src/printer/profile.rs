@@ -499,4 +499,43 @@ clearance = 0.15
         let e = load("missing", dir.path()).unwrap_err().to_string();
         assert!(e.contains("no printer profile named \"missing\""), "{e}");
     }
+
+    #[test]
+    fn the_parts_rule_defaults_from_the_nozzle_and_is_checked() {
+        let dir = tempfile::tempdir().unwrap();
+        write(dir.path(), "base", BASE);
+        let rule = load("base", dir.path()).unwrap().print_rule();
+        assert_eq!(rule, crate::check::PrintRule::for_nozzle(0.4));
+        assert_eq!((rule.min_extent, rule.min_wall), (3.0, 0.8));
+        // A 0.8 mm nozzle: 6 nozzles are wider than 3 mm; a key set overrides.
+        write(
+            dir.path(),
+            "big",
+            "inherits = \"base\"\nnozzle_diameter = 0.8\n[parts]\nmin_volume = 50.0\n",
+        );
+        let rule = load("big", dir.path()).unwrap().print_rule();
+        assert!((rule.min_extent - 4.8).abs() < 1e-12);
+        assert_eq!((rule.min_volume, rule.min_wall), (50.0, 1.6));
+        for (key, value) in [
+            ("min_extent", "0.0"),
+            ("min_volume", "-1.0"),
+            ("min_wall", "nan"),
+            ("thin_allowance", "1.5"),
+        ] {
+            write(
+                dir.path(),
+                "bad",
+                &format!("inherits = \"base\"\n[parts]\n{key} = {value}\n"),
+            );
+            let e = load("bad", dir.path()).unwrap_err().to_string();
+            assert!(e.contains(&format!("parts.{key}")), "{e}");
+        }
+        write(
+            dir.path(),
+            "typo",
+            "inherits = \"base\"\n[parts]\nmin_vol = 5.0\n",
+        );
+        let e = load("typo", dir.path()).unwrap_err().to_string();
+        assert!(e.contains("min_vol"), "{e}");
+    }
 }
