@@ -543,8 +543,8 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
 
 fn print_summary(kit: &Kit, report: &KitReport) {
     println!(
-        "{:<6} {:<6} {:>5} {:>9} {:>22}  checks",
-        "type", "kind", "count", "volume", "size (mm)"
+        "{:<6} {:<6} {:>5} {:>9} {:>22} {:>9} {:>7}  checks",
+        "type", "kind", "count", "volume", "size (mm)", "narrowest", "wall"
     );
     for (t, r) in kit.types.iter().zip(&report.types) {
         let verdict = if !r.failures.is_empty() {
@@ -554,15 +554,44 @@ fn print_summary(kit: &Kit, report: &KitReport) {
         } else {
             "ok".to_owned()
         };
+        // What a builder holds: how narrow the part gets and its thinnest wall.
+        let wall = r
+            .walls
+            .as_ref()
+            .and_then(|w| w.min_found)
+            .map_or("-".to_owned(), |w| format!("{w:.2}"));
         println!(
-            "{:<6} {:<6} {:>5} {:>9.1} {:>6.1} × {:>5.1} × {:>5.1}  {verdict}",
+            "{:<6} {:<6} {:>5} {:>9.1} {:>6.1} × {:>5.1} × {:>5.1} {:>9.2} {:>7}  {verdict}",
             t.name,
             format!("{:?}", t.kind).to_lowercase(),
             t.instances.len(),
             t.volume,
             t.size.x,
             t.size.y,
-            t.size.z
+            t.size.z,
+            r.narrowest,
+            wall
+        );
+    }
+    // The extremes a builder meets first: the smallest and the largest part.
+    let by_volume = |a: &&blocks::BlockType, b: &&blocks::BlockType| a.volume.total_cmp(&b.volume);
+    if let (Some(small), Some(large)) = (
+        kit.types.iter().min_by(by_volume),
+        kit.types.iter().max_by(by_volume),
+    ) {
+        println!(
+            "parts: {} printed; smallest {} ({:.1} mm³, {:.1} × {:.1} × {:.1} mm), largest {} ({:.1} cm³, {:.1} × {:.1} × {:.1} mm)",
+            report.assembly_parts.len(),
+            small.name,
+            small.volume,
+            small.size.x,
+            small.size.y,
+            small.size.z,
+            large.name,
+            large.volume / 1000.0,
+            large.size.x,
+            large.size.y,
+            large.size.z
         );
     }
     let f = kit_figures(kit);
