@@ -219,11 +219,16 @@ pub fn cut_and_check(
 > {
     let mut config = config.clone();
     let mut recuts = Vec::new();
+    // The rigid pieces do not change from round to round: cut once.
+    let mut rigid = crate::blocks::RigidCache::default();
     loop {
         rounds.begin("blocks");
-        let kit = crate::blocks::build_kit(input, &config, &mut |what: &str, d, n| {
-            rounds.step(what, d, n)
-        })?;
+        let kit = crate::blocks::build_kit_reusing(
+            input,
+            &config,
+            &mut |what: &str, d, n| rounds.step(what, d, n),
+            &mut rigid,
+        )?;
         rounds.end(
             "blocks",
             &format!(

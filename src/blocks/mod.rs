@@ -322,6 +322,7 @@ pub struct KitInput<'a> {
 }
 
 /// A piece before typing: its shapes and solids.
+#[derive(Clone)]
 struct Cut {
     kind: BlockKind,
     members: Vec<u32>,
@@ -340,6 +341,26 @@ pub fn build_kit(
     input: &KitInput,
     config: &BlockConfig,
     progress: Progress,
+) -> Result<Kit, BlockError> {
+    build_kit_reusing(input, config, progress, &mut RigidCache::default())
+}
+
+/// The rigid pieces of one cut of a kit, for the next cut of the same input
+/// ([`build_kit_reusing`]): they depend on the input and on the thickness, the
+/// clearance and the resolution, not on the cut planes or the absorbed types.
+#[derive(Default)]
+pub struct RigidCache {
+    key: Option<(u64, u64, u32)>,
+    cuts: Vec<Cut>,
+}
+
+/// [`build_kit`], taking the rigid pieces from `cache` when it holds them for the
+/// same settings (the caller keeps the input the same), and leaving them there.
+pub fn build_kit_reusing(
+    input: &KitInput,
+    config: &BlockConfig,
+    progress: Progress,
+    cache: &mut RigidCache,
 ) -> Result<Kit, BlockError> {
     let started = Instant::now();
     let model_info = input.graph.model.as_ref().ok_or(BlockError::Abstract)?;
@@ -368,9 +389,9 @@ pub fn build_kit(
         lap = Instant::now();
     };
     let (cuts, absorbed) = match config.mode {
-        PieceMode::Tiles => {
-            tile_pieces(input, config, thickness, &model, &world, &planes, progress)?
-        }
+        PieceMode::Tiles => tile_pieces(
+            input, config, thickness, &model, &world, &planes, progress, cache,
+        )?,
         PieceMode::Cuts => (
             cut_cells(
                 config,
@@ -616,6 +637,7 @@ fn tile_pieces(
     _world: &(DVec3, DVec3),
     planes: &[SplitPlane],
     progress: Progress,
+    rigid_cache: &mut RigidCache,
 ) -> Result<(Vec<Cut>, Vec<AbsorbedType>), BlockError> {
     let graph = input.graph;
     let radius = primitive_radius(graph.model.as_ref().ok_or(BlockError::Abstract)?.radius);
@@ -732,12 +754,25 @@ fn tile_pieces(
     let mut rigid: Vec<Cut> = Vec::new();
     // Counted over the rigid pieces alone, so the count's rate gives an ETA.
     let of = pieces.iter().filter(|piece| is_rigid(piece)).count();
-    for (p, piece) in pieces.iter().enumerate() {
-        // Slippable tiles are not cut one by one: see `slippable_cuts`.
-        if is_rigid(piece) {
-            progress("cutting rigid pieces", rigid.len(), of);
-            rigid.push(rigid_cut(&source, &mut cache, model, p, piece, &piece_of));
+    let key = (
+        thickness.to_bits(),
+        clearance.to_bits(),
+        config.resolution.segments,
+    );
+    if rigid_cache.key == Some(key) && rigid_cache.cuts.len() == of {
+        rigid = rigid_cache.cuts.clone();
+    } else {
+        for (p, piece) in pieces.iter().enumerate() {
+            // Slippable tiles are not cut one by one: see `slippable_cuts`.
+            if is_rigid(piece) {
+                progress("cutting rigid pieces", rigid.len(), of);
+                rigid.push(rigid_cut(&source, &mut cache, model, p, piece, &piece_of));
+            }
         }
+        *rigid_cache = RigidCache {
+            key: Some(key),
+            cuts: rigid.clone(),
+        };
     }
     progress("cutting rigid pieces", of, of);
     if trace {

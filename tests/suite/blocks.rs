@@ -422,6 +422,47 @@ fn the_tower_kit_passes_every_check() {
     assert!(!kit.pairs.is_empty());
 }
 
+/// A later cut of the same input takes the rigid pieces from the cache, and the kit
+/// is the one a fresh cut makes.
+#[test]
+fn a_recut_reusing_the_rigid_pieces_is_a_fresh_cut() {
+    let model = fixture("fence");
+    let analysis = tilekit::pipeline::analyze(&model, model.tolerances.radius).expect("analysis");
+    let graph = analysis.tiling.graph;
+    let (cuts, grammar) =
+        tilekit::pipeline::simplify(&model, &analysis.features, &graph, GrammarConfig::default())
+            .expect("grammar");
+    let input = tilekit::blocks::KitInput {
+        mesh: &model.mesh,
+        features: &analysis.features,
+        graph: &graph,
+        cuts: &cuts,
+        simplified: &grammar.best,
+    };
+    let first = coarse();
+    let pair = *grammar.best.counted_pairs.first().expect("a cut pair");
+    let second = BlockConfig {
+        skip_pairs: vec![pair],
+        ..coarse()
+    };
+    let ignore = &mut tilekit::progress::ignore;
+    let mut cache = tilekit::blocks::RigidCache::default();
+    tilekit::blocks::build_kit_reusing(&input, &first, ignore, &mut cache).unwrap();
+    let reused = tilekit::blocks::build_kit_reusing(&input, &second, ignore, &mut cache).unwrap();
+    let fresh = tilekit::blocks::build_kit(&input, &second, ignore).unwrap();
+    assert!(reused.pairs.iter().all(|p| p.pair != pair));
+    assert_eq!(reused.types.len(), fresh.types.len());
+    assert_eq!(reused.instances.len(), fresh.instances.len());
+    for (a, b) in reused.types.iter().zip(&fresh.types) {
+        assert_eq!(
+            (&a.name, a.kind, a.instances.len()),
+            (&b.name, b.kind, b.instances.len())
+        );
+        assert!((a.volume - b.volume).abs() <= 1e-9 * b.volume.max(1.0));
+    }
+    assert_partition(&reused);
+}
+
 /// A rigid type named in `absorb` (what the kit stage does with types stuck in the
 /// assembly) is not cut out: its pieces' material goes to the slabs, the partition
 /// still adds up, and the kit says so.
