@@ -359,6 +359,46 @@ fn kit_writes_a_folder_that_reads_back() {
     assert_eq!(run.status.success(), report["passed"].as_bool().unwrap());
 }
 
+/// The stages before the blocks, at the model's default radius and grammar settings,
+/// kept for a [`tilekit::blocks::KitInput`].
+struct Stages {
+    features: tilekit::features::Features,
+    graph: tilekit::tiles::TileGraph,
+    cuts: tilekit::cuts::GlobalCuts,
+    grammar: tilekit::grammar::Grammar,
+}
+
+impl Stages {
+    fn of(model: &Model) -> Stages {
+        let analysis =
+            tilekit::pipeline::analyze(model, model.tolerances.radius).expect("analysis");
+        let graph = analysis.tiling.graph;
+        let (cuts, grammar) = tilekit::pipeline::simplify(
+            model,
+            &analysis.features,
+            &graph,
+            GrammarConfig::default(),
+        )
+        .expect("grammar");
+        Stages {
+            features: analysis.features,
+            graph,
+            cuts,
+            grammar,
+        }
+    }
+
+    fn input<'a>(&'a self, model: &'a Model) -> tilekit::blocks::KitInput<'a> {
+        tilekit::blocks::KitInput {
+            mesh: &model.mesh,
+            features: &self.features,
+            graph: &self.graph,
+            cuts: &self.cuts,
+            simplified: &self.grammar.best,
+        }
+    }
+}
+
 /// The kit as `tilekit kit` makes and checks it (`pipeline::cut_and_check`, with the
 /// default resolution and a common printer): no failed check, and every printed
 /// part goes in by a straight motion.
@@ -371,18 +411,8 @@ fn assert_every_check_passes(name: &str) -> Kit {
         fn again(&mut self, _: &str) {}
     }
     let model = fixture(name);
-    let analysis = tilekit::pipeline::analyze(&model, model.tolerances.radius).expect("analysis");
-    let graph = analysis.tiling.graph;
-    let (cuts, grammar) =
-        tilekit::pipeline::simplify(&model, &analysis.features, &graph, GrammarConfig::default())
-            .expect("grammar");
-    let input = tilekit::blocks::KitInput {
-        mesh: &model.mesh,
-        features: &analysis.features,
-        graph: &graph,
-        cuts: &cuts,
-        simplified: &grammar.best,
-    };
+    let stages = Stages::of(&model);
+    let input = stages.input(&model);
     let config = tilekit::check::CheckConfig::for_printer(0.4, [220.0, 220.0, 250.0]);
     let (kit, report, _, _) =
         tilekit::pipeline::cut_and_check(&input, &BlockConfig::default(), &config, &mut Quiet)
@@ -427,18 +457,9 @@ fn the_tower_kit_passes_every_check() {
 #[test]
 fn a_recut_reusing_the_rigid_pieces_is_a_fresh_cut() {
     let model = fixture("fence");
-    let analysis = tilekit::pipeline::analyze(&model, model.tolerances.radius).expect("analysis");
-    let graph = analysis.tiling.graph;
-    let (cuts, grammar) =
-        tilekit::pipeline::simplify(&model, &analysis.features, &graph, GrammarConfig::default())
-            .expect("grammar");
-    let input = tilekit::blocks::KitInput {
-        mesh: &model.mesh,
-        features: &analysis.features,
-        graph: &graph,
-        cuts: &cuts,
-        simplified: &grammar.best,
-    };
+    let stages = Stages::of(&model);
+    let input = stages.input(&model);
+    let grammar = &stages.grammar;
     let first = coarse();
     let pair = *grammar.best.counted_pairs.first().expect("a cut pair");
     let second = BlockConfig {
