@@ -280,7 +280,7 @@ pub struct AbsorbedType {
     /// Index into the grammar's types, and its label there.
     pub grammar_type: u32,
     pub name: String,
-    /// Pieces of the type (as far as they were cut before one broke the rule).
+    /// Pieces of the type.
     pub pieces: usize,
     /// What the first offending piece breaks.
     pub violations: Vec<crate::check::PrintViolation>,
@@ -792,25 +792,14 @@ fn tile_pieces(
         if (t as usize) < input.simplified.types.len()
             && !absorbed.iter().any(|a| a.grammar_type == t)
         {
-            absorbed.push(AbsorbedType {
-                grammar_type: t,
-                name: input.simplified.types[t as usize].label.clone(),
-                pieces: rigid.iter().filter(|c| c.grammar_type == Some(t)).count(),
-                violations: Vec::new(),
-                stuck: true,
-            });
+            let types = &input.simplified.types;
+            absorbed.push(absorbed_type(&rigid, types, t, Vec::new(), true));
         }
     }
-    let absorbed_type = |piece: &crate::grammar::Piece| {
-        absorbed
-            .iter()
-            .any(|a: &AbsorbedType| a.grammar_type == piece.piece_type)
-    };
-    rigid.retain(|c| {
-        c.grammar_type
-            .is_none_or(|t| !absorbed.iter().any(|a| a.grammar_type == t))
-    });
-    let stays_rigid = |piece: &crate::grammar::Piece| is_rigid(piece) && !absorbed_type(piece);
+    let is_absorbed = |t: u32| absorbed.iter().any(|a| a.grammar_type == t);
+    rigid.retain(|c| c.grammar_type.is_none_or(|t| !is_absorbed(t)));
+    let stays_rigid =
+        |piece: &crate::grammar::Piece| is_rigid(piece) && !is_absorbed(piece.piece_type);
     let rigid_members: Vec<usize> = pieces
         .iter()
         .filter(|piece| stays_rigid(piece))
@@ -901,8 +890,8 @@ fn tile_pieces(
 }
 
 /// The rigid grammar types any of whose pieces breaks `rule`, with the first
-/// offending piece's violations. The cheap measures (bodies, width, volume) go
-/// first; a type is settled by its first offending piece.
+/// offending piece's violations and the type's piece count. A type is settled by
+/// its first offending piece: the others are not assessed.
 fn unprintable_types(
     rigid: &[Cut],
     rule: &crate::check::PrintRule,
@@ -913,33 +902,34 @@ fn unprintable_types(
     for (k, cut) in rigid.iter().enumerate() {
         progress("checking rigid pieces", k, rigid.len());
         let Some(t) = cut.grammar_type else { continue };
-        if let Some(a) = out.iter_mut().find(|a| a.grammar_type == t) {
-            a.pieces += 1;
+        if out.iter().any(|a| a.grammar_type == t) || cut.solid.triangles.is_empty() {
             continue;
         }
-        if cut.solid.triangles.is_empty() {
-            continue;
-        }
-        let Ok(found) = crate::check::assess(&cut.solid, rule, PRINTABILITY_SAMPLES) else {
-            continue;
-        };
-        if !found.holds() {
-            // Earlier pieces of this type passed; count them too.
-            let earlier = rigid[..k]
-                .iter()
-                .filter(|c| c.grammar_type == Some(t))
-                .count();
-            out.push(AbsorbedType {
-                grammar_type: t,
-                name: types[t as usize].label.clone(),
-                pieces: earlier + 1,
-                violations: found.violations,
-                stuck: false,
-            });
+        if let Ok(found) = crate::check::assess(&cut.solid, rule, PRINTABILITY_SAMPLES)
+            && !found.holds()
+        {
+            out.push(absorbed_type(rigid, types, t, found.violations, false));
         }
     }
     progress("checking rigid pieces", rigid.len(), rigid.len());
     out
+}
+
+/// Grammar type `t` kept in the slabs, with its pieces among `rigid`.
+fn absorbed_type(
+    rigid: &[Cut],
+    types: &[crate::grammar::PieceType],
+    t: u32,
+    violations: Vec<crate::check::PrintViolation>,
+    stuck: bool,
+) -> AbsorbedType {
+    AbsorbedType {
+        grammar_type: t,
+        name: types[t as usize].label.clone(),
+        pieces: rigid.iter().filter(|c| c.grammar_type == Some(t)).count(),
+        violations,
+        stuck,
+    }
 }
 
 /// Surface samples per piece for the printability rule's wall thickness (the

@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{
     AssemblyOrder, BuildFit, SolidCheck, WallThickness, assembly_order_with_progress,
-    fits_build_volume, solid_check, wall_thickness,
+    fits_build_volume, solid_check,
 };
 use crate::blocks::{BlockKind, Kit};
 use crate::progress::Progress;
@@ -188,13 +188,11 @@ pub fn check_kit(kit: &Kit, config: &CheckConfig, progress: Progress) -> KitRepo
         // sliver of a boolean's output degenerate or intersecting.
         let precision = super::manifold_precision(kit.radius);
         let solid = solid_check(&ty.solid, precision);
+        // The rule measures the walls and counts the bodies too.
         let printability = super::assess(&ty.solid, &config.rule, config.thickness_samples).ok();
-        let walls = match &printability {
-            Some(p) => Some(p.walls.clone()),
-            None => wall_thickness(&ty.solid, config.rule.min_wall, config.thickness_samples).ok(),
-        };
+        let walls = printability.as_ref().map(|p| p.walls.clone());
         let build = fits_build_volume(&ty.solid, config.build_volume).ok();
-        let bodies = crate::blocks::split_bodies(&ty.solid).len();
+        let bodies = printability.as_ref().map_or(0, |p| p.bodies);
         let mut report = TypeReport {
             name: ty.name.clone(),
             solid,
