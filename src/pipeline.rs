@@ -105,7 +105,7 @@ pub fn simplify_with_progress(
     progress: Progress,
     search: &(dyn Fn(&crate::grammar::SearchProgress) + Sync),
 ) -> Result<(crate::cuts::GlobalCuts, crate::grammar::Grammar), crate::grammar::GrammarError> {
-    use crate::grammar::{ApproxTolerances, ShapeMatcher, Simplifier, SurfaceMatcher};
+    use crate::grammar::{ShapeMatcher, Simplifier};
     let radius = graph
         .model
         .as_ref()
@@ -119,11 +119,26 @@ pub fn simplify_with_progress(
         &crate::cuts::CutConfig::with_radius(radius),
         progress,
     );
-    let tolerances = ApproxTolerances::for_diagonal(model.tolerances.diagonal);
-    let matcher = SurfaceMatcher::new(&model.mesh, features, radius, tolerances);
+    let matcher = surface_matcher(model, features, graph);
     let grammar = Simplifier::new(graph, &cuts, Some(&matcher as &dyn ShapeMatcher), config)?
         .run_with_progress(search);
     Ok((cuts, grammar))
+}
+
+/// The surface matcher tile replacement compares shapes with, as [`simplify`]
+/// makes it: the kit stage's growth rounds evaluate grammars with the same one.
+pub fn surface_matcher<'m>(
+    model: &'m Model,
+    features: &'m Features,
+    graph: &crate::tiles::TileGraph,
+) -> crate::grammar::SurfaceMatcher<'m> {
+    let radius = graph
+        .model
+        .as_ref()
+        .map(|m| m.radius)
+        .unwrap_or(model.tolerances.diagonal * 0.02);
+    let tolerances = crate::grammar::ApproxTolerances::for_diagonal(model.tolerances.diagonal);
+    crate::grammar::SurfaceMatcher::new(&model.mesh, features, radius, tolerances)
 }
 
 /// Everything from a loaded model to its kit (stages 2–7), for tests and benchmarks;
@@ -188,6 +203,12 @@ pub trait KitRounds {
 /// Why [`cut_and_check`] cut the kit again.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Recut {
+    /// These rigid grammar types (labels) broke the printability rule: these
+    /// connection classes were collapsed too, growing each into a neighbour.
+    Grown {
+        types: Vec<String>,
+        classes: Vec<u32>,
+    },
     /// These rigid grammar types were stuck in the assembly: kept in the slabs.
     Stuck(Vec<u32>),
     /// This cut pair's planes left slippable parts (these types) that break the
@@ -195,36 +216,56 @@ pub enum Recut {
     DroppedPair { pair: u32, parts: Vec<String> },
 }
 
-/// Cut the kit and check it (stages 7 and 8); while rigid types are stuck in the
-/// assembly, keep them in the slabs, and while a cut pair's planes leave slippable
-/// parts that cannot be printed, drop that pair; then cut and check again (issue 14:
-/// the tool changes the decomposition itself rather than ship what cannot be
-/// built). Each round can only join pieces, and there are at most
-/// [`MAX_STUCK_ROUNDS`] plus one per cut pair. Returns the kit, its report, the
-/// block configuration of the last round and the reasons for each round after the
-/// first.
+/// What [`cut_and_check`] ends with.
+pub struct CheckedKit {
+    pub kit: crate::blocks::Kit,
+    pub report: crate::check::KitReport,
+    /// The block configuration of the last round.
+    pub config: crate::blocks::BlockConfig,
+    /// The grammar the kit was cut from: the input's, grown where its rigid
+    /// types could not be printed.
+    pub grammar: crate::grammar::Simplified,
+    /// Why each round after the first was cut.
+    pub recuts: Vec<Recut>,
+}
+
+/// Cut the kit and check it (stages 7 and 8), and change the decomposition where
+/// the kit cannot be built, then cut and check again (issue 14: the tool changes
+/// the decomposition itself rather than ship what cannot be built):
+///
+/// 1. while rigid types break the printability rule, and `grow` is given, collapse
+///    for each the class that joins it to its largest rigid or line neighbour
+///    ([`crate::grammar::Simplifier::growth_classes`]), so that a window's corners
+///    become the window ([`MAX_GROWTH_ROUNDS`] at most). What still breaks the rule
+///    stays in the slabs (the blocks stage's "do not separate");
+/// 2. while rigid types are stuck in the assembly, keep them in the slabs;
+/// 3. while a cut pair's planes leave slippable parts that cannot be printed, drop
+///    that pair.
+///
+/// The last two only join pieces; there are at most [`MAX_STUCK_ROUNDS`] plus one
+/// per cut pair of them.
 pub fn cut_and_check(
     input: &crate::blocks::KitInput,
     config: &crate::blocks::BlockConfig,
     check: &crate::check::CheckConfig,
+    grow: Option<&crate::grammar::Simplifier>,
     rounds: &mut dyn KitRounds,
-) -> Result<
-    (
-        crate::blocks::Kit,
-        crate::check::KitReport,
-        crate::blocks::BlockConfig,
-        Vec<Recut>,
-    ),
-    crate::blocks::BlockError,
-> {
+) -> Result<CheckedKit, crate::blocks::BlockError> {
     let mut config = config.clone();
     let mut recuts = Vec::new();
-    // The rigid pieces do not change from round to round: cut once.
+    let mut grammar = input.simplified.clone();
+    let mut growth_rounds = 0;
+    // The rigid pieces do not change from round to round unless the grammar grows:
+    // cut once per grammar.
     let mut rigid = crate::blocks::RigidCache::default();
     loop {
+        let input = crate::blocks::KitInput {
+            simplified: &grammar,
+            ..*input
+        };
         rounds.begin("blocks");
         let kit = crate::blocks::build_kit_reusing(
-            input,
+            &input,
             &config,
             &mut |what: &str, d, n| rounds.step(what, d, n),
             &mut rigid,
@@ -248,10 +289,62 @@ pub fn cut_and_check(
                 report.warnings.len()
             ),
         );
-        if config.mode == crate::blocks::PieceMode::Cuts
-            || recuts.len() >= MAX_STUCK_ROUNDS + input.simplified.counted_pairs.len()
+        let done = |kit, report, config, grammar, recuts| {
+            Ok(CheckedKit {
+                kit,
+                report,
+                config,
+                grammar,
+                recuts,
+            })
+        };
+        if config.mode == crate::blocks::PieceMode::Cuts {
+            return done(kit, report, config, grammar, recuts);
+        }
+        // Growth comes first: the later rounds name grammar types, which growing
+        // renumbers.
+        if let Some(simplifier) = grow
+            && growth_rounds < MAX_GROWTH_ROUNDS
+            && config.absorb.is_empty()
+            && config.skip_pairs.is_empty()
         {
-            return Ok((kit, report, config, recuts));
+            // The types that cannot be printed, then those stuck in the assembly.
+            let mut wanting: Vec<u32> = kit
+                .absorbed
+                .iter()
+                .filter(|a| !a.stuck)
+                .map(|a| a.grammar_type)
+                .collect();
+            for t in crate::check::kit::stuck_rigid_types(&kit, &report) {
+                if !wanting.contains(&t) {
+                    wanting.push(t);
+                }
+            }
+            let mut classes: Vec<u32> = Vec::new();
+            let mut types = Vec::new();
+            for &t in &wanting {
+                if let Some(c) = simplifier
+                    .growth_classes(&grammar, t)
+                    .into_iter()
+                    .find(|c| !classes.contains(c))
+                {
+                    classes.push(c);
+                    types.push(grammar.types[t as usize].label.clone());
+                }
+            }
+            if !classes.is_empty() {
+                rounds.again(&format!(
+                    "rigid types that cannot be printed or put in ({}): grown into their neighbours",
+                    types.join(", ")
+                ));
+                grammar = simplifier.grown(&grammar, &classes);
+                growth_rounds += 1;
+                recuts.push(Recut::Grown { types, classes });
+                continue;
+            }
+        }
+        if recuts.len() >= growth_rounds + MAX_STUCK_ROUNDS + grammar.counted_pairs.len() {
+            return done(kit, report, config, grammar, recuts);
         }
         let stuck: Vec<u32> = crate::check::kit::stuck_rigid_types(&kit, &report)
             .into_iter()
@@ -260,7 +353,7 @@ pub fn cut_and_check(
         let recut = if !stuck.is_empty() {
             let names: Vec<&str> = stuck
                 .iter()
-                .map(|&t| input.simplified.types[t as usize].label.as_str())
+                .map(|&t| grammar.types[t as usize].label.as_str())
                 .collect();
             rounds.again(&format!(
                 "rigid types stuck in the assembly ({}): kept in the slippable pieces",
@@ -276,11 +369,15 @@ pub fn cut_and_check(
             config.skip_pairs.push(pair);
             Recut::DroppedPair { pair, parts }
         } else {
-            return Ok((kit, report, config, recuts));
+            return done(kit, report, config, grammar, recuts);
         };
         recuts.push(recut);
     }
 }
+
+/// Growth rounds of [`cut_and_check`]: each grows every unprintable rigid type by
+/// one class. A window of the house fixture takes two (its front and back frames).
+pub const MAX_GROWTH_ROUNDS: usize = 8;
 
 /// Rounds of [`cut_and_check`] for stuck rigid types (each can only free pieces;
 /// one sufficed on every model tried).

@@ -411,18 +411,26 @@ impl ScadWriter {
                 to,
                 radius,
                 frame,
+                sweep,
             } => {
                 let length = from.distance(*to);
                 if length <= 0.0 || *radius <= 0.0 {
                     return "union() {} // empty cylinder".to_owned();
                 }
                 let rotation = cylinder_frame(*from, *to, *frame);
-                format!(
-                    "multmatrix({}) cylinder(h = {}, r = {});",
-                    matrix(rotation, *from),
-                    num(length),
-                    num(*radius)
-                )
+                let at = |start: DVec3| {
+                    format!(
+                        "multmatrix({}) cylinder(h = {}, r = {});",
+                        matrix(rotation, start),
+                        num(length),
+                        num(*radius)
+                    )
+                };
+                if *sweep == DVec3::ZERO {
+                    at(*from)
+                } else {
+                    format!("hull() {{\n  {}\n  {}\n}}", at(*from), at(*from + *sweep))
+                }
             }
             Shape::Prism {
                 triangles,

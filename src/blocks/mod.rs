@@ -347,10 +347,11 @@ pub fn build_kit(
 
 /// The rigid pieces of one cut of a kit, for the next cut of the same input
 /// ([`build_kit_reusing`]): they depend on the input and on the thickness, the
-/// clearance and the resolution, not on the cut planes or the absorbed types.
+/// clearance, the resolution and the grammar's pieces, not on the cut planes or the
+/// absorbed types.
 #[derive(Default)]
 pub struct RigidCache {
-    key: Option<(u64, u64, u32)>,
+    key: Option<(u64, u64, u32, u64)>,
     cuts: Vec<Cut>,
 }
 
@@ -659,36 +660,37 @@ fn tile_pieces(
             piece_of[m as usize] = p;
         }
     }
-    // Corners of one piece whose balls overlap end up in one body: one sweep. Overlap
-    // before the sweep: swept copies that meet only outside the model join no
-    // material (the castle's crenel between a merlon and a tower: grouped by their
-    // swept capsules, the tower's corner took the merlon's sweep, along the tower's
-    // face, and stuck in it).
+    // Corners and lines of one piece whose primitives overlap end up in one body:
+    // one sweep. Overlap before the sweep: swept copies that meet only outside the
+    // model join no material (the castle's crenel between a merlon and a tower:
+    // grouped by their swept capsules, the tower's corner took the merlon's sweep,
+    // along the tower's face, and stuck in it).
     let mut groups = Vec::new();
     for piece in pieces {
-        let corners: Vec<usize> = piece
+        let axes: Vec<(usize, (DVec3, DVec3))> = piece
             .members
             .iter()
             .map(|&m| m as usize)
-            .filter(|&m| elements.corner_center(m).is_some())
+            .filter_map(|m| {
+                elements
+                    .corner_center(m)
+                    .map(|c| (c, c))
+                    .or_else(|| elements.line_segment(m))
+                    .map(|axis| (m, axis))
+            })
             .collect();
-        let mut sets = crate::mesh::topology::UnionFind::new(corners.len());
-        for a in 0..corners.len() {
-            for b in a + 1..corners.len() {
-                let (Some(x), Some(y)) = (
-                    elements.corner_center(corners[a]),
-                    elements.corner_center(corners[b]),
-                ) else {
-                    continue;
-                };
-                if x.distance(y) < 2.0 * radius {
+        let mut sets = crate::mesh::topology::UnionFind::new(axes.len());
+        for a in 0..axes.len() {
+            for b in a + 1..axes.len() {
+                let (p, q) = regions::closest_points(axes[a].1, axes[b].1);
+                if p.distance(q) < 2.0 * radius {
                     sets.union(a as u32, b as u32);
                 }
             }
         }
         let mut by_root: std::collections::BTreeMap<u32, Vec<usize>> = Default::default();
-        for (k, &c) in corners.iter().enumerate() {
-            by_root.entry(sets.find(k as u32)).or_default().push(c);
+        for (k, &(m, _)) in axes.iter().enumerate() {
+            by_root.entry(sets.find(k as u32)).or_default().push(m);
         }
         groups.extend(by_root.into_values());
     }
@@ -754,10 +756,21 @@ fn tile_pieces(
     let mut rigid: Vec<Cut> = Vec::new();
     // Counted over the rigid pieces alone, so the count's rate gives an ETA.
     let of = pieces.iter().filter(|piece| is_rigid(piece)).count();
+    // A piece's region depends on its neighbours, so any change of the grammar's
+    // pieces (the kit stage's growth rounds) cuts every rigid piece again.
     let key = (
         thickness.to_bits(),
         clearance.to_bits(),
         config.resolution.segments,
+        {
+            use std::hash::{Hash, Hasher};
+            let mut h = rustc_hash::FxHasher::default();
+            input.simplified.collapsed_classes.hash(&mut h);
+            for piece in pieces {
+                piece.members.hash(&mut h);
+            }
+            h.finish()
+        },
     );
     if rigid_cache.key == Some(key) && rigid_cache.cuts.len() == of {
         rigid = rigid_cache.cuts.clone();

@@ -29,8 +29,9 @@ pub enum Element {
     Corner {
         center: DVec3,
     },
-    /// The cylinder's segment: the stretch extended by r at both ends (clipped to the
-    /// line), so that it reaches into the balls that end it.
+    /// The cylinder's segment: the stretch extended by the neighbourhood radius r
+    /// (twice the primitives' radius) at both ends, clipped to the line, so that it
+    /// reaches the centres of the balls that end it.
     Line {
         from: DVec3,
         to: DVec3,
@@ -114,9 +115,15 @@ impl<'a> Elements<'a> {
                     // in neighbours' clearance cuts, as a prism's top did. The
                     // ball at that end takes the extra bit.
                     let lift = super::shape::PRISM_LIFT;
+                    // Past the stretch's ends by the neighbourhood radius r = 2ρ, so
+                    // that it reaches the centres of the balls that end it: by ρ
+                    // only, a ring between the ball and the cylinder's cap stayed
+                    // outside both (stretches end about r from their corners), and
+                    // a piece holding both kept a 0.01 mm rim of its neighbour
+                    // there (the house's whole windows, in the wall around them).
                     Element::Line {
-                        from: clamp(a - d * radius) - d * lift,
-                        to: clamp(b + d * radius) + d * lift,
+                        from: clamp(a - d * 2.0 * radius) - d * lift,
+                        to: clamp(b + d * 2.0 * radius) + d * lift,
                     }
                 }
                 Some(TileSource::RegionPart { region }) => {
@@ -246,28 +253,49 @@ impl<'a> Elements<'a> {
         }
     }
 
-    /// Give the corners of each group one sweep: their sweep directions' mean, at
-    /// the same length. A piece's body that joins several corners moves as one, so
-    /// its balls must leave the same way (the castle's battlements: corners swept up
-    /// and out in three directions locked each other). The mean of congruent
-    /// corners' directions is congruent too.
+    /// Give the corners and lines of each group one sweep: the mean of its corners'
+    /// sweep directions, at the same length. A piece's body that joins several
+    /// corners moves as one, so its balls must leave the same way (the castle's
+    /// battlements: corners swept up and out in three directions locked each
+    /// other); its lines' cylinders are swept the same way, so that what lies in
+    /// front of them (a window's frame between its face edge and its recess edge,
+    /// 1.5 mm apart, left a ridge of the wall in a waist of the frame) comes out
+    /// with them. The mean of congruent corners' directions is congruent too. A
+    /// group without a swept corner keeps its primitives as they are.
     pub fn unify_sweeps(&mut self, groups: &[Vec<usize>]) {
         for group in groups.iter().filter(|g| g.len() > 1) {
             let sum: DVec3 = group
                 .iter()
+                .filter(|&&c| matches!(self.elements[c], Element::Corner { .. }))
                 .map(|&c| self.sweeps[c].normalize_or_zero())
                 .sum();
             if sum.length() < 1e-6 {
                 continue;
             }
             let sweep = sum.normalize() * (2.0 * self.radius);
-            let growth = self.growth;
+            let grow = DVec3::splat(self.radius + self.growth);
             for &c in group {
-                if let Element::Corner { center } = self.elements[c] {
-                    self.sweeps[c] = sweep;
-                    self.boxes[c] = swept_box(center, sweep, DVec3::splat(self.radius + growth));
+                match self.elements[c] {
+                    Element::Corner { center } => {
+                        self.sweeps[c] = sweep;
+                        self.boxes[c] = swept_box(center, sweep, grow);
+                    }
+                    Element::Line { from, to } => {
+                        self.sweeps[c] = sweep;
+                        let (lo, hi) = (from.min(to), from.max(to));
+                        self.boxes[c] = (lo.min(lo + sweep) - grow, hi.max(hi + sweep) + grow);
+                    }
+                    _ => {}
                 }
             }
+        }
+    }
+
+    /// A line's segment (`None` for other nodes).
+    pub fn line_segment(&self, node: usize) -> Option<(DVec3, DVec3)> {
+        match self.elements[node] {
+            Element::Line { from, to } => Some((from, to)),
+            _ => None,
         }
     }
 
@@ -496,6 +524,7 @@ impl<'a> Elements<'a> {
                 to: *to,
                 radius: r,
                 frame: self.frames[node],
+                sweep: self.sweeps[node],
             },
             Element::Part { region } => self.prism(*region, delta),
         }
@@ -728,7 +757,7 @@ fn bisector(a: DVec3, b: DVec3, delta: f64) -> Shape {
 }
 
 /// Closest points of segments (a0, a1) and (b0, b1) (Ericson 5.1.9).
-fn closest_points(a: (DVec3, DVec3), b: (DVec3, DVec3)) -> (DVec3, DVec3) {
+pub(crate) fn closest_points(a: (DVec3, DVec3), b: (DVec3, DVec3)) -> (DVec3, DVec3) {
     let (d1, d2) = (a.1 - a.0, b.1 - b.0);
     let r = a.0 - b.0;
     let (aa, ee, f) = (d1.dot(d1), d2.dot(d2), d2.dot(r));

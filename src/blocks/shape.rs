@@ -29,14 +29,17 @@ pub enum Shape {
         #[serde(default)]
         sweep: DVec3,
     },
-    /// Solid cylinder of `radius` around the segment `from`–`to`, with flat caps. Its
-    /// polygon is turned by `frame` (whose third axis is the segment's direction, up
-    /// to sign), for the same reason.
+    /// Solid cylinder of `radius` around the segment `from`–`to`, with flat caps,
+    /// swept along `sweep` like a ball (zero: the cylinder alone). Its polygon is
+    /// turned by `frame` (whose third axis is the segment's direction, up to sign),
+    /// for the same reason.
     Cylinder {
         from: DVec3,
         to: DVec3,
         radius: f64,
         frame: Option<DMat3>,
+        #[serde(default)]
+        sweep: DVec3,
     },
     /// Triangles of a planar patch extruded against the patch's outward normal
     /// `u × v` by `depth`: the union of one triangular prism per triangle (points in
@@ -164,7 +167,8 @@ impl Shape {
                 to,
                 radius,
                 frame,
-            } => cylinder(*from, *to, *radius, *frame, res),
+                sweep,
+            } => swept_cylinder(*from, *to, *radius, *frame, *sweep, res),
             Shape::Prism {
                 triangles,
                 normal,
@@ -242,6 +246,22 @@ pub fn swept_ball(
     res: Resolution,
 ) -> Solid {
     let start = ball(center, radius, frame, res);
+    if sweep == DVec3::ZERO || start.is_empty() {
+        return start;
+    }
+    start.union(&start.translate(sweep)).hull()
+}
+
+/// A cylinder swept along `sweep`: the convex hull of it and its moved copy.
+pub fn swept_cylinder(
+    from: DVec3,
+    to: DVec3,
+    radius: f64,
+    frame: Option<DMat3>,
+    sweep: DVec3,
+    res: Resolution,
+) -> Solid {
+    let start = cylinder(from, to, radius, frame, res);
     if sweep == DVec3::ZERO || start.is_empty() {
         return start;
     }

@@ -118,22 +118,50 @@ struct Probe {
 
 impl Probe {
     fn new(mesh: &Mesh, inset: f64) -> Probe {
-        let mut vertex_normals = vec![DVec3::ZERO; mesh.positions.len()];
-        let mut used = vec![false; mesh.positions.len()];
+        // Each vertex is probed from just inside its largest incident triangle,
+        // moved in along that triangle's normal: at the tip of a sliver the mean
+        // of the incident normals can point anywhere, even out of the piece.
+        let mut largest: Vec<Option<(f64, usize)>> = vec![None; mesh.positions.len()];
         for (t, tri) in mesh.triangles.iter().enumerate() {
-            let area_vector = mesh.area_vector(t);
+            let area = mesh.area_vector(t).length();
             for &v in tri {
-                vertex_normals[v as usize] += area_vector;
-                used[v as usize] = true;
+                let slot = &mut largest[v as usize];
+                if slot.is_none_or(|(a, _)| area > a) {
+                    *slot = Some((area, t));
+                }
             }
         }
-        let vertices = (0..mesh.positions.len())
-            .filter(|&v| used[v])
-            .map(|v| mesh.positions[v] - vertex_normals[v].normalize_or_zero() * inset);
-        let samples = surface_samples(mesh, EXTRA_SAMPLES_PER_PIECE)
+        let bvh = Bvh::new(mesh);
+        // Moved in by the inset, but never past half the piece's own thickness
+        // there: at the tip of a thin wedge a full inset crosses the wedge, and a
+        // ray from the neighbour it lands in meets that neighbour's own far side
+        // (a window's frame was "blocked" by the wall's 0.01 mm rims around it).
+        let inward = |point: DVec3, normal: DVec3| -> DVec3 {
+            let direction = -normal;
+            if direction == DVec3::ZERO {
+                return point;
+            }
+            let depth = bvh
+                .first_hit(mesh, point, direction, 2.0 * inset, |_, d| d > 1e-9)
+                .map_or(inset, |hit| (0.5 * hit.distance).min(inset));
+            point + direction * depth
+        };
+        let vertices: Vec<DVec3> = largest
+            .iter()
+            .enumerate()
+            .filter_map(|(v, slot)| slot.map(|(_, t)| (v, t)))
+            .map(|(v, t)| {
+                let [a, b, c] = mesh.corners(t);
+                let corner = mesh.positions[v];
+                let start = corner + ((a + b + c) / 3.0 - corner) * 1e-3;
+                inward(start, mesh.triangle_normal(t))
+            })
+            .collect();
+        let samples: Vec<DVec3> = surface_samples(mesh, EXTRA_SAMPLES_PER_PIECE)
             .into_iter()
-            .map(|s| s.point - mesh.triangle_normal(s.triangle as usize) * inset);
-        let origins = vertices.chain(samples).collect();
+            .map(|s| inward(s.point, mesh.triangle_normal(s.triangle as usize)))
+            .collect();
+        let origins = vertices.into_iter().chain(samples).collect();
         let bounds = mesh.bounding_box().map(|b| {
             let center = b.center();
             BoundingBox {
@@ -142,7 +170,7 @@ impl Probe {
             }
         });
         Probe {
-            bvh: Bvh::new(mesh),
+            bvh,
             bounds,
             origins,
         }

@@ -1,6 +1,11 @@
 //! Wall thickness: walls thinner than two nozzle widths print badly or not at all
 //! (DESIGN.md, "Checks"). Local thickness at a surface point is the distance along
-//! the inward normal to the next surface of the same piece (the ray method).
+//! the inward normal to the next surface of the same piece (the ray method), when
+//! that surface faces the other way: a wall has two sides. A ray that leaves
+//! through a face turned less than [`WALL_OPPOSITION`] towards it has crossed an
+//! edge, not a wall (near a box's 90° edge, or where a rounded flange meets a face,
+//! every inward ray leaves early through the neighbouring face, yet the edge prints
+//! as it is).
 
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
@@ -9,6 +14,11 @@ use super::sampling::surface_samples;
 use super::{CheckError, positive};
 use crate::mesh::Mesh;
 use crate::mesh::bvh::Bvh;
+
+/// A ray's exit face counts as the wall's other side when its outward normal and
+/// the ray make at most 60° (cos 60° = 0.5): the two faces of a wedge sharper than
+/// 60° are a wall near its tip, the faces of a 90° edge are not.
+pub const WALL_OPPOSITION: f64 = 0.5;
 
 /// The result of [`wall_thickness`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -57,6 +67,9 @@ pub fn wall_thickness(
             t != sample.triangle && d > self_hit
         });
         let Some(hit) = hit else { continue };
+        if mesh.triangle_normal(hit.triangle as usize).dot(inward) < WALL_OPPOSITION {
+            continue;
+        }
         let thickness = hit.distance;
         report.min_found = Some(report.min_found.map_or(thickness, |m| m.min(thickness)));
         if thickness < min_thickness {
@@ -121,6 +134,51 @@ mod tests {
         assert!(at.x < 0.8 + 1e-6 && at.z > 2.0 - 1e-6, "{at}");
         // Deterministic: the same report twice.
         assert_eq!(report, wall_thickness(&piece, 1.6, 20_000).unwrap());
+    }
+
+    #[test]
+    fn edges_are_not_walls_but_sharp_wedges_are() {
+        // A quarter cylinder (radius 2) on a block: near where its arc meets the
+        // block's face, inward rays from that face leave through the arc within
+        // 0.8 mm, but the arc there faces sideways: no wall.
+        let block = Solid::cuboid(DVec3::new(10.0, 10.0, 10.0));
+        let quarter = Solid::cylinder(2.0, 2.0, 10.0, 64)
+            .intersection(&Solid::cuboid(DVec3::new(2.0, 2.0, 10.0)))
+            .translate(DVec3::new(10.0, 0.0, 0.0));
+        let flanged = block.union(&quarter).to_mesh();
+        let report = wall_thickness(&flanged, 0.8, 20_000).unwrap();
+        assert_eq!(report.thin_area, 0.0, "{report:?}");
+        // A 20° wedge (a fin) is thin near its edge, over the length where its
+        // width is under 0.8 mm: 0.8 / (2 tan 10°) = 2.27 mm of each 10 mm face.
+        let fin = Mesh::new(
+            vec![
+                DVec3::new(0.0, 0.0, 0.0),
+                DVec3::new(10.0, -10.0 * 10f64.to_radians().tan(), 0.0),
+                DVec3::new(10.0, 10.0 * 10f64.to_radians().tan(), 0.0),
+                DVec3::new(0.0, 0.0, 5.0),
+                DVec3::new(10.0, -10.0 * 10f64.to_radians().tan(), 5.0),
+                DVec3::new(10.0, 10.0 * 10f64.to_radians().tan(), 5.0),
+            ],
+            vec![
+                [0, 2, 1],
+                [3, 4, 5],
+                [0, 1, 4],
+                [0, 4, 3],
+                [1, 2, 5],
+                [1, 5, 4],
+                [2, 0, 3],
+                [2, 3, 5],
+            ],
+        );
+        assert!(fin.signed_volume() > 0.0);
+        let report = wall_thickness(&fin, 0.8, 50_000).unwrap();
+        let side = 5.0 * 10.0 / 10f64.to_radians().cos();
+        let expected = 2.0 * 5.0 * 2.27 / 10f64.to_radians().cos();
+        assert!(
+            (report.thin_area - expected).abs() < 0.05 * expected,
+            "{} against {expected} (sides {side})",
+            report.thin_area
+        );
     }
 
     #[test]

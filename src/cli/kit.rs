@@ -216,6 +216,9 @@ struct Report<'a> {
 struct GrammarFigures<'a> {
     initial: &'a crate::grammar::Summary,
     best: &'a crate::grammar::Summary,
+    /// The grammar the kit was cut from: the search's best, grown where its rigid
+    /// types could not be printed (`pipeline::cut_and_check`).
+    cut_from: &'a crate::grammar::Summary,
     /// What the search did: evaluations, seconds, the time limit and whether it hit it.
     search: &'a crate::grammar::SearchReport,
 }
@@ -412,17 +415,32 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
         .with_rule(printer.print_rule());
     // Cut and check, and again while the decomposition can be changed to free stuck
     // pieces or printable slabs (pipeline::cut_and_check).
-    let (kit, report) = {
+    let (kit, report, kit_grammar) = {
         let mut rounds = StageRounds {
             stages: &mut stages,
             record: &mut record,
             quiet: args.quiet,
             started: false,
         };
-        let (kit, report, _, _) =
-            pipeline::cut_and_check(&input, &block_config, &check_config, &mut rounds)
-                .map_err(|e| CliError::Output(format!("cutting blocks: {e}")))?;
-        (kit, report)
+        // The growth rounds evaluate grammars as the search did: the same graph,
+        // cuts, configuration and surface matcher.
+        let matcher = pipeline::surface_matcher(&model, &analysis.features, &graph);
+        let grower = crate::grammar::Simplifier::new(
+            &graph,
+            &cuts,
+            Some(&matcher as &dyn crate::grammar::ShapeMatcher),
+            grammar.config.clone(),
+        )
+        .map_err(CliError::Grammar)?;
+        let checked = pipeline::cut_and_check(
+            &input,
+            &block_config,
+            &check_config,
+            Some(&grower),
+            &mut rounds,
+        )
+        .map_err(|e| CliError::Output(format!("cutting blocks: {e}")))?;
+        (checked.kit, checked.report, checked.grammar)
     };
 
     // The pieces on the printer's plates (`tilekit plate` with its defaults). A
@@ -493,6 +511,7 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
                 grammar: GrammarFigures {
                     initial: &grammar.initial.summary,
                     best: &grammar.best.summary,
+                    cut_from: &kit_grammar.summary,
                     search: &grammar.search,
                 },
                 kit: kit_figures(&kit),

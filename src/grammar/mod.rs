@@ -733,6 +733,84 @@ impl<'a> Simplifier<'a> {
             .all(|(x, y)| (x - y).abs() <= 4.0 * offset)
     }
 
+    /// Classes whose collapse would grow every piece of `piece_type` by a neighbour
+    /// it touches: a rigid tile, a line stretch, or a planar part that the type's
+    /// pieces enclose (every neighbour of the part is in one of them, or planar
+    /// itself: a window's recess walls and bottom, never the wall around it, which
+    /// would make the piece the slab). A class that would also merge a planar part
+    /// not so enclosed is left out. Alive cut pairs are kept to the search's floor.
+    /// Best first: the class whose neighbour tile is the largest, as a stand-in for
+    /// the face the two share (the kit stage's growth, issue 14: a window's corners
+    /// grow along its frame into one window). Cycles and classes the search may not
+    /// touch are allowed: a window's frame is a cycle, and the search's rules
+    /// protect shape variations, which a crumb that cannot be printed has none of.
+    pub fn growth_classes(&self, simplified: &Simplified, piece_type: u32) -> Vec<u32> {
+        let graph = self.graph;
+        let mut collapsed = vec![false; self.classes()];
+        for &c in &simplified.collapsed_classes {
+            collapsed[c as usize] = true;
+        }
+        let mut piece_of = vec![usize::MAX; graph.nodes.len()];
+        for (p, piece) in simplified.pieces.iter().enumerate() {
+            for &m in &piece.members {
+                piece_of[m as usize] = p;
+            }
+        }
+        let of_type = |node: u32| {
+            let p = piece_of[node as usize];
+            p != usize::MAX && simplified.pieces[p].piece_type == piece_type
+        };
+        let planar = |node: u32| {
+            graph.types[graph.nodes[node as usize].tile_type as usize].kind
+                == TileKind::TwoSlippable
+        };
+        let mut enclosed = vec![true; graph.nodes.len()];
+        for e in &graph.edges {
+            for (part, other) in [(e.a, e.b), (e.b, e.a)] {
+                if planar(part) && !planar(other) && !of_type(other) {
+                    enclosed[part as usize] = false;
+                }
+            }
+        }
+        let mut best_area: HashMap<u32, f64> = HashMap::new();
+        let mut refused: Vec<bool> = vec![false; self.classes()];
+        for e in &graph.edges {
+            let c = e.class as usize;
+            if collapsed[c] || piece_of[e.a as usize] == piece_of[e.b as usize] {
+                continue;
+            }
+            if [e.a, e.b]
+                .iter()
+                .any(|&n| planar(n) && !enclosed[n as usize])
+            {
+                refused[c] = true;
+                continue;
+            }
+            for (inside, outside) in [(e.a, e.b), (e.b, e.a)] {
+                if of_type(inside) && !of_type(outside) {
+                    let area = best_area.entry(e.class).or_insert(0.0);
+                    *area = area.max(graph.nodes[outside as usize].area);
+                }
+            }
+        }
+        let n_cuts = self.n_cuts(&collapsed);
+        let mut classes: Vec<(u32, f64)> = best_area
+            .into_iter()
+            .filter(|&(c, _)| !refused[c as usize] && self.keeps_cuts(&mut collapsed, c, n_cuts))
+            .collect();
+        classes.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+        classes.into_iter().map(|(c, _)| c).collect()
+    }
+
+    /// `simplified` with `more` classes collapsed too, evaluated in full.
+    pub fn grown(&self, simplified: &Simplified, more: &[u32]) -> Simplified {
+        let mut collapsed = vec![false; self.classes()];
+        for &c in simplified.collapsed_classes.iter().chain(more) {
+            collapsed[c as usize] = true;
+        }
+        self.evaluate(&collapsed)
+    }
+
     /// Run the configured search from the initial graph.
     pub fn run(&self) -> Grammar {
         search::run(self, &|_| {})

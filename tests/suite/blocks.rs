@@ -414,9 +414,23 @@ fn assert_every_check_passes(name: &str) -> Kit {
     let stages = Stages::of(&model);
     let input = stages.input(&model);
     let config = tilekit::check::CheckConfig::for_printer(0.4, [220.0, 220.0, 250.0]);
-    let (kit, report, _, _) =
-        tilekit::pipeline::cut_and_check(&input, &BlockConfig::default(), &config, &mut Quiet)
-            .expect("kit");
+    let matcher = tilekit::pipeline::surface_matcher(&model, &stages.features, &stages.graph);
+    let grower = tilekit::grammar::Simplifier::new(
+        &stages.graph,
+        &stages.cuts,
+        Some(&matcher as &dyn tilekit::grammar::ShapeMatcher),
+        stages.grammar.config.clone(),
+    )
+    .expect("simplifier");
+    let checked = tilekit::pipeline::cut_and_check(
+        &input,
+        &BlockConfig::default(),
+        &config,
+        Some(&grower),
+        &mut Quiet,
+    )
+    .expect("kit");
+    let (kit, report) = (checked.kit, checked.report);
     assert!(report.failures.is_empty(), "{name}: {:#?}", report.failures);
     let order = report.assembly.as_ref().expect("assembly computed");
     assert!(order.complete());
@@ -438,9 +452,49 @@ fn the_fence_kit_passes_every_check() {
     assert_every_check_passes("fence");
 }
 
+/// The house's window corners alone are crumbs (22.6 mm³, walls of 0.01 mm): the
+/// kit stage grows them along the windows' frames until each window is one piece,
+/// and every window comes out the same type.
 #[test]
-fn the_house_kit_passes_every_check() {
-    assert_every_check_passes("house");
+fn the_house_kit_passes_every_check_with_whole_windows() {
+    let kit = assert_every_check_passes("house");
+    let rigid: Vec<_> = kit
+        .instances
+        .iter()
+        .filter(|i| kit.types[i.block_type].kind == BlockKind::Rigid)
+        .collect();
+    // 24 windows (12 on each face), one type.
+    assert_eq!(rigid.len(), 24);
+    assert_eq!(
+        kit.types.iter().filter(|t| t.kind == BlockKind::Rigid).count(),
+        1
+    );
+    let model = fixture("house");
+    let analysis = tilekit::pipeline::analyze(&model, model.tolerances.radius).unwrap();
+    let corners = &analysis.features.corners;
+    let graph = &analysis.tiling.graph;
+    for instance in rigid {
+        // Its corners are the 8 of one window: 4 on the face, 4 at the recess
+        // bottom, within the window's 10 × 15 mm opening.
+        let positions: Vec<glam::DVec3> = instance
+            .members
+            .iter()
+            .filter_map(|&m| match graph.nodes[m as usize].source {
+                Some(tilekit::tiles::TileSource::Corner { corner, .. }) => {
+                    Some(corners[corner as usize].position)
+                }
+                _ => None,
+            })
+            .collect();
+        assert_eq!(positions.len(), 8, "{:?}", instance.members);
+        let lo = positions.iter().fold(glam::DVec3::INFINITY, |a, p| a.min(*p));
+        let hi = positions
+            .iter()
+            .fold(glam::DVec3::NEG_INFINITY, |a, p| a.max(*p));
+        let size = hi - lo;
+        assert!((size.x - 10.0).abs() < 1e-6 && (size.z - 15.0).abs() < 1e-6, "{size}");
+        assert!((size.y - 1.5).abs() < 1e-6, "{size}");
+    }
 }
 
 #[test]
