@@ -737,8 +737,9 @@ impl<'a> Simplifier<'a> {
     /// it touches: a rigid tile, a line stretch, or a planar part that the type's
     /// pieces enclose (every neighbour of the part is in one of them, or planar
     /// itself: a window's recess walls and bottom, never the wall around it, which
-    /// would make the piece the slab). A class that would also merge a planar part
-    /// not so enclosed is left out. Alive cut pairs are kept to the search's floor.
+    /// would make the piece the slab), and whose surface touches the piece's. A
+    /// class that would also merge a planar part not so enclosed, or join one of
+    /// the type's tiles to one it does not touch, is left out. Alive cut pairs are kept to the search's floor.
     /// Best first: the class whose neighbour tile is the largest, as a stand-in for
     /// the face the two share (the kit stage's growth, issue 14: a window's corners
     /// grow along its frame into one window). Cycles and classes the search may not
@@ -772,6 +773,14 @@ impl<'a> Simplifier<'a> {
                 }
             }
         }
+        // Tiles whose surfaces touch: a graph edge only says that the two
+        // r-neighbourhoods overlap, and the pieces' balls and cylinders (radius r/2)
+        // of tiles that far apart do not meet, so a piece grown along it falls apart.
+        let touch = graph.model.as_ref().map_or(1e-9, |m| m.epsilon.max(1e-9));
+        let touching = |a: u32, b: u32| {
+            let (p, q) = (&graph.nodes[a as usize].bounds, &graph.nodes[b as usize].bounds);
+            (p.min - q.max).max_element() <= touch && (q.min - p.max).max_element() <= touch
+        };
         let mut best_area: HashMap<u32, f64> = HashMap::new();
         let mut refused: Vec<bool> = vec![false; self.classes()];
         for e in &graph.edges {
@@ -782,6 +791,7 @@ impl<'a> Simplifier<'a> {
             if [e.a, e.b]
                 .iter()
                 .any(|&n| planar(n) && !enclosed[n as usize])
+                || ((of_type(e.a) || of_type(e.b)) && !touching(e.a, e.b))
             {
                 refused[c] = true;
                 continue;
