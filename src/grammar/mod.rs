@@ -740,8 +740,9 @@ impl<'a> Simplifier<'a> {
     /// would make the piece the slab), and whose surface touches the piece's. A
     /// class that would also merge a planar part not so enclosed, or join one of
     /// the type's tiles to one it does not touch, is left out. Alive cut pairs are kept to the search's floor.
-    /// Best first: the class whose neighbour tile is the largest, as a stand-in for
-    /// the face the two share (the kit stage's growth, issue 14: a window's corners
+    /// Best first: the class whose neighbour tile touches the most tiles of one of
+    /// the pieces (a line that joins two of its corners), then the one whose
+    /// neighbour tile is the largest, as a stand-in for the face the two share (the kit stage's growth, issue 14: a window's corners
     /// grow along its frame into one window). Cycles and classes the search may not
     /// touch are allowed: a window's frame is a cycle, and the search's rules
     /// protect shape variations, which a crumb that cannot be printed has none of.
@@ -778,10 +779,14 @@ impl<'a> Simplifier<'a> {
         // of tiles that far apart do not meet, so a piece grown along it falls apart.
         let touch = graph.model.as_ref().map_or(1e-9, |m| m.epsilon.max(1e-9));
         let touching = |a: u32, b: u32| {
-            let (p, q) = (&graph.nodes[a as usize].bounds, &graph.nodes[b as usize].bounds);
+            let (p, q) = (
+                &graph.nodes[a as usize].bounds,
+                &graph.nodes[b as usize].bounds,
+            );
             (p.min - q.max).max_element() <= touch && (q.min - p.max).max_element() <= touch
         };
         let mut best_area: HashMap<u32, f64> = HashMap::new();
+        let mut joins: Vec<(u32, u32, usize)> = Vec::new();
         let mut refused: Vec<bool> = vec![false; self.classes()];
         for e in &graph.edges {
             let c = e.class as usize;
@@ -800,16 +805,31 @@ impl<'a> Simplifier<'a> {
                 if of_type(inside) && !of_type(outside) {
                     let area = best_area.entry(e.class).or_insert(0.0);
                     *area = area.max(graph.nodes[outside as usize].area);
+                    joins.push((e.class, outside, piece_of[inside as usize]));
                 }
             }
         }
+        // How many of one piece's tiles each outside tile touches: a line between
+        // two corners of a piece that falls apart joins its parts, and goes first.
+        joins.sort_unstable();
+        joins.dedup();
+        let mut bridges: HashMap<(u32, usize), usize> = HashMap::new();
+        for &(_, outside, piece) in &joins {
+            *bridges.entry((outside, piece)).or_insert(0) += 1;
+        }
+        let mut most_bridged: HashMap<u32, usize> = HashMap::new();
+        for &(class, outside, piece) in &joins {
+            let b = most_bridged.entry(class).or_insert(0);
+            *b = (*b).max(bridges[&(outside, piece)]);
+        }
         let n_cuts = self.n_cuts(&collapsed);
-        let mut classes: Vec<(u32, f64)> = best_area
+        let mut classes: Vec<(u32, usize, f64)> = best_area
             .into_iter()
             .filter(|&(c, _)| !refused[c as usize] && self.keeps_cuts(&mut collapsed, c, n_cuts))
+            .map(|(c, area)| (c, most_bridged.get(&c).copied().unwrap_or(0), area))
             .collect();
-        classes.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
-        classes.into_iter().map(|(c, _)| c).collect()
+        classes.sort_by(|a, b| b.1.cmp(&a.1).then(b.2.total_cmp(&a.2)).then(a.0.cmp(&b.0)));
+        classes.into_iter().map(|(c, _, _)| c).collect()
     }
 
     /// `simplified` with `more` classes collapsed too, evaluated in full.

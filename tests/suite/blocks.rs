@@ -466,7 +466,10 @@ fn the_house_kit_passes_every_check_with_whole_windows() {
     // 24 windows (12 on each face), one type.
     assert_eq!(rigid.len(), 24);
     assert_eq!(
-        kit.types.iter().filter(|t| t.kind == BlockKind::Rigid).count(),
+        kit.types
+            .iter()
+            .filter(|t| t.kind == BlockKind::Rigid)
+            .count(),
         1
     );
     let model = fixture("house");
@@ -487,12 +490,17 @@ fn the_house_kit_passes_every_check_with_whole_windows() {
             })
             .collect();
         assert_eq!(positions.len(), 8, "{:?}", instance.members);
-        let lo = positions.iter().fold(glam::DVec3::INFINITY, |a, p| a.min(*p));
+        let lo = positions
+            .iter()
+            .fold(glam::DVec3::INFINITY, |a, p| a.min(*p));
         let hi = positions
             .iter()
             .fold(glam::DVec3::NEG_INFINITY, |a, p| a.max(*p));
         let size = hi - lo;
-        assert!((size.x - 10.0).abs() < 1e-6 && (size.z - 15.0).abs() < 1e-6, "{size}");
+        assert!(
+            (size.x - 10.0).abs() < 1e-6 && (size.z - 15.0).abs() < 1e-6,
+            "{size}"
+        );
         assert!((size.y - 1.5).abs() < 1e-6, "{size}");
     }
 }
