@@ -240,7 +240,8 @@ pub struct CheckedKit {
 ///    stays in the slabs (the blocks stage's "do not separate");
 /// 2. while rigid types are stuck in the assembly, keep them in the slabs;
 /// 3. while a cut pair's planes leave slippable parts that cannot be printed, drop
-///    that pair.
+///    that pair, as long as each drop takes failures away (else the kit before the
+///    drop is the result).
 ///
 /// The last two only join pieces; there are at most [`MAX_STUCK_ROUNDS`] plus one
 /// per cut pair of them.
@@ -258,6 +259,11 @@ pub fn cut_and_check(
     // The rigid pieces do not change from round to round unless the grammar grows:
     // cut once per grammar.
     let mut rigid = crate::blocks::RigidCache::default();
+    let mut before_drop: Option<(
+        crate::blocks::Kit,
+        crate::check::KitReport,
+        crate::blocks::BlockConfig,
+    )> = None;
     loop {
         let input = crate::blocks::KitInput {
             simplified: &grammar,
@@ -300,6 +306,15 @@ pub fn cut_and_check(
         };
         if config.mode == crate::blocks::PieceMode::Cuts {
             return done(kit, report, config, grammar, recuts);
+        }
+        // A dropped cut pair costs variants: keep the drop only when it took
+        // failures away (the brick fence's base lost all its pairs and still
+        // failed on a single 301 mm piece).
+        if let Some((kit_before, report_before, config_before)) = before_drop.take()
+            && report.failures.len() >= report_before.failures.len()
+        {
+            recuts.pop();
+            return done(kit_before, report_before, config_before, grammar, recuts);
         }
         // Growth comes first: the later rounds name grammar types, which growing
         // renumbers.
@@ -366,7 +381,9 @@ pub fn cut_and_check(
                 "the planes of cut pair {pair} leave slippable parts that break the printability rule ({}): not cut along",
                 parts.join(", ")
             ));
+            let config_before = config.clone();
             config.skip_pairs.push(pair);
+            before_drop = Some((kit, report, config_before));
             Recut::DroppedPair { pair, parts }
         } else {
             return done(kit, report, config, grammar, recuts);
