@@ -209,7 +209,91 @@ struct Report<'a> {
     grammar: GrammarFigures<'a>,
     kit: KitFigures,
     checks: &'a KitReport,
+    /// Parts per plate and the largest part's print time (none without plates).
+    builder: Option<&'a BuilderFigures>,
     stages: &'a [StageFigures],
+}
+
+#[derive(Debug, Serialize)]
+struct BuilderFigures {
+    /// Printed parts on each plate, in plate order.
+    parts_per_plate: Vec<usize>,
+    largest_part: Option<LargestPart>,
+}
+
+#[derive(Debug, Serialize)]
+struct LargestPart {
+    name: String,
+    volume: f64,
+    /// The built-in slicer's estimate at its defaults (`None`: it could not slice
+    /// the part, and `error` says why).
+    estimate: Option<crate::slice::PrintEstimate>,
+    error: Option<String>,
+}
+
+fn builder_figures(
+    kit: &Kit,
+    plan: &crate::plate::PlatePlan,
+    printer: &crate::printer::profile::Profile,
+) -> BuilderFigures {
+    let mut parts_per_plate = vec![0; plan.packing.plates];
+    for placement in &plan.packing.placements {
+        if let Some(count) = parts_per_plate.get_mut(placement.plate) {
+            *count += 1;
+        }
+    }
+    let largest_part = kit
+        .types
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.volume.total_cmp(&b.1.volume))
+        .and_then(|(k, t)| plan.types.get(k).map(|p| (t, p)))
+        .map(|(t, oriented)| {
+            let settings = crate::slice::SliceSettings::for_profile(printer);
+            let estimate = crate::slice::print_estimate(&oriented.oriented, printer, &settings);
+            LargestPart {
+                name: t.name.clone(),
+                volume: t.volume,
+                error: estimate.as_ref().err().map(|e| e.to_string()),
+                estimate: estimate.ok(),
+            }
+        });
+    BuilderFigures {
+        parts_per_plate,
+        largest_part,
+    }
+}
+
+fn print_builder(builder: &BuilderFigures) {
+    let plates: Vec<String> = builder
+        .parts_per_plate
+        .iter()
+        .enumerate()
+        .map(|(k, n)| format!("plate {}: {n} parts", k + 1))
+        .collect();
+    println!("plates: {}", plates.join(", "));
+    if let Some(part) = &builder.largest_part {
+        match (&part.estimate, &part.error) {
+            (Some(e), _) => {
+                let minutes = (e.seconds / 60.0).round() as u64;
+                println!(
+                    "largest part: {} ({:.1} cm³), about {}h{:02} to print and {:.1} cm³ of filament (built-in slicer, its defaults, {} layers)",
+                    part.name,
+                    part.volume / 1000.0,
+                    minutes / 60,
+                    minutes % 60,
+                    e.filament_mm3 / 1000.0,
+                    e.layers
+                );
+            }
+            (None, Some(error)) => println!(
+                "largest part: {} ({:.1} cm³), no print time: {error}",
+                part.name,
+                part.volume / 1000.0
+            ),
+            (None, None) => {}
+        }
+    }
 }
 
 #[derive(Debug, Serialize)]
@@ -464,6 +548,12 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
         ),
         Err(e) => format!("none: {e}"),
     };
+    // What a builder sees before printing: parts per plate, and how long the
+    // largest part takes (sliced with the built-in slicer at its defaults).
+    let builder = plates.as_ref().ok().map(|plan| {
+        stages.label("plates: slicing the largest part for its print time");
+        builder_figures(&kit, plan, &printer)
+    });
     record("plates", stages.end("plates", &plates_detail));
 
     // A kit that failed its checks is written only on request, and under another
@@ -516,6 +606,7 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
                 },
                 kit: kit_figures(&kit),
                 checks: &report,
+                builder: builder.as_ref(),
                 stages: &figures_now,
             };
             let path = staging.join("report.json");
@@ -541,6 +632,9 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
     stages.end("write", &target.display().to_string());
 
     print_summary(&kit, &report);
+    if let Some(builder) = &builder {
+        print_builder(builder);
+    }
     if report.passed() {
         println!(
             "kit written to {}: every check passed",

@@ -140,6 +140,40 @@ pub fn slice_plate(
     })
 }
 
+/// What printing one part takes, by the built-in slicer's own G-code.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct PrintEstimate {
+    /// Print time by the G-code's moves at their feed rates (no acceleration).
+    pub seconds: f64,
+    pub layers: usize,
+    /// Filament fed, mm³.
+    pub filament_mm3: f64,
+}
+
+/// Slice `part` alone, as it lies (its lowest point on the bed, centred on it), and
+/// read the job back for its print time and filament: the kit's builder figures.
+pub fn print_estimate(
+    part: &Mesh,
+    profile: &Profile,
+    settings: &SliceSettings,
+) -> Result<PrintEstimate, SliceError> {
+    let bounds = part.bounding_box().ok_or(SliceError::Empty)?;
+    let centre = bounds.center();
+    let placed = part.translated(glam::DVec3::new(
+        profile.build_volume[0] / 2.0 - centre.x,
+        profile.build_volume[1] / 2.0 - centre.y,
+        -bounds.min.z,
+    ));
+    let sliced = slice_plate(&[placed], profile, settings, "estimate", &|_, _| {})?;
+    let job = crate::printer::gcode::parse_job("estimate", &sliced.gcode)
+        .map_err(|e| SliceError::NotASolid(format!("its G-code does not read back: {e}")))?;
+    Ok(PrintEstimate {
+        seconds: stats::gcode_stats(&job).seconds,
+        layers: sliced.layers,
+        filament_mm3: sliced.filament_mm3,
+    })
+}
+
 /// Plan every layer, spread over the cores (layers are independent once sliced);
 /// each thread takes the next unplanned layer, so uneven layers balance out.
 fn plan_all(

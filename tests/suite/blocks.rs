@@ -357,6 +357,33 @@ fn kit_writes_a_folder_that_reads_back() {
     );
     // Exit status agrees with the report.
     assert_eq!(run.status.success(), report["passed"].as_bool().unwrap());
+    // The builder's figures: every printed copy is on a plate, and the largest
+    // part's print time and filament come from slicing it (a 20 % infill part takes
+    // less filament than its volume, and some time per layer).
+    let builder = &report["builder"];
+    let on_plates: u64 = builder["parts_per_plate"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|n| n.as_u64().unwrap())
+        .sum();
+    assert_eq!(on_plates as usize, kit.instances.len());
+    let largest = kit
+        .types
+        .iter()
+        .max_by(|a, b| a.volume.total_cmp(&b.volume))
+        .unwrap();
+    assert_eq!(builder["largest_part"]["name"], largest.name.as_str());
+    let estimate = &builder["largest_part"]["estimate"];
+    let filament = estimate["filament_mm3"].as_f64().unwrap();
+    assert!(
+        filament > 0.1 * largest.volume && filament < largest.volume,
+        "{filament} mm³ of filament for {} mm³",
+        largest.volume
+    );
+    let layers = estimate["layers"].as_u64().unwrap() as f64;
+    assert!(estimate["seconds"].as_f64().unwrap() > layers);
+    assert!(stdout.contains("largest part: "), "{stdout}");
 }
 
 /// The stages before the blocks, at the model's default radius and grammar settings,
