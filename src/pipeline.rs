@@ -259,6 +259,11 @@ pub fn cut_and_check(
     // The rigid pieces do not change from round to round unless the grammar grows:
     // cut once per grammar.
     let mut rigid = crate::blocks::RigidCache::default();
+    let mut growing = grow.is_some();
+    let mut idle_rounds = 0;
+    let mut best_grown: Option<(usize, crate::grammar::Simplified)> = None;
+    let mut ungrown: Option<(crate::blocks::Kit, crate::check::KitReport)> = None;
+    let mut ungrown_rigid = 0;
     let mut before_drop: Option<(
         crate::blocks::Kit,
         crate::check::KitReport,
@@ -317,9 +322,45 @@ pub fn cut_and_check(
             return done(kit_before, report_before, config_before, grammar, recuts);
         }
         // Growth comes first: the later rounds name grammar types, which growing
-        // renumbers.
-        if let Some(simplifier) = grow
-            && growth_rounds < MAX_GROWTH_ROUNDS
+        // renumbers. It goes on while it pays: rounds that add no printed rigid
+        // piece are allowed only [`GROWTH_PATIENCE`] in a row (a window takes two),
+        // and when growing never gave one, the kit goes back to the search's
+        // grammar (a corpus tower's keep grew for 7 rounds into 9 slabs, against 3).
+        let rigid_now = kit.count_instances(crate::blocks::BlockKind::Rigid);
+        let mut kit = kit;
+        let mut report = report;
+        if growing {
+            match &best_grown {
+                Some((best, _)) if rigid_now <= *best => idle_rounds += 1,
+                _ => {
+                    best_grown = Some((rigid_now, grammar.clone()));
+                    idle_rounds = 0;
+                }
+            }
+            if idle_rounds >= GROWTH_PATIENCE || growth_rounds >= MAX_GROWTH_ROUNDS {
+                growing = false;
+                let (best, best_grammar) = best_grown.take().expect("set above");
+                if best <= ungrown_rigid && growth_rounds > 0 {
+                    if let Some((k, r)) = ungrown.take() {
+                        kit = k;
+                        report = r;
+                    }
+                    grammar = input.simplified.clone();
+                    recuts.retain(|r| !matches!(r, Recut::Grown { .. }));
+                    growth_rounds = 0;
+                    rounds.again(
+                        "growing gave no printable rigid piece: back to the search's grammar and its first kit",
+                    );
+                } else if best > rigid_now {
+                    // An earlier round was better: cut that one again.
+                    grammar = best_grammar;
+                    rounds.again("the best grown grammar was an earlier round's: cutting it again");
+                    continue;
+                }
+            }
+        }
+        if growing
+            && let Some(simplifier) = grow
             && config.absorb.is_empty()
             && config.skip_pairs.is_empty()
         {
@@ -347,7 +388,13 @@ pub fn cut_and_check(
                     types.push(grammar.types[t as usize].label.clone());
                 }
             }
-            if !classes.is_empty() {
+            if classes.is_empty() {
+                growing = false;
+            } else {
+                if ungrown.is_none() && growth_rounds == 0 {
+                    ungrown_rigid = rigid_now;
+                    ungrown = Some((kit, report));
+                }
                 rounds.again(&format!(
                     "rigid types that cannot be printed or put in ({}): grown into their neighbours",
                     types.join(", ")
@@ -395,6 +442,9 @@ pub fn cut_and_check(
 /// Growth rounds of [`cut_and_check`]: each grows every unprintable rigid type by
 /// one class. A window of the house fixture takes two (its front and back frames).
 pub const MAX_GROWTH_ROUNDS: usize = 8;
+
+/// Growth rounds in a row that may add no printed rigid piece before growing stops.
+pub const GROWTH_PATIENCE: usize = 2;
 
 /// Rounds of [`cut_and_check`] for stuck rigid types (each can only free pieces;
 /// one sufficed on every model tried).
