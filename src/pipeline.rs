@@ -270,13 +270,13 @@ pub fn cut_and_check(
         crate::blocks::BlockConfig,
     )> = None;
     loop {
-        let input = crate::blocks::KitInput {
+        let round_input = crate::blocks::KitInput {
             simplified: &grammar,
             ..*input
         };
         rounds.begin("blocks");
         let kit = crate::blocks::build_kit_reusing(
-            &input,
+            &round_input,
             &config,
             &mut |what: &str, d, n| rounds.step(what, d, n),
             &mut rigid,
@@ -326,10 +326,12 @@ pub fn cut_and_check(
         // piece are allowed only [`GROWTH_PATIENCE`] in a row (a window takes two),
         // and when growing never gave one, the kit goes back to the search's
         // grammar (a corpus tower's keep grew for 7 rounds into 9 slabs, against 3).
-        let rigid_now = kit.count_instances(crate::blocks::BlockKind::Rigid);
         let mut kit = kit;
         let mut report = report;
-        if growing {
+        if let Some(simplifier) = grow
+            && growing
+        {
+            let rigid_now = kit.count_instances(crate::blocks::BlockKind::Rigid);
             match &best_grown {
                 Some((best, _)) if rigid_now <= *best => idle_rounds += 1,
                 _ => {
@@ -337,33 +339,6 @@ pub fn cut_and_check(
                     idle_rounds = 0;
                 }
             }
-            if idle_rounds >= GROWTH_PATIENCE || growth_rounds >= MAX_GROWTH_ROUNDS {
-                growing = false;
-                let (best, best_grammar) = best_grown.take().expect("set above");
-                if best <= ungrown_rigid && growth_rounds > 0 {
-                    if let Some((k, r)) = ungrown.take() {
-                        kit = k;
-                        report = r;
-                    }
-                    grammar = input.simplified.clone();
-                    recuts.retain(|r| !matches!(r, Recut::Grown { .. }));
-                    growth_rounds = 0;
-                    rounds.again(
-                        "growing gave no printable rigid piece: back to the search's grammar and its first kit",
-                    );
-                } else if best > rigid_now {
-                    // An earlier round was better: cut that one again.
-                    grammar = best_grammar;
-                    rounds.again("the best grown grammar was an earlier round's: cutting it again");
-                    continue;
-                }
-            }
-        }
-        if growing
-            && let Some(simplifier) = grow
-            && config.absorb.is_empty()
-            && config.skip_pairs.is_empty()
-        {
             // The types that cannot be printed, then those stuck in the assembly.
             let mut wanting: Vec<u32> = kit
                 .absorbed
@@ -388,10 +363,31 @@ pub fn cut_and_check(
                     types.push(grammar.types[t as usize].label.clone());
                 }
             }
-            if classes.is_empty() {
+            if classes.is_empty()
+                || idle_rounds >= GROWTH_PATIENCE
+                || growth_rounds >= MAX_GROWTH_ROUNDS
+            {
                 growing = false;
+                let (best, best_grammar) = best_grown.take().expect("set above");
+                if growth_rounds > 0 && best <= ungrown_rigid {
+                    if let Some((k, r)) = ungrown.take() {
+                        kit = k;
+                        report = r;
+                    }
+                    grammar = input.simplified.clone();
+                    recuts.retain(|r| !matches!(r, Recut::Grown { .. }));
+                    growth_rounds = 0;
+                    rounds.again(
+                        "growing gave no printable rigid piece: back to the search's grammar and its first kit",
+                    );
+                } else if best > rigid_now {
+                    // An earlier round was better: cut that one again.
+                    grammar = best_grammar;
+                    rounds.again("the best grown grammar was an earlier round's: cutting it again");
+                    continue;
+                }
             } else {
-                if ungrown.is_none() && growth_rounds == 0 {
+                if growth_rounds == 0 {
                     ungrown_rigid = rigid_now;
                     ungrown = Some((kit, report));
                 }

@@ -430,6 +430,18 @@ impl Stages {
 /// default resolution and a common printer): no failed check, and every printed
 /// part goes in by a straight motion.
 fn assert_every_check_passes(name: &str) -> Kit {
+    assert_every_check_passes_with_grammars(name).0
+}
+
+/// [`assert_every_check_passes`], with the search's grammar and the one the kit was
+/// cut from.
+fn assert_every_check_passes_with_grammars(
+    name: &str,
+) -> (
+    Kit,
+    tilekit::grammar::Simplified,
+    tilekit::grammar::Simplified,
+) {
     struct Quiet;
     impl tilekit::pipeline::KitRounds for Quiet {
         fn begin(&mut self, _: &'static str) {}
@@ -457,7 +469,7 @@ fn assert_every_check_passes(name: &str) -> Kit {
         &mut Quiet,
     )
     .expect("kit");
-    let (kit, report) = (checked.kit, checked.report);
+    let (kit, report, cut_from) = (checked.kit, checked.report, checked.grammar);
     assert!(report.failures.is_empty(), "{name}: {:#?}", report.failures);
     let order = report.assembly.as_ref().expect("assembly computed");
     assert!(order.complete());
@@ -471,7 +483,7 @@ fn assert_every_check_passes(name: &str) -> Kit {
     assert_eq!(instances, (0..kit.instances.len()).collect::<Vec<_>>());
     // The pieces cover the whole model.
     assert!((kit.volumes.pieces_exact - kit.volumes.model).abs() < 1e-5 * kit.volumes.model);
-    kit
+    (kit, stages.grammar.best, cut_from)
 }
 
 #[test]
@@ -484,7 +496,12 @@ fn the_fence_kit_passes_every_check() {
 /// and every window comes out the same type.
 #[test]
 fn the_house_kit_passes_every_check_with_whole_windows() {
-    let kit = assert_every_check_passes("house");
+    let (kit, searched, cut_from) = assert_every_check_passes_with_grammars("house");
+    // The windows come from growing: more classes collapsed than the search chose.
+    assert!(cut_from.collapsed_classes.len() > searched.collapsed_classes.len());
+    for c in &searched.collapsed_classes {
+        assert!(cut_from.collapsed_classes.contains(c));
+    }
     let rigid: Vec<_> = kit
         .instances
         .iter()
@@ -536,9 +553,18 @@ fn the_house_kit_passes_every_check_with_whole_windows() {
 fn the_tower_kit_passes_every_check() {
     // Its cut planes first leave wedges of the floor (1.3 mm across, 7 mm³) as slabs
     // of their own: the kit stage drops those pairs and cuts again, and keeps one.
-    let kit = assert_every_check_passes("tower");
+    // Growing its merlon corners gives no printable piece in two rounds, so the
+    // kit goes back to the search's grammar.
+    let (kit, searched, cut_from) = assert_every_check_passes_with_grammars("tower");
     assert!(!kit.config.skip_pairs.is_empty());
     assert!(!kit.pairs.is_empty());
+    assert_eq!(
+        cut_from.collapsed_classes,
+        searched.collapsed_classes,
+        "{} rigid pieces, absorbed {:?}",
+        kit.count_instances(BlockKind::Rigid),
+        kit.absorbed.iter().map(|a| &a.name).collect::<Vec<_>>()
+    );
 }
 
 /// A later cut of the same input takes the rigid pieces from the cache, and the kit
