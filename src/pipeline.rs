@@ -106,11 +106,7 @@ pub fn simplify_with_progress(
     search: &(dyn Fn(&crate::grammar::SearchProgress) + Sync),
 ) -> Result<(crate::cuts::GlobalCuts, crate::grammar::Grammar), crate::grammar::GrammarError> {
     use crate::grammar::{ShapeMatcher, Simplifier};
-    let radius = graph
-        .model
-        .as_ref()
-        .map(|m| m.radius)
-        .unwrap_or(model.tolerances.diagonal * 0.02);
+    let radius = graph_radius(model, graph);
     let cuts = crate::cuts::find_cuts_with_progress(
         &model.mesh,
         features,
@@ -132,13 +128,23 @@ pub fn surface_matcher<'m>(
     features: &'m Features,
     graph: &crate::tiles::TileGraph,
 ) -> crate::grammar::SurfaceMatcher<'m> {
-    let radius = graph
+    let tolerances = crate::grammar::ApproxTolerances::for_diagonal(model.tolerances.diagonal);
+    crate::grammar::SurfaceMatcher::new(
+        &model.mesh,
+        features,
+        graph_radius(model, graph),
+        tolerances,
+    )
+}
+
+/// The neighbourhood radius the graph was computed at (2 % of the model's diagonal
+/// for a graph that does not say).
+fn graph_radius(model: &Model, graph: &crate::tiles::TileGraph) -> f64 {
+    graph
         .model
         .as_ref()
         .map(|m| m.radius)
-        .unwrap_or(model.tolerances.diagonal * 0.02);
-    let tolerances = crate::grammar::ApproxTolerances::for_diagonal(model.tolerances.diagonal);
-    crate::grammar::SurfaceMatcher::new(&model.mesh, features, radius, tolerances)
+        .unwrap_or(model.tolerances.diagonal * 0.02)
 }
 
 /// Everything from a loaded model to its kit (stages 2–7), for tests and benchmarks;
@@ -263,7 +269,6 @@ pub fn cut_and_check(
     let mut idle_rounds = 0;
     let mut best_grown: Option<(usize, crate::grammar::Simplified)> = None;
     let mut ungrown: Option<(crate::blocks::Kit, crate::check::KitReport)> = None;
-    let mut ungrown_rigid = 0;
     let mut before_drop: Option<(
         crate::blocks::Kit,
         crate::check::KitReport,
@@ -369,6 +374,12 @@ pub fn cut_and_check(
             {
                 growing = false;
                 let (best, best_grammar) = best_grown.take().expect("set above");
+                let ungrown_rigid =
+                    ungrown
+                        .as_ref()
+                        .map_or(0, |(k, _): &(crate::blocks::Kit, _)| {
+                            k.count_instances(crate::blocks::BlockKind::Rigid)
+                        });
                 if growth_rounds > 0 && best <= ungrown_rigid {
                     if let Some((k, r)) = ungrown.take() {
                         kit = k;
@@ -388,7 +399,6 @@ pub fn cut_and_check(
                 }
             } else {
                 if growth_rounds == 0 {
-                    ungrown_rigid = rigid_now;
                     ungrown = Some((kit, report));
                 }
                 rounds.again(&format!(

@@ -748,10 +748,7 @@ impl<'a> Simplifier<'a> {
     /// protect shape variations, which a crumb that cannot be printed has none of.
     pub fn growth_classes(&self, simplified: &Simplified, piece_type: u32) -> Vec<u32> {
         let graph = self.graph;
-        let mut collapsed = vec![false; self.classes()];
-        for &c in &simplified.collapsed_classes {
-            collapsed[c as usize] = true;
-        }
+        let mut collapsed = self.collapsed_mask(&simplified.collapsed_classes);
         let mut piece_of = vec![usize::MAX; graph.nodes.len()];
         for (p, piece) in simplified.pieces.iter().enumerate() {
             for &m in &piece.members {
@@ -834,11 +831,20 @@ impl<'a> Simplifier<'a> {
 
     /// `simplified` with `more` classes collapsed too, evaluated in full.
     pub fn grown(&self, simplified: &Simplified, more: &[u32]) -> Simplified {
-        let mut collapsed = vec![false; self.classes()];
-        for &c in simplified.collapsed_classes.iter().chain(more) {
+        let mut collapsed = self.collapsed_mask(&simplified.collapsed_classes);
+        for &c in more {
             collapsed[c as usize] = true;
         }
         self.evaluate(&collapsed)
+    }
+
+    /// One flag per class: is it among `classes`?
+    fn collapsed_mask(&self, classes: &[u32]) -> Vec<bool> {
+        let mut collapsed = vec![false; self.classes()];
+        for &c in classes {
+            collapsed[c as usize] = true;
+        }
+        collapsed
     }
 
     /// Run the configured search from the initial graph.
