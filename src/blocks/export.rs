@@ -467,6 +467,10 @@ impl ScadWriter {
                 let of: Vec<&Shape> = of.iter().collect();
                 self.block("union", &of)
             }
+            Shape::Hull { of } => {
+                let of: Vec<&Shape> = of.iter().collect();
+                self.block("hull", &of)
+            }
             Shape::Intersection { of } => {
                 if of.is_empty() {
                     // Manifold's empty intersection is the world box.

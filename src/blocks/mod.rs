@@ -10,6 +10,7 @@
 
 pub mod congruence;
 pub mod export;
+mod fill;
 pub mod folder;
 pub mod regions;
 pub mod shape;
@@ -353,6 +354,8 @@ pub fn build_kit(
 pub struct RigidCache {
     key: Option<(u64, u64, u32, u64)>,
     cuts: Vec<Cut>,
+    /// Per cut, its fill's hull, exact and grown by the clearance ([`fill`]).
+    fills: Vec<Option<(Shape, Shape)>>,
 }
 
 /// [`build_kit`], taking the rigid pieces from `cache` when it holds them for the
@@ -635,7 +638,7 @@ fn tile_pieces(
     config: &BlockConfig,
     thickness: f64,
     model: &Solid,
-    _world: &(DVec3, DVec3),
+    world: &(DVec3, DVec3),
     planes: &[SplitPlane],
     progress: Progress,
     rigid_cache: &mut RigidCache,
@@ -772,22 +775,80 @@ fn tile_pieces(
             h.finish()
         },
     );
+    let mut fills: Vec<Option<(Shape, Shape)>>;
     if rigid_cache.key == Some(key) && rigid_cache.cuts.len() == of {
         rigid = rigid_cache.cuts.clone();
+        fills = rigid_cache.fills.clone();
     } else {
+        let mut parts = Vec::new();
         for (p, piece) in pieces.iter().enumerate() {
             // Slippable tiles are not cut one by one: see `slippable_cuts`.
             if is_rigid(piece) {
-                progress("cutting rigid pieces", rigid.len(), of);
-                rigid.push(rigid_cut(&source, &mut cache, model, p, piece, &piece_of));
+                progress("cutting rigid pieces", parts.len(), of);
+                parts.push(rigid_parts(&source, &mut cache, model, p, piece, &piece_of));
             }
+        }
+        progress("cutting rigid pieces", of, of);
+        progress("filling rigid pieces", 0, 1);
+        let spans: Vec<fill::RigidSpan> = parts
+            .iter()
+            .map(|p| fill::RigidSpan {
+                members: &p.members,
+                grammar_type: Some(p.piece_type),
+                exact: &p.exact,
+                exact_shape: Shape::intersection(p.spec.base.clone()),
+                grown_shape: p.grown_shape.clone(),
+            })
+            .collect();
+        let hulls = fill::Hulls::new(&elements, &spans, model, world, res);
+        // Types that do not gain from a hull are cut now; those whose pieces break
+        // the printability rule stay in the slippable pieces whatever happens, so no
+        // hull gives way to them.
+        let mut done: Vec<Option<Cut>> = Vec::with_capacity(parts.len());
+        let mut doomed: Vec<u32> = Vec::new();
+        for (k, p) in parts.iter().enumerate() {
+            if hulls.wants(Some(p.piece_type)) {
+                done.push(None);
+                continue;
+            }
+            progress("filling rigid pieces", k, of);
+            let cut = rigid_cut(p.clone(), None, model, world, &source);
+            if let Some(rule) = &config.print_rule
+                && !doomed.contains(&p.piece_type)
+                && !cut.solid.triangles.is_empty()
+                && crate::check::assess(&cut.solid, rule, PRINTABILITY_SAMPLES)
+                    .is_ok_and(|found| !found.holds())
+            {
+                doomed.push(p.piece_type);
+            }
+            done.push(Some(cut));
+        }
+        let found = hulls.fills(&spans, |k| doomed.contains(&parts[k].piece_type), clearance);
+        drop(spans);
+        if trace {
+            eprintln!(
+                "\n  filled rigid pieces: {} of {}",
+                found.iter().filter(|f| f.is_some()).count(),
+                found.len()
+            );
+        }
+        fills = found
+            .iter()
+            .map(|f| f.as_ref().map(|f| (f.hull.clone(), f.grown.clone())))
+            .collect();
+        for (k, ((parts, fill), cut)) in parts.into_iter().zip(&found).zip(done).enumerate() {
+            progress("filling rigid pieces", k, of);
+            rigid.push(
+                cut.unwrap_or_else(|| rigid_cut(parts, fill.as_ref(), model, world, &source)),
+            );
         }
         *rigid_cache = RigidCache {
             key: Some(key),
             cuts: rigid.clone(),
+            fills: fills.clone(),
         };
     }
-    progress("cutting rigid pieces", of, of);
+    progress("filling rigid pieces", of, of);
     if trace {
         eprintln!(
             "\n  rigid pieces {:.2} s (regions {:.2} s)",
@@ -810,13 +871,27 @@ fn tile_pieces(
         }
     }
     let is_absorbed = |t: u32| absorbed.iter().any(|a| a.grammar_type == t);
+    // The hulls of the filled pieces that stay rigid: the slippable pieces are cut
+    // from what they leave too.
+    let mut filled_pieces: Vec<usize> = Vec::new();
+    let kept_fills: Vec<(Shape, Shape)> = rigid
+        .iter()
+        .zip(&mut fills)
+        .filter(|(c, _)| c.grammar_type.is_none_or(|t| !is_absorbed(t)))
+        .filter_map(|(c, f)| {
+            filled_pieces.extend(c.grammar_piece.filter(|_| f.is_some()));
+            f.take()
+        })
+        .collect();
     rigid.retain(|c| c.grammar_type.is_none_or(|t| !is_absorbed(t)));
     let stays_rigid =
         |piece: &crate::grammar::Piece| is_rigid(piece) && !is_absorbed(piece.piece_type);
+    // A filled piece's members do not cut it: its hull does (in `kept_fills`).
     let rigid_members: Vec<usize> = pieces
         .iter()
-        .filter(|piece| stays_rigid(piece))
-        .flat_map(|piece| piece.members.iter().map(|&m| m as usize))
+        .enumerate()
+        .filter(|(p, piece)| stays_rigid(piece) && !filled_pieces.contains(p))
+        .flat_map(|(_, piece)| piece.members.iter().map(|&m| m as usize))
         .collect();
     let slippable_nodes: Vec<usize> = (0..n)
         .filter(|&m| piece_of[m] == usize::MAX || !stays_rigid(&pieces[piece_of[m]]))
@@ -825,6 +900,7 @@ fn tile_pieces(
         let source = &source;
         let rigid_members = &rigid_members;
         let slippable_nodes = &slippable_nodes;
+        let kept_fills = &kept_fills;
         // The union of the rigid regions grown by the clearance, which the slippable
         // pieces are cleared of, is as much work as the exact union they are cut
         // from (the temple: about a minute each): a second thread builds it, while
@@ -835,10 +911,17 @@ fn tile_pieces(
                 return Ok(Mesh::default());
             }
             let mut cache = RegionCache::new(n);
+            // A hull of balls and cylinders needs no model or world box.
+            let (no_model, world) = (Solid::empty(), (DVec3::ZERO, DVec3::ZERO));
             let grown = Solid::union_all(
                 rigid_members
                     .iter()
                     .map(|&m| source.solid(&mut cache, m, true))
+                    .chain(
+                        kept_fills
+                            .iter()
+                            .map(|(_, grown)| grown.evaluate(&no_model, &world, source.res)),
+                    )
                     .collect::<Vec<_>>(),
             );
             Ok(grown.to_mesh())
@@ -853,8 +936,8 @@ fn tile_pieces(
                 source,
                 &mut cache,
                 &model,
-                planes,
-                rigid_members,
+                (planes, world),
+                (rigid_members, kept_fills),
                 slippable_nodes,
                 || {
                     let mesh = rigid_grown
@@ -1134,16 +1217,29 @@ impl RegionSource<'_> {
     }
 }
 
-/// A rigid grammar piece: the model within its members' regions, kept back by the
-/// clearance from its neighbours' regions.
-fn rigid_cut(
+/// A rigid grammar piece before its fill is decided: the model within its members'
+/// regions (`exact`), that kept back by the clearance from its neighbours' regions
+/// (`cleared`), and the expression of both.
+#[derive(Clone)]
+struct RigidParts {
+    members: Vec<u32>,
+    piece: usize,
+    piece_type: u32,
+    spec: CutSpec,
+    exact: Mesh,
+    cleared: Solid,
+    /// Its members' regions grown by the clearance.
+    grown_shape: Shape,
+}
+
+fn rigid_parts(
     source: &RegionSource,
     cache: &mut RegionCache,
     model: &Solid,
     p: usize,
     piece: &crate::grammar::Piece,
     piece_of: &[usize],
-) -> Cut {
+) -> RigidParts {
     let members = source.distinct(piece.members.iter().map(|&m| m as usize));
     let shapes = members.iter().map(|&m| source.shape(m, 0.0)).collect();
     let member_solids: Vec<Solid> = members
@@ -1168,7 +1264,7 @@ fn rigid_cut(
     let whole_mesh = base_solid.to_mesh();
     let member_nodes: Vec<usize> = piece.members.iter().map(|&m| m as usize).collect();
     let cleared = source.clear_of(cache, &member_nodes, &others, &base_solid, &whole_mesh);
-    let whole = CutSpec {
+    let spec = CutSpec {
         base: vec![Shape::Model, Shape::union(shapes)],
         cell: Vec::new(),
         selection: None,
@@ -1176,16 +1272,49 @@ fn rigid_cut(
             .iter()
             .map(|&q| source.shape(q, source.clearance))
             .collect(),
+        fill: None,
     };
+    RigidParts {
+        grown_shape: Shape::union(
+            members
+                .iter()
+                .map(|&m| source.shape(m, source.clearance))
+                .collect(),
+        ),
+        members: piece.members.clone(),
+        piece: p,
+        piece_type: piece.piece_type,
+        spec,
+        exact: whole_mesh,
+        cleared,
+    }
+}
+
+/// The rigid piece's cut; with a fill, the piece is the model within the fill's
+/// hull instead of within its members' regions ([`fill`]).
+fn rigid_cut(
+    mut parts: RigidParts,
+    fill: Option<&fill::Fill>,
+    model: &Solid,
+    world: &(DVec3, DVec3),
+    source: &RegionSource,
+) -> Cut {
+    if let Some(fill) = fill {
+        parts.exact = model
+            .intersection(&fill.exact.evaluate(model, world, source.res))
+            .to_mesh();
+        parts.cleared = model.intersection(&fill.cleared.evaluate(model, world, source.res));
+        parts.spec.fill = Some((fill.exact.clone(), fill.cleared.clone()));
+    }
     // A rigid piece stays one piece even if it falls apart (reported).
     make_cut(
         BlockKind::Rigid,
-        piece.members.clone(),
-        Some(p),
-        Some(piece.piece_type),
-        whole,
-        whole_mesh,
-        (&cleared, &Solid::empty()),
+        parts.members,
+        Some(parts.piece),
+        Some(parts.piece_type),
+        parts.spec,
+        parts.exact,
+        (&parts.cleared, &Solid::empty()),
         (source.clearance, source.precision),
     )
 }
@@ -1202,8 +1331,8 @@ fn slippable_cuts(
     source: &RegionSource,
     cache: &mut RegionCache,
     model: &Solid,
-    planes: &[SplitPlane],
-    rigid_members: &[usize],
+    (planes, world): (&[SplitPlane], &(DVec3, DVec3)),
+    (rigid_members, fills): (&[usize], &[(Shape, Shape)]),
     slippable_nodes: &[usize],
     rigid_grown: impl FnOnce() -> Solid,
 ) -> Vec<Cut> {
@@ -1211,15 +1340,22 @@ fn slippable_cuts(
     let rigid_shapes: Vec<Shape> = rigid_members
         .iter()
         .map(|&m| source.shape(m, 0.0))
+        .chain(fills.iter().map(|(exact, _)| exact.clone()))
         .collect();
     let rigid_grown_shapes: Vec<Shape> = rigid_members
         .iter()
         .map(|&m| source.shape(m, clearance))
+        .chain(fills.iter().map(|(_, grown)| grown.clone()))
         .collect();
     let rigid_exact = Solid::union_all(
         rigid_members
             .iter()
             .map(|&m| source.solid(cache, m, false))
+            .chain(
+                fills
+                    .iter()
+                    .map(|(exact, _)| exact.evaluate(model, world, source.res)),
+            )
             .collect::<Vec<_>>(),
     );
     let remainder = model.difference(&rigid_exact);
@@ -1230,6 +1366,7 @@ fn slippable_cuts(
         cell: Vec::new(),
         selection: None,
         grown: rigid_grown_shapes,
+        fill: None,
     };
     let mut bodies: Vec<(CutSpec, Mesh)> = Vec::new();
     for cell in cells_crossing(&remainder_mesh, planes) {
@@ -1309,6 +1446,9 @@ struct CutSpec {
     selection: Option<(DVec3, DVec3)>,
     /// Neighbours' regions grown by the clearance.
     grown: Vec<Shape>,
+    /// A filled rigid piece's region, exact and cleared ([`fill`]): the piece is
+    /// the model within it, whatever `base` and `grown` say.
+    fill: Option<(Shape, Shape)>,
 }
 
 impl CutSpec {
@@ -1323,6 +1463,10 @@ impl CutSpec {
         }
         if let Some((lo, hi)) = self.selection {
             of.extend(box_clip(lo, hi, SELECTION_MARGIN));
+        }
+        if let Some((exact, cleared)) = &self.fill {
+            let hull = if clearance > 0.0 { cleared } else { exact };
+            return Shape::intersection(vec![Shape::Model, hull.clone()]);
         }
         let cut = Shape::intersection(of);
         if clearance > 0.0 {
@@ -1453,6 +1597,7 @@ fn cut_cells(
             cell,
             selection: None,
             grown: Vec::new(),
+            fill: None,
         };
         let cell_mesh = spec.solid(model, &nothing, 0.0).to_mesh();
         for (spec, body) in spec.per_body(cell_mesh) {

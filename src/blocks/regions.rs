@@ -299,6 +299,72 @@ impl<'a> Elements<'a> {
         }
     }
 
+    /// A corner's ball or a line's cylinder, not swept, with its radius grown by
+    /// `delta` (`None` for planar parts): what a filled rigid piece's hull spans
+    /// ([`super::fill`]).
+    pub fn span_primitive(&self, node: usize, delta: f64) -> Option<Shape> {
+        let radius = self.radius + delta;
+        match self.elements[node] {
+            Element::Corner { center } => Some(Shape::Ball {
+                center,
+                radius,
+                frame: self.frames[node],
+                sweep: DVec3::ZERO,
+            }),
+            Element::Line { from, to } => Some(Shape::Cylinder {
+                from,
+                to,
+                radius,
+                frame: self.frames[node],
+                sweep: DVec3::ZERO,
+            }),
+            Element::Part { .. } => None,
+        }
+    }
+
+    /// Does the plane `normal · x = offset` (outward `normal`) hold a planar region
+    /// of the model, facing the same way, whose box meets `bounds`: is a face there
+    /// part of the model's surface rather than a cut through it.
+    pub fn on_surface(&self, normal: DVec3, offset: f64, bounds: (DVec3, DVec3)) -> bool {
+        let tolerance = 1e-3 * self.radius;
+        self.planes
+            .iter()
+            .zip(&self.region_boxes)
+            .any(|(&(n, d), &(lo, hi))| {
+                n.dot(normal) > 1.0 - 1e-9
+                    && (d - offset).abs() <= tolerance
+                    && lo.cmple(bounds.1 + tolerance).all()
+                    && (bounds.0 - tolerance).cmple(hi).all()
+            })
+    }
+
+    /// Does a cut along the plane `normal · x = offset`, within `bounds`, meet a
+    /// planar region of the model at less than the angle whose cosine is
+    /// `min_cos` (other than a region in the plane itself): such a cut leaves a
+    /// wedge of that region's material on one side of it, thinner than anything
+    /// prints.
+    pub fn grazes_surface(
+        &self,
+        normal: DVec3,
+        offset: f64,
+        bounds: (DVec3, DVec3),
+        min_cos: f64,
+    ) -> bool {
+        let tolerance = 1e-3 * self.radius;
+        self.planes
+            .iter()
+            .zip(&self.region_boxes)
+            .any(|(&(n, d), &(lo, hi))| {
+                let cos = n.dot(normal);
+                let coplanar = (cos > 1.0 - 1e-9 && (d - offset).abs() <= tolerance)
+                    || (cos < -1.0 + 1e-9 && (d + offset).abs() <= tolerance);
+                cos.abs() > min_cos
+                    && !coplanar
+                    && lo.cmple(bounds.1 + tolerance).all()
+                    && (bounds.0 - tolerance).cmple(hi).all()
+            })
+    }
+
     /// A corner's centre (`None` for other nodes).
     pub fn corner_center(&self, node: usize) -> Option<DVec3> {
         match self.elements[node] {

@@ -64,6 +64,11 @@ pub enum Shape {
         base: Box<Shape>,
         minus: Vec<Shape>,
     },
+    /// The convex hull of the shapes (a filled rigid piece's span: the material
+    /// between its corners and lines).
+    Hull {
+        of: Vec<Shape>,
+    },
 }
 
 /// The empty union: nothing.
@@ -140,7 +145,7 @@ impl Shape {
     /// Number of primitives (leaves) in the expression.
     pub fn primitive_count(&self) -> usize {
         match self {
-            Shape::Union { of } | Shape::Intersection { of } => {
+            Shape::Union { of } | Shape::Intersection { of } | Shape::Hull { of } => {
                 of.iter().map(Shape::primitive_count).sum()
             }
             Shape::Difference { base, minus } => {
@@ -182,6 +187,9 @@ impl Shape {
             }
             Shape::Union { of } => {
                 Solid::union_all(of.iter().map(|s| s.evaluate(model, world, res)))
+            }
+            Shape::Hull { of } => {
+                Solid::union_all(of.iter().map(|s| s.evaluate(model, world, res))).hull()
             }
             Shape::Intersection { of } => {
                 // Solids first, then the half-spaces as trims (cheap and exact).

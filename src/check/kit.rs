@@ -150,7 +150,7 @@ fn kit_insertion_directions(kit: &Kit) -> Vec<DVec3> {
         use crate::blocks::shape::Shape;
         match shape {
             Shape::Ball { sweep, .. } if *sweep != DVec3::ZERO => out.push(-sweep.normalize()),
-            Shape::Union { of } | Shape::Intersection { of } => {
+            Shape::Union { of } | Shape::Intersection { of } | Shape::Hull { of } => {
                 of.iter().for_each(|s| sweeps(s, out))
             }
             Shape::Difference { base, .. } => sweeps(base, out),

@@ -549,22 +549,76 @@ fn the_house_kit_passes_every_check_with_whole_windows() {
     }
 }
 
+/// The tower's merlons are flush with its wall: grown, each is a frame of its edges
+/// (rods 0.7–1.4 mm across), and filled it is the merlon itself, cut off from the
+/// wall by the plane through its foot corners.
 #[test]
-fn the_tower_kit_passes_every_check() {
-    // Its cut planes first leave wedges of the floor (1.3 mm across, 7 mm³) as slabs
-    // of their own: the kit stage drops those pairs and cuts again, and keeps one.
-    // Growing its merlon corners gives no printable piece in two rounds, so the
-    // kit goes back to the search's grammar.
+fn the_tower_kit_passes_every_check_with_whole_merlons() {
     let (kit, searched, cut_from) = assert_every_check_passes_with_grammars("tower");
+    // Its cut planes first leave wedges of the floor (1.3 mm across, 7 mm³) as slabs
+    // of their own: the kit stage drops that pair and cuts again, and keeps one.
     assert!(!kit.config.skip_pairs.is_empty());
     assert!(!kit.pairs.is_empty());
-    assert_eq!(
-        cut_from.collapsed_classes,
-        searched.collapsed_classes,
-        "{} rigid pieces, absorbed {:?}",
-        kit.count_instances(BlockKind::Rigid),
-        kit.absorbed.iter().map(|a| &a.name).collect::<Vec<_>>()
-    );
+    assert!(cut_from.collapsed_classes.len() > searched.collapsed_classes.len());
+    let rigid: Vec<_> = kit
+        .instances
+        .iter()
+        .filter(|i| kit.types[i.block_type].kind == BlockKind::Rigid)
+        .collect();
+    // 8 merlons, one type (the paper's tower: 8 rigid pieces).
+    assert_eq!(rigid.len(), 8);
+    let rigid_types: Vec<_> = kit
+        .types
+        .iter()
+        .filter(|t| t.kind == BlockKind::Rigid)
+        .collect();
+    assert_eq!(rigid_types.len(), 1);
+    // Each is the merlon's block: its corners are the merlon's 4 top corners, and it
+    // stands on the wall's top (the model's highest level below them), holding
+    // nothing of the wall below.
+    let model = fixture("tower");
+    let top = model.mesh.bounding_box().unwrap().max.z;
+    let wall_top = model
+        .mesh
+        .positions
+        .iter()
+        .map(|p| p.z)
+        .filter(|&z| z < top - 1e-6)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let analysis = tilekit::pipeline::analyze(&model, model.tolerances.radius).unwrap();
+    let corners = &analysis.features.corners;
+    let graph = &analysis.tiling.graph;
+    for instance in &rigid {
+        let corner_heights: Vec<f64> = instance
+            .members
+            .iter()
+            .filter_map(|&m| match graph.nodes[m as usize].source {
+                Some(tilekit::tiles::TileSource::Corner { corner, .. }) => {
+                    Some(corners[corner as usize].position.z)
+                }
+                _ => None,
+            })
+            .collect();
+        assert_eq!(corner_heights.len(), 4, "{:?}", instance.members);
+        assert!(corner_heights.iter().all(|&z| (z - top).abs() < 1e-6));
+        let bounds = instance.exact.bounding_box().unwrap();
+        assert!(
+            (bounds.min.z - wall_top).abs() < 1e-3,
+            "{} {wall_top}",
+            bounds.min.z
+        );
+        assert!((bounds.max.z - top).abs() < 1e-6);
+        // A solid block (the merlon is a box), not a frame of its edges.
+        let solid = tilekit::csg::Solid::from_mesh(&instance.exact).unwrap();
+        let hull = solid.hull().volume();
+        assert!(
+            solid.volume() > 0.999 * hull,
+            "{} of {hull}",
+            solid.volume()
+        );
+        assert!(hull > 4.0 * 4.0 * (top - wall_top) * 0.99, "{hull}");
+    }
+    assert!(rigid_types[0].volume >= 30.0, "{}", rigid_types[0].volume);
 }
 
 /// A later cut of the same input takes the rigid pieces from the cache, and the kit
