@@ -50,7 +50,7 @@ pub(super) struct RigidSpan<'a> {
 
 /// A hull must hold at least this much more material than the piece's own
 /// regions (as a fraction of theirs) to be taken.
-const MIN_GAIN: f64 = 0.01;
+const MIN_GAIN: f64 = 0.001;
 
 /// Shared volume below this fraction of a hull's material is rounding at a face two
 /// solids share, not a claim on the other's material.
@@ -294,13 +294,16 @@ const STRIP_WIDTHS: f64 = 10.0;
 const GRAZING_COS: f64 = 0.866;
 
 /// The hull as half-spaces, its faces that cut through the model moved back by
-/// `clearance`.
+/// `clearance`, and those on the model's surface moved out by [`PRISM_LIFT`]:
+/// Manifold's difference of the model and a solid that shares its faces exactly
+/// came out different from run to run (the castle's slabs kept 7 of its 34
+/// merlons in one run, 27 in another), as a prism's top did.
 fn half_spaces(faces: &[Face], clearance: f64) -> Shape {
     Shape::intersection(
         faces
             .iter()
             .map(|f| {
-                let back = if f.on_surface { 0.0 } else { clearance };
+                let back = if f.on_surface { -PRISM_LIFT } else { clearance };
                 Shape::HalfSpace {
                     normal: -f.normal,
                     offset: -(f.offset - back),

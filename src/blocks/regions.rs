@@ -340,9 +340,11 @@ impl<'a> Elements<'a> {
 
     /// Does a cut along the plane `normal · x = offset`, within `bounds`, meet a
     /// planar region of the model at less than the angle whose cosine is
-    /// `min_cos` (other than a region in the plane itself): such a cut leaves a
-    /// wedge of that region's material on one side of it, thinner than anything
-    /// prints.
+    /// `min_cos`, where both reach (the two planes' line of intersection runs
+    /// through the common part of their boxes): such a cut leaves a wedge of the
+    /// region's material along that line, thinner than anything prints. A region in
+    /// the plane itself continues the cut, and a parallel one leaves a slab of
+    /// their distance: neither is a wedge.
     pub fn grazes_surface(
         &self,
         normal: DVec3,
@@ -351,17 +353,24 @@ impl<'a> Elements<'a> {
         min_cos: f64,
     ) -> bool {
         let tolerance = 1e-3 * self.radius;
+        let grow = DVec3::splat(tolerance);
         self.planes
             .iter()
             .zip(&self.region_boxes)
             .any(|(&(n, d), &(lo, hi))| {
                 let cos = n.dot(normal);
-                let coplanar = (cos > 1.0 - 1e-9 && (d - offset).abs() <= tolerance)
-                    || (cos < -1.0 + 1e-9 && (d + offset).abs() <= tolerance);
-                cos.abs() > min_cos
-                    && !coplanar
-                    && lo.cmple(bounds.1 + tolerance).all()
-                    && (bounds.0 - tolerance).cmple(hi).all()
+                let direction = normal.cross(n);
+                if cos.abs() <= min_cos || direction.length_squared() < 1e-12 {
+                    return false;
+                }
+                let common = (bounds.0.max(lo) - grow, bounds.1.min(hi) + grow);
+                if !common.0.cmple(common.1).all() {
+                    return false;
+                }
+                // A point of both planes, then the line through the box (slabs).
+                let point = (offset * n.cross(direction) + d * direction.cross(normal))
+                    / direction.length_squared();
+                line_meets_box(point, direction, common)
             })
     }
 
@@ -799,6 +808,24 @@ fn corner_sweeps(
 }
 
 /// The box around a ball of `center` swept by `sweep`, grown by `grow` on each side.
+/// Does the line `point + t · direction` pass through the box (slab test).
+fn line_meets_box(point: DVec3, direction: DVec3, (lo, hi): (DVec3, DVec3)) -> bool {
+    let (mut enter, mut leave) = (f64::NEG_INFINITY, f64::INFINITY);
+    for k in 0..3 {
+        let (p, u) = (point[k], direction[k]);
+        if u.abs() < 1e-15 {
+            if p < lo[k] || p > hi[k] {
+                return false;
+            }
+            continue;
+        }
+        let (a, b) = ((lo[k] - p) / u, (hi[k] - p) / u);
+        enter = enter.max(a.min(b));
+        leave = leave.min(a.max(b));
+    }
+    enter <= leave
+}
+
 fn swept_box(center: DVec3, sweep: DVec3, grow: DVec3) -> (DVec3, DVec3) {
     (
         center.min(center + sweep) - grow,

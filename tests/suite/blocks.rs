@@ -759,6 +759,24 @@ fn the_window_wall_kit_passes_every_check() {
 }
 
 #[test]
-fn the_castle_kit_passes_every_check() {
-    assert_every_check_passes("castle");
+fn the_castle_kit_passes_every_check_with_its_wall_merlons() {
+    let kit = assert_every_check_passes("castle");
+    // Its 34 wall merlons (those not next to a tower) are pieces of one type, each
+    // a solid block (its volume is its convex hull's, within the 0.01 mm that its
+    // faces on the surface are moved out by), the model's merlon of 5 × 8 × 5 mm.
+    let rigid: Vec<_> = kit
+        .instances
+        .iter()
+        .filter(|i| kit.types[i.block_type].kind == BlockKind::Rigid)
+        .collect();
+    assert_eq!(rigid.len(), 34);
+    assert_eq!(kit.count_types(BlockKind::Rigid), 1);
+    for instance in &rigid {
+        let solid = tilekit::csg::Solid::from_mesh(&instance.exact).unwrap();
+        let hull = solid.hull().volume();
+        assert!(solid.volume() > 0.99 * hull, "{} of {hull}", solid.volume());
+        assert!((solid.volume() - 200.0).abs() < 1.0, "{}", solid.volume());
+    }
+    // Issue 14's bound for the castle: at most 150 printed parts of 15 types.
+    assert!(kit.instances.len() <= 150 && kit.types.len() <= 15);
 }
