@@ -486,6 +486,14 @@ fn assert_every_check_passes_with_grammars(
     (kit, stages.grammar.best, cut_from)
 }
 
+/// The kit's rigid instances.
+fn rigid_instances(kit: &Kit) -> Vec<&tilekit::blocks::Instance> {
+    kit.instances
+        .iter()
+        .filter(|i| kit.types[i.block_type].kind == BlockKind::Rigid)
+        .collect()
+}
+
 #[test]
 fn the_fence_kit_passes_every_check() {
     assert_every_check_passes("fence");
@@ -502,11 +510,7 @@ fn the_house_kit_passes_every_check_with_whole_windows() {
     for c in &searched.collapsed_classes {
         assert!(cut_from.collapsed_classes.contains(c));
     }
-    let rigid: Vec<_> = kit
-        .instances
-        .iter()
-        .filter(|i| kit.types[i.block_type].kind == BlockKind::Rigid)
-        .collect();
+    let rigid = rigid_instances(&kit);
     // 24 windows (12 on each face), one type.
     assert_eq!(rigid.len(), 24);
     assert_eq!(
@@ -560,11 +564,7 @@ fn the_tower_kit_passes_every_check_with_whole_merlons() {
     assert!(!kit.config.skip_pairs.is_empty());
     assert!(!kit.pairs.is_empty());
     assert!(cut_from.collapsed_classes.len() > searched.collapsed_classes.len());
-    let rigid: Vec<_> = kit
-        .instances
-        .iter()
-        .filter(|i| kit.types[i.block_type].kind == BlockKind::Rigid)
-        .collect();
+    let rigid = rigid_instances(&kit);
     // 8 merlons, one type (the paper's tower: 8 rigid pieces).
     assert_eq!(rigid.len(), 8);
     let rigid_types: Vec<_> = kit
@@ -764,11 +764,7 @@ fn the_castle_kit_passes_every_check_with_its_wall_merlons() {
     // Its 34 wall merlons (those not next to a tower) are pieces of one type, each
     // a solid block (its volume is its convex hull's, within the 0.01 mm that its
     // faces on the surface are moved out by), the model's merlon of 5 × 8 × 5 mm.
-    let rigid: Vec<_> = kit
-        .instances
-        .iter()
-        .filter(|i| kit.types[i.block_type].kind == BlockKind::Rigid)
-        .collect();
+    let rigid = rigid_instances(&kit);
     assert_eq!(rigid.len(), 34);
     assert_eq!(kit.count_types(BlockKind::Rigid), 1);
     for instance in &rigid {
