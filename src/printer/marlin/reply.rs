@@ -36,11 +36,13 @@ pub enum Reply {
     Other(String),
 }
 
+/// `s` without an ASCII `prefix`, matched case-insensitively. A line can hold any
+/// character (a byte that is not UTF-8 arrives as U+FFFD, three bytes), so the
+/// prefix's length may fall inside one: then it does not match.
 fn strip_prefix_ci<'a>(s: &'a str, prefix: &str) -> Option<&'a str> {
-    if s.len() >= prefix.len() && s[..prefix.len()].eq_ignore_ascii_case(prefix) {
-        Some(&s[prefix.len()..])
-    } else {
-        None
+    match (s.get(..prefix.len()), s.get(prefix.len()..)) {
+        (Some(head), Some(rest)) if head.eq_ignore_ascii_case(prefix) => Some(rest),
+        _ => None,
     }
 }
 
@@ -61,15 +63,25 @@ pub fn parse_temperatures(s: &str) -> Option<Temperatures> {
             Some(kv) => kv,
             None => continue,
         };
-        let current: f64 = match value.parse() {
+        // `T:210.0 /210.0`, `T:21.3/0.0` and `T:21.30/ 0.00` (OctoPrint's virtual
+        // printer) all occur.
+        let (current, inline_target) = match value.split_once('/') {
+            Some((c, t)) => (c, Some(t)),
+            None => (value, None),
+        };
+        let current: f64 = match current.parse() {
             Ok(v) => v,
             Err(_) => continue,
         };
-        let target = tokens
-            .get(i + 1)
-            .and_then(|n| n.strip_prefix('/'))
-            .and_then(|n| n.parse().ok())
-            .unwrap_or(f64::NAN);
+        let next = tokens.get(i + 1);
+        let target = match inline_target {
+            Some(t) if !t.is_empty() => t.parse().ok(),
+            Some(_) => next.and_then(|n| n.parse().ok()),
+            None => next
+                .and_then(|n| n.strip_prefix('/'))
+                .and_then(|n| n.parse().ok()),
+        }
+        .unwrap_or(f64::NAN);
         match key {
             "T" | "T0" if t.nozzle.is_none() => t.nozzle = Some((current, target)),
             "B" => t.bed = Some((current, target)),
@@ -103,11 +115,13 @@ pub fn parse(line: &str) -> Reply {
         let mut planner = None;
         let mut buffer = None;
         for tok in rest.split_whitespace() {
-            let (k, v) = tok.split_at(1);
+            let mut chars = tok.chars();
+            let Some(k) = chars.next() else { continue };
+            let v = chars.as_str();
             match k {
-                "N" => line = v.parse().ok().or(line),
-                "P" => planner = v.parse().ok().or(planner),
-                "B" if !v.starts_with(':') => buffer = v.parse().ok().or(buffer),
+                'N' => line = v.parse().ok().or(line),
+                'P' => planner = v.parse().ok().or(planner),
+                'B' if !v.starts_with(':') => buffer = v.parse().ok().or(buffer),
                 _ => {}
             }
         }
@@ -230,5 +244,72 @@ mod tests {
             Reply::Temperature(_)
         ));
         assert!(matches!(parse("okay then"), Reply::Other(_)));
+    }
+
+    /// OctoPrint's virtual printer at its defaults, and a compact variant.
+    #[test]
+    fn temperatures_with_the_target_after_the_slash() {
+        for (text, nozzle, bed) in [
+            (
+                "ok T:21.30/ 0.00 B:21.30/ 0.00 @:64",
+                (21.3, 0.0),
+                (21.3, 0.0),
+            ),
+            ("ok T:21.3/0.0 B:20.5/60.0", (21.3, 0.0), (20.5, 60.0)),
+            (
+                "T:210.0 /215.0 B:60.0 /60.0 @:0",
+                (210.0, 215.0),
+                (60.0, 60.0),
+            ),
+        ] {
+            let t = match parse(text) {
+                Reply::Ok { temps: Some(t), .. } | Reply::Temperature(t) => t,
+                other => panic!("{text}: {other:?}"),
+            };
+            assert_eq!(t.nozzle, Some(nozzle), "{text}");
+            assert_eq!(t.bed, Some(bed), "{text}");
+        }
+    }
+
+    /// Line noise: a byte that is not UTF-8 arrives as U+FFFD (three bytes), and
+    /// any line, cut anywhere, is classified without a panic.
+    #[test]
+    fn noise_is_classified_not_a_panic() {
+        use rand::{RngExt, SeedableRng};
+        let pieces = [
+            "\u{FFFD}",
+            "ok",
+            "o",
+            "k",
+            "T:",
+            "/",
+            " ",
+            "B",
+            "N",
+            "Resend",
+            "rs",
+            ":",
+            "1",
+            "2.5",
+            "é",
+            "Error",
+            "echo:busy",
+            "wait",
+            "\u{0}",
+            "\u{7f}",
+        ];
+        let mut rng = rand::rngs::StdRng::seed_from_u64(16);
+        for _ in 0..20_000 {
+            let n = rng.random_range(0..8);
+            let line: String = (0..n)
+                .map(|_| pieces[rng.random_range(0..pieces.len())])
+                .collect();
+            let _ = parse(&line);
+        }
+        // The bytes of the report: a reset's noise before the `ok`.
+        let noisy = String::from_utf8_lossy(b"o\xffk T:20.0 /0.0");
+        assert!(matches!(parse(&noisy), Reply::Other(_)));
+        assert!(matches!(parse("\u{FFFD}\u{FFFD}"), Reply::Other(_)));
+        assert!(matches!(parse("ok \u{FFFD}"), Reply::Ok { .. }));
     }
 }
