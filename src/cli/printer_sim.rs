@@ -11,7 +11,7 @@ use clap::Args;
 use super::CliError;
 use crate::printer::PrintError;
 use crate::printer::profile::Protocol;
-use crate::printer::sim::{self, FaultSpec, SimOptions};
+use crate::printer::sim::{self, FaultSpec, SimOptions, TemperatureStyle};
 
 #[derive(Debug, Args)]
 pub struct PrinterSimArgs {
@@ -36,6 +36,11 @@ pub struct PrinterSimArgs {
     /// Send an `ok` after each `Resend` (Marlin 1.1.x); 2.x sends none.
     #[arg(long)]
     pub resend_ok: bool,
+    /// How temperatures are written (M105, M155): `marlin` `T:210.00 /210.00`,
+    /// `octoprint` `T:21.30/ 0.00` (OctoPrint's virtual printer), `compact`
+    /// `T:21.3/0.0`.
+    #[arg(long, value_enum, default_value = "marlin")]
+    pub temperature_style: TemperatureStyle,
     /// Faults to inject: class=rate,…,seed=N (classes: corrupt, drop-ok, resend,
     /// busy, reset, disconnect).
     #[arg(long, value_name = "SPEC", default_value = "")]
@@ -85,6 +90,7 @@ pub fn run(args: PrinterSimArgs) -> Result<ExitCode, CliError> {
         time_scale: args.time_scale.max(0.0),
         advanced_ok: args.advanced_ok,
         resend_ok: args.resend_ok,
+        temperature_style: args.temperature_style,
         faults,
         log: args.log,
         link: args.link,

@@ -376,6 +376,24 @@ fn a_disconnect_that_does_not_come_back_stops_and_resume_from_finishes_the_job()
     assert!(log.iter().any(|l| l.contains(" G92 X")), "{log:?}");
 }
 
+/// The M105 answers of other firmwares and emulators: OctoPrint's virtual printer
+/// writes `T:21.30/ 0.00`, some boards `T:21.3/0.0`. tilekit used to read only
+/// `T:21.30 /0.00`, said the printer "never answered", and exited after 10 s.
+#[test]
+fn the_handshake_reads_every_temperature_style() {
+    for style in ["marlin", "octoprint", "compact"] {
+        let dir = tempfile::tempdir().unwrap();
+        let file = write_job(dir.path(), 200, 7);
+        let sim = Sim::start(
+            dir.path(),
+            "sim",
+            &["--time-scale", "0", "--temperature-style", style],
+        );
+        let out = print(&sim.link, &file, &[]);
+        assert_eq!(out.status.code(), Some(0), "{style}: {}", text(&out.stderr));
+    }
+}
+
 #[test]
 fn a_printer_that_stops_answering_stops_the_job_with_a_message_not_a_hang() {
     let dir = tempfile::tempdir().unwrap();

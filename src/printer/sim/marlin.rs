@@ -7,7 +7,7 @@ use std::collections::VecDeque;
 use std::time::Duration;
 
 use super::faults::{Fault, Faults};
-use super::{AMBIENT, Heater, SimError, Wire};
+use super::{AMBIENT, Heater, SimError, TemperatureStyle, Wire};
 use crate::printer::gcode::{self, MachineState};
 
 /// Planner slots (Marlin's BLOCK_BUFFER_SIZE).
@@ -150,10 +150,17 @@ impl Firmware {
     }
 
     fn temps(&self) -> String {
-        format!(
-            "T:{:.2} /{:.2} B:{:.2} /{:.2} @:0 B@:0",
-            self.nozzle.current, self.nozzle.target, self.bed.current, self.bed.target
-        )
+        let (n, nt, b, bt) = (
+            self.nozzle.current,
+            self.nozzle.target,
+            self.bed.current,
+            self.bed.target,
+        );
+        match self.wire.opts.temperature_style {
+            TemperatureStyle::Marlin => format!("T:{n:.2} /{nt:.2} B:{b:.2} /{bt:.2} @:0 B@:0"),
+            TemperatureStyle::Octoprint => format!("T:{n:.2}/ {nt:.2} B:{b:.2}/ {bt:.2} @:64"),
+            TemperatureStyle::Compact => format!("T:{n:.1}/{nt:.1} B:{b:.1}/{bt:.1}"),
+        }
     }
 
     fn resend(&mut self, error: &str) -> Result<(), SimError> {

@@ -27,6 +27,18 @@ pub use faults::{FaultSpec, Faults};
 use super::profile::Protocol;
 use super::pty::Pty;
 
+/// How a simulated Marlin writes its temperatures (M105's answer, M155's reports):
+/// firmwares and emulators differ in the spaces around the slash.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum TemperatureStyle {
+    /// `T:210.00 /210.00 B:60.00 /60.00 @:0 B@:0` (Marlin 2).
+    Marlin,
+    /// `T:21.30/ 0.00 B:21.30/ 0.00 @:64` (OctoPrint's virtual printer).
+    Octoprint,
+    /// `T:21.3/0.0 B:21.3/0.0`.
+    Compact,
+}
+
 /// How the simulator behaves.
 #[derive(Debug, Clone)]
 pub struct SimOptions {
@@ -43,6 +55,8 @@ pub struct SimOptions {
     pub advanced_ok: bool,
     /// Follow each `Resend` with an `ok`, as Marlin 1.1.x does (2.x does not).
     pub resend_ok: bool,
+    /// How temperature reports are written.
+    pub temperature_style: TemperatureStyle,
     pub faults: FaultSpec,
     /// Where the executed-command log goes.
     pub log: Option<PathBuf>,
@@ -82,6 +96,7 @@ impl Default for SimOptions {
             time_scale: 1.0,
             advanced_ok: false,
             resend_ok: false,
+            temperature_style: TemperatureStyle::Marlin,
             faults: FaultSpec::default(),
             log: None,
             link: None,
