@@ -89,11 +89,36 @@ impl<'e> Hulls<'e> {
         world: &(DVec3, DVec3),
         res: Resolution,
     ) -> Hulls<'e> {
-        let hulls: Vec<Option<Hull>> = pieces
+        let gains = |volume: f64, piece: &RigidSpan| {
+            volume > piece.exact.signed_volume() * (1.0 + MIN_GAIN)
+        };
+        // The hulls alone first: the material within one is no more than the hull,
+        // so a type none of whose hulls is larger than its pieces cannot gain, and
+        // the model (the costly operand) is intersected only for the others.
+        let shapes: Vec<Option<(Vec<Face>, Solid)>> = pieces
             .iter()
             .map(|piece| {
                 let faces = hull_faces(elements, &span_points(elements, piece.members))?;
                 let hull = half_spaces(&faces, 0.0).evaluate(model, world, res);
+                Some((faces, hull))
+            })
+            .collect();
+        let mut candidates: HashSet<Option<u32>> = HashSet::new();
+        for (piece, shape) in pieces.iter().zip(&shapes) {
+            if let Some((_, hull)) = shape
+                && gains(hull.volume(), piece)
+            {
+                candidates.insert(piece.grammar_type);
+            }
+        }
+        let hulls: Vec<Option<Hull>> = pieces
+            .iter()
+            .zip(shapes)
+            .map(|(piece, shape)| {
+                let (faces, hull) = shape?;
+                if !candidates.contains(&piece.grammar_type) {
+                    return None;
+                }
                 let material = model.intersection(&hull);
                 let bounds = boxed(&material.to_mesh())?;
                 let volume = material.volume();
@@ -108,7 +133,7 @@ impl<'e> Hulls<'e> {
         let mut wanting = HashSet::new();
         for (piece, hull) in pieces.iter().zip(&hulls) {
             if let Some(hull) = hull
-                && hull.volume > piece.exact.signed_volume() * (1.0 + MIN_GAIN)
+                && gains(hull.volume, piece)
             {
                 wanting.insert(piece.grammar_type);
             }
