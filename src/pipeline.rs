@@ -389,7 +389,7 @@ pub fn cut_and_check(
                     recuts.retain(|r| !matches!(r, Recut::Grown { .. }));
                     growth_rounds = 0;
                     rounds.again(
-                        "growing gave no printable rigid piece: back to the search's grammar and its first kit",
+                        "growing gave no more printed rigid pieces than the search's grammar: back to it and its first kit",
                     );
                 } else if best > rigid_now {
                     // An earlier round was better: cut that one again.
