@@ -356,6 +356,9 @@ pub struct RigidCache {
     cuts: Vec<Cut>,
     /// Per cut, its fill's hull, exact and grown by the clearance ([`fill`]).
     fills: Vec<Option<(Shape, Shape)>>,
+    /// Per cut, its printability violations where they were measured (the rule is
+    /// the kit stage's, the same in every round).
+    assessed: Vec<Option<Vec<crate::check::PrintViolation>>>,
 }
 
 /// [`build_kit`], taking the rigid pieces from `cache` when it holds them for the
@@ -776,9 +779,13 @@ fn tile_pieces(
         },
     );
     let mut fills: Vec<Option<(Shape, Shape)>>;
+    // Per rigid cut, its printability violations where the fill decision already
+    // measured them (the rule's check below takes them instead of measuring again).
+    let mut assessed: Vec<Option<Vec<crate::check::PrintViolation>>>;
     if rigid_cache.key == Some(key) && rigid_cache.cuts.len() == of {
         rigid = rigid_cache.cuts.clone();
         fills = rigid_cache.fills.clone();
+        assessed = rigid_cache.assessed.clone();
     } else {
         let mut parts = Vec::new();
         for (p, piece) in pieces.iter().enumerate() {
@@ -806,6 +813,7 @@ fn tile_pieces(
         // hull gives way to them.
         let mut done: Vec<Option<Cut>> = Vec::with_capacity(parts.len());
         let mut doomed: Vec<u32> = Vec::new();
+        assessed = vec![None; parts.len()];
         for (k, p) in parts.iter().enumerate() {
             if hulls.wants(Some(p.piece_type)) {
                 done.push(None);
@@ -816,10 +824,12 @@ fn tile_pieces(
             if let Some(rule) = &config.print_rule
                 && !doomed.contains(&p.piece_type)
                 && !cut.solid.triangles.is_empty()
-                && crate::check::assess(&cut.solid, rule, PRINTABILITY_SAMPLES)
-                    .is_ok_and(|found| !found.holds())
+                && let Ok(found) = crate::check::assess(&cut.solid, rule, PRINTABILITY_SAMPLES)
             {
-                doomed.push(p.piece_type);
+                if !found.holds() {
+                    doomed.push(p.piece_type);
+                }
+                assessed[k] = Some(found.violations);
             }
             done.push(Some(cut));
         }
@@ -846,6 +856,7 @@ fn tile_pieces(
             key: Some(key),
             cuts: rigid.clone(),
             fills: fills.clone(),
+            assessed: assessed.clone(),
         };
     }
     progress("filling rigid pieces", of, of);
@@ -859,7 +870,7 @@ fn tile_pieces(
     // Rigid types whose pieces a person could not print or pick up are not cut
     // out: they stay in the slippable piece around them (DESIGN.md "Blocks").
     let mut absorbed = match &config.print_rule {
-        Some(rule) => unprintable_types(&rigid, rule, &input.simplified.types, progress),
+        Some(rule) => unprintable_types(&rigid, &assessed, rule, &input.simplified.types, progress),
         None => Vec::new(),
     };
     for &t in &config.absorb {
@@ -990,6 +1001,7 @@ fn tile_pieces(
 /// its first offending piece: the others are not assessed.
 fn unprintable_types(
     rigid: &[Cut],
+    assessed: &[Option<Vec<crate::check::PrintViolation>>],
     rule: &crate::check::PrintRule,
     types: &[crate::grammar::PieceType],
     progress: Progress,
@@ -1001,10 +1013,14 @@ fn unprintable_types(
         if out.iter().any(|a| a.grammar_type == t) || cut.solid.triangles.is_empty() {
             continue;
         }
-        if let Ok(found) = crate::check::assess(&cut.solid, rule, PRINTABILITY_SAMPLES)
-            && !found.holds()
-        {
-            out.push(absorbed_type(rigid, types, t, found.violations, false));
+        let violations = match assessed.get(k) {
+            Some(Some(known)) => Some(known.clone()),
+            _ => crate::check::assess(&cut.solid, rule, PRINTABILITY_SAMPLES)
+                .ok()
+                .map(|found| found.violations),
+        };
+        if let Some(violations) = violations.filter(|v| !v.is_empty()) {
+            out.push(absorbed_type(rigid, types, t, violations, false));
         }
     }
     progress("checking rigid pieces", rigid.len(), rigid.len());
