@@ -16,6 +16,7 @@ pub mod files;
 pub mod fixtures;
 pub mod grammar;
 pub mod mesh;
+pub mod output;
 pub mod pipeline;
 pub mod plate;
 pub mod printer;

@@ -12,8 +12,8 @@
 //!   exports ([`super::export`]), written by `tilekit kit` into the same staging
 //!   folder.
 //!
-//! The folder is written beside its destination and renamed into place, so a failed
-//! run never leaves half a kit.
+//! The folder is written in a staging folder beside its destination and renamed into
+//! place (`crate::output::staging`), so a failed run never leaves half a kit.
 
 use std::path::{Path, PathBuf};
 
@@ -48,10 +48,10 @@ pub enum KitFolderError {
     },
     #[error("{path}: not a kit description: {problem}")]
     Format { path: PathBuf, problem: String },
-    #[error("{path} exists and is not a folder")]
-    NotAFolder { path: PathBuf },
-    #[error("{path} exists and is not empty; pass --force to replace it")]
-    NotEmpty { path: PathBuf },
+    #[error(
+        "{dir} is not a finished kit: it has no check report (report.json); a kit that tilekit was still writing, or whose run stopped, is never used"
+    )]
+    Unfinished { dir: PathBuf },
 }
 
 /// `kit.json` as written: a header and the kit.
@@ -63,67 +63,6 @@ pub struct KitFile<T> {
     pub source: Option<String>,
     #[serde(flatten)]
     pub kit: T,
-}
-
-/// Refuse to replace a folder that holds something, unless `force`.
-pub fn check_destination(dir: &Path, force: bool) -> Result<(), KitFolderError> {
-    if !dir.exists() {
-        return Ok(());
-    }
-    if !dir.is_dir() {
-        return Err(KitFolderError::NotAFolder {
-            path: dir.to_path_buf(),
-        });
-    }
-    let empty = std::fs::read_dir(dir)
-        .map(|mut d| d.next().is_none())
-        .map_err(|source| KitFolderError::Io {
-            path: dir.to_path_buf(),
-            source,
-        })?;
-    if !empty && !force {
-        return Err(KitFolderError::NotEmpty {
-            path: dir.to_path_buf(),
-        });
-    }
-    Ok(())
-}
-
-/// A fresh temporary folder beside `dir` to build the kit in.
-pub fn staging_folder(dir: &Path) -> Result<PathBuf, KitFolderError> {
-    let parent = match dir.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let name = dir
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "kit".to_owned());
-    let staging = parent.join(format!(".{name}.{}.partial", std::process::id()));
-    let io = |source| KitFolderError::Io {
-        path: staging.clone(),
-        source,
-    };
-    if staging.exists() {
-        std::fs::remove_dir_all(&staging).map_err(io)?;
-    }
-    std::fs::create_dir_all(&staging).map_err(io)?;
-    Ok(staging)
-}
-
-/// Move a finished staging folder into place (replacing `dir` if asked to).
-pub fn publish(staging: &Path, dir: &Path, force: bool) -> Result<(), KitFolderError> {
-    check_destination(dir, force)?;
-    if dir.exists() {
-        std::fs::remove_dir_all(dir).map_err(|source| KitFolderError::Io {
-            path: dir.to_path_buf(),
-            source,
-        })?;
-    }
-    std::fs::rename(staging, dir).map_err(|source| KitFolderError::Io {
-        path: dir.to_path_buf(),
-        source,
-    })
 }
 
 fn write_mesh(path: PathBuf, mesh: &Mesh) -> Result<(), KitFolderError> {
@@ -157,6 +96,22 @@ pub fn write_kit_files(
     let text = serde_json::to_string_pretty(&file).expect("a kit always serializes");
     crate::files::write_atomically(&path, text.as_bytes())
         .map_err(|source| KitFolderError::Io { path, source })
+}
+
+/// The kit in `dir` was finished: `tilekit kit` wrote its check report
+/// (`report.json`, format `tilekit-report`), the last file it writes. Whether every
+/// check passed.
+pub fn check_report(dir: &Path) -> Result<bool, KitFolderError> {
+    let report = std::fs::read_to_string(dir.join("report.json"))
+        .ok()
+        .and_then(|text| serde_json::from_str::<serde_json::Value>(&text).ok())
+        .filter(|v| v["format"] == "tilekit-report");
+    match report {
+        Some(v) => Ok(v["passed"].as_bool().unwrap_or(false)),
+        None => Err(KitFolderError::Unfinished {
+            dir: dir.to_path_buf(),
+        }),
+    }
 }
 
 /// Read a kit folder back: the kit (with each type's printed and exact solids) and

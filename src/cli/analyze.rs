@@ -91,6 +91,9 @@ pub fn analyze(args: &AnalyzeArgs) -> Result<Analysis, CliError> {
 }
 
 pub fn run(args: AnalyzeArgs) -> Result<ExitCode, CliError> {
+    for path in args.output.iter().chain(&args.png) {
+        crate::output::check_file(path, &[&args.model])?;
+    }
     let analysis = analyze(&args)?;
     print_report(&args, &analysis);
     // A large model's graph and picture take seconds each: say which is being made.

@@ -112,6 +112,7 @@ pub fn run(args: FixtureArgs) -> Result<ExitCode, CliError> {
             out,
         ),
     };
+    crate::output::check_file(&out.output, &[])?;
     let mesh = built.map_err(|source| CliError::Fixture {
         name: name.to_string(),
         source,

@@ -353,10 +353,12 @@ fn kit_figures(kit: &Kit) -> KitFigures {
 }
 
 pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
-    folder::check_destination(&args.output, args.force).map_err(kit_folder)?;
+    // Where the kit goes, checked before any work (src/output): the model must not
+    // be inside it, and --force replaces only a folder tilekit wrote.
+    crate::output::check_folder(&args.output, args.force, &[&args.model])?;
     let failed_dir = failed_folder(&args.output);
     if args.keep_failed {
-        folder::check_destination(&failed_dir, args.force).map_err(kit_folder)?;
+        crate::output::check_folder(&failed_dir, args.force, &[&args.model])?;
     }
     let printer = profile::load(&args.printer, &profile::default_dir())
         .map_err(|e| CliError::Output(format!("printer profile: {e}")))?;
@@ -577,16 +579,16 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
     };
     // Everything goes into a staging folder first, renamed into place at the end.
     stages.begin("write");
-    let staging = folder::staging_folder(&target).map_err(kit_folder)?;
+    let staging = crate::output::staging::Staging::new(&target)?;
     let source = args.model.display().to_string();
     // A few seconds on a corpus kit (3 s of the castle keep's 4 s are the exports):
     // say which part is being written.
     stages.label("write: pieces, kit.json, model.stl");
-    let written = folder::write_kit_files(&staging, &kit, &model.mesh, Some(&source))
+    let written = folder::write_kit_files(staging.path(), &kit, &model.mesh, Some(&source))
         .map_err(kit_folder)
         .and_then(|()| {
             stages.label("write: kit.3mf, assembly.3mf, kit.scad, pictures");
-            blocks::export::write_exports(&staging, &kit, &model.mesh)
+            blocks::export::write_exports(staging.path(), &kit, &model.mesh)
                 .map_err(|e| CliError::Output(format!("kit exports: {e}")))
         })
         .and_then(|()| {
@@ -609,7 +611,7 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
                 builder: builder.as_ref(),
                 stages: &figures_now,
             };
-            let path = staging.join("report.json");
+            let path = staging.path().join("report.json");
             let text = serde_json::to_string_pretty(&document).expect("a report serializes");
             crate::files::write_atomically(&path, text.as_bytes())
                 .map_err(|source| kit_folder(folder::KitFolderError::Io { path, source }))
@@ -617,18 +619,16 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
         .and_then(|()| match &plates {
             Ok(plan) => {
                 stages.label("write: plates");
-                let dir = staging.join("plates");
+                let dir = staging.path().join("plates");
                 std::fs::create_dir_all(&dir)
                     .map_err(|e| CliError::Output(format!("{}: {e}", dir.display())))?;
                 super::plate::write(&dir, plan, &printer.name, printer.filament_diameter)
             }
             Err(_) => Ok(()),
         })
-        .and_then(|()| folder::publish(&staging, &target, args.force).map_err(kit_folder));
-    if let Err(e) = written {
-        let _ = std::fs::remove_dir_all(&staging);
-        return Err(e);
-    }
+        .and_then(|()| staging.publish(args.force).map_err(CliError::from));
+    // On an error the staging folder is removed as it is dropped.
+    written?;
     stages.end("write", &target.display().to_string());
 
     print_summary(&kit, &report);

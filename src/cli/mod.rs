@@ -133,13 +133,17 @@ pub enum CliError {
     Input(String),
     #[error(transparent)]
     Printer(crate::printer::PrintError),
+    /// An output place refused before any work (src/output): the user must choose
+    /// another.
+    #[error(transparent)]
+    Destination(#[from] crate::output::OutputError),
 }
 
 impl CliError {
     /// Exit status: 2 for input the user must fix, 1 for everything else.
     pub fn exit_code(&self) -> u8 {
         match self {
-            CliError::Load { .. } | CliError::Input(_) => 2,
+            CliError::Load { .. } | CliError::Input(_) | CliError::Destination(_) => 2,
             CliError::Printer(e) => e.exit_code(),
             _ => 1,
         }
@@ -168,6 +172,11 @@ pub fn print_error(error: &CliError) {
 }
 
 pub fn run(cli: Cli) -> Result<ExitCode, CliError> {
+    // Ctrl-C removes what is half-written; `print` stops the printer safely itself,
+    // and the simulator writes nothing but its log.
+    if !matches!(cli.command, Command::Print(_) | Command::PrinterSim(_)) {
+        crate::output::interrupt::install();
+    }
     match cli.command {
         Command::Inspect(args) => inspect::run(args),
         Command::Fixture(args) => fixture::run(args),

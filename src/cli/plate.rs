@@ -67,18 +67,20 @@ pub fn run(args: PlateArgs) -> Result<ExitCode, CliError> {
     }
     let printer = profile::load(&args.printer, &profile::default_dir())
         .map_err(|e| CliError::Printer(e.into()))?;
-    folder::check_destination(&args.output, args.force).map_err(output)?;
+    let inputs: Vec<&std::path::Path> = args.inputs.iter().map(|p| p.as_path()).collect();
+    crate::output::check_folder(&args.output, args.force, &inputs)?;
     let types = pieces(&args)?;
     let plan = plate::plan(&types, printer.build_volume, args.spacing)
         .map_err(|e| CliError::Input(e.to_string()))?;
 
-    let staging = folder::staging_folder(&args.output).map_err(output)?;
-    let written = write(&staging, &plan, &printer.name, printer.filament_diameter)
-        .and_then(|()| folder::publish(&staging, &args.output, args.force).map_err(output));
-    if let Err(e) = written {
-        let _ = std::fs::remove_dir_all(&staging);
-        return Err(e);
-    }
+    let staging = crate::output::staging::Staging::new(&args.output)?;
+    write(
+        staging.path(),
+        &plan,
+        &printer.name,
+        printer.filament_diameter,
+    )?;
+    staging.publish(args.force)?;
     print_summary(&plan, &printer.name);
     println!("wrote {}", args.output.display());
     Ok(ExitCode::SUCCESS)
@@ -89,8 +91,14 @@ fn pieces(args: &PlateArgs) -> Result<Vec<PieceType>, CliError> {
     if let [dir] = args.inputs.as_slice()
         && dir.is_dir()
     {
-        let (kit, _, _) = folder::read_kit(dir)
-            .map_err(|e| CliError::Input(format!("{}: not a kit folder: {e}", dir.display())))?;
+        let not_a_kit = |e| CliError::Input(format!("{}: not a kit folder: {e}", dir.display()));
+        if !folder::check_report(dir).map_err(not_a_kit)? {
+            eprintln!(
+                "note: {} is a kit that failed its checks (see its report.json)",
+                dir.display()
+            );
+        }
+        let (kit, _, _) = folder::read_kit(dir).map_err(not_a_kit)?;
         return Ok(kit
             .types
             .iter()
@@ -209,8 +217,4 @@ fn print_summary(plan: &PlatePlan, printer: &str) {
         plan.plate_size.x, plan.plate_size.y, plan.spacing
     );
     print!("{}", counts_text(plan));
-}
-
-fn output(e: folder::KitFolderError) -> CliError {
-    CliError::Output(format!("output folder: {e}"))
 }

@@ -61,6 +61,7 @@ pub struct RenderArgs {
 }
 
 pub fn run(args: RenderArgs) -> Result<ExitCode, CliError> {
+    crate::output::check_file(&args.output, &[&args.model])?;
     let model =
         mesh::load_model(&args.model, &args.load.options()).map_err(|source| CliError::Load {
             path: args.model.clone(),

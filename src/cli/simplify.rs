@@ -248,6 +248,12 @@ pub fn simplify(args: &SimplifyArgs) -> Result<Simplification, CliError> {
 }
 
 pub fn run(args: SimplifyArgs) -> Result<ExitCode, CliError> {
+    let inputs: Vec<&std::path::Path> = std::iter::once(args.tiles.as_path())
+        .chain(args.model.as_deref())
+        .collect();
+    for path in args.output.iter().chain(&args.png) {
+        crate::output::check_file(path, &inputs)?;
+    }
     let s = simplify(&args)?;
     print_report(&args, &s);
     if let Some(path) = &args.output {

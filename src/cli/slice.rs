@@ -9,7 +9,6 @@ use std::process::ExitCode;
 use clap::{Args, ValueEnum};
 
 use super::CliError;
-use crate::files::write_atomically;
 use crate::mesh::Mesh;
 use crate::mesh::io::FileFormat;
 use crate::printer::gcode::{self, Job};
@@ -152,11 +151,14 @@ pub fn run(args: SliceArgs) -> Result<ExitCode, CliError> {
             problems.join("; ")
         )));
     }
-    if args.output.is_dir() {
-        return Err(CliError::Input(format!(
-            "{}: is a folder; give the G-code file to write",
-            args.output.display()
-        )));
+    // Every file this run writes, checked before slicing: not the input, not a
+    // folder or a device, in a folder that takes new files.
+    crate::output::check_file(&args.output, &[&args.input])?;
+    if profile.protocol == Protocol::S3g {
+        crate::output::check_file(&args.output.with_extension("x3g"), &[&args.input])?;
+    }
+    if let Some(path) = &args.preview {
+        crate::output::check_file(path, &[&args.input, &args.output])?;
     }
     let started = std::time::Instant::now();
     let gcode_text = match args.slicer {
@@ -167,42 +169,58 @@ pub fn run(args: SliceArgs) -> Result<ExitCode, CliError> {
     let job = gcode::parse_job(&args.output.display().to_string(), &gcode_text).map_err(|e| {
         CliError::Output(format!("the slicer wrote G-code tilekit cannot read: {e}"))
     })?;
-    // For a MakerBot, encode before writing anything: a job the encoder refuses
-    // leaves no G-code behind either.
+    // Everything is made before anything is written, and written together: a job
+    // the x3g encoder refuses, or a preview that cannot be drawn, leaves no G-code
+    // behind, and earlier files of the same names stay as they were.
     let x3g = match profile.protocol {
         Protocol::S3g => Some(encode_x3g(&args.output, &job, &profile)?),
         Protocol::Marlin => None,
     };
-    write_atomically(&args.output, gcode_text.as_bytes())
-        .map_err(|e| CliError::Output(format!("cannot write {}: {e}", args.output.display())))?;
+    let stats = gcode_stats(&job);
+    let picture = match &args.preview {
+        Some(path) => Some((
+            path,
+            preview(&job, &stats, path, args.preview_layer, &settings)?,
+        )),
+        None => None,
+    };
+    let mut files: Vec<(&Path, &[u8])> = vec![(&args.output, gcode_text.as_bytes())];
+    if let Some((path, bytes)) = &x3g {
+        files.push((path, bytes));
+    }
+    if let Some((path, (bytes, _))) = &picture {
+        files.push((path, bytes));
+    }
+    crate::files::write_all_atomically(&files).map_err(|e| {
+        CliError::Output(format!(
+            "cannot write {}: {e} (nothing was written)",
+            files
+                .iter()
+                .map(|(p, _)| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ))
+    })?;
     println!("wrote {}", args.output.display());
-    if let Some((path, bytes)) = x3g {
-        if let Err(e) = write_atomically(&path, &bytes) {
-            let _ = std::fs::remove_file(&args.output);
-            return Err(CliError::Output(format!(
-                "cannot write {}: {e}",
-                path.display()
-            )));
-        }
+    if let Some((path, _)) = &x3g {
         println!("wrote {}", path.display());
     }
-    // Read the job back once, for the summary and the picture.
-    let stats = gcode_stats(&job);
     report(&stats, &profile, &settings, slicing_seconds);
-    if let Some(path) = &args.preview {
-        preview(&job, &stats, path, args.preview_layer, &settings)?;
+    if let Some((path, (_, what))) = &picture {
+        println!("wrote {} ({what})", path.display());
     }
     Ok(ExitCode::SUCCESS)
 }
 
-/// Draw one layer of `job` into `path`, framed on everything the job extrudes.
+/// One layer of `job` drawn for `path` (PNG bytes, and which layer), framed on
+/// everything the job extrudes.
 fn preview(
     job: &Job,
     stats: &GcodeStats,
     path: &Path,
     layer: Option<usize>,
     settings: &SliceSettings,
-) -> Result<(), CliError> {
+) -> Result<(Vec<u8>, String), CliError> {
     use crate::render::toolpath::{extrusion_heights, layer_picture};
     let heights = extrusion_heights(job);
     let Some([min, max]) = stats.extrusion_bounds else {
@@ -237,17 +255,16 @@ fn preview(
         settings.line_width * 0.7,
         crate::render::palette::type_colour(0),
     );
-    picture
-        .save_png(path)
+    let bytes = picture
+        .encode_png(path)
         .map_err(|e| CliError::Output(e.to_string()))?;
-    println!(
-        "wrote {} (layer {} of {}, z = {} mm)",
-        path.display(),
+    let what = format!(
+        "layer {} of {}, z = {} mm",
         index + 1,
         heights.len(),
         gcode::fmt(heights[index])
     );
-    Ok(())
+    Ok((bytes, what))
 }
 
 fn builtin(

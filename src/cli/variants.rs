@@ -76,6 +76,7 @@ fn read(dir: &Path) -> Result<(Kit, Mesh), CliError> {
             dir.join("kit.json").display()
         )));
     }
+    folder::check_report(dir).map_err(|e| input(format!("kit folder: {e}")))?;
     let (mut kit, _, _) = folder::read_kit(dir).map_err(|e| input(format!("kit folder: {e}")))?;
     // STL gives triangle soup; Manifold wants shared vertices.
     let weld = |m: &Mesh| mesh::weld::weld(m, 1e-6).0;
@@ -96,21 +97,16 @@ pub fn run(args: VariantsArgs) -> Result<ExitCode, CliError> {
         .output
         .clone()
         .unwrap_or_else(|| args.kit.join("variants"));
-    folder::check_destination(&out, args.force).map_err(|e| CliError::Output(e.to_string()))?;
+    crate::output::check_folder(&out, args.force, &[&args.kit.join("kit.json")])?;
 
     let found = variants::variants(&kit, &model, args.max_periods, &mut |what| {
         eprintln!("  {what} …");
     })
     .map_err(|e| CliError::Output(format!("variants: {e}")))?;
 
-    let staging = folder::staging_folder(&out).map_err(|e| CliError::Output(e.to_string()))?;
-    let written = write_all(&staging, &kit, &found, &args).and_then(|()| {
-        folder::publish(&staging, &out, args.force).map_err(|e| CliError::Output(e.to_string()))
-    });
-    if let Err(e) = written {
-        let _ = std::fs::remove_dir_all(&staging);
-        return Err(e);
-    }
+    let staging = crate::output::staging::Staging::new(&out)?;
+    write_all(staging.path(), &kit, &found, &args)?;
+    staging.publish(args.force)?;
     print_table(&kit, &found);
     println!(
         "wrote {} ({} variants, {:.1} s)",

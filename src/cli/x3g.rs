@@ -23,6 +23,7 @@ pub struct X3gArgs {
 }
 
 pub fn run(args: X3gArgs) -> Result<ExitCode, CliError> {
+    crate::output::check_file(&args.output, &[&args.file])?;
     encode(&args).map_err(CliError::Printer)
 }
 

@@ -222,7 +222,8 @@ fn kit_refuses_a_non_empty_folder_and_leaves_nothing_half_written() {
         .arg("--quiet")
         .output()
         .unwrap();
-    assert_eq!(run.status.code(), Some(1));
+    // A place the user must change: exit 2, as for other input to fix.
+    assert_eq!(run.status.code(), Some(2));
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert!(
         stderr.contains("not empty") && stderr.contains("--force"),

@@ -47,3 +47,5 @@ mod slice_prusa;
 mod common;
 // Shared helpers: mesh files (STL, OBJ, 3MF) built in code.
 mod files;
+// Output safety: no command destroys a user's files or leaves half-written ones.
+mod safety;

@@ -267,6 +267,22 @@ fn variants_command_writes_the_bridge_variants_and_names_a_missing_piece() {
     let kit_dir = dir.path().join("kit");
     std::fs::create_dir(&kit_dir).unwrap();
     blocks::folder::write_kit_files(&kit_dir, &case.kit, &case.model, None).unwrap();
+    // Without a check report the folder is not a finished kit.
+    let refused = Command::new(env!("CARGO_BIN_EXE_tilekit"))
+        .args(["variants", &kit_dir.display().to_string()])
+        .output()
+        .expect("tilekit runs");
+    assert_eq!(refused.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&refused.stderr).contains("not a finished kit"),
+        "{}",
+        String::from_utf8_lossy(&refused.stderr)
+    );
+    std::fs::write(
+        kit_dir.join("report.json"),
+        r#"{"format": "tilekit-report", "version": 1, "passed": true}"#,
+    )
+    .unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_tilekit"))
         .args([
             "variants",

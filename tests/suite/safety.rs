@@ -1,0 +1,314 @@
+//! Output safety (issue 15): no command destroys a user's files. Each case runs the
+//! exact command in a temporary folder and checks what must hold afterwards: the
+//! user's files kept byte for byte, the error text, the exit code, and nothing
+//! half-written left behind.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::{Duration, Instant};
+
+use crate::printer::text;
+
+fn tilekit_in(dir: &Path) -> Command {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_tilekit"));
+    cmd.current_dir(dir);
+    cmd
+}
+
+/// Every file under `dir` (relative path → bytes).
+fn snapshot(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
+    let mut out = BTreeMap::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for entry in std::fs::read_dir(&d).unwrap().flatten() {
+            let path = entry.path();
+            if path.is_dir() {
+                stack.push(path);
+            } else {
+                let bytes = std::fs::read(&path).unwrap();
+                out.insert(path.strip_prefix(dir).unwrap().to_path_buf(), bytes);
+            }
+        }
+    }
+    out
+}
+
+fn fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("fixtures")
+        .join(name)
+}
+
+fn box_stl(path: &Path) {
+    let mesh = crate::common::cube(10.0);
+    std::fs::write(path, crate::files::binary_stl(&mesh, b"box")).unwrap();
+}
+
+/// The command failed with exit 2, naming `needle` in its error, and left `dir`
+/// exactly as `before`.
+fn refused(out: &Output, needle: &str, dir: &Path, before: &BTreeMap<PathBuf, Vec<u8>>) {
+    let stderr = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "exit code; stderr: {stderr}");
+    assert!(stderr.contains(needle), "{needle:?} not in: {stderr}");
+    assert_eq!(&snapshot(dir), before, "files changed; stderr: {stderr}");
+}
+
+#[test]
+fn kit_force_into_the_models_folder_is_refused_and_keeps_the_model() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path().join("d");
+    std::fs::create_dir(&d).unwrap();
+    std::fs::copy(fixture("tower.stl"), d.join("model.stl")).unwrap();
+    std::fs::write(d.join("notes.txt"), b"my notes").unwrap();
+    let before = snapshot(dir.path());
+    let out = tilekit_in(dir.path())
+        .args(["kit", "d/model.stl", "-o", "d", "--force"])
+        .output()
+        .unwrap();
+    refused(&out, "holds the input d/model.stl", dir.path(), &before);
+}
+
+#[test]
+fn kit_into_dot_or_dotdot_is_refused_before_any_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let inner = dir.path().join("work");
+    std::fs::create_dir(&inner).unwrap();
+    std::fs::copy(fixture("tower.stl"), inner.join("tower.stl")).unwrap();
+    std::fs::write(dir.path().join("elsewhere.txt"), b"keep").unwrap();
+    let before = snapshot(dir.path());
+    for (output, force) in [(".", true), (".", false), ("..", true), ("./", true)] {
+        let mut cmd = tilekit_in(&inner);
+        cmd.args(["kit", "tower.stl", "-o", output]);
+        if force {
+            cmd.arg("--force");
+        }
+        let started = Instant::now();
+        let out = cmd.output().unwrap();
+        refused(&out, "refusing to write", dir.path(), &before);
+        assert!(
+            started.elapsed() < Duration::from_secs(20),
+            "-o {output}: refused only after the work"
+        );
+    }
+    // An ancestor of the working folder, given by its absolute name.
+    let out = tilekit_in(&inner)
+        .args(["kit", "tower.stl", "--force", "-o"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    refused(&out, "working folder", dir.path(), &before);
+}
+
+#[test]
+fn force_replaces_only_a_folder_tilekit_wrote() {
+    let dir = tempfile::tempdir().unwrap();
+    box_stl(&dir.path().join("box.stl"));
+    let plates = dir.path().join("plates");
+    std::fs::create_dir(&plates).unwrap();
+    std::fs::write(plates.join("notes.txt"), b"mine").unwrap();
+    let before = snapshot(dir.path());
+    let run = |force: bool| {
+        let mut cmd = tilekit_in(dir.path());
+        cmd.args(["plate", "box.stl", "-o", "plates"]);
+        if force {
+            cmd.arg("--force");
+        }
+        cmd.output().unwrap()
+    };
+    refused(&run(false), "pass --force", dir.path(), &before);
+    refused(&run(true), "tilekit did not write it", dir.path(), &before);
+    // A folder tilekit wrote is replaced with --force, and only then.
+    std::fs::remove_dir_all(&plates).unwrap();
+    let first = run(false);
+    assert!(first.status.success(), "{}", text(&first.stderr));
+    let written = snapshot(dir.path());
+    refused(&run(false), "pass --force", dir.path(), &written);
+    let again = run(true);
+    assert!(again.status.success(), "{}", text(&again.stderr));
+    assert!(plates.join(".tilekit-output").is_file());
+    assert_eq!(
+        std::fs::read_dir(dir.path()).unwrap().count(),
+        2,
+        "box.stl and plates/, no staging left"
+    );
+}
+
+#[test]
+fn a_file_output_that_is_the_input_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    box_stl(&dir.path().join("same.stl"));
+    let before = snapshot(dir.path());
+    let out = tilekit_in(dir.path())
+        .args(["slice", "same.stl", "-o", "same.stl"])
+        .output()
+        .unwrap();
+    refused(&out, "is the input same.stl", dir.path(), &before);
+    // Another name for the same file.
+    let out = tilekit_in(dir.path())
+        .args(["slice", "same.stl", "-o", "./same.stl"])
+        .output()
+        .unwrap();
+    refused(&out, "is the input", dir.path(), &before);
+
+    let sliced = tilekit_in(dir.path())
+        .args(["slice", "same.stl", "-o", "j.gcode"])
+        .output()
+        .unwrap();
+    assert!(sliced.status.success(), "{}", text(&sliced.stderr));
+    let before = snapshot(dir.path());
+    let out = tilekit_in(dir.path())
+        .args([
+            "x3g",
+            "j.gcode",
+            "-o",
+            "j.gcode",
+            "--printer",
+            "makerbot-replicator-2",
+        ])
+        .output()
+        .unwrap();
+    refused(&out, "is the input j.gcode", dir.path(), &before);
+    let out = tilekit_in(dir.path())
+        .args(["analyze", "same.stl", "-o", "same.stl"])
+        .output()
+        .unwrap();
+    refused(&out, "is the input", dir.path(), &before);
+}
+
+#[test]
+fn a_device_is_never_replaced_by_a_file() {
+    let dir = tempfile::tempdir().unwrap();
+    box_stl(&dir.path().join("box.stl"));
+    let before = snapshot(dir.path());
+    for args in [
+        &["slice", "box.stl", "-o", "/dev/null"][..],
+        &["analyze", "box.stl", "-o", "/dev/null"][..],
+        &["render", "box.stl", "-o", "/dev/null"][..],
+    ] {
+        let out = tilekit_in(dir.path()).args(args).output().unwrap();
+        refused(&out, "is a device", dir.path(), &before);
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        let kind = std::fs::metadata("/dev/null").unwrap().file_type();
+        assert!(kind.is_char_device(), "/dev/null is still a device");
+    }
+}
+
+#[test]
+fn a_makerbot_slice_whose_x3g_cannot_be_written_keeps_the_old_gcode() {
+    let dir = tempfile::tempdir().unwrap();
+    box_stl(&dir.path().join("box.stl"));
+    std::fs::write(dir.path().join("job.gcode"), b"; the good old job\n").unwrap();
+    // The .x3g's place is taken by a folder: it cannot be written.
+    std::fs::create_dir(dir.path().join("job.x3g")).unwrap();
+    let before = snapshot(dir.path());
+    let out = tilekit_in(dir.path())
+        .args([
+            "slice",
+            "box.stl",
+            "-o",
+            "job.gcode",
+            "--printer",
+            "makerbot-replicator-2",
+        ])
+        .output()
+        .unwrap();
+    refused(&out, "job.x3g", dir.path(), &before);
+    assert_eq!(
+        std::fs::read(dir.path().join("job.gcode")).unwrap(),
+        b"; the good old job\n"
+    );
+}
+
+#[test]
+fn a_preview_error_leaves_no_gcode() {
+    let dir = tempfile::tempdir().unwrap();
+    box_stl(&dir.path().join("box.stl"));
+    let before = snapshot(dir.path());
+    let out = tilekit_in(dir.path())
+        .args([
+            "slice",
+            "box.stl",
+            "-o",
+            "box.gcode",
+            "--preview",
+            "layer.png",
+            "--preview-layer",
+            "100000",
+        ])
+        .output()
+        .unwrap();
+    refused(&out, "--preview-layer 100000", dir.path(), &before);
+}
+
+#[test]
+fn stale_staging_of_a_dead_run_is_removed_and_an_unfinished_kit_is_no_input() {
+    let dir = tempfile::tempdir().unwrap();
+    box_stl(&dir.path().join("box.stl"));
+    // What a killed run leaves: a marked staging folder with a kit.json but no
+    // check report, under a pid that no longer runs (above the kernel's pid_max).
+    let stale = dir.path().join(".plates.9999999.partial");
+    std::fs::create_dir(&stale).unwrap();
+    std::fs::write(stale.join(".tilekit-output"), b"x").unwrap();
+    std::fs::write(
+        stale.join("kit.json"),
+        br#"{"format": "tilekit-kit", "version": 1}"#,
+    )
+    .unwrap();
+    let before = snapshot(dir.path());
+    let out = tilekit_in(dir.path())
+        .args(["plate", ".plates.9999999.partial", "-o", "from-partial"])
+        .output()
+        .unwrap();
+    refused(&out, "not a finished kit", dir.path(), &before);
+    let out = tilekit_in(dir.path())
+        .args(["plate", "box.stl", "-o", "plates"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(!stale.exists(), "the dead run's staging folder is removed");
+}
+
+/// Send SIGINT to a kit run after `delay`; the run must exit 130 saying so, and
+/// leave nothing but the user's own files.
+#[cfg(unix)]
+fn interrupt_kit_after(delay: Duration) {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::copy(fixture("tower.stl"), dir.path().join("tower.stl")).unwrap();
+    std::fs::write(dir.path().join("notes.txt"), b"mine").unwrap();
+    let before = snapshot(dir.path());
+    let child = tilekit_in(dir.path())
+        .args(["kit", "tower.stl", "-o", "kit", "--quiet"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(delay);
+    // SAFETY: signalling our own child by its pid.
+    unsafe {
+        libc::kill(child.id() as libc::pid_t, libc::SIGINT);
+    }
+    let out = child.wait_with_output().unwrap();
+    let stderr = text(&out.stderr);
+    if out.status.success() {
+        // The run finished before the signal: nothing to check at this delay.
+        panic!("the kit finished within {delay:?}; interrupt it earlier");
+    }
+    assert_eq!(out.status.code(), Some(130), "{stderr}");
+    assert!(stderr.contains("interrupted, nothing written"), "{stderr}");
+    assert_eq!(snapshot(dir.path()), before, "left behind after {delay:?}");
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 2);
+}
+
+#[cfg(unix)]
+#[test]
+fn an_interrupted_kit_leaves_only_the_users_files() {
+    // At load, in the analysis, and in the blocks stage (the tower's kit takes
+    // about 14 s in a release build, longer in the test build).
+    for ms in [300, 2500, 7000] {
+        interrupt_kit_after(Duration::from_millis(ms));
+    }
+}
