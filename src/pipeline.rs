@@ -16,6 +16,14 @@ use crate::tiles::{self, TileConfig, TileError, Tiling};
 
 #[derive(Debug, Error)]
 pub enum PipelineError {
+    #[error(
+        "r = {} mm is not usable on this model (diagonal {diagonal:.1} mm): {reason}", short(*.radius)
+    )]
+    Radius {
+        radius: f64,
+        diagonal: f64,
+        reason: String,
+    },
     #[error("symmetry analysis failed")]
     Symmetry(#[source] SymmetryError),
     #[error("cutting the surface into tiles failed")]
@@ -31,6 +39,64 @@ pub struct Analysis {
     pub times: Vec<(&'static str, f64)>,
 }
 
+/// The most surface samples the analysis may take (the tile stage samples the
+/// whole surface at r/8). Measured: about 100 bytes of peak memory per sample
+/// (the tower at --radius-rel 0.005, 8.6 million samples, peaked at 864 MB), so
+/// this keeps the analysis near the 2 GB the issue allows; at the default r the
+/// fixtures need about half a million.
+pub const MAX_SURFACE_SAMPLES: f64 = 15e6;
+
+/// Peak memory per surface sample, bytes (see [`MAX_SURFACE_SAMPLES`]).
+const BYTES_PER_SAMPLE: f64 = 100.0;
+
+/// A number for a message: 4 decimals, or 3 significant digits and an exponent when
+/// that would show nothing or too much.
+fn short(v: f64) -> String {
+    if v != 0.0 && !(1e-3..1e6).contains(&v.abs()) {
+        format!("{v:.3e}")
+    } else {
+        let s = format!("{v:.4}");
+        s.trim_end_matches('0').trim_end_matches('.').to_owned()
+    }
+}
+
+/// Refuse an r that cannot work before anything is allocated: not a positive
+/// number, larger than the model, or so small that sampling the surface at r/8
+/// would exhaust the machine (`--radius 1e-9` asked for gigabytes).
+pub fn check_radius(model: &Model, radius: f64) -> Result<(), PipelineError> {
+    let diagonal = model.tolerances.diagonal;
+    let fail = |reason: String| PipelineError::Radius {
+        radius,
+        diagonal,
+        reason,
+    };
+    if !(radius.is_finite() && radius > 0.0) {
+        return Err(fail("r must be a positive length".to_owned()));
+    }
+    if radius > 0.5 * diagonal {
+        return Err(fail(format!(
+            "r is more than half the model's size, so every corner's neighbourhood is the whole model; use --radius-rel ≤ 0.5 (the default is {})",
+            crate::config::ToleranceConfig::default().radius_rel
+        )));
+    }
+    let spacing_rel = TileConfig::with_radius(radius).spacing_rel;
+    let spacing = radius * spacing_rel;
+    let area = model.mesh.surface_area();
+    let samples = area / (spacing * spacing);
+    if samples > MAX_SURFACE_SAMPLES {
+        let least = (area / MAX_SURFACE_SAMPLES).sqrt() / spacing_rel;
+        return Err(fail(format!(
+            "it would need about {} million surface samples and {} GB of memory, more than the {:.0} million allowed; use --radius-rel ≥ {:.2e} (r ≥ {:.3} mm)",
+            short(samples / 1e6),
+            short(samples * BYTES_PER_SAMPLE / 1e9),
+            MAX_SURFACE_SAMPLES / 1e6,
+            least / diagonal,
+            least
+        )));
+    }
+    Ok(())
+}
+
 /// Run features → symmetry → tiles on `model` with neighbourhood radius `radius` (mm).
 pub fn analyze(model: &Model, radius: f64) -> Result<Analysis, PipelineError> {
     analyze_with_progress(model, radius, &mut progress::ignore)
@@ -44,6 +110,7 @@ pub fn analyze_with_progress(
     radius: f64,
     progress: Progress,
 ) -> Result<Analysis, PipelineError> {
+    check_radius(model, radius)?;
     let mut times = Vec::with_capacity(3);
     let started = Instant::now();
     let features = features::extract(&model.mesh, &model.tolerances);

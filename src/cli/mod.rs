@@ -144,6 +144,7 @@ impl CliError {
     pub fn exit_code(&self) -> u8 {
         match self {
             CliError::Load { .. } | CliError::Input(_) | CliError::Destination(_) => 2,
+            CliError::Pipeline(crate::pipeline::PipelineError::Radius { .. }) => 2,
             CliError::Printer(e) => e.exit_code(),
             _ => 1,
         }

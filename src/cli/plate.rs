@@ -58,10 +58,19 @@ struct PlateReport<'a> {
     filament_m: f64,
 }
 
+/// The most spare pieces per type (a kit's types have tens of pieces, not millions).
+const MAX_SPARES: usize = 1000;
+
 pub fn run(args: PlateArgs) -> Result<ExitCode, CliError> {
-    if !(args.spacing.is_finite() && args.spacing >= 0.0) {
+    if args.spares > MAX_SPARES {
         return Err(CliError::Input(format!(
-            "--spacing must be a distance of 0 mm or more, not {}",
+            "--spares {} is more than {MAX_SPARES} spare pieces per type",
+            args.spares
+        )));
+    }
+    if !(args.spacing.is_finite() && args.spacing >= 0.0 && args.spacing <= 100.0) {
+        return Err(CliError::Input(format!(
+            "--spacing must be a distance from 0 to 100 mm, not {}",
             args.spacing
         )));
     }

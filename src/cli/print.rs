@@ -102,6 +102,13 @@ fn run_print(args: &PrintArgs) -> Result<ExitCode, PrintError> {
     let protocol = args.protocol.unwrap_or(profile.protocol);
     let baud = args.baud.unwrap_or(profile.baud);
     let job = gcode::read_job(&args.file)?;
+    // Nothing is sent before the whole job is known to be safe for this printer.
+    gcode::check_temperatures(
+        &job,
+        &args.file.display().to_string(),
+        profile.temperatures.nozzle_max,
+        profile.temperatures.bed_max,
+    )?;
     let skip = match args.resume_from {
         None => 0,
         Some(line) => {

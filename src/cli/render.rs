@@ -62,6 +62,15 @@ pub struct RenderArgs {
 
 pub fn run(args: RenderArgs) -> Result<ExitCode, CliError> {
     crate::output::check_file(&args.output, &[&args.model])?;
+    for (flag, value) in [("--azimuth", args.azimuth), ("--elevation", args.elevation)] {
+        if let Some(v) = value
+            && !(v.is_finite() && v.abs() <= 360.0)
+        {
+            return Err(CliError::Input(format!(
+                "{flag} {v} must be an angle from -360 to 360 degrees"
+            )));
+        }
+    }
     let model =
         mesh::load_model(&args.model, &args.load.options()).map_err(|source| CliError::Load {
             path: args.model.clone(),

@@ -33,6 +33,12 @@ fn encode(args: &X3gArgs) -> Result<ExitCode, PrintError> {
         path: PathBuf::from(&args.printer),
     })?;
     let job = gcode::read_job(&args.file)?;
+    gcode::check_temperatures(
+        &job,
+        &args.file.display().to_string(),
+        profile.temperatures.nozzle_max,
+        profile.temperatures.bed_max,
+    )?;
     // The build name the printer shows: the output's stem, as GPX does.
     let name = args
         .output

@@ -103,6 +103,12 @@ pub enum GrammarError {
         "the global cuts were computed for a graph with {cuts} edges, but this graph has {graph}"
     )]
     CutsMismatch { cuts: usize, graph: usize },
+    #[error("{name} = {value} must be {range}")]
+    BadWeight {
+        name: &'static str,
+        value: f64,
+        range: &'static str,
+    },
 }
 
 /// Counts and costs of one decomposition (a Table-1 row half).
@@ -213,6 +219,27 @@ impl<'a> Simplifier<'a> {
     ) -> Result<Simplifier<'a>, GrammarError> {
         if graph.nodes.is_empty() {
             return Err(GrammarError::EmptyGraph);
+        }
+        // A NaN weight makes every cost NaN, and the search would keep an arbitrary
+        // state as "best".
+        let cost = &config.cost;
+        for (name, value, ok, range) in [
+            (
+                "α_R (--alpha-r)",
+                cost.alpha_r,
+                cost.alpha_r.is_finite() && (0.0..=1000.0).contains(&cost.alpha_r),
+                "a number from 0 to 1000",
+            ),
+            (
+                "α_SA (--alpha-sa)",
+                cost.alpha_sa,
+                cost.alpha_sa.is_finite() && (0.0..=1.0).contains(&cost.alpha_sa),
+                "a fraction from 0 to 1",
+            ),
+        ] {
+            if !ok {
+                return Err(GrammarError::BadWeight { name, value, range });
+            }
         }
         if let Some(e) = cuts
             .planes

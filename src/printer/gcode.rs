@@ -153,6 +153,15 @@ pub fn parse_command(line: usize, text: &str) -> Result<Command, LineFault> {
         let letter = c.to_ascii_uppercase();
         i += 1;
         let start = i;
+        // Rust prints infinity and NaN as `inf` and `NaN`: `Einf` would otherwise
+        // read as the words E, I, N and F, and reach the printer.
+        let rest = text[start..].to_ascii_lowercase();
+        if rest.starts_with("inf") || rest.starts_with("nan") {
+            return Err(fault(format!(
+                "{letter} has no finite number ({:?})",
+                &text[start..(start + 3).min(text.len())]
+            )));
+        }
         while i < bytes.len() && matches!(bytes[i], b'0'..=b'9' | b'.' | b'-' | b'+') {
             i += 1;
         }
@@ -251,12 +260,63 @@ pub fn parse_job(name: &str, text: &str) -> Result<Job, GcodeError> {
             faults,
         });
     }
+    if commands.is_empty() {
+        return Err(GcodeError::NotGcode {
+            path: name.to_owned(),
+            reason: "it holds no commands: an empty job prints nothing".to_owned(),
+        });
+    }
     let cumulative_seconds = estimate_times(&commands);
     Ok(Job {
         path: None,
         commands,
         cumulative_seconds,
     })
+}
+
+/// Refuse a job that sets the hot end above `nozzle_max` or the bed above `bed_max`
+/// (°C, the profile's limits), or either below 0, before anything is sent or
+/// encoded: `M104 S99999` would otherwise go out as 65 535 °C in x3g.
+pub fn check_temperatures(
+    job: &Job,
+    name: &str,
+    nozzle_max: f64,
+    bed_max: f64,
+) -> Result<(), GcodeError> {
+    let mut faults = Vec::new();
+    let mut count = 0;
+    for c in &job.commands {
+        let (letter, code) = c.code();
+        let (what, limit) = match (letter, code) {
+            ('M', 104.0) | ('M', 109.0) => ("hot end", nozzle_max),
+            ('M', 140.0) | ('M', 190.0) => ("bed", bed_max),
+            _ => continue,
+        };
+        for word in ['S', 'R'] {
+            if let Some(t) = c.get(word)
+                && !(0.0..=limit).contains(&t)
+            {
+                count += 1;
+                if faults.len() < FAULTS_SHOWN {
+                    faults.push(LineFault {
+                        line: c.line,
+                        text: c.text.clone(),
+                        problem: format!(
+                            "{t} °C for the {what} is outside 0 to {limit} °C, the printer profile's limit"
+                        ),
+                    });
+                }
+            }
+        }
+    }
+    if count > 0 {
+        return Err(GcodeError::BadLines {
+            path: name.to_owned(),
+            count,
+            faults,
+        });
+    }
+    Ok(())
 }
 
 /// Read and parse a job file.

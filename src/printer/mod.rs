@@ -5,6 +5,7 @@
 //! tests talk to in [`sim`] (on a pseudo-terminal from [`pty`]).
 
 pub mod gcode;
+pub mod limits;
 pub mod marlin;
 pub mod port;
 pub mod profile;

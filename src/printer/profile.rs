@@ -135,6 +135,22 @@ pub struct Temperatures {
     pub nozzle: f64,
     /// Bed while printing (ignored without a heated bed).
     pub bed: f64,
+    /// The hottest the hot end may be set to; `tilekit print` and the x3g encoder
+    /// refuse a job that asks for more (default 300 °C, PTFE-lined hot ends stop
+    /// near 260 °C, all-metal ones near 300 °C).
+    #[serde(default = "default_nozzle_max")]
+    pub nozzle_max: f64,
+    /// The hottest the bed may be set to (default 120 °C).
+    #[serde(default = "default_bed_max")]
+    pub bed_max: f64,
+}
+
+fn default_nozzle_max() -> f64 {
+    300.0
+}
+
+fn default_bed_max() -> f64 {
+    120.0
 }
 
 impl Default for Temperatures {
@@ -142,6 +158,8 @@ impl Default for Temperatures {
         Temperatures {
             nozzle: 210.0,
             bed: 60.0,
+            nozzle_max: default_nozzle_max(),
+            bed_max: default_bed_max(),
         }
     }
 }
@@ -276,6 +294,15 @@ pub enum ProfileError {
     Cycle { chain: String },
     #[error("printer profile {path} uses protocol s3g but has no [s3g] machine table")]
     MissingS3g { path: PathBuf },
+    #[error("printer profile {}{}: `{key}` = {value} is out of range: it must be {range}", .path.display(), .line.map(|l| format!(", line {l}")).unwrap_or_default())]
+    OutOfRange {
+        path: PathBuf,
+        /// Where the key is set; None for a default.
+        line: Option<usize>,
+        key: String,
+        value: f64,
+        range: String,
+    },
 }
 
 /// The folder with the bundled profiles: `$TILEKIT_PROFILES`, else
@@ -418,6 +445,8 @@ pub fn load_path(path: &Path) -> Result<Profile, ProfileError> {
             path: path.to_path_buf(),
         });
     }
+    let files: Vec<PathBuf> = chain.iter().map(|(p, _)| p.clone()).collect();
+    super::limits::check(&profile, &files)?;
     Ok(profile)
 }
 

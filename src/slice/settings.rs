@@ -67,15 +67,18 @@ impl SliceSettings {
 
     /// Problems with the numbers, as sentences naming the setting; empty when fine.
     pub fn problems(&self, profile: &Profile) -> Vec<String> {
+        const MIN_LAYER_HEIGHT: f64 = 0.01;
         let mut out = Vec::new();
         let nozzle = profile.nozzle_diameter;
         for (name, value) in [
             ("layer height", self.layer_height),
             ("first layer height", self.first_layer_height),
         ] {
-            if !(value.is_finite() && value > 0.0 && value <= 0.8 * nozzle) {
+            // Below 0.01 mm a layer is thinner than any printer's Z step, and a tall
+            // part would need millions of layers.
+            if !(value.is_finite() && value >= MIN_LAYER_HEIGHT && value <= 0.8 * nozzle) {
                 out.push(format!(
-                    "{name} {value} mm must be above 0 and at most 80 % of the {nozzle} mm nozzle"
+                    "{name} {value} mm must be from {MIN_LAYER_HEIGHT} mm to 80 % of the {nozzle} mm nozzle"
                 ));
             }
         }
@@ -98,6 +101,22 @@ impl SliceSettings {
         ] {
             if !(value.is_finite() && value >= 0.0) {
                 out.push(format!("{name} {value} must be a number ≥ 0"));
+            }
+        }
+        if self.skirt_distance > 100.0 {
+            out.push(format!(
+                "skirt distance {} mm must be at most 100 mm",
+                self.skirt_distance
+            ));
+        }
+        for (name, value, max) in [
+            ("skirt loops", self.skirt_loops, 100),
+            ("perimeters", self.perimeters, 100),
+            ("top layers", self.top_layers, 1000),
+            ("bottom layers", self.bottom_layers, 1000),
+        ] {
+            if value > max {
+                out.push(format!("{name} {value} must be at most {max}"));
             }
         }
         out

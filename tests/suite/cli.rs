@@ -311,10 +311,24 @@ fn analyze_takes_an_absolute_or_relative_radius_and_refuses_a_bad_one() {
         "{}",
         text(&out.stdout)
     );
-    let out = tilekit(&["analyze", &model, "--radius=-2"]);
-    assert!(!out.status.success());
+    // Refused before any work, exit 2: not positive, larger than the model, or so
+    // small that the surface samples would exhaust the machine (issue 15).
+    for (flag, needle) in [
+        ("--radius=-2", "r must be a positive length"),
+        ("--radius-rel=1e6", "more than half the model's size"),
+        ("--radius=1e-9", "million surface samples"),
+    ] {
+        let out = tilekit(&["analyze", &model, flag]);
+        assert_eq!(out.status.code(), Some(2), "{flag}: {}", text(&out.stderr));
+        assert!(
+            text(&out.stderr).contains(needle),
+            "{flag}: {}",
+            text(&out.stderr)
+        );
+    }
+    let out = tilekit(&["analyze", &model, "--radius=1e-9"]);
     assert!(
-        text(&out.stderr).contains("radius r must be positive"),
+        text(&out.stderr).contains("use --radius-rel ≥"),
         "{}",
         text(&out.stderr)
     );

@@ -559,6 +559,33 @@ fn bad_input_is_refused_before_anything_is_sent() {
         "{}",
         text(&out.stderr)
     );
+    // Numbers a bad profile used to produce, a temperature above the profile's
+    // limit, and a job with nothing in it (issue 15).
+    for (name, job, needle) in [
+        (
+            "inf.gcode",
+            "G28\nG1 X10 Einf F1200\n",
+            "E has no finite number",
+        ),
+        ("nan.gcode", "G28\nG1 X10 FNaN\n", "F has no finite number"),
+        (
+            "hot.gcode",
+            "M104 S99999\nG28\n",
+            "99999 °C for the hot end is outside 0 to 300 °C",
+        ),
+        ("cold.gcode", "M140 S-5\nG28\n", "-5 °C for the bed"),
+        ("empty.gcode", "; nothing but a comment\n\n", "an empty job"),
+    ] {
+        let path = dir.path().join(name);
+        std::fs::write(&path, job).unwrap();
+        let out = print(&sim.link, &path, &[]);
+        assert_eq!(out.status.code(), Some(2), "{name}: {}", text(&out.stderr));
+        assert!(
+            text(&out.stderr).contains(needle),
+            "{name}: {}",
+            text(&out.stderr)
+        );
+    }
     assert!(!sim.settled_log_lines().iter().any(|l| l.starts_with('N')));
 
     let good = dir.path().join("good.gcode");

@@ -312,3 +312,175 @@ fn an_interrupted_kit_leaves_only_the_users_files() {
         interrupt_kit_after(Duration::from_millis(ms));
     }
 }
+
+// ---- Printer profiles: every number checked when loaded --------------------------
+
+/// The bundled generic Marlin profile as a TOML table (no `inherits`).
+fn generic_table() -> toml::Table {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("printer-profiles/marlin-generic.toml");
+    std::fs::read_to_string(path).unwrap().parse().unwrap()
+}
+
+/// Set `key` (dotted: `speeds.print`) in `table`.
+fn set(table: &mut toml::Table, key: &str, value: toml::Value) {
+    match key.split_once('.') {
+        Some((head, rest)) => {
+            let inner = table
+                .entry(head.to_owned())
+                .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+            set(inner.as_table_mut().unwrap(), rest, value);
+        }
+        None => {
+            table.insert(key.to_owned(), value);
+        }
+    }
+}
+
+/// Float keys with their allowed range (inclusive; `above`: the low end excluded).
+const FLOAT_KEYS: &[(&str, f64, f64, bool)] = &[
+    ("nozzle_diameter", 0.1, 2.0, false),
+    ("filament_diameter", 1.0, 3.5, false),
+    ("clearance", 0.0, 2.0, false),
+    ("temperatures.nozzle", 0.0, 300.0, false),
+    ("temperatures.bed", 0.0, 120.0, false),
+    ("speeds.print", 0.0, 1000.0, true),
+    ("speeds.travel", 0.0, 1000.0, true),
+    ("speeds.first_layer", 0.0, 1000.0, true),
+    ("marlin.timeout_s", 0.0, 3600.0, true),
+    ("marlin.connect_timeout_s", 0.0, 3600.0, true),
+    ("marlin.reconnect_grace_s", 0.0, 3600.0, false),
+];
+
+fn load_table(
+    dir: &Path,
+    table: &toml::Table,
+) -> Result<tilekit::printer::profile::Profile, String> {
+    let path = dir.join("p.toml");
+    std::fs::write(&path, toml::to_string(table).unwrap()).unwrap();
+    tilekit::printer::profile::load_path(&path).map_err(|e| e.to_string())
+}
+
+/// Random out-of-range values for every float key: loading fails and the message
+/// names the key, the value's file and line, and the range.
+#[test]
+fn a_profile_number_out_of_range_is_refused_naming_the_key() {
+    use rand::rngs::StdRng;
+    use rand::{RngExt, SeedableRng};
+    let dir = tempfile::tempdir().unwrap();
+    let mut rng = StdRng::seed_from_u64(15);
+    for &(key, min, max, above) in FLOAT_KEYS {
+        let mut bad = vec![f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e308, -1.0];
+        bad.push(max * rng.random_range(1.01..1e6));
+        bad.push(min - rng.random_range(0.001..10.0));
+        if above {
+            bad.push(min);
+        }
+        for value in bad {
+            let mut table = generic_table();
+            set(&mut table, key, toml::Value::Float(value));
+            let error = load_table(dir.path(), &table)
+                .err()
+                .unwrap_or_else(|| panic!("{key} = {value} loaded"));
+            assert!(
+                error.contains(&format!("`{key}`")),
+                "{key} = {value}: {error}"
+            );
+            assert!(
+                error.contains("line "),
+                "{key} = {value}: no line in {error}"
+            );
+            assert!(error.contains("must be"), "{key} = {value}: {error}");
+        }
+    }
+    for (key, value) in [
+        ("baud", 0),
+        ("marlin.buffer_lines", 0),
+        ("marlin.rx_buffer_bytes", 16),
+    ] {
+        let mut table = generic_table();
+        set(&mut table, key, toml::Value::Integer(value));
+        let error = load_table(dir.path(), &table).unwrap_err();
+        assert!(
+            error.contains(&format!("`{key}`")),
+            "{key} = {value}: {error}"
+        );
+    }
+    let mut table = generic_table();
+    set(
+        &mut table,
+        "build_volume",
+        toml::Value::Array(vec![
+            toml::Value::Float(200.0),
+            toml::Value::Float(0.0),
+            toml::Value::Float(200.0),
+        ]),
+    );
+    let error = load_table(dir.path(), &table).unwrap_err();
+    assert!(error.contains("`build_volume[1]`"), "{error}");
+    // A value under the limit the profile itself sets.
+    let mut table = generic_table();
+    set(
+        &mut table,
+        "temperatures.nozzle_max",
+        toml::Value::Float(250.0),
+    );
+    set(&mut table, "temperatures.nozzle", toml::Value::Float(260.0));
+    let error = load_table(dir.path(), &table).unwrap_err();
+    assert!(error.contains("nozzle_max = 250"), "{error}");
+}
+
+/// Random in-range profiles load, and the built-in slicer's G-code for a cube with
+/// them holds only finite numbers (the parser refuses `inf` and `NaN`).
+#[test]
+fn every_gcode_number_is_finite_for_in_range_profiles() {
+    use rand::rngs::StdRng;
+    use rand::{RngExt, SeedableRng};
+    let dir = tempfile::tempdir().unwrap();
+    let mut rng = StdRng::seed_from_u64(16);
+    let cube = crate::common::cube(8.0).translated(glam::DVec3::new(96.0, 96.0, 0.0));
+    let mut checked = 0;
+    for case in 0..12 {
+        let mut table = generic_table();
+        for &(key, min, max, above) in FLOAT_KEYS {
+            let low = if above { min + (max - min) * 1e-3 } else { min };
+            // Speeds and timeouts near their ends too, not only in the middle.
+            let value = match rng.random_range(0..4) {
+                0 => low,
+                1 => max,
+                _ => rng.random_range(low..=max),
+            };
+            set(&mut table, key, toml::Value::Float(value));
+        }
+        let profile = load_table(dir.path(), &table).unwrap_or_else(|e| panic!("case {case}: {e}"));
+        let mut settings = tilekit::slice::settings::SliceSettings::for_profile(&profile);
+        settings.layer_height = (0.5 * profile.nozzle_diameter).max(0.01);
+        settings.first_layer_height = settings.layer_height;
+        let sliced = tilekit::slice::slice_plate(
+            std::slice::from_ref(&cube),
+            &profile,
+            &settings,
+            "cube",
+            &|_, _| {},
+        );
+        let Ok(sliced) = sliced else {
+            // A cube too small for a 2 mm nozzle is refused with a reason, not garbage.
+            continue;
+        };
+        checked += 1;
+        let job = tilekit::printer::gcode::parse_job("cube.gcode", &sliced.gcode)
+            .unwrap_or_else(|e| panic!("case {case}: {e}"));
+        for c in &job.commands {
+            for (letter, value) in &c.words {
+                assert!(
+                    value.is_none_or(f64::is_finite),
+                    "case {case}: {letter}{value:?} in {}",
+                    c.text
+                );
+            }
+        }
+    }
+    assert!(
+        checked >= 6,
+        "only {checked} of 12 random profiles sliced the cube"
+    );
+}
