@@ -200,11 +200,17 @@ pub fn model_from_mesh(mesh: Mesh, options: &LoadOptions) -> Result<Model, LoadE
 
     let edges = topology::edge_uses(&mesh);
     let (body_of, count) = topology::bodies(&mesh, &edges);
+    // Counted in one pass: once per body over every triangle was quadratic in the
+    // body count (100 000 small bodies took minutes).
+    let mut triangles_of = vec![0usize; count];
+    for &b in &body_of {
+        triangles_of[b as usize] += 1;
+    }
     let bodies = validate::body_measures(&mesh, &body_of, count)
         .into_iter()
         .enumerate()
         .map(|(b, (volume, area))| Body {
-            triangles: body_of.iter().filter(|&&x| x as usize == b).count(),
+            triangles: triangles_of[b],
             volume,
             area,
         })

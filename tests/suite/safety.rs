@@ -484,3 +484,86 @@ fn every_gcode_number_is_finite_for_in_range_profiles() {
         "only {checked} of 12 random profiles sliced the cube"
     );
 }
+
+// ---- Inputs that expand: 3MF components and build items, many bodies ------------
+
+fn write_3mf(path: &Path, resources: &str, build: &str) {
+    let model = format!(
+        "<?xml version=\"1.0\"?>\n<model unit=\"millimeter\" xmlns=\"http://schemas.microsoft.com/3dmanufacturing/core/2015/02\">\n<resources>\n{resources}</resources>\n<build>\n{build}</build>\n</model>\n"
+    );
+    std::fs::write(path, crate::files::threemf(&model)).unwrap();
+}
+
+/// A 1 KB 3MF whose objects double at each of 24 levels (2^24 instances of a cube):
+/// refused from the counts before anything is expanded.
+#[test]
+fn a_3mf_that_doubles_at_every_level_is_refused_before_expanding() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut resources = crate::files::object_xml(1, &crate::common::cube(1.0));
+    for id in 2..=25 {
+        resources += &format!(
+            "<object id=\"{id}\" type=\"model\"><components><component objectid=\"{p}\"/>\
+             <component objectid=\"{p}\" transform=\"1 0 0 0 1 0 0 0 1 0 0 {z}\"/></components></object>\n",
+            p = id - 1,
+            z = 1u64 << id
+        );
+    }
+    let path = dir.path().join("double.3mf");
+    write_3mf(&path, &resources, "<item objectid=\"25\"/>\n");
+    let out = tilekit_in(dir.path())
+        .args(["inspect", "double.3mf"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("expands to 201326592 triangles in 33554431 object instances"),
+        "{}",
+        text(&out.stderr)
+    );
+}
+
+/// 20 000 build items of one cube: every one is a body of its own, and an error
+/// after them still names its line (the line counter runs on, it does not restart).
+#[test]
+fn a_3mf_with_many_build_items_loads_every_body_and_counts_lines() {
+    let dir = tempfile::tempdir().unwrap();
+    let resources = crate::files::object_xml(1, &crate::common::cube(1.0));
+    let items: String = (0..20_000)
+        .map(|i| {
+            format!(
+                "<item objectid=\"1\" transform=\"1 0 0 0 1 0 0 0 1 {} {} 0\"/>\n",
+                2 * (i % 200),
+                2 * (i / 200)
+            )
+        })
+        .collect();
+    let path = dir.path().join("items.3mf");
+    write_3mf(&path, &resources, &items);
+    let out = tilekit_in(dir.path())
+        .args(["inspect", "items.3mf", "--json"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let info: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(info["triangles"], 240_000, "{info}");
+    assert_eq!(
+        info["bodies"].as_array().map(Vec::len),
+        Some(20_000),
+        "{info}"
+    );
+    // An unknown object after all of them: the error names its line.
+    let bad = format!("{items}<item objectid=\"7\"/>\n");
+    write_3mf(&path, &resources, &bad);
+    let out = tilekit_in(dir.path())
+        .args(["inspect", "items.3mf"])
+        .output()
+        .unwrap();
+    let stderr = text(&out.stderr);
+    let resource_lines = resources.lines().count();
+    // XML declaration, <model>, <resources>, the object, </resources>, <build>, items.
+    let line = 3 + resource_lines + 2 + 20_000 + 1;
+    assert!(
+        stderr.contains(&format!("line {line}")),
+        "line {line} in {stderr}"
+    );
+}

@@ -21,10 +21,13 @@ const DEFAULT_MODEL_PART: &str = "/3D/3dmodel.model";
 const RELS_PART: &str = "/_rels/.rels";
 /// Largest part we decompress: a zip bomb must not exhaust memory.
 const MAX_PART_BYTES: u64 = 1 << 30;
-/// Components can multiply geometry exponentially; refuse absurd totals up front.
-const MAX_TRIANGLES: u64 = 100_000_000;
+/// Components can multiply geometry exponentially; refuse absurd totals up front,
+/// counted before anything is expanded. A loaded triangle costs about 100 bytes
+/// through welding and validation, so this keeps a model near a gigabyte (the
+/// corpus' largest has 16 208 triangles).
+const MAX_TRIANGLES: u64 = 10_000_000;
 /// Object instances (mesh or component) the build may expand to, empty ones included.
-const MAX_INSTANCES: u64 = 10_000_000;
+const MAX_INSTANCES: u64 = 1_000_000;
 /// Deeper component nesting than this is refused instead of risking stack overflow.
 const MAX_DEPTH: usize = 256;
 
@@ -281,6 +284,9 @@ fn parse_model(part: &str, xml: &[u8]) -> Result<Part, ReadError> {
     };
     let mut seen_model = false;
     let mut current: Option<(u32, Object)> = None;
+    // Every object and reference keeps its line for later messages: counted on from
+    // the last element, not from the start (100 000 build items took minutes).
+    let mut lines = LineCounter::default();
     loop {
         let position = reader.buffer_position();
         let event = reader
@@ -339,7 +345,7 @@ fn parse_model(part: &str, xml: &[u8]) -> Result<Part, ReadError> {
                     id,
                     Object {
                         kind: kind.map_or_else(|| "model".to_owned(), |k| k.trim().to_owned()),
-                        line: at.line(),
+                        line: lines.at(xml, position),
                         vertices: Vec::new(),
                         triangles: Vec::new(),
                         components: Vec::new(),
@@ -394,7 +400,7 @@ fn parse_model(part: &str, xml: &[u8]) -> Result<Part, ReadError> {
                         Some(t) => parse_transform(&at, element_name, &t)?,
                         None => DAffine3::IDENTITY,
                     },
-                    line: at.line(),
+                    line: lines.at(xml, position),
                 };
                 if name == "item" {
                     result.build.push(reference);
@@ -673,6 +679,32 @@ fn xml_error(part: &str, xml: &[u8], position: u64, error: quick_xml::Error) -> 
         part: part.to_owned(),
         line: line_of(xml, position),
         message: error.to_string(),
+    }
+}
+
+/// Line numbers of increasing byte positions, each counted from the last one.
+#[derive(Default)]
+struct LineCounter {
+    position: usize,
+    line: usize,
+}
+
+impl LineCounter {
+    /// 1-based line of byte `position` (positions must not decrease; one that does
+    /// is counted from the start).
+    fn at(&mut self, xml: &[u8], position: u64) -> usize {
+        let end = usize::try_from(position)
+            .unwrap_or(usize::MAX)
+            .min(xml.len());
+        if end < self.position {
+            return line_of(xml, position);
+        }
+        self.line += xml[self.position..end]
+            .iter()
+            .filter(|&&b| b == b'\n')
+            .count();
+        self.position = end;
+        1 + self.line
     }
 }
 
