@@ -143,3 +143,144 @@ fn fuzz_3mf() {
         }
     });
 }
+
+/// Text mutations that keep the input text: edits of the bytes, then made UTF-8,
+/// plus numbers replaced by extreme ones (a profile's and a job's numbers are what
+/// matter).
+fn mutate_numbers(rng: &mut StdRng, seed: &str) -> String {
+    let mut text = String::from_utf8_lossy(&mutate(rng, seed.as_bytes())).into_owned();
+    const EXTREMES: &[&str] = &[
+        "0", "-1", "1e308", "-1e308", "nan", "inf", "-inf", "1e-320", "99999", "0.0", "1e9",
+    ];
+    for _ in 0..rng.random_range(0..3) {
+        let digits: Vec<usize> = text
+            .char_indices()
+            .filter(|(_, c)| c.is_ascii_digit())
+            .map(|(i, _)| i)
+            .collect();
+        if digits.is_empty() {
+            break;
+        }
+        let at = digits[rng.random_range(0..digits.len())];
+        let end = text[at..]
+            .find(|c: char| !(c.is_ascii_digit() || c == '.'))
+            .map_or(text.len(), |n| at + n);
+        let start = text[..at]
+            .char_indices()
+            .rev()
+            .find(|&(_, c)| !(c.is_ascii_digit() || c == '.'))
+            .map_or(0, |(n, c)| n + c.len_utf8());
+        let extreme = EXTREMES[rng.random_range(0..EXTREMES.len())];
+        text.replace_range(start..end, extreme);
+    }
+    text
+}
+
+/// Mutated printer profiles: loading returns Ok or Err and never panics, and a
+/// profile that loads has every number inside its physical range (issue 15).
+#[test]
+fn fuzz_profile_toml() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("printer-profiles");
+    let seeds: Vec<String> = ["marlin-generic", "makerbot-replicator-2"]
+        .iter()
+        .map(|n| std::fs::read_to_string(root.join(format!("{n}.toml"))).unwrap())
+        .collect();
+    let path = dir.path().join("fuzz.toml");
+    let mut rng = StdRng::seed_from_u64(15);
+    let (mut ok, mut err, mut panicked) = (0, 0, Vec::new());
+    let cases = cases();
+    for i in 0..cases {
+        let text = mutate_numbers(&mut rng, &seeds[i % seeds.len()]);
+        std::fs::write(&path, &text).unwrap();
+        match catch_unwind(AssertUnwindSafe(|| {
+            tilekit::printer::profile::load_path(&path)
+        })) {
+            Ok(Ok(p)) => {
+                ok += 1;
+                let finite = [
+                    p.nozzle_diameter,
+                    p.filament_diameter,
+                    p.clearance,
+                    p.temperatures.nozzle,
+                    p.temperatures.bed,
+                    p.speeds.print,
+                    p.speeds.travel,
+                    p.speeds.first_layer,
+                ];
+                assert!(
+                    finite.iter().all(|v| v.is_finite() && *v >= 0.0),
+                    "case {i}: loaded {finite:?} from {text}"
+                );
+                assert!(
+                    (0.1..=2.0).contains(&p.nozzle_diameter)
+                        && (1.0..=3.5).contains(&p.filament_diameter)
+                        && p.temperatures.nozzle <= p.temperatures.nozzle_max
+                        && p.build_volume.iter().all(|v| (1.0..=2000.0).contains(v)),
+                    "case {i}: out of range but loaded: {text}"
+                );
+            }
+            Ok(Err(e)) => {
+                err += 1;
+                assert!(!e.to_string().is_empty());
+            }
+            Err(_) => panicked.push(i),
+        }
+    }
+    println!(
+        "profile TOML: {ok} ok, {err} errors, {} panics",
+        panicked.len()
+    );
+    assert!(panicked.is_empty(), "panicked on cases {panicked:?}");
+    assert!(
+        ok > 0 && err > 0,
+        "{ok} ok, {err} errors: mutations too weak or too strong"
+    );
+}
+
+/// Mutated G-code jobs: parsing returns Ok or Err and never panics, and an accepted
+/// job has only finite numbers and at least one command.
+#[test]
+fn fuzz_gcode() {
+    let seed = crate::printer::sliced_job(60, 7);
+    let mut rng = StdRng::seed_from_u64(16);
+    let (mut ok, mut err, mut panicked) = (0, 0, Vec::new());
+    let cases = cases();
+    for i in 0..cases {
+        let text = if rng.random_range(0..10) == 0 {
+            String::from_utf8_lossy(&random_bytes(&mut rng)).into_owned()
+        } else {
+            mutate_numbers(&mut rng, &seed)
+        };
+        match catch_unwind(AssertUnwindSafe(|| {
+            tilekit::printer::gcode::parse_job("fuzz.gcode", &text)
+        })) {
+            Ok(Ok(job)) => {
+                ok += 1;
+                assert!(!job.commands.is_empty(), "case {i}: an empty job accepted");
+                for c in &job.commands {
+                    assert!(
+                        c.words.iter().all(|(_, v)| v.is_none_or(f64::is_finite)),
+                        "case {i}: {}",
+                        c.text
+                    );
+                }
+                assert!(
+                    job.cumulative_seconds.iter().all(|s| s.is_finite()),
+                    "case {i}"
+                );
+            }
+            Ok(Err(e)) => {
+                err += 1;
+                assert!(!e.to_string().is_empty());
+            }
+            Err(_) => panicked.push(i),
+        }
+    }
+    println!("G-code: {ok} ok, {err} errors, {} panics", panicked.len());
+    assert!(panicked.is_empty(), "panicked on cases {panicked:?}");
+    assert!(
+        ok > 0 && err > 0,
+        "{ok} ok, {err} errors: mutations too weak or too strong"
+    );
+}
