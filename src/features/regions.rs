@@ -1,5 +1,11 @@
 //! Planar regions: maximal edge-connected sets of triangles whose normals agree within
 //! the normal tolerance and whose vertices lie within ε of one plane.
+//!
+//! Neighbours are joined pairwise, so on a finely tessellated curved surface (a
+//! cylinder of 4096 sides, a sphere) every step agrees and the chain would make the
+//! whole surface one "plane". Each region is therefore checked against its own
+//! fitted plane afterwards, and one that strays further than ε from it is grown
+//! again in patches that each lie within ε of one plane ([`split_curved`]).
 
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
@@ -164,6 +170,15 @@ pub fn find_regions(
     }
 
     let (labels, count) = uf.labels();
+    let (labels, count) = split_curved(
+        mesh,
+        labels,
+        count,
+        &neighbours,
+        &normals,
+        &heights,
+        tolerances,
+    );
     let mut area_vectors = vec![DVec3::ZERO; count];
     let mut offset_sums = vec![0.0; count];
     let mut areas = vec![0.0; count];
@@ -202,3 +217,113 @@ pub fn find_regions(
         .collect();
     (regions, labels)
 }
+
+/// Regions whose vertices stray more than [`CURVED_SLACK`] × ε from their fitted plane
+/// are curved, not planar: regrow each in patches, every patch within ε of its seed
+/// triangle's plane (seeds: the best-shaped triangle first, then the larger, then
+/// the lower index). Regions that are planar keep their labels.
+fn split_curved(
+    mesh: &Mesh,
+    labels: Vec<u32>,
+    count: usize,
+    neighbours: &[Vec<u32>],
+    normals: &[DVec3],
+    heights: &[f64],
+    tolerances: &Tolerances,
+) -> (Vec<u32>, usize) {
+    let epsilon = tolerances.epsilon;
+    let mut area_vectors = vec![DVec3::ZERO; count];
+    let mut centroid_sums = vec![DVec3::ZERO; count];
+    let mut areas = vec![0.0; count];
+    for (t, &r) in labels.iter().enumerate() {
+        let [a, b, c] = mesh.corners(t);
+        let area = mesh.triangle_area(t);
+        area_vectors[r as usize] += mesh.area_vector(t) * 0.5;
+        centroid_sums[r as usize] += (a + b + c) / 3.0 * area;
+        areas[r as usize] += area;
+    }
+    // On a plane the triangles' area vectors add up to the area; on a curved surface
+    // they cancel (around a whole cylinder, to nothing).
+    let mut curved: Vec<bool> = (0..count)
+        .map(|r| area_vectors[r].length() < tolerances.normal_cos * areas[r])
+        .collect();
+    for (t, &r) in labels.iter().enumerate() {
+        let r = r as usize;
+        let length = area_vectors[r].length();
+        if curved[r] || length <= 0.0 || areas[r] <= 0.0 {
+            continue;
+        }
+        let normal = area_vectors[r] / length;
+        let centre = centroid_sums[r] / areas[r];
+        if mesh
+            .corners(t)
+            .iter()
+            .any(|&p| normal.dot(p - centre).abs() > CURVED_SLACK * epsilon)
+        {
+            curved[r] = true;
+        }
+    }
+    if !curved.iter().any(|&c| c) {
+        return (labels, count);
+    }
+    let n = labels.len();
+    let mut out = vec![u32::MAX; n];
+    let mut next = 0u32;
+    // Planar regions first, keeping their order.
+    let mut planar_label = vec![u32::MAX; count];
+    for r in 0..count {
+        if !curved[r] {
+            planar_label[r] = next;
+            next += 1;
+        }
+    }
+    for t in 0..n {
+        if !curved[labels[t] as usize] {
+            out[t] = planar_label[labels[t] as usize];
+        }
+    }
+    let mut seeds: Vec<u32> = (0..n as u32)
+        .filter(|&t| curved[labels[t as usize] as usize])
+        .collect();
+    seeds.sort_by(|&a, &b| {
+        let (a, b) = (a as usize, b as usize);
+        heights[b]
+            .total_cmp(&heights[a])
+            .then(mesh.triangle_area(b).total_cmp(&mesh.triangle_area(a)))
+            .then(a.cmp(&b))
+    });
+    let mut queue: Vec<u32> = Vec::new();
+    for seed in seeds {
+        if out[seed as usize] != u32::MAX {
+            continue;
+        }
+        let label = next;
+        next += 1;
+        let region = labels[seed as usize];
+        let (normal, point) = (normals[seed as usize], mesh.corners(seed as usize)[0]);
+        out[seed as usize] = label;
+        queue.clear();
+        queue.push(seed);
+        while let Some(t) = queue.pop() {
+            for &u in &neighbours[t as usize] {
+                let ui = u as usize;
+                if out[ui] != u32::MAX || labels[ui] != region {
+                    continue;
+                }
+                // A sliver's own normal is noise: its vertices decide.
+                let agrees =
+                    heights[ui] < epsilon || normals[ui].dot(normal) >= tolerances.normal_cos;
+                if agrees && on_plane(mesh, normal, point, ui, epsilon) {
+                    out[ui] = label;
+                    queue.push(u);
+                }
+            }
+        }
+    }
+    (out, next as usize)
+}
+
+/// How far (in ε) a vertex may lie from its region's fitted plane before the region
+/// counts as curved: pairwise joining allows ε per step, and a flat face's fit
+/// absorbs that, while a curved surface strays by its sagitta, far more.
+const CURVED_SLACK: f64 = 2.0;

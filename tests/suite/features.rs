@@ -210,3 +210,62 @@ fn check_splits(name: &str, mesh: &Mesh, base: &Features) {
         1.0,
     );
 }
+
+/// A closed cylinder of `sides` flat sides, radius 100 mm and height 10 mm.
+fn cylinder(sides: usize) -> Mesh {
+    let (r, h) = (100.0, 10.0);
+    let mut positions = vec![DVec3::ZERO, DVec3::new(0.0, 0.0, h)];
+    for i in 0..sides {
+        let a = std::f64::consts::TAU * i as f64 / sides as f64;
+        positions.push(DVec3::new(r * a.cos(), r * a.sin(), 0.0));
+        positions.push(DVec3::new(r * a.cos(), r * a.sin(), h));
+    }
+    let mut triangles = Vec::new();
+    for i in 0..sides as u32 {
+        let j = (i + 1) % sides as u32;
+        let (p0, q0, p1, q1) = (2 + 2 * i, 3 + 2 * i, 2 + 2 * j, 3 + 2 * j);
+        triangles.extend([[p0, p1, q1], [p0, q1, q0], [0, p1, p0], [1, q0, q1]]);
+    }
+    Mesh::new(positions, triangles)
+}
+
+/// Issue 15: neighbours on a finely divided curved surface agree pairwise, and the
+/// chain made a 1024-sided cylinder's whole side one "planar region". Every region
+/// must lie within ε of its own plane, as an independent check of each vertex shows.
+#[test]
+fn a_curved_surface_is_never_one_planar_region() {
+    let mesh = cylinder(1024);
+    let model = model_from_mesh(mesh, &LoadOptions::default()).unwrap();
+    let features = features::extract(&model.mesh, &model.tolerances);
+    let epsilon = model.tolerances.epsilon;
+    assert!(
+        features.regions.len() > 3,
+        "{} regions",
+        features.regions.len()
+    );
+    for (i, region) in features.regions.iter().enumerate() {
+        for &t in &region.triangles {
+            for p in model.mesh.corners(t as usize) {
+                let off = region.normal.dot(p) - region.offset;
+                assert!(
+                    off.abs() <= 2.0 * epsilon,
+                    "region {i} ({} triangles): a vertex {off} mm off its plane (ε = {epsilon})",
+                    region.triangles.len()
+                );
+            }
+        }
+    }
+    // The flat caps stay one region each.
+    let caps = features
+        .regions
+        .iter()
+        .filter(|r| r.normal.z.abs() > 0.999)
+        .count();
+    assert_eq!(caps, 2);
+    // A cylinder of 64 sides keeps one region per side (its sides meet at 5.6°).
+    let coarse = model_from_mesh(cylinder(64), &LoadOptions::default()).unwrap();
+    let regions = features::extract(&coarse.mesh, &coarse.tolerances)
+        .regions
+        .len();
+    assert_eq!(regions, 66);
+}
