@@ -334,7 +334,7 @@ pub fn cut_and_check(
     let mut rigid = crate::blocks::RigidCache::default();
     let mut growing = grow.is_some();
     let mut idle_rounds = 0;
-    let mut best_grown: Option<(usize, crate::grammar::Simplified)> = None;
+    let mut best_grown: Option<(KitMerit, crate::grammar::Simplified)> = None;
     let mut ungrown: Option<(crate::blocks::Kit, crate::check::KitReport)> = None;
     let mut before_drop: Option<(
         crate::blocks::Kit,
@@ -403,11 +403,11 @@ pub fn cut_and_check(
         if let Some(simplifier) = grow
             && growing
         {
-            let rigid_now = kit.count_instances(crate::blocks::BlockKind::Rigid);
+            let merit_now = KitMerit::of(&kit, &report);
             match &best_grown {
-                Some((best, _)) if rigid_now <= *best => idle_rounds += 1,
+                Some((best, _)) if merit_now <= *best => idle_rounds += 1,
                 _ => {
-                    best_grown = Some((rigid_now, grammar.clone()));
+                    best_grown = Some((merit_now, grammar.clone()));
                     idle_rounds = 0;
                 }
             }
@@ -441,13 +441,10 @@ pub fn cut_and_check(
             {
                 growing = false;
                 let (best, best_grammar) = best_grown.take().expect("set above");
-                let ungrown_rigid =
-                    ungrown
-                        .as_ref()
-                        .map_or(0, |(k, _): &(crate::blocks::Kit, _)| {
-                            k.count_instances(crate::blocks::BlockKind::Rigid)
-                        });
-                if growth_rounds > 0 && best <= ungrown_rigid {
+                let ungrown_merit = ungrown
+                    .as_ref()
+                    .map_or(KitMerit::default(), |(k, r)| KitMerit::of(k, r));
+                if growth_rounds > 0 && best <= ungrown_merit {
                     if let Some((k, r)) = ungrown.take() {
                         kit = k;
                         report = r;
@@ -456,9 +453,9 @@ pub fn cut_and_check(
                     recuts.retain(|r| !matches!(r, Recut::Grown { .. }));
                     growth_rounds = 0;
                     rounds.again(
-                        "growing gave no more printed rigid pieces than the search's grammar: back to it and its first kit",
+                        "growing gave no kit better than the search's grammar (one that passes, or more printed rigid pieces): back to it and its first kit",
                     );
-                } else if best > rigid_now {
+                } else if best > merit_now {
                     // An earlier round was better: cut that one again.
                     grammar = best_grammar;
                     rounds.again("the best grown grammar was an earlier round's: cutting it again");
@@ -512,6 +509,25 @@ pub fn cut_and_check(
     }
 }
 
+/// How good a kit of [`cut_and_check`]'s rounds is: one that passes every check
+/// beats one that fails (the Tudor house's grown kit passed with 3 slabs and was
+/// thrown away for the search grammar's failing one, which had more rigid pieces);
+/// among equals, more printed rigid pieces are better.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, PartialOrd, Ord)]
+struct KitMerit {
+    passed: bool,
+    rigid_pieces: usize,
+}
+
+impl KitMerit {
+    fn of(kit: &crate::blocks::Kit, report: &crate::check::KitReport) -> KitMerit {
+        KitMerit {
+            passed: report.passed(),
+            rigid_pieces: kit.count_instances(crate::blocks::BlockKind::Rigid),
+        }
+    }
+}
+
 /// Growth rounds of [`cut_and_check`]: each grows every unprintable rigid type by
 /// one class. A window of the house fixture takes two (its front and back frames).
 pub const MAX_GROWTH_ROUNDS: usize = 8;
@@ -522,3 +538,34 @@ pub const GROWTH_PATIENCE: usize = 2;
 /// Rounds of [`cut_and_check`] for stuck rigid types (each can only free pieces;
 /// one sufficed on every model tried).
 pub const MAX_STUCK_ROUNDS: usize = 3;
+
+#[cfg(test)]
+mod tests {
+    use super::KitMerit;
+
+    #[test]
+    fn a_kit_that_passes_beats_one_with_more_rigid_pieces_that_fails() {
+        let passing = KitMerit {
+            passed: true,
+            rigid_pieces: 0,
+        };
+        let failing = KitMerit {
+            passed: false,
+            rigid_pieces: 120,
+        };
+        assert!(passing > failing);
+        assert!(
+            KitMerit {
+                passed: true,
+                rigid_pieces: 8
+            } > passing
+        );
+        assert_eq!(
+            KitMerit::default(),
+            KitMerit {
+                passed: false,
+                rigid_pieces: 0
+            }
+        );
+    }
+}

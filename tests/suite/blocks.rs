@@ -304,9 +304,10 @@ fn a_failing_kit_is_written_only_when_asked_and_named_so() {
         serde_json::from_str(&std::fs::read_to_string(failed.join("report.json")).unwrap())
             .unwrap();
     assert_eq!(report["passed"], false);
-    // A second failing run does not replace it unasked.
+    // A second failing run does not replace it unasked: refused before any work
+    // (exit 2, a place to change), not after the whole run.
     let run = kit(&["--keep-failed"]);
-    assert_eq!(run.status.code(), Some(1));
+    assert_eq!(run.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&run.stderr).contains("not empty"));
     assert!(failed.join("report.json").is_file());
     let leftovers = std::fs::read_dir(dir.path())
