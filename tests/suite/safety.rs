@@ -567,3 +567,78 @@ fn a_3mf_with_many_build_items_loads_every_body_and_counts_lines() {
         "line {line} in {stderr}"
     );
 }
+
+/// Numbers that asked for absurd work are refused at once, naming the setting
+/// (issue 15: `plate --spares 2147483648` aborted on allocation, `slice
+/// --layer-height 1e-6` and `--skirt 1000000` ran).
+#[test]
+fn absurd_numbers_are_refused_before_any_work() {
+    let dir = tempfile::tempdir().unwrap();
+    box_stl(&dir.path().join("box.stl"));
+    let before = snapshot(dir.path());
+    for (args, needle) in [
+        (
+            &["plate", "box.stl", "-o", "plates", "--spares", "2147483648"][..],
+            "--spares 2147483648",
+        ),
+        (
+            &[
+                "slice",
+                "box.stl",
+                "-o",
+                "box.gcode",
+                "--layer-height",
+                "1e-6",
+            ][..],
+            "layer height",
+        ),
+        (
+            &["slice", "box.stl", "-o", "box.gcode", "--skirt", "1000000"][..],
+            "skirt loops 1000000 must be at most 100",
+        ),
+        (
+            &[
+                "render",
+                "box.stl",
+                "-o",
+                "box.png",
+                "--azimuth",
+                "inf",
+                "--elevation",
+                "30",
+            ][..],
+            "--azimuth inf",
+        ),
+    ] {
+        let out = tilekit_in(dir.path()).args(args).output().unwrap();
+        refused(&out, needle, dir.path(), &before);
+    }
+}
+
+/// Components chained 10 000 deep: refused at the nesting limit, naming it.
+#[test]
+fn a_3mf_nested_ten_thousand_deep_is_refused_at_the_limit() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut resources = crate::files::object_xml(1, &crate::common::cube(1.0));
+    for id in 2..=10_001 {
+        resources += &format!(
+            "<object id=\"{id}\" type=\"model\"><components><component objectid=\"{}\"/></components></object>\n",
+            id - 1
+        );
+    }
+    write_3mf(
+        &dir.path().join("chain.3mf"),
+        &resources,
+        "<item objectid=\"10001\"/>\n",
+    );
+    let out = tilekit_in(dir.path())
+        .args(["inspect", "chain.3mf"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("nested more than 256 levels deep"),
+        "{}",
+        text(&out.stderr)
+    );
+}
