@@ -106,8 +106,7 @@ fn run_print(args: &PrintArgs) -> Result<ExitCode, PrintError> {
     gcode::check_temperatures(
         &job,
         &args.file.display().to_string(),
-        profile.temperatures.nozzle_max,
-        profile.temperatures.bed_max,
+        &profile.temperatures,
     )?;
     let skip = match args.resume_from {
         None => 0,

@@ -36,8 +36,7 @@ fn encode(args: &X3gArgs) -> Result<ExitCode, PrintError> {
     gcode::check_temperatures(
         &job,
         &args.file.display().to_string(),
-        profile.temperatures.nozzle_max,
-        profile.temperatures.bed_max,
+        &profile.temperatures,
     )?;
     // The build name the printer shows: the output's stem, as GPX does.
     let name = args

@@ -280,9 +280,9 @@ pub fn parse_job(name: &str, text: &str) -> Result<Job, GcodeError> {
 pub fn check_temperatures(
     job: &Job,
     name: &str,
-    nozzle_max: f64,
-    bed_max: f64,
+    limits: &super::profile::Temperatures,
 ) -> Result<(), GcodeError> {
+    let (nozzle_max, bed_max) = (limits.nozzle_max, limits.bed_max);
     let mut faults = Vec::new();
     let mut count = 0;
     for c in &job.commands {

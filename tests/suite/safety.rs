@@ -16,6 +16,11 @@ fn tilekit_in(dir: &Path) -> Command {
     cmd
 }
 
+/// Run `tilekit ARGS…` in `dir`.
+fn run_in(dir: &Path, args: &[&str]) -> Output {
+    tilekit_in(dir).args(args).output().unwrap()
+}
+
 /// Every file under `dir` (relative path → bytes).
 fn snapshot(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
     let mut out = BTreeMap::new();
@@ -62,10 +67,7 @@ fn kit_force_into_the_models_folder_is_refused_and_keeps_the_model() {
     std::fs::copy(fixture("tower.stl"), d.join("model.stl")).unwrap();
     std::fs::write(d.join("notes.txt"), b"my notes").unwrap();
     let before = snapshot(dir.path());
-    let out = tilekit_in(dir.path())
-        .args(["kit", "d/model.stl", "-o", "d", "--force"])
-        .output()
-        .unwrap();
+    let out = run_in(dir.path(), &["kit", "d/model.stl", "-o", "d", "--force"]);
     refused(&out, "holds the input d/model.stl", dir.path(), &before);
 }
 
@@ -139,40 +141,28 @@ fn a_file_output_that_is_the_input_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     box_stl(&dir.path().join("same.stl"));
     let before = snapshot(dir.path());
-    let out = tilekit_in(dir.path())
-        .args(["slice", "same.stl", "-o", "same.stl"])
-        .output()
-        .unwrap();
+    let out = run_in(dir.path(), &["slice", "same.stl", "-o", "same.stl"]);
     refused(&out, "is the input same.stl", dir.path(), &before);
     // Another name for the same file.
-    let out = tilekit_in(dir.path())
-        .args(["slice", "same.stl", "-o", "./same.stl"])
-        .output()
-        .unwrap();
+    let out = run_in(dir.path(), &["slice", "same.stl", "-o", "./same.stl"]);
     refused(&out, "is the input", dir.path(), &before);
 
-    let sliced = tilekit_in(dir.path())
-        .args(["slice", "same.stl", "-o", "j.gcode"])
-        .output()
-        .unwrap();
+    let sliced = run_in(dir.path(), &["slice", "same.stl", "-o", "j.gcode"]);
     assert!(sliced.status.success(), "{}", text(&sliced.stderr));
     let before = snapshot(dir.path());
-    let out = tilekit_in(dir.path())
-        .args([
+    let out = run_in(
+        dir.path(),
+        &[
             "x3g",
             "j.gcode",
             "-o",
             "j.gcode",
             "--printer",
             "makerbot-replicator-2",
-        ])
-        .output()
-        .unwrap();
+        ],
+    );
     refused(&out, "is the input j.gcode", dir.path(), &before);
-    let out = tilekit_in(dir.path())
-        .args(["analyze", "same.stl", "-o", "same.stl"])
-        .output()
-        .unwrap();
+    let out = run_in(dir.path(), &["analyze", "same.stl", "-o", "same.stl"]);
     refused(&out, "is the input", dir.path(), &before);
 }
 
@@ -205,17 +195,17 @@ fn a_makerbot_slice_whose_x3g_cannot_be_written_keeps_the_old_gcode() {
     // The .x3g's place is taken by a folder: it cannot be written.
     std::fs::create_dir(dir.path().join("job.x3g")).unwrap();
     let before = snapshot(dir.path());
-    let out = tilekit_in(dir.path())
-        .args([
+    let out = run_in(
+        dir.path(),
+        &[
             "slice",
             "box.stl",
             "-o",
             "job.gcode",
             "--printer",
             "makerbot-replicator-2",
-        ])
-        .output()
-        .unwrap();
+        ],
+    );
     refused(&out, "job.x3g", dir.path(), &before);
     assert_eq!(
         std::fs::read(dir.path().join("job.gcode")).unwrap(),
@@ -228,8 +218,9 @@ fn a_preview_error_leaves_no_gcode() {
     let dir = tempfile::tempdir().unwrap();
     box_stl(&dir.path().join("box.stl"));
     let before = snapshot(dir.path());
-    let out = tilekit_in(dir.path())
-        .args([
+    let out = run_in(
+        dir.path(),
+        &[
             "slice",
             "box.stl",
             "-o",
@@ -238,9 +229,8 @@ fn a_preview_error_leaves_no_gcode() {
             "layer.png",
             "--preview-layer",
             "100000",
-        ])
-        .output()
-        .unwrap();
+        ],
+    );
     refused(&out, "--preview-layer 100000", dir.path(), &before);
 }
 
@@ -259,15 +249,12 @@ fn stale_staging_of_a_dead_run_is_removed_and_an_unfinished_kit_is_no_input() {
     )
     .unwrap();
     let before = snapshot(dir.path());
-    let out = tilekit_in(dir.path())
-        .args(["plate", ".plates.9999999.partial", "-o", "from-partial"])
-        .output()
-        .unwrap();
+    let out = run_in(
+        dir.path(),
+        &["plate", ".plates.9999999.partial", "-o", "from-partial"],
+    );
     refused(&out, "not a finished kit", dir.path(), &before);
-    let out = tilekit_in(dir.path())
-        .args(["plate", "box.stl", "-o", "plates"])
-        .output()
-        .unwrap();
+    let out = run_in(dir.path(), &["plate", "box.stl", "-o", "plates"]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     assert!(!stale.exists(), "the dead run's staging folder is removed");
 }
@@ -510,10 +497,7 @@ fn a_3mf_that_doubles_at_every_level_is_refused_before_expanding() {
     }
     let path = dir.path().join("double.3mf");
     write_3mf(&path, &resources, "<item objectid=\"25\"/>\n");
-    let out = tilekit_in(dir.path())
-        .args(["inspect", "double.3mf"])
-        .output()
-        .unwrap();
+    let out = run_in(dir.path(), &["inspect", "double.3mf"]);
     assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
     assert!(
         text(&out.stderr).contains("expands to 201326592 triangles in 33554431 object instances"),
@@ -539,10 +523,7 @@ fn a_3mf_with_many_build_items_loads_every_body_and_counts_lines() {
         .collect();
     let path = dir.path().join("items.3mf");
     write_3mf(&path, &resources, &items);
-    let out = tilekit_in(dir.path())
-        .args(["inspect", "items.3mf", "--json"])
-        .output()
-        .unwrap();
+    let out = run_in(dir.path(), &["inspect", "items.3mf", "--json"]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let info: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(info["triangles"], 240_000, "{info}");
@@ -554,10 +535,7 @@ fn a_3mf_with_many_build_items_loads_every_body_and_counts_lines() {
     // An unknown object after all of them: the error names its line.
     let bad = format!("{items}<item objectid=\"7\"/>\n");
     write_3mf(&path, &resources, &bad);
-    let out = tilekit_in(dir.path())
-        .args(["inspect", "items.3mf"])
-        .output()
-        .unwrap();
+    let out = run_in(dir.path(), &["inspect", "items.3mf"]);
     let stderr = text(&out.stderr);
     let resource_lines = resources.lines().count();
     // XML declaration, <model>, <resources>, the object, </resources>, <build>, items.
@@ -631,10 +609,7 @@ fn a_3mf_nested_ten_thousand_deep_is_refused_at_the_limit() {
         &resources,
         "<item objectid=\"10001\"/>\n",
     );
-    let out = tilekit_in(dir.path())
-        .args(["inspect", "chain.3mf"])
-        .output()
-        .unwrap();
+    let out = run_in(dir.path(), &["inspect", "chain.3mf"]);
     assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
     assert!(
         text(&out.stderr).contains("nested more than 256 levels deep"),
