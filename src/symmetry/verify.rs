@@ -202,32 +202,38 @@ pub fn find_match(
     b: (&CornerContext, &[Sample]),
     tol: &MatchTolerances,
 ) -> Option<RigidMotion> {
-    candidate_rotations(a.0, b.0, tol)
+    let motions: Vec<RigidMotion> = candidate_rotations(a.0, b.0, tol)
         .into_iter()
-        .find_map(|rotation| {
-            let motion = RigidMotion::mapping_point(rotation, a.0.position, b.0.position);
-            if maps_both_ways(geometry, a.1, b.1, &motion, tol) {
-                return Some(motion);
-            }
-            // Nearly right: the frames' edge directions are tilted by noise below ε
-            // (4 µm of jitter on the fence tilts a 5 mm edge by 0.003 rad, 2.4 × ε
-            // at the context's 2r). Fit the motion to the samples, then verify at ε.
-            // Only every 16th sample is tried loosely: the refined motion is verified
-            // on all of them at ε below.
-            let loose = tol.loosened(REFINE_REACH);
-            if !(on_surface(geometry, a.1.iter().step_by(QUICK_STRIDE), &motion, &loose)
-                && on_surface(
-                    geometry,
-                    b.1.iter().step_by(QUICK_STRIDE),
-                    &motion.inverse(),
-                    &loose,
-                ))
-            {
-                return None;
-            }
-            let refined = refine(geometry, a.1, &motion, b.0.position, &loose);
-            maps_both_ways(geometry, a.1, b.1, &refined, tol).then_some(refined)
-        })
+        .map(|rotation| RigidMotion::mapping_point(rotation, a.0.position, b.0.position))
+        .collect();
+    // Exact candidates first: where the frames give a motion that holds at ε, it is
+    // the answer, as it always was (a refined one would be a slightly different pose).
+    if let Some(motion) = motions
+        .iter()
+        .find(|m| maps_both_ways(geometry, a.1, b.1, m, tol))
+    {
+        return Some(*motion);
+    }
+    // Nearly right: the frames' edge directions are tilted by noise below ε (4 µm of
+    // jitter on the fence tilts a 5 mm edge by 0.003 rad, 2.4 × ε at the context's
+    // 2r). Turn the motion about the corner to fit the samples, then verify at ε.
+    // Only every 16th sample is tried loosely: the refined motion is verified on all
+    // of them at ε.
+    let loose = tol.loosened(REFINE_REACH);
+    motions.into_iter().find_map(|motion| {
+        if !(on_surface(geometry, a.1.iter().step_by(QUICK_STRIDE), &motion, &loose)
+            && on_surface(
+                geometry,
+                b.1.iter().step_by(QUICK_STRIDE),
+                &motion.inverse(),
+                &loose,
+            ))
+        {
+            return None;
+        }
+        let refined = refine(geometry, a.1, &motion, b.0.position, &loose);
+        maps_both_ways(geometry, a.1, b.1, &refined, tol).then_some(refined)
+    })
 }
 
 /// How much further than ε a motion's samples may land for the motion to be refined
