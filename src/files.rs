@@ -50,14 +50,8 @@ pub fn write_all_atomically(files: &[(&Path, &[u8])]) -> std::io::Result<()> {
 fn temporary_beside(path: &Path) -> PathBuf {
     // Distinguishes concurrent writes from one process; the pid separates processes.
     static COUNTER: AtomicU64 = AtomicU64::new(0);
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "output".to_owned());
+    let dir = crate::output::parent_of(path);
+    let name = crate::output::name_of(path, "output");
     remove_stale_temporaries(&dir, &name);
     dir.join(format!(
         ".{name}.{}.{}.tmp",

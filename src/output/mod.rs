@@ -109,11 +109,19 @@ fn same_file(a: &Path, b: &Path) -> bool {
 }
 
 /// The folder a new file at `path` goes into.
-fn parent_of(path: &Path) -> PathBuf {
+pub(crate) fn parent_of(path: &Path) -> PathBuf {
     match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
     }
+}
+
+/// The last component of `path` as text, or `fallback` when it has none; staging and
+/// temporary names are made from it.
+pub(crate) fn name_of(path: &Path, fallback: &str) -> String {
+    path.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| fallback.to_owned())
 }
 
 /// Can a new file be made in `folder`? Tried with a probe file, removed at once.

@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use super::{MARKER, MARKER_TEXT, OutputError, check_folder, interrupt, parent_of};
+use super::{MARKER, MARKER_TEXT, OutputError, check_folder, interrupt, name_of, parent_of};
 
 /// A folder being written; removed when dropped unless [`Staging::publish`]ed.
 #[derive(Debug)]
@@ -78,10 +78,7 @@ impl Staging {
     /// carrying the marker.
     pub fn new(dest: &Path) -> Result<Staging, OutputError> {
         remove_stale(dest);
-        let name = dest
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "output".to_owned());
+        let name = name_of(dest, "output");
         let path = parent_of(dest).join(format!(".{name}.{}.partial", std::process::id()));
         if path.exists() {
             std::fs::remove_dir_all(&path).map_err(io(&path))?;
@@ -106,11 +103,7 @@ impl Staging {
     /// once the new folder is in place; if the rename fails, it is put back.
     pub fn publish(mut self, force: bool) -> Result<(), OutputError> {
         check_folder(&self.dest, force, &[])?;
-        let name = self
-            .dest
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "output".to_owned());
+        let name = name_of(&self.dest, "output");
         let aside = parent_of(&self.dest).join(format!(".{name}.{}.old", std::process::id()));
         let (path, dest) = (self.path.clone(), self.dest.clone());
         interrupt::critical(|| {
