@@ -907,93 +907,64 @@ fn tile_pieces(
     let slippable_nodes: Vec<usize> = (0..n)
         .filter(|&m| piece_of[m] == usize::MAX || !stays_rigid(&pieces[piece_of[m]]))
         .collect();
-    let slippable = std::thread::scope(|scope| {
-        let source = &source;
-        let rigid_members = &rigid_members;
-        let slippable_nodes = &slippable_nodes;
-        let kept_fills = &kept_fills;
-        // The union of the rigid regions grown by the clearance, which the slippable
-        // pieces are cleared of, is as much work as the exact union they are cut
-        // from (the temple: about a minute each): a second thread builds it, while
-        // this one unites the exact regions. It hands over a mesh (Manifold objects
-        // cannot cross threads).
-        let rigid_grown = scope.spawn(move || -> Result<Mesh, BlockError> {
-            if clearance <= 0.0 {
-                return Ok(Mesh::default());
-            }
-            let mut cache = RegionCache::new(n);
-            // A hull of balls and cylinders needs no model or world box.
-            let (no_model, world) = (Solid::empty(), (DVec3::ZERO, DVec3::ZERO));
-            let grown = Solid::union_all(
-                rigid_members
-                    .iter()
-                    .map(|&m| source.solid(&mut cache, m, true))
-                    .chain(
-                        kept_fills
-                            .iter()
-                            .map(|(_, grown)| grown.evaluate(&no_model, &world, source.res)),
-                    )
-                    .collect::<Vec<_>>(),
-            );
-            Ok(grown.to_mesh())
-        });
-        let slippable = scope.spawn(move || -> Result<Vec<Cut>, BlockError> {
-            let t = Instant::now();
-            let model = Solid::from_mesh(input.mesh)?;
-            let mut cache = RegionCache::new(n);
-            let mut handover = Ok(());
-            let cuts = slippable_cuts(
-                graph,
-                source,
-                &mut cache,
-                &model,
-                (planes, world),
-                (rigid_members, kept_fills),
-                slippable_nodes,
-                || {
-                    let mesh = rigid_grown
-                        .join()
-                        .expect("uniting the grown rigid regions panicked");
-                    match mesh.and_then(|m| {
-                        if m.triangles.is_empty() {
-                            Ok(Solid::empty())
-                        } else {
-                            Solid::from_mesh(&m).map_err(BlockError::from)
-                        }
-                    }) {
-                        Ok(solid) => solid,
-                        Err(e) => {
-                            handover = Err(e);
-                            Solid::empty()
-                        }
-                    }
-                },
-            );
-            handover?;
-            if trace {
-                eprintln!(
-                    "\n  slippable pieces {:.2} s (regions {:.2} s)",
-                    t.elapsed().as_secs_f64(),
-                    cache.seconds
-                );
-            }
-            Ok(cuts)
-        });
-        // The slippable thread has no count of its own (most of its time is a few
-        // large booleans): while it runs, the line at least keeps its time going.
-        while !slippable.is_finished() {
-            progress("cutting slippable pieces", 0, 1);
-            std::thread::sleep(std::time::Duration::from_millis(100));
-        }
-        let slippable = slippable
-            .join()
-            .expect("cutting the slippable pieces panicked");
-        progress("cutting slippable pieces", 1, 1);
-        slippable
-    });
+    // One thread: Manifold numbers every mesh it makes from one global counter, and
+    // its booleans' results depend on those numbers, so two threads cutting at once
+    // gave a different kit on each run (the house's exact pieces missed the model's
+    // volume by 0.01–10 mm³ from run to run; one after the other, never). On the
+    // castle the two threads had saved nothing measurable.
+    progress("cutting slippable pieces", 0, 1);
+    let t = Instant::now();
+    let model = Solid::from_mesh(input.mesh)?;
+    let mut cache = RegionCache::new(n);
+    let slippable = slippable_cuts(
+        graph,
+        &source,
+        &mut cache,
+        &model,
+        (planes, world),
+        (&rigid_members, &kept_fills),
+        &slippable_nodes,
+        || rigid_grown(&source, &rigid_members, &kept_fills, clearance, n),
+    );
+    if trace {
+        eprintln!(
+            "\n  slippable pieces {:.2} s (regions {:.2} s)",
+            t.elapsed().as_secs_f64(),
+            cache.seconds
+        );
+    }
+    progress("cutting slippable pieces", 1, 1);
     let mut out = rigid;
-    out.extend(slippable?);
+    out.extend(slippable);
     Ok((out, absorbed))
+}
+
+/// The union of the rigid regions grown by the clearance, which the slippable pieces
+/// are cleared of (empty without clearance). A hull of balls and cylinders needs no
+/// model or world box.
+fn rigid_grown(
+    source: &RegionSource,
+    rigid_members: &[usize],
+    kept_fills: &[(Shape, Shape)],
+    clearance: f64,
+    nodes: usize,
+) -> Solid {
+    if clearance <= 0.0 {
+        return Solid::empty();
+    }
+    let mut cache = RegionCache::new(nodes);
+    let (no_model, world) = (Solid::empty(), (DVec3::ZERO, DVec3::ZERO));
+    Solid::union_all(
+        rigid_members
+            .iter()
+            .map(|&m| source.solid(&mut cache, m, true))
+            .chain(
+                kept_fills
+                    .iter()
+                    .map(|(_, grown)| grown.evaluate(&no_model, &world, source.res)),
+            )
+            .collect::<Vec<_>>(),
+    )
 }
 
 /// The rigid grammar types any of whose pieces breaks `rule`, with the first

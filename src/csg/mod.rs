@@ -22,6 +22,26 @@ pub enum CsgError {
     TooLarge { vertices: usize, max: usize },
 }
 
+/// Every call into Manifold holds this lock. Manifold numbers its meshes from one
+/// process-wide counter and reads it more than once in an operation (combining
+/// disjoint parts offsets each part's numbers by `part × counter`, read once for the
+/// triangles and again for their relations), so an operation running while another
+/// thread makes meshes mixes the numbers up, and which edges it then merges changes:
+/// the same kit came out with exact pieces 0.01–10 mm³ apart from run to run when
+/// two threads cut at once. One call at a time, the results depend on the inputs
+/// only.
+static MANIFOLD: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// Run `call` (one call into Manifold) under [`MANIFOLD`]. A panic elsewhere while
+/// the lock was held leaves no Manifold state half-changed that the lock guards (it
+/// guards the order of calls, not data), so a poisoned lock is taken as it is.
+fn manifold<T>(call: impl FnOnce() -> T) -> T {
+    let _one_at_a_time = MANIFOLD
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    call()
+}
+
 /// A closed solid held by Manifold.
 pub struct Solid {
     inner: Manifold,
@@ -39,7 +59,7 @@ impl Clone for Solid {
     fn clone(&self) -> Self {
         // Manifold shares geometry internally; a zero translation is a cheap copy.
         Solid {
-            inner: self.inner.translate(0.0, 0.0, 0.0),
+            inner: manifold(|| self.inner.translate(0.0, 0.0, 0.0)),
         }
     }
 }
@@ -47,14 +67,14 @@ impl Clone for Solid {
 impl Solid {
     pub fn empty() -> Solid {
         Solid {
-            inner: Manifold::empty(),
+            inner: manifold(Manifold::empty),
         }
     }
 
     /// Box with one corner at the origin and the opposite one at `size`.
     pub fn cuboid(size: DVec3) -> Solid {
         Solid {
-            inner: Manifold::cube(size.x, size.y, size.z),
+            inner: manifold(|| Manifold::cube(size.x, size.y, size.z)),
         }
     }
 
@@ -67,13 +87,15 @@ impl Solid {
     /// whose first vertex lies on +x.
     pub fn cylinder(radius_low: f64, radius_high: f64, height: f64, segments: u32) -> Solid {
         Solid {
-            inner: Manifold::cylinder(radius_low, radius_high, height, segments.max(3)),
+            inner: manifold(|| {
+                Manifold::cylinder(radius_low, radius_high, height, segments.max(3))
+            }),
         }
     }
 
     pub fn sphere(radius: f64, segments: u32) -> Solid {
         Solid {
-            inner: Manifold::sphere(radius, segments.max(4)),
+            inner: manifold(|| Manifold::sphere(radius, segments.max(4))),
         }
     }
 
@@ -86,29 +108,29 @@ impl Solid {
             .collect();
         let slices: Vec<&[f64]> = flat.iter().map(|v| v.as_slice()).collect();
         Solid {
-            inner: Manifold::extrude(&slices, height, 0, 0.0, 1.0, 1.0),
+            inner: manifold(|| Manifold::extrude(&slices, height, 0, 0.0, 1.0, 1.0)),
         }
     }
 
     pub fn is_empty(&self) -> bool {
-        self.inner.is_empty()
+        manifold(|| self.inner.is_empty())
     }
 
     pub fn union(&self, other: &Solid) -> Solid {
         Solid {
-            inner: self.inner.union(&other.inner),
+            inner: manifold(|| self.inner.union(&other.inner)),
         }
     }
 
     pub fn intersection(&self, other: &Solid) -> Solid {
         Solid {
-            inner: self.inner.intersection(&other.inner),
+            inner: manifold(|| self.inner.intersection(&other.inner)),
         }
     }
 
     pub fn difference(&self, other: &Solid) -> Solid {
         Solid {
-            inner: self.inner.difference(&other.inner),
+            inner: manifold(|| self.inner.difference(&other.inner)),
         }
     }
 
@@ -151,13 +173,13 @@ impl Solid {
     /// Convex hull.
     pub fn hull(&self) -> Solid {
         Solid {
-            inner: self.inner.hull(),
+            inner: manifold(|| self.inner.hull()),
         }
     }
 
     pub fn translate(&self, offset: DVec3) -> Solid {
         Solid {
-            inner: self.inner.translate(offset.x, offset.y, offset.z),
+            inner: manifold(|| self.inner.translate(offset.x, offset.y, offset.z)),
         }
     }
 
@@ -165,13 +187,13 @@ impl Solid {
     /// (Manifold's convention; multiples of 90° are exact).
     pub fn rotate_degrees(&self, angles: DVec3) -> Solid {
         Solid {
-            inner: self.inner.rotate(angles.x, angles.y, angles.z),
+            inner: manifold(|| self.inner.rotate(angles.x, angles.y, angles.z)),
         }
     }
 
     pub fn scale(&self, factors: DVec3) -> Solid {
         Solid {
-            inner: self.inner.scale(factors.x, factors.y, factors.z),
+            inner: manifold(|| self.inner.scale(factors.x, factors.y, factors.z)),
         }
     }
 
@@ -186,9 +208,10 @@ impl Solid {
             return Solid::empty();
         }
         Solid {
-            inner: self
-                .inner
-                .trim_by_plane(normal.x, normal.y, normal.z, offset),
+            inner: manifold(|| {
+                self.inner
+                    .trim_by_plane(normal.x, normal.y, normal.z, offset)
+            }),
         }
     }
 
@@ -213,7 +236,7 @@ impl Solid {
     /// The cross-section by the plane z = `height`: closed polygons, outer ones
     /// counter-clockwise and holes clockwise (Manifold's convention).
     pub fn slice(&self, height: f64) -> Vec<Vec<DVec2>> {
-        let polygons = self.inner.slice(height);
+        let polygons = manifold(|| self.inner.slice(height));
         (0..polygons.size())
             .map(|i| {
                 polygons
@@ -227,7 +250,7 @@ impl Solid {
 
     /// The solid's boundary as our mesh type (shared vertices, outward triangles).
     pub fn to_mesh(&self) -> Mesh {
-        let mesh = self.inner.to_mesh();
+        let mesh = manifold(|| self.inner.to_mesh());
         let stride = mesh.num_props().max(3) as usize;
         let positions = mesh
             .vertices()
@@ -260,8 +283,8 @@ impl Solid {
             .flat_map(|p| [p.x as f32, p.y as f32, p.z as f32])
             .collect();
         let indices: Vec<u32> = mesh.triangles.iter().flatten().copied().collect();
-        let inner = manifold_rs::Mesh::new(&vertices, &indices).to_manifold();
-        if inner.is_empty() && !mesh.triangles.is_empty() {
+        let inner = manifold(|| manifold_rs::Mesh::new(&vertices, &indices).to_manifold());
+        if manifold(|| inner.is_empty()) && !mesh.triangles.is_empty() {
             return Err(CsgError::NotManifold {
                 triangles: mesh.triangles.len(),
             });

@@ -484,7 +484,13 @@ fn assert_every_check_passes_with_grammars(
     instances.dedup();
     assert_eq!(instances, (0..kit.instances.len()).collect::<Vec<_>>());
     // The pieces cover the whole model.
-    assert!((kit.volumes.pieces_exact - kit.volumes.model).abs() < 1e-5 * kit.volumes.model);
+    assert!(
+        (kit.volumes.pieces_exact - kit.volumes.model).abs() < 1e-5 * kit.volumes.model,
+        "{:?} {} pieces {} types",
+        kit.volumes,
+        kit.instances.len(),
+        kit.types.len()
+    );
     (kit, stages.grammar.best, cut_from)
 }
 
@@ -777,4 +783,26 @@ fn the_castle_kit_passes_every_check_with_its_wall_merlons() {
     }
     // Issue 14's bound for the castle: at most 150 printed parts of 15 types.
     assert!(kit.instances.len() <= 150 && kit.types.len() <= 15);
+}
+
+/// The same model gives the same kit, bit for bit, even while another thread cuts
+/// too. Manifold numbers its meshes from one process-wide counter and its booleans
+/// depend on those numbers: two threads cutting at once gave the house's exact
+/// pieces 0.01–10 mm³ apart from run to run, which failed the volume identity above
+/// now and then (`csg`'s lock, and one thread in the blocks stage, keep every
+/// result a function of its inputs; without the lock this test failed 1 run in 2).
+#[test]
+fn two_kits_cut_at_once_are_the_same() {
+    let (a, b) = std::thread::scope(|scope| {
+        let a = scope.spawn(|| assert_every_check_passes("house"));
+        let b = scope.spawn(|| assert_every_check_passes("house"));
+        (a.join().unwrap(), b.join().unwrap())
+    });
+    assert_eq!(a.instances.len(), b.instances.len());
+    for (x, y) in a.instances.iter().zip(&b.instances) {
+        assert_eq!(x.exact.positions, y.exact.positions, "{:?}", x.members);
+        assert_eq!(x.exact.triangles, y.exact.triangles, "{:?}", x.members);
+        assert_eq!(x.solid.positions, y.solid.positions, "{:?}", x.members);
+    }
+    assert_eq!(a.volumes.pieces_exact, b.volumes.pieces_exact);
 }
