@@ -17,6 +17,15 @@ pub struct MatchTolerances {
 }
 
 impl MatchTolerances {
+    /// The same tolerances `factor` times wider (distance and angle).
+    fn loosened(&self, factor: f64) -> MatchTolerances {
+        let angle = self.normal_cos.clamp(-1.0, 1.0).acos() * factor;
+        MatchTolerances {
+            epsilon: self.epsilon * factor,
+            normal_cos: angle.min(std::f64::consts::FRAC_PI_2).cos(),
+        }
+    }
+
     /// How far two dot products of unit vectors may differ when the vectors agree
     /// within the normal tolerance (twice the tolerance's sine, plus rounding).
     fn dot_slack(&self) -> f64 {
@@ -193,12 +202,120 @@ pub fn find_match(
     b: (&CornerContext, &[Sample]),
     tol: &MatchTolerances,
 ) -> Option<RigidMotion> {
-    candidate_rotations(a.0, b.0, tol)
+    let motions: Vec<RigidMotion> = candidate_rotations(a.0, b.0, tol)
         .into_iter()
-        .find_map(|rotation| {
-            let motion = RigidMotion::mapping_point(rotation, a.0.position, b.0.position);
-            maps_both_ways(geometry, a.1, b.1, &motion, tol).then_some(motion)
-        })
+        .map(|rotation| RigidMotion::mapping_point(rotation, a.0.position, b.0.position))
+        .collect();
+    // Exact candidates first: where the frames give a motion that holds at ε, it is
+    // the answer, as it always was (a refined one would be a slightly different pose).
+    if let Some(motion) = motions
+        .iter()
+        .find(|m| maps_both_ways(geometry, a.1, b.1, m, tol))
+    {
+        return Some(*motion);
+    }
+    // Nearly right: the frames' edge directions are tilted by noise below ε (4 µm of
+    // jitter on the fence tilts a 5 mm edge by 0.003 rad, 2.4 × ε at the context's
+    // 2r). Turn the motion about the corner to fit the samples, then verify at ε.
+    // Only every 16th sample is tried loosely: the refined motion is verified on all
+    // of them at ε.
+    let loose = tol.loosened(REFINE_REACH);
+    motions.into_iter().find_map(|motion| {
+        if !(on_surface(geometry, a.1.iter().step_by(QUICK_STRIDE), &motion, &loose)
+            && on_surface(
+                geometry,
+                b.1.iter().step_by(QUICK_STRIDE),
+                &motion.inverse(),
+                &loose,
+            ))
+        {
+            return None;
+        }
+        let refined = refine(geometry, a.1, &motion, b.0.position, &loose);
+        maps_both_ways(geometry, a.1, b.1, &refined, tol).then_some(refined)
+    })
+}
+
+/// How much further than ε a motion's samples may land for the motion to be refined
+/// ([`refine`]) rather than refused.
+const REFINE_REACH: f64 = 2.0;
+
+/// Linearised point-to-plane ICP steps taken by [`refine`] (the first brings the
+/// jittered fence's motions within ε; the second settles the linearisation).
+const REFINE_STEPS: usize = 2;
+
+/// [`refine`] fits the motion to every this-many-th sample (a context has hundreds;
+/// three unknowns need far fewer).
+const REFINE_STRIDE: usize = 4;
+
+/// `motion` corrected by a few point-to-plane ICP steps: each of `samples`, mapped,
+/// is paired with the nearest point of the surface within `loose`'s ε (on a
+/// triangle whose normal agrees), and the small rotation about `centre` (the
+/// corner, which stays pinned: corners correspond by construction) that brings the
+/// pairs' distances along the surface normals closest to zero is solved for (least
+/// squares, 3 unknowns). With the corner pinned a real difference cannot be spread
+/// by sliding the context: the window wall's 0.38° flaw stays about 1.35ε off.
+fn refine(
+    geometry: &ContextGeometry,
+    samples: &[Sample],
+    motion: &RigidMotion,
+    centre: DVec3,
+    loose: &MatchTolerances,
+) -> RigidMotion {
+    let mut current = *motion;
+    for _ in 0..REFINE_STEPS {
+        let mut normal_matrix = DMat3::ZERO;
+        let mut rhs = DVec3::ZERO;
+        let mut pairs = 0usize;
+        for s in samples.iter().step_by(REFINE_STRIDE) {
+            let q = current.apply(s.point);
+            let mapped_normal = s.normal.map(|n| current.apply_vector(n));
+            let nearest = geometry
+                .bvh
+                .triangles_within(geometry.mesh, q, loose.epsilon)
+                .into_iter()
+                .filter(|&(t, _)| {
+                    mapped_normal.is_none_or(|n| {
+                        geometry.triangle_normals[t as usize].dot(n) >= loose.normal_cos
+                    })
+                })
+                .min_by(|x, y| x.1.distance_squared(q).total_cmp(&y.1.distance_squared(q)));
+            let Some((t, c)) = nearest else { continue };
+            let n = geometry.triangle_normals[t as usize];
+            let w = (q - centre).cross(n);
+            let residual = -(q - c).dot(n);
+            // Σ w wᵀ, column by column.
+            normal_matrix += DMat3::from_cols(w * w.x, w * w.y, w * w.z);
+            rhs += w * residual;
+            pairs += 1;
+        }
+        if pairs < 3 {
+            break;
+        }
+        // A context of few planes leaves some turns free: a small ridge keeps them
+        // at zero instead of arbitrary.
+        let largest = normal_matrix
+            .x_axis
+            .x
+            .max(normal_matrix.y_axis.y)
+            .max(normal_matrix.z_axis.z);
+        let ridge = (1e-9 * largest).max(f64::MIN_POSITIVE);
+        let regular = normal_matrix + DMat3::from_diagonal(DVec3::splat(ridge));
+        if regular.determinant().abs() < 1e-300 {
+            break;
+        }
+        let omega = regular.inverse() * rhs;
+        if !omega.is_finite() {
+            break;
+        }
+        let step = DMat3::from_quat(glam::DQuat::from_scaled_axis(omega));
+        // x ↦ step·(x − centre) + centre, after `current`.
+        current = RigidMotion {
+            rotation: step * current.rotation,
+            translation: step * (current.translation - centre) + centre,
+        };
+    }
+    current
 }
 
 /// Every verified motion taking corner `a`'s context onto itself (identity included).

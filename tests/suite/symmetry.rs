@@ -1154,3 +1154,53 @@ fn comparisons_grow_linearly_when_classes_grow_with_the_model() {
         "comparisons per corner {per_corner:?}"
     );
 }
+
+/// Issue 15: noise below ε must not split corner classes. Every vertex of the fence
+/// is moved by up to 4 µm per coordinate (ε is 22 µm here): the motions between
+/// corners come from local frames whose short edges the jitter tilts, which at the
+/// context's 2r moved samples by more than ε and left 4 to 6 rigid types instead of
+/// 3. Nearly right motions are now turned about the corner to fit the samples before
+/// they are verified at ε. Where the jitter changes the features themselves (a
+/// thin triangle whose normal it tilts past the normal tolerance starts a region of
+/// its own: seed 2 here, docs/reliability.md), the classes cannot stay; the test
+/// requires equal classes wherever the features are equal, on at least 4 seeds.
+#[test]
+fn sub_epsilon_jitter_keeps_the_fences_corner_classes() {
+    use rand::RngExt;
+    let clean = fixture("fence");
+    let epsilon = clean.model.tolerances.epsilon;
+    assert!(4e-3 * 3f64.sqrt() < 0.5 * epsilon, "the jitter is below ε");
+    let feature_counts = |a: &Analysed| {
+        (
+            a.features.regions.len(),
+            a.features.lines.len(),
+            a.features.corners.len(),
+        )
+    };
+    let mut compared = 0;
+    for seed in 1..=6 {
+        let mut rng = StdRng::seed_from_u64(seed);
+        let mut mesh = fixtures::build("fence").unwrap();
+        for p in &mut mesh.positions {
+            *p += DVec3::new(
+                rng.random_range(-4e-3..4e-3),
+                rng.random_range(-4e-3..4e-3),
+                rng.random_range(-4e-3..4e-3),
+            );
+        }
+        let jittered = analyse(&mesh);
+        if feature_counts(&jittered) != feature_counts(&clean) {
+            continue;
+        }
+        compared += 1;
+        assert_eq!(
+            jittered.symmetry.class_sizes(),
+            clean.symmetry.class_sizes(),
+            "seed {seed}"
+        );
+    }
+    assert!(
+        compared >= 4,
+        "only {compared} of 6 seeds kept the features"
+    );
+}
