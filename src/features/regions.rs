@@ -170,6 +170,7 @@ pub fn find_regions(
     }
 
     let (labels, count) = uf.labels();
+    let (labels, count) = join_noise_splits(mesh, labels, count, &neighbours, &heights, tolerances);
     let (labels, count) = split_curved(
         mesh,
         labels,
@@ -216,6 +217,118 @@ pub fn find_regions(
         })
         .collect();
     (regions, labels)
+}
+
+/// The vertex noise, in ε, that region growing absorbs ([`join_noise_splits`]): half
+/// ε, what collapsing a sliver's edge (shorter than ε) can move a vertex by, and
+/// what welding sliver vertices onto the fence's corners did (docs/reliability.md §5).
+const NOISE: f64 = 0.5;
+
+/// Join neighbouring regions that noise below ε split: regions whose fitted normals
+/// agree within the normal tolerance, or within the tilt that [`NOISE`] ε on their
+/// vertices can give them (2 · NOISE · ε / h each, h being a region's best-shaped
+/// triangle's smallest height, the two added), and all of whose vertices lie within
+/// ε of their joint fitted plane. Planarity is measured against ε: the pairwise rule
+/// above compares triangles, and noise tilts a thin triangle far past 0.5° (jitter
+/// made one 30 µm-high triangle of the fence a region of its own, and welding a
+/// sliver's vertex onto a corner moved it by half ε and cut a face in two). A
+/// region's best triangle pins its normal far better than its thinnest one: the
+/// 5.6° between the facets of the corpus' round columns stays a crease (a first
+/// version that allowed the tilt of each pair's thinner triangle joined the facets
+/// through their T-junction needles, and the temple came out with 4 760 corners of
+/// 699 types instead of 4 528 of 282).
+///
+/// Pairs are tried closest normals first (then by region index), each against the
+/// regions as joined so far, so the result does not depend on the mesh's order.
+fn join_noise_splits(
+    mesh: &Mesh,
+    labels: Vec<u32>,
+    count: usize,
+    neighbours: &[Vec<u32>],
+    heights: &[f64],
+    tolerances: &Tolerances,
+) -> (Vec<u32>, usize) {
+    let epsilon = tolerances.epsilon;
+    let mut area_vectors = vec![DVec3::ZERO; count];
+    let mut centroid_sums = vec![DVec3::ZERO; count];
+    let mut areas = vec![0.0; count];
+    let mut best_height = vec![0.0f64; count];
+    let mut members: Vec<Vec<u32>> = vec![Vec::new(); count];
+    for (t, &r) in labels.iter().enumerate() {
+        let r = r as usize;
+        let [a, b, c] = mesh.corners(t);
+        let area = mesh.triangle_area(t);
+        area_vectors[r] += mesh.area_vector(t) * 0.5;
+        centroid_sums[r] += (a + b + c) / 3.0 * area;
+        areas[r] += area;
+        best_height[r] = best_height[r].max(heights[t]);
+        members[r].push(t as u32);
+    }
+    let normal_of = |v: DVec3| v.normalize_or_zero();
+    let mut pairs: Vec<(f64, u32, u32)> = Vec::new();
+    for (t, around) in neighbours.iter().enumerate() {
+        let a = labels[t];
+        for &u in around {
+            let b = labels[u as usize];
+            if a < b {
+                let cos =
+                    normal_of(area_vectors[a as usize]).dot(normal_of(area_vectors[b as usize]));
+                pairs.push((cos, a, b));
+            }
+        }
+    }
+    pairs.sort_by(|x, y| y.0.total_cmp(&x.0).then(x.1.cmp(&y.1)).then(x.2.cmp(&y.2)));
+    pairs.dedup_by(|x, y| x.1 == y.1 && x.2 == y.2);
+    let tilt = |h: f64| 2.0 * NOISE * epsilon / h.max(f64::MIN_POSITIVE);
+    let mut uf = UnionFind::new(count);
+    let mut joined = false;
+    for &(_, a, b) in &pairs {
+        let (ra, rb) = (uf.find(a) as usize, uf.find(b) as usize);
+        if ra == rb {
+            continue;
+        }
+        let (na, nb) = (normal_of(area_vectors[ra]), normal_of(area_vectors[rb]));
+        let cos = na.dot(nb);
+        if cos < tolerances.normal_cos {
+            let tilt_sin = tilt(best_height[ra]) + tilt(best_height[rb]);
+            let agrees =
+                cos > 0.0 && (tilt_sin >= 1.0 || cos >= (1.0 - tilt_sin * tilt_sin).sqrt());
+            if !agrees {
+                continue;
+            }
+        }
+        let normal = normal_of(area_vectors[ra] + area_vectors[rb]);
+        let area = areas[ra] + areas[rb];
+        if normal == DVec3::ZERO || area <= 0.0 {
+            continue;
+        }
+        let centre = (centroid_sums[ra] + centroid_sums[rb]) / area;
+        let flat = members[ra].iter().chain(&members[rb]).all(|&t| {
+            mesh.corners(t as usize)
+                .iter()
+                .all(|&p| normal.dot(p - centre).abs() <= epsilon)
+        });
+        if !flat {
+            continue;
+        }
+        uf.union(ra as u32, rb as u32);
+        let root = uf.find(ra as u32) as usize;
+        let other = if root == ra { rb } else { ra };
+        let (vector, sum, other_area) = (area_vectors[other], centroid_sums[other], areas[other]);
+        area_vectors[root] += vector;
+        centroid_sums[root] += sum;
+        areas[root] += other_area;
+        best_height[root] = best_height[root].max(best_height[other]);
+        let moved = std::mem::take(&mut members[other]);
+        members[root].extend(moved);
+        joined = true;
+    }
+    if !joined {
+        return (labels, count);
+    }
+    let (region_labels, joined_count) = uf.labels();
+    let labels = labels.iter().map(|&r| region_labels[r as usize]).collect();
+    (labels, joined_count)
 }
 
 /// Regions whose vertices stray more than [`CURVED_SLACK`] × ε from their fitted plane

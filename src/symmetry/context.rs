@@ -28,6 +28,37 @@ pub struct CornerContext {
     pub line_directions: Vec<DVec3>,
     /// Unit normals of the planar regions touching the corner.
     pub region_normals: Vec<DVec3>,
+    /// The offsets d of those regions' planes n · x = d (fitted over whole regions);
+    /// empty where the planes are not known.
+    pub region_offsets: Vec<f64>,
+}
+
+impl CornerContext {
+    /// Where the corner's region planes meet, nearest the vertex (least squares;
+    /// along directions the planes leave free it stays at the vertex). The planes
+    /// are fitted over whole regions, so under noise below ε this is steadier than
+    /// the vertex; a refined motion pins it ([`super::verify::find_match`]). The
+    /// vertex itself when the planes are unknown or meet more than `reach` from it.
+    pub fn fitted_position(&self, reach: f64) -> DVec3 {
+        use glam::DMat3;
+        if self.region_offsets.len() != self.region_normals.len() {
+            return self.position;
+        }
+        let mut normal_matrix = DMat3::ZERO;
+        let mut rhs = DVec3::ZERO;
+        for (&n, &d) in self.region_normals.iter().zip(&self.region_offsets) {
+            normal_matrix += DMat3::from_cols(n * n.x, n * n.y, n * n.z);
+            rhs += n * (d - n.dot(self.position));
+        }
+        // A weak pull towards the vertex fixes the directions no plane constrains.
+        let regular = normal_matrix + DMat3::from_diagonal(DVec3::splat(1e-6));
+        let shift = regular.inverse() * rhs;
+        if shift.is_finite() && shift.length() <= reach {
+            self.position + shift
+        } else {
+            self.position
+        }
+    }
 }
 
 /// Shared, read-only geometry for context queries.
@@ -235,13 +266,18 @@ impl<'a> ContextGeometry<'a> {
             .collect();
         regions.sort_unstable();
         regions.dedup();
+        let planes: Vec<(DVec3, f64)> = regions
+            .iter()
+            .map(|&r| {
+                let region = &self.features.regions[r as usize];
+                (region.normal, region.offset)
+            })
+            .collect();
         CornerContext {
             position: corner.position,
             line_directions,
-            region_normals: regions
-                .iter()
-                .map(|&r| self.features.regions[r as usize].normal)
-                .collect(),
+            region_normals: planes.iter().map(|&(n, _)| n).collect(),
+            region_offsets: planes.iter().map(|&(_, d)| d).collect(),
         }
     }
 

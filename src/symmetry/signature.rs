@@ -149,6 +149,7 @@ mod tests {
             position: DVec3::ZERO,
             line_directions: vec![DVec3::X, turn * DVec3::new(-s, s, 0.0), DVec3::Z],
             region_normals: vec![DVec3::NEG_Y, turn * DVec3::new(s, s, 0.0), DVec3::NEG_Z],
+            region_offsets: Vec::new(),
         }
     }
 

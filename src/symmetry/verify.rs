@@ -220,7 +220,15 @@ pub fn find_match(
     // Only every 16th sample is tried loosely: the refined motion is verified on all
     // of them at ε.
     let loose = tol.loosened(REFINE_REACH);
+    // The corners' vertices carry the noise too (two corners can be twice the
+    // noise apart from where they should be): the refined motion pins where each
+    // corner's region planes, fitted over whole regions, meet instead.
+    let (from, to) = (
+        a.0.fitted_position(loose.epsilon),
+        b.0.fitted_position(loose.epsilon),
+    );
     motions.into_iter().find_map(|motion| {
+        let motion = RigidMotion::mapping_point(motion.rotation, from, to);
         if !(on_surface(geometry, a.1.iter().step_by(QUICK_STRIDE), &motion, &loose)
             && on_surface(
                 geometry,
@@ -231,7 +239,7 @@ pub fn find_match(
         {
             return None;
         }
-        let refined = refine(geometry, a.1, &motion, b.0.position, &loose);
+        let refined = refine(geometry, a.1, &motion, to, &loose);
         maps_both_ways(geometry, a.1, b.1, &refined, tol).then_some(refined)
     })
 }

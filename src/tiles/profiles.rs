@@ -34,6 +34,7 @@ pub fn stretch_context(stretch: &Stretch, features: &Features) -> CornerContext 
         position: stretch.midpoint(),
         line_directions: vec![stretch.direction, -stretch.direction],
         region_normals,
+        region_offsets: Vec::new(),
     }
 }
 

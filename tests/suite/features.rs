@@ -269,3 +269,74 @@ fn a_curved_surface_is_never_one_planar_region() {
         .len();
     assert_eq!(regions, 66);
 }
+
+/// A 20 mm cube whose top face is cut into a fan around a vertex `inset` in from the
+/// middle of its front edge and `lift` above the face: the front triangle is then
+/// `inset` high, and the lift tilts it by atan(lift / inset).
+fn cube_with_a_thin_top_triangle(inset: f64, lift: f64) -> Mesh {
+    let s = 20.0;
+    let corner = |x: f64, y: f64, z: f64| DVec3::new(x, y, z);
+    let positions = vec![
+        corner(0.0, 0.0, 0.0),            // 0 A0
+        corner(s, 0.0, 0.0),              // 1 B0
+        corner(s, s, 0.0),                // 2 C0
+        corner(0.0, s, 0.0),              // 3 D0
+        corner(0.0, 0.0, s),              // 4 A
+        corner(s, 0.0, s),                // 5 B
+        corner(s, s, s),                  // 6 C
+        corner(0.0, s, s),                // 7 D
+        corner(0.5 * s, inset, s + lift), // 8 v
+    ];
+    let triangles = vec![
+        [0, 2, 1],
+        [0, 3, 2],
+        [0, 1, 5],
+        [0, 5, 4],
+        [1, 2, 6],
+        [1, 6, 5],
+        [2, 3, 7],
+        [2, 7, 6],
+        [3, 0, 4],
+        [3, 4, 7],
+        [4, 5, 8],
+        [5, 6, 8],
+        [6, 7, 8],
+        [7, 4, 8],
+    ];
+    Mesh {
+        positions,
+        triangles,
+    }
+}
+
+/// Issue 15: noise below ε must not start regions. A triangle 2ε high whose apex
+/// sits 0.4ε above its face is tilted by 11°, far past the 0.5° normal tolerance,
+/// yet every vertex lies within ε of the face's plane: the face stays one region (the
+/// jittered fence had a region, and new corner types, from such a triangle). Lifted
+/// by 3ε, the apex is a real bump and the face is no longer one plane.
+#[test]
+fn a_thin_triangle_tilted_by_noise_below_epsilon_stays_in_its_face() {
+    let plain = model_from_mesh(
+        cube_with_a_thin_top_triangle(5.0, 0.0),
+        &LoadOptions::default(),
+    )
+    .unwrap();
+    let epsilon = plain.tolerances.epsilon;
+    let regions = |inset: f64, lift: f64| {
+        let model = model_from_mesh(
+            cube_with_a_thin_top_triangle(inset, lift),
+            &LoadOptions::default(),
+        )
+        .unwrap();
+        assert_eq!(model.tolerances.epsilon, epsilon);
+        features::extract(&model.mesh, &model.tolerances)
+            .regions
+            .len()
+    };
+    assert_eq!(regions(5.0, 0.0), 6);
+    let tilt = (0.4f64 / 2.0).atan().to_degrees();
+    assert!(tilt > 10.0, "{tilt}°");
+    assert_eq!(regions(2.0 * epsilon, 0.4 * epsilon), 6);
+    assert!(regions(2.0 * epsilon, 3.0 * epsilon) > 6);
+    assert!(regions(5.0, 3.0 * epsilon) > 6);
+}

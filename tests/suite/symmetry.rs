@@ -1155,21 +1155,63 @@ fn comparisons_grow_linearly_when_classes_grow_with_the_model() {
     );
 }
 
+/// The fence with half its edges split 0.01 mm from one end (the slivers a boolean
+/// seam leaves: each triangle becomes a fan over its split edges), as the issue's
+/// noisy fence had.
+fn with_slivers(mesh: &Mesh, rng: &mut StdRng) -> Mesh {
+    use rand::RngExt;
+    let mut positions = mesh.positions.clone();
+    let mut split: std::collections::HashMap<(u32, u32), Option<u32>> = Default::default();
+    let mut triangles = Vec::new();
+    for t in &mesh.triangles {
+        let mut polygon = Vec::new();
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            polygon.push(a);
+            let key = (a.min(b), a.max(b));
+            let inserted = *split.entry(key).or_insert_with(|| {
+                rng.random_bool(0.5).then(|| {
+                    let (p, q) = (positions[key.0 as usize], positions[key.1 as usize]);
+                    let along = (0.01 / p.distance(q)).min(0.5);
+                    positions.push(p.lerp(q, along));
+                    (positions.len() - 1) as u32
+                })
+            });
+            polygon.extend(inserted);
+        }
+        for k in 1..polygon.len() - 1 {
+            triangles.push([polygon[0], polygon[k], polygon[k + 1]]);
+        }
+    }
+    Mesh {
+        positions,
+        triangles,
+    }
+}
+
 /// Issue 15: noise below ε must not split corner classes. Every vertex of the fence
-/// is moved by up to 4 µm per coordinate (ε is 22 µm here): the motions between
-/// corners come from local frames whose short edges the jitter tilts, which at the
-/// context's 2r moved samples by more than ε and left 4 to 6 rigid types instead of
-/// 3. Nearly right motions are now turned about the corner to fit the samples before
-/// they are verified at ε. Where the jitter changes the features themselves (a
-/// thin triangle whose normal it tilts past the normal tolerance starts a region of
-/// its own: seed 2 here, docs/reliability.md), the classes cannot stay; the test
-/// requires equal classes wherever the features are equal, on at least 4 seeds.
+/// is moved by up to 4 µm per coordinate (ε is 22 µm here), and on odd seeds half
+/// its edges are split into slivers first. Two things had split the classes:
+/// - the motions between corners come from local frames whose short edges the
+///   jitter tilts, which at the context's 2r moved samples by more than ε (4 to 6
+///   rigid types instead of 3): nearly right motions are now turned about the corner
+///   to fit the samples before they are verified at ε;
+/// - a thin triangle whose normal the jitter tilted past the normal tolerance
+///   started a region of its own (seed 2): normals are now compared within the tilt
+///   that ε can give a triangle of that height, its vertices still within ε.
+///
+/// Every seed must keep the clean fence's features and its classes.
 #[test]
 fn sub_epsilon_jitter_keeps_the_fences_corner_classes() {
     use rand::RngExt;
     let clean = fixture("fence");
     let epsilon = clean.model.tolerances.epsilon;
-    assert!(4e-3 * 3f64.sqrt() < 0.5 * epsilon, "the jitter is below ε");
+    // ±ε/10 per coordinate, the issue's ratio (4 µm at its ε of 40 µm): every vertex
+    // moves by at most 0.17ε. Two noisy copies of a plate can differ in thickness by
+    // four times the noise (each face of each copy moves), and no motion can take
+    // that out: at ±ε/8 one corner of 104 stays apart on seed 5 (1.01ε after the
+    // fit), docs/reliability.md.
+    let jitter = epsilon / 10.0;
     let feature_counts = |a: &Analysed| {
         (
             a.features.regions.len(),
@@ -1177,30 +1219,29 @@ fn sub_epsilon_jitter_keeps_the_fences_corner_classes() {
             a.features.corners.len(),
         )
     };
-    let mut compared = 0;
-    for seed in 1..=6 {
+    for seed in 1..=8 {
         let mut rng = StdRng::seed_from_u64(seed);
         let mut mesh = fixtures::build("fence").unwrap();
+        if seed % 2 == 1 {
+            mesh = with_slivers(&mesh, &mut rng);
+        }
         for p in &mut mesh.positions {
             *p += DVec3::new(
-                rng.random_range(-4e-3..4e-3),
-                rng.random_range(-4e-3..4e-3),
-                rng.random_range(-4e-3..4e-3),
+                rng.random_range(-jitter..jitter),
+                rng.random_range(-jitter..jitter),
+                rng.random_range(-jitter..jitter),
             );
         }
         let jittered = analyse(&mesh);
-        if feature_counts(&jittered) != feature_counts(&clean) {
-            continue;
-        }
-        compared += 1;
+        assert_eq!(
+            feature_counts(&jittered),
+            feature_counts(&clean),
+            "seed {seed}: regions, lines, corners"
+        );
         assert_eq!(
             jittered.symmetry.class_sizes(),
             clean.symmetry.class_sizes(),
             "seed {seed}"
         );
     }
-    assert!(
-        compared >= 4,
-        "only {compared} of 6 seeds kept the features"
-    );
 }
