@@ -300,6 +300,61 @@ fn an_interrupted_kit_leaves_only_the_users_files() {
     }
 }
 
+/// Send SIGINT to `tilekit slice` after `delay`, with an earlier G-code in place:
+/// the run must exit 130 saying so, and leave the folder as it was, the old G-code
+/// included.
+#[cfg(unix)]
+fn interrupt_slice_after(delay: Duration) {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::copy(fixture("house.stl"), dir.path().join("house.stl")).unwrap();
+    std::fs::write(
+        dir.path().join("house.gcode"),
+        b"; the user's earlier slice\n",
+    )
+    .unwrap();
+    let before = snapshot(dir.path());
+    // Fine layers and solid infill: about 10 s in the test build.
+    let child = tilekit_in(dir.path())
+        .args([
+            "slice",
+            "house.stl",
+            "-o",
+            "house.gcode",
+            "--layer-height",
+            "0.05",
+            "--infill",
+            "1",
+        ])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(delay);
+    // SAFETY: signalling our own child by its pid.
+    unsafe {
+        libc::kill(child.id() as libc::pid_t, libc::SIGINT);
+    }
+    let out = child.wait_with_output().unwrap();
+    let stderr = text(&out.stderr);
+    assert!(
+        !out.status.success(),
+        "the slice finished within {delay:?}; interrupt it earlier"
+    );
+    assert_eq!(out.status.code(), Some(130), "{stderr}");
+    assert!(stderr.contains("interrupted, nothing written"), "{stderr}");
+    assert_eq!(snapshot(dir.path()), before, "changed after {delay:?}");
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 2);
+}
+
+#[cfg(unix)]
+#[test]
+fn an_interrupted_slice_keeps_the_earlier_gcode() {
+    // At load, and while the layers are planned.
+    for ms in [150, 2500] {
+        interrupt_slice_after(Duration::from_millis(ms));
+    }
+}
+
 // ---- Printer profiles: every number checked when loaded --------------------------
 
 /// The bundled generic Marlin profile as a TOML table (no `inherits`).
