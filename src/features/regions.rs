@@ -170,7 +170,7 @@ pub fn find_regions(
     }
 
     let (labels, count) = uf.labels();
-    let (labels, count) = join_noise_splits(mesh, labels, count, &neighbours, &heights, tolerances);
+    let (labels, count) = join_noise_splits(mesh, labels, count, &neighbours, tolerances);
     let (labels, count) = split_curved(
         mesh,
         labels,
@@ -219,6 +219,33 @@ pub fn find_regions(
     (regions, labels)
 }
 
+/// Per region: the sum of its triangles' area vectors (its fitted normal's
+/// direction), of their centroids weighted by area, and its area.
+struct PlaneSums {
+    area_vectors: Vec<DVec3>,
+    centroid_sums: Vec<DVec3>,
+    areas: Vec<f64>,
+}
+
+impl PlaneSums {
+    fn of(mesh: &Mesh, labels: &[u32], count: usize) -> PlaneSums {
+        let mut sums = PlaneSums {
+            area_vectors: vec![DVec3::ZERO; count],
+            centroid_sums: vec![DVec3::ZERO; count],
+            areas: vec![0.0; count],
+        };
+        for (t, &r) in labels.iter().enumerate() {
+            let r = r as usize;
+            let [a, b, c] = mesh.corners(t);
+            let area = mesh.triangle_area(t);
+            sums.area_vectors[r] += mesh.area_vector(t) * 0.5;
+            sums.centroid_sums[r] += (a + b + c) / 3.0 * area;
+            sums.areas[r] += area;
+        }
+        sums
+    }
+}
+
 /// The vertex noise, in ε, that region growing absorbs ([`join_noise_splits`]): half
 /// ε, what collapsing a sliver's edge (shorter than ε) can move a vertex by, and
 /// what welding sliver vertices onto the fence's corners did (docs/reliability.md §5).
@@ -226,44 +253,61 @@ const NOISE: f64 = 0.5;
 
 /// Join neighbouring regions that noise below ε split: regions whose fitted normals
 /// agree within the normal tolerance, or within the tilt that [`NOISE`] ε on their
-/// vertices can give them (2 · NOISE · ε / h each, h being a region's best-shaped
-/// triangle's smallest height, the two added), and all of whose vertices lie within
-/// ε of their joint fitted plane. Planarity is measured against ε: the pairwise rule
+/// vertices can give them (2 · NOISE · ε / w each, w being a region's width: its
+/// area over its diameter; the two added), and all of whose vertices lie within ε
+/// of their joint fitted plane. Planarity is measured against ε: the pairwise rule
 /// above compares triangles, and noise tilts a thin triangle far past 0.5° (jitter
 /// made one 30 µm-high triangle of the fence a region of its own, and welding a
-/// sliver's vertex onto a corner moved it by half ε and cut a face in two). A
-/// region's best triangle pins its normal far better than its thinnest one: the
-/// 5.6° between the facets of the corpus' round columns stays a crease (a first
-/// version that allowed the tilt of each pair's thinner triangle joined the facets
-/// through their T-junction needles, and the temple came out with 4 760 corners of
-/// 699 types instead of 4 528 of 282).
+/// sliver's vertex onto a corner moved it by half ε and cut a face in two).
+///
+/// A region's normal is fitted over its whole width, so its width, not its
+/// thinnest triangle, says how far noise can tilt it: the 5.6° between the facets
+/// of the corpus' round columns stays a crease. A first version allowed the tilt of
+/// each pair's thinner triangle in the pairwise rule; it joined the facets through
+/// their T-junction needles, and the temple came out with 4 760 corners of 699
+/// types instead of 4 528 of 282. A second took the height of each region's
+/// best-shaped triangle, which splitting every triangle at its centroid divides by
+/// three: the hex fortress then joined two more regions.
 ///
 /// Pairs are tried closest normals first (then by region index), each against the
-/// regions as joined so far, so the result does not depend on the mesh's order.
+/// regions as joined so far.
 fn join_noise_splits(
     mesh: &Mesh,
     labels: Vec<u32>,
     count: usize,
     neighbours: &[Vec<u32>],
-    heights: &[f64],
     tolerances: &Tolerances,
 ) -> (Vec<u32>, usize) {
     let epsilon = tolerances.epsilon;
-    let mut area_vectors = vec![DVec3::ZERO; count];
-    let mut centroid_sums = vec![DVec3::ZERO; count];
-    let mut areas = vec![0.0; count];
-    let mut best_height = vec![0.0f64; count];
+    let PlaneSums {
+        mut area_vectors,
+        mut centroid_sums,
+        mut areas,
+    } = PlaneSums::of(mesh, &labels, count);
     let mut members: Vec<Vec<u32>> = vec![Vec::new(); count];
     for (t, &r) in labels.iter().enumerate() {
-        let r = r as usize;
-        let [a, b, c] = mesh.corners(t);
-        let area = mesh.triangle_area(t);
-        area_vectors[r] += mesh.area_vector(t) * 0.5;
-        centroid_sums[r] += (a + b + c) / 3.0 * area;
-        areas[r] += area;
-        best_height[r] = best_height[r].max(heights[t]);
-        members[r].push(t as u32);
+        members[r as usize].push(t as u32);
     }
+    // How wide a region is: its area over its diameter (twice the farthest vertex
+    // from its centroid). Unlike its triangles' heights, this does not change when
+    // the region is triangulated differently, nor when the model is turned.
+    let width_of = |members: &[u32], area: f64, centroid_sum: DVec3| -> f64 {
+        if area <= 0.0 {
+            return 0.0;
+        }
+        let centre = centroid_sum / area;
+        let reach = members
+            .iter()
+            .flat_map(|&t| mesh.corners(t as usize))
+            .map(|p| p.distance(centre))
+            .fold(0.0, f64::max);
+        if reach > 0.0 {
+            area / (2.0 * reach)
+        } else {
+            0.0
+        }
+    };
+    let mut width: Vec<Option<f64>> = vec![None; count];
     let normal_of = |v: DVec3| v.normalize_or_zero();
     let mut pairs: Vec<(f64, u32, u32)> = Vec::new();
     for (t, around) in neighbours.iter().enumerate() {
@@ -290,16 +334,23 @@ fn join_noise_splits(
         let (na, nb) = (normal_of(area_vectors[ra]), normal_of(area_vectors[rb]));
         let cos = na.dot(nb);
         if cos < tolerances.normal_cos {
-            let tilt_sin = tilt(best_height[ra]) + tilt(best_height[rb]);
+            let mut width_at = |r: usize| {
+                *width[r].get_or_insert_with(|| width_of(&members[r], areas[r], centroid_sums[r]))
+            };
+            let tilt_sin = tilt(width_at(ra)) + tilt(width_at(rb));
             let agrees =
                 cos > 0.0 && (tilt_sin >= 1.0 || cos >= (1.0 - tilt_sin * tilt_sin).sqrt());
             if !agrees {
                 continue;
             }
         }
-        let normal = normal_of(area_vectors[ra] + area_vectors[rb]);
+        let joint = area_vectors[ra] + area_vectors[rb];
+        let normal = normal_of(joint);
         let area = areas[ra] + areas[rb];
-        if normal == DVec3::ZERO || area <= 0.0 {
+        // Not where [`split_curved`] would call the joint region curved (its area
+        // vectors cancel by more than the normal tolerance): it would split it again,
+        // in patches that need not be the two regions joined.
+        if normal == DVec3::ZERO || area <= 0.0 || joint.length() < tolerances.normal_cos * area {
             continue;
         }
         let centre = (centroid_sums[ra] + centroid_sums[rb]) / area;
@@ -318,7 +369,8 @@ fn join_noise_splits(
         area_vectors[root] += vector;
         centroid_sums[root] += sum;
         areas[root] += other_area;
-        best_height[root] = best_height[root].max(best_height[other]);
+        width[root] = None;
+        width[other] = None;
         let moved = std::mem::take(&mut members[other]);
         members[root].extend(moved);
         joined = true;
@@ -345,16 +397,11 @@ fn split_curved(
     tolerances: &Tolerances,
 ) -> (Vec<u32>, usize) {
     let epsilon = tolerances.epsilon;
-    let mut area_vectors = vec![DVec3::ZERO; count];
-    let mut centroid_sums = vec![DVec3::ZERO; count];
-    let mut areas = vec![0.0; count];
-    for (t, &r) in labels.iter().enumerate() {
-        let [a, b, c] = mesh.corners(t);
-        let area = mesh.triangle_area(t);
-        area_vectors[r as usize] += mesh.area_vector(t) * 0.5;
-        centroid_sums[r as usize] += (a + b + c) / 3.0 * area;
-        areas[r as usize] += area;
-    }
+    let PlaneSums {
+        area_vectors,
+        centroid_sums,
+        areas,
+    } = PlaneSums::of(mesh, &labels, count);
     // On a plane the triangles' area vectors add up to the area; on a curved surface
     // they cancel (around a whole cylinder, to nothing).
     let mut curved: Vec<bool> = (0..count)

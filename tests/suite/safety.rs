@@ -259,16 +259,13 @@ fn stale_staging_of_a_dead_run_is_removed_and_an_unfinished_kit_is_no_input() {
     assert!(!stale.exists(), "the dead run's staging folder is removed");
 }
 
-/// Send SIGINT to a kit run after `delay`; the run must exit 130 saying so, and
-/// leave nothing but the user's own files.
+/// Run `tilekit ARGS…` in `dir`, send it SIGINT after `delay`, and check that it
+/// exited 130 saying so and left `dir` as it was (`files` entries in all).
 #[cfg(unix)]
-fn interrupt_kit_after(delay: Duration) {
-    let dir = tempfile::tempdir().unwrap();
-    std::fs::copy(fixture("tower.stl"), dir.path().join("tower.stl")).unwrap();
-    std::fs::write(dir.path().join("notes.txt"), b"mine").unwrap();
-    let before = snapshot(dir.path());
-    let child = tilekit_in(dir.path())
-        .args(["kit", "tower.stl", "-o", "kit", "--quiet"])
+fn interrupt_after(dir: &Path, args: &[&str], delay: Duration, files: usize) {
+    let before = snapshot(dir);
+    let child = tilekit_in(dir)
+        .args(args)
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::piped())
         .spawn()
@@ -280,14 +277,30 @@ fn interrupt_kit_after(delay: Duration) {
     }
     let out = child.wait_with_output().unwrap();
     let stderr = text(&out.stderr);
-    if out.status.success() {
-        // The run finished before the signal: nothing to check at this delay.
-        panic!("the kit finished within {delay:?}; interrupt it earlier");
-    }
+    assert!(
+        !out.status.success(),
+        "`{}` finished within {delay:?}; interrupt it earlier",
+        args.join(" ")
+    );
     assert_eq!(out.status.code(), Some(130), "{stderr}");
     assert!(stderr.contains("interrupted, nothing written"), "{stderr}");
-    assert_eq!(snapshot(dir.path()), before, "left behind after {delay:?}");
-    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 2);
+    assert_eq!(snapshot(dir), before, "changed after {delay:?}");
+    assert_eq!(std::fs::read_dir(dir).unwrap().count(), files);
+}
+
+/// Send SIGINT to a kit run after `delay`; the run must exit 130 saying so, and
+/// leave nothing but the user's own files.
+#[cfg(unix)]
+fn interrupt_kit_after(delay: Duration) {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::copy(fixture("tower.stl"), dir.path().join("tower.stl")).unwrap();
+    std::fs::write(dir.path().join("notes.txt"), b"mine").unwrap();
+    interrupt_after(
+        dir.path(),
+        &["kit", "tower.stl", "-o", "kit", "--quiet"],
+        delay,
+        2,
+    );
 }
 
 #[cfg(unix)]
@@ -312,10 +325,10 @@ fn interrupt_slice_after(delay: Duration) {
         b"; the user's earlier slice\n",
     )
     .unwrap();
-    let before = snapshot(dir.path());
     // Fine layers and solid infill: about 10 s in the test build.
-    let child = tilekit_in(dir.path())
-        .args([
+    interrupt_after(
+        dir.path(),
+        &[
             "slice",
             "house.stl",
             "-o",
@@ -324,26 +337,10 @@ fn interrupt_slice_after(delay: Duration) {
             "0.05",
             "--infill",
             "1",
-        ])
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    std::thread::sleep(delay);
-    // SAFETY: signalling our own child by its pid.
-    unsafe {
-        libc::kill(child.id() as libc::pid_t, libc::SIGINT);
-    }
-    let out = child.wait_with_output().unwrap();
-    let stderr = text(&out.stderr);
-    assert!(
-        !out.status.success(),
-        "the slice finished within {delay:?}; interrupt it earlier"
+        ],
+        delay,
+        2,
     );
-    assert_eq!(out.status.code(), Some(130), "{stderr}");
-    assert!(stderr.contains("interrupted, nothing written"), "{stderr}");
-    assert_eq!(snapshot(dir.path()), before, "changed after {delay:?}");
-    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 2);
 }
 
 #[cfg(unix)]
