@@ -6,7 +6,15 @@ use std::collections::BTreeMap;
 use super::{Corner, CornerKind, FeatureLine};
 use crate::mesh::Mesh;
 
-pub fn find_corners(mesh: &Mesh, lines: &[FeatureLine]) -> Vec<Corner> {
+/// `surface_of_region` names the surface each region belongs to (the patches of
+/// one curved surface share it, [`super::regions::find_regions`]): moving along a
+/// line from one patch to the next is no T-junction.
+pub fn find_corners(mesh: &Mesh, lines: &[FeatureLine], surface_of_region: &[u32]) -> Vec<Corner> {
+    let surfaces = |regions: [u32; 2]| {
+        let of = |r: u32| surface_of_region.get(r as usize).copied().unwrap_or(r);
+        let (a, b) = (of(regions[0]), of(regions[1]));
+        [a.min(b), a.max(b)]
+    };
     // Keyed by vertex so that a point with several reasons is one corner.
     let mut corners: BTreeMap<u32, (CornerKind, Vec<u32>)> = BTreeMap::new();
     let mut passing: BTreeMap<u32, Vec<u32>> = BTreeMap::new();
@@ -23,7 +31,7 @@ pub fn find_corners(mesh: &Mesh, lines: &[FeatureLine]) -> Vec<Corner> {
         for (k, pair) in line.edges.windows(2).enumerate() {
             let v = line.vertices[k + 1];
             passing.entry(v).or_default().push(index);
-            if pair[0].regions != pair[1].regions {
+            if surfaces(pair[0].regions) != surfaces(pair[1].regions) {
                 let entry = corners.entry(v).or_default();
                 entry.0.t_junction = true;
                 entry.1.push(index);

@@ -104,9 +104,15 @@ impl Features {
 /// Compute the features of a closed, welded mesh (a [`crate::mesh::Model`]'s mesh).
 pub fn extract(mesh: &Mesh, tolerances: &Tolerances) -> Features {
     let edges = edge_uses(mesh);
-    let (regions, region_of_triangle) = find_regions(mesh, &edges, tolerances);
-    let lines = find_lines(mesh, &edges, &region_of_triangle, tolerances);
-    let corners = find_corners(mesh, &lines);
+    let (regions, region_of_triangle, surface_of_region) = find_regions(mesh, &edges, tolerances);
+    let lines = find_lines(
+        mesh,
+        &edges,
+        &region_of_triangle,
+        &surface_of_region,
+        tolerances,
+    );
+    let corners = find_corners(mesh, &lines, &surface_of_region);
     Features {
         regions,
         region_of_triangle,

@@ -25,8 +25,9 @@ fn on_plane(mesh: &Mesh, normal: DVec3, point: DVec3, b: usize, epsilon: f64) ->
         .all(|&p| normal.dot(p - point).abs() <= epsilon)
 }
 
-/// Group triangles into planar regions. Returns the regions and each triangle's
-/// region index.
+/// Group triangles into planar regions. Returns the regions, each triangle's region
+/// index, and each region's surface: its own index for a planar region, shared by
+/// the patches a curved region was cut into.
 ///
 /// Triangles thinner than ε ("slivers", common along boolean seams) have normals too
 /// noisy to compare: they never join two regions of different planes, but are
@@ -36,7 +37,7 @@ pub fn find_regions(
     mesh: &Mesh,
     edges: &EdgeUses,
     tolerances: &Tolerances,
-) -> (Vec<PlanarRegion>, Vec<u32>) {
+) -> (Vec<PlanarRegion>, Vec<u32>, Vec<u32>) {
     let n = mesh.triangles.len();
     let epsilon = tolerances.epsilon;
     let normals: Vec<DVec3> = (0..n).map(|t| mesh.triangle_normal(t)).collect();
@@ -171,7 +172,7 @@ pub fn find_regions(
 
     let (labels, count) = uf.labels();
     let (labels, count) = join_noise_splits(mesh, labels, count, &neighbours, tolerances);
-    let (labels, count) = split_curved(
+    let (labels, count, surface_of_region) = split_curved(
         mesh,
         labels,
         count,
@@ -216,7 +217,7 @@ pub fn find_regions(
             }
         })
         .collect();
-    (regions, labels)
+    (regions, labels, surface_of_region)
 }
 
 /// Per region: the sum of its triangles' area vectors (its fitted normal's
@@ -386,7 +387,8 @@ fn join_noise_splits(
 /// Regions whose vertices stray more than [`CURVED_SLACK`] × ε from their fitted plane
 /// are curved, not planar: regrow each in patches, every patch within ε of its seed
 /// triangle's plane (seeds: the best-shaped triangle first, then the larger, then
-/// the lower index). Regions that are planar keep their labels.
+/// the lower index). Regions that are planar keep their labels. Also returns, per
+/// new region, the region it came from: the patches of one curved region share it.
 fn split_curved(
     mesh: &Mesh,
     labels: Vec<u32>,
@@ -395,7 +397,7 @@ fn split_curved(
     normals: &[DVec3],
     heights: &[f64],
     tolerances: &Tolerances,
-) -> (Vec<u32>, usize) {
+) -> (Vec<u32>, usize, Vec<u32>) {
     let epsilon = tolerances.epsilon;
     let PlaneSums {
         area_vectors,
@@ -424,17 +426,19 @@ fn split_curved(
         }
     }
     if !curved.iter().any(|&c| c) {
-        return (labels, count);
+        return (labels, count, (0..count as u32).collect());
     }
     let n = labels.len();
     let mut out = vec![u32::MAX; n];
     let mut next = 0u32;
+    let mut surface: Vec<u32> = Vec::new();
     // Planar regions first, keeping their order.
     let mut planar_label = vec![u32::MAX; count];
     for r in 0..count {
         if !curved[r] {
             planar_label[r] = next;
             next += 1;
+            surface.push(r as u32);
         }
     }
     for t in 0..n {
@@ -460,6 +464,7 @@ fn split_curved(
         let label = next;
         next += 1;
         let region = labels[seed as usize];
+        surface.push(region);
         let (normal, point) = (normals[seed as usize], mesh.corners(seed as usize)[0]);
         out[seed as usize] = label;
         queue.clear();
@@ -480,7 +485,7 @@ fn split_curved(
             }
         }
     }
-    (out, next as usize)
+    (out, next as usize, surface)
 }
 
 /// How far (in ε) a vertex may lie from its region's fitted plane before the region

@@ -340,3 +340,27 @@ fn a_thin_triangle_tilted_by_noise_below_epsilon_stays_in_its_face() {
     assert!(regions(2.0 * epsilon, 3.0 * epsilon) > 6);
     assert!(regions(5.0, 3.0 * epsilon) > 6);
 }
+
+/// A curved surface is cut into ε-patches, but the patches of one surface meet
+/// smoothly: their boundaries are neither feature lines nor corners. A 327 680-
+/// triangle sphere had 152 286 corners, and its analysis would have taken about
+/// 40 minutes.
+#[test]
+fn the_patches_of_a_curved_surface_make_no_lines_or_corners() {
+    // 800 segments: neighbouring facets 0.45° apart, within the normal tolerance.
+    let sphere = Solid::sphere(50.0, 800).to_mesh();
+    let model = model_from_mesh(sphere, &LoadOptions::default()).unwrap();
+    let features = features::extract(&model.mesh, &model.tolerances);
+    assert!(
+        features.regions.len() > 1,
+        "{} regions",
+        features.regions.len()
+    );
+    assert_eq!(features.lines.len(), 0);
+    assert_eq!(features.corners.len(), 0);
+    // A cylinder's side is patches too; its two rims stay creases, one line each
+    // (the 1024 segments turn by 0.35°, within the straightness tolerance).
+    let model = model_from_mesh(cylinder(1024), &LoadOptions::default()).unwrap();
+    let features = features::extract(&model.mesh, &model.tolerances);
+    assert_eq!(features.lines.len(), 2);
+}
