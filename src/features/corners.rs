@@ -11,7 +11,7 @@ use crate::mesh::Mesh;
 /// line from one patch to the next is no T-junction.
 pub fn find_corners(mesh: &Mesh, lines: &[FeatureLine], surface_of_region: &[u32]) -> Vec<Corner> {
     let surfaces = |regions: [u32; 2]| {
-        let of = |r: u32| surface_of_region.get(r as usize).copied().unwrap_or(r);
+        let of = |r: u32| surface_of_region[r as usize];
         let (a, b) = (of(regions[0]), of(regions[1]));
         [a.min(b), a.max(b)]
     };

@@ -52,18 +52,13 @@ pub fn find_lines(
 ) -> Vec<FeatureLine> {
     // Two patches of one curved surface meet smoothly, not at a crease: their
     // boundary is no feature edge (a 327 680-triangle sphere had 152 286 corners).
-    let surface = |t: u32| {
-        let r = region_of_triangle[t as usize];
-        surface_of_region.get(r as usize).copied().unwrap_or(r)
-    };
+    let surface = |t: u32| surface_of_region[region_of_triangle[t as usize] as usize];
     // Edges in key order, so results do not depend on hashing.
     let mut edges: Vec<FeatureEdge> = uses
         .iter()
         .filter(|(_, u)| {
-            u.len() == 2
-                && region_of_triangle[u[0].triangle as usize]
-                    != region_of_triangle[u[1].triangle as usize]
-                && surface(u[0].triangle) != surface(u[1].triangle)
+            // Different surfaces are different regions too.
+            u.len() == 2 && surface(u[0].triangle) != surface(u[1].triangle)
         })
         .map(|((a, b), u)| {
             let r0 = region_of_triangle[u[0].triangle as usize];
