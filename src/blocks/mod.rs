@@ -359,6 +359,8 @@ pub struct RigidCache {
     /// Per cut, its printability violations where they were measured (the rule is
     /// the kit stage's, the same in every round).
     assessed: Vec<Option<Vec<crate::check::PrintViolation>>>,
+    /// The types settled before cutting, with what they break.
+    screened: Vec<(u32, Vec<crate::check::PrintViolation>)>,
 }
 
 /// [`build_kit`], taking the rigid pieces from `cache` when it holds them for the
@@ -760,8 +762,6 @@ fn tile_pieces(
     let t = Instant::now();
     let mut cache = RegionCache::new(n);
     let mut rigid: Vec<Cut> = Vec::new();
-    // Counted over the rigid pieces alone, so the count's rate gives an ETA.
-    let of = pieces.iter().filter(|piece| is_rigid(piece)).count();
     // A piece's region depends on its neighbours, so any change of the grammar's
     // pieces (the kit stage's growth rounds) cuts every rigid piece again.
     let key = (
@@ -778,11 +778,61 @@ fn tile_pieces(
             h.finish()
         },
     );
+    let cached = rigid_cache.key == Some(key);
+    // Types the printability rule settles before their pieces are cut: those too
+    // small for it whatever their cut, and those whose first piece breaks it (a type
+    // is settled by its first offending piece). On the corpus' temple, 12 × 24 mm,
+    // every rigid piece, 466 of them, took 150 s a round to cut and came out a
+    // crumb; on its pyramid roof 293 pieces took 290 s, and all of 22 types failed.
+    let mut first_parts: rustc_hash::FxHashMap<usize, RigidParts> = Default::default();
+    let screened: Vec<(u32, Vec<crate::check::PrintViolation>)> = match &config.print_rule {
+        _ if cached => rigid_cache.screened.clone(),
+        Some(rule) => {
+            let mut out: Vec<(u32, Vec<crate::check::PrintViolation>)> =
+                boxed_out_types(&elements, pieces, &is_rigid, input.mesh, rule)
+                    .into_iter()
+                    .map(|(t, v)| (t, vec![v]))
+                    .collect();
+            let firsts: Vec<usize> = {
+                let mut seen: Vec<u32> = out.iter().map(|(t, _)| *t).collect();
+                (0..pieces.len())
+                    .filter(|&p| {
+                        let piece = &pieces[p];
+                        let new = is_rigid(piece) && !seen.contains(&piece.piece_type);
+                        if new {
+                            seen.push(piece.piece_type);
+                        }
+                        new
+                    })
+                    .collect()
+            };
+            for (k, &p) in firsts.iter().enumerate() {
+                progress("screening rigid types", k, firsts.len());
+                let piece = &pieces[p];
+                let parts = rigid_parts(&source, &mut cache, model, p, piece, &piece_of);
+                if let Some(violations) =
+                    first_piece_breaks(&parts, &elements, model, world, &source, rule)
+                {
+                    out.push((piece.piece_type, violations));
+                } else {
+                    first_parts.insert(p, parts);
+                }
+            }
+            progress("screening rigid types", firsts.len(), firsts.len());
+            out
+        }
+        None => Vec::new(),
+    };
+    let is_screened = |t: u32| screened.iter().any(|(b, _)| *b == t);
+    let is_cut_rigid =
+        |piece: &crate::grammar::Piece| is_rigid(piece) && !is_screened(piece.piece_type);
+    // Counted over the rigid pieces alone, so the count's rate gives an ETA.
+    let of = pieces.iter().filter(|piece| is_cut_rigid(piece)).count();
     let mut fills: Vec<Option<(Shape, Shape)>>;
     // Per rigid cut, its printability violations where the fill decision already
     // measured them (the rule's check below takes them instead of measuring again).
     let mut assessed: Vec<Option<Vec<crate::check::PrintViolation>>>;
-    if rigid_cache.key == Some(key) && rigid_cache.cuts.len() == of {
+    if cached && rigid_cache.cuts.len() == of {
         rigid = rigid_cache.cuts.clone();
         fills = rigid_cache.fills.clone();
         assessed = rigid_cache.assessed.clone();
@@ -790,9 +840,12 @@ fn tile_pieces(
         let mut parts = Vec::new();
         for (p, piece) in pieces.iter().enumerate() {
             // Slippable tiles are not cut one by one: see `slippable_cuts`.
-            if is_rigid(piece) {
+            if is_cut_rigid(piece) {
                 progress("cutting rigid pieces", parts.len(), of);
-                parts.push(rigid_parts(&source, &mut cache, model, p, piece, &piece_of));
+                parts.push(match first_parts.remove(&p) {
+                    Some(known) => known,
+                    None => rigid_parts(&source, &mut cache, model, p, piece, &piece_of),
+                });
             }
         }
         progress("cutting rigid pieces", of, of);
@@ -857,9 +910,26 @@ fn tile_pieces(
             cuts: rigid.clone(),
             fills: fills.clone(),
             assessed: assessed.clone(),
+            screened: screened.clone(),
         };
     }
     progress("filling rigid pieces", of, of);
+    // The screen's premise, checked on every kit the tests cut: each rigid piece
+    // lies within its box.
+    #[cfg(debug_assertions)]
+    if let Some(model_box) = input.mesh.bounding_box() {
+        for cut in &rigid {
+            let (lo, hi) = screen_box(&elements, &cut.members, &model_box);
+            // Manifold rounds its vertices to f32.
+            let slack = DVec3::splat(1e-3 + 1e-5 * model_box.diagonal());
+            for &p in &cut.solid.positions {
+                debug_assert!(
+                    p.cmpge(lo - slack).all() && p.cmple(hi + slack).all(),
+                    "a rigid piece reaches {p} outside its screen box {lo}..{hi}"
+                );
+            }
+        }
+    }
     if trace {
         eprintln!(
             "\n  rigid pieces {:.2} s (regions {:.2} s)",
@@ -873,6 +943,15 @@ fn tile_pieces(
         Some(rule) => unprintable_types(&rigid, &assessed, rule, &input.simplified.types, progress),
         None => Vec::new(),
     };
+    for (t, violations) in screened {
+        absorbed.push(AbsorbedType {
+            grammar_type: t,
+            name: input.simplified.types[t as usize].label.clone(),
+            pieces: pieces.iter().filter(|piece| piece.piece_type == t).count(),
+            violations,
+            stuck: false,
+        });
+    }
     for &t in &config.absorb {
         if (t as usize) < input.simplified.types.len()
             && !absorbed.iter().any(|a| a.grammar_type == t)
@@ -967,6 +1046,98 @@ fn rigid_grown(
     )
 }
 
+/// The rigid grammar types one of whose pieces lies within a box that no part
+/// keeping `rule` fits in, with what that box breaks. A piece is the model within
+/// its members' regions, or within the convex hull of their corners and segments
+/// (a fill), less its neighbours: so it lies within the model's box and the union
+/// of its members' element boxes (each holds its ball or cylinder swept and grown,
+/// padded here for the polygons' corners outside the true ball). The piece's
+/// narrowest width is at most the box's least side, its volume at most the box's.
+fn boxed_out_types(
+    elements: &Elements,
+    pieces: &[crate::grammar::Piece],
+    is_rigid: &dyn Fn(&crate::grammar::Piece) -> bool,
+    mesh: &crate::mesh::Mesh,
+    rule: &crate::check::PrintRule,
+) -> Vec<(u32, crate::check::PrintViolation)> {
+    let Some(model_box) = mesh.bounding_box() else {
+        return Vec::new();
+    };
+    let mut out: Vec<(u32, crate::check::PrintViolation)> = Vec::new();
+    for piece in pieces.iter().filter(|piece| is_rigid(piece)) {
+        if out.iter().any(|(t, _)| *t == piece.piece_type) {
+            continue;
+        }
+        let (lo, hi) = screen_box(elements, &piece.members, &model_box);
+        if let Some(violation) = rule.box_too_small(hi - lo) {
+            out.push((piece.piece_type, violation));
+        }
+    }
+    out
+}
+
+/// What the first piece of a type breaks, cut as the type's pieces are cut when
+/// no hull of theirs gains ([`fill`]); `None` when it keeps the rule, or when a
+/// hull would gain (a fill can make a crumb whole: cut them all and decide then).
+fn first_piece_breaks(
+    parts: &RigidParts,
+    elements: &Elements,
+    model: &Solid,
+    world: &(DVec3, DVec3),
+    source: &RegionSource,
+    rule: &crate::check::PrintRule,
+) -> Option<Vec<crate::check::PrintViolation>> {
+    let span = fill::RigidSpan {
+        members: &parts.members,
+        grammar_type: Some(parts.piece_type),
+        exact: &parts.exact,
+        exact_shape: Shape::intersection(parts.spec.base.clone()),
+        grown_shape: parts.grown_shape.clone(),
+    };
+    let hulls = fill::Hulls::new(
+        elements,
+        std::slice::from_ref(&span),
+        model,
+        world,
+        source.res,
+    );
+    if hulls.wants(Some(parts.piece_type)) {
+        return None;
+    }
+    let cut = rigid_cut(parts.clone(), None, model, world, source);
+    if cut.solid.triangles.is_empty() {
+        return Some(vec![crate::check::PrintViolation::TooLittle {
+            volume: 0.0,
+            min: rule.min_volume,
+        }]);
+    }
+    let found = crate::check::assess(&cut.solid, rule, PRINTABILITY_SAMPLES).ok()?;
+    (!found.holds()).then_some(found.violations)
+}
+
+/// The box a rigid piece of these members lies within ([`boxed_out_types`]).
+fn screen_box(
+    elements: &Elements,
+    members: &[u32],
+    model_box: &crate::mesh::BoundingBox,
+) -> (DVec3, DVec3) {
+    let pad = DVec3::splat(BOX_SCREEN_PAD * elements.radius);
+    let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+    for &m in members {
+        let (a, b) = elements.bounds(m as usize);
+        lo = lo.min(a - pad);
+        hi = hi.max(b + pad);
+    }
+    (
+        lo.max(model_box.min),
+        hi.min(model_box.max).max(lo.max(model_box.min)),
+    )
+}
+
+/// What a ball's or cylinder's polygon may reach past its true radius, as a
+/// fraction of the radius (16 segments circumscribed: 2 %; kept well above).
+const BOX_SCREEN_PAD: f64 = 0.25;
+
 /// The rigid grammar types any of whose pieces breaks `rule`, with the first
 /// offending piece's violations and the type's piece count. A type is settled by
 /// its first offending piece: the others are not assessed.
@@ -981,14 +1152,24 @@ fn unprintable_types(
     for (k, cut) in rigid.iter().enumerate() {
         progress("checking rigid pieces", k, rigid.len());
         let Some(t) = cut.grammar_type else { continue };
-        if out.iter().any(|a| a.grammar_type == t) || cut.solid.triangles.is_empty() {
+        if out.iter().any(|a| a.grammar_type == t) {
             continue;
         }
-        let violations = match assessed.get(k) {
-            Some(Some(known)) => Some(known.clone()),
-            _ => crate::check::assess(&cut.solid, rule, PRINTABILITY_SAMPLES)
-                .ok()
-                .map(|found| found.violations),
+        // A piece the clearance left empty is no part; its material stays in the
+        // slabs (dropped, it left a hole there: the temple's pieces missed 1.4 % of
+        // the model).
+        let violations = if cut.solid.triangles.is_empty() {
+            Some(vec![crate::check::PrintViolation::TooLittle {
+                volume: 0.0,
+                min: rule.min_volume,
+            }])
+        } else {
+            match assessed.get(k) {
+                Some(Some(known)) => Some(known.clone()),
+                _ => crate::check::assess(&cut.solid, rule, PRINTABILITY_SAMPLES)
+                    .ok()
+                    .map(|found| found.violations),
+            }
         };
         if let Some(violations) = violations.filter(|v| !v.is_empty()) {
             out.push(absorbed_type(rigid, types, t, violations, false));

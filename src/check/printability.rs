@@ -63,6 +63,35 @@ pub enum PrintViolation {
         min: f64,
         allowance: f64,
     },
+    /// Found before cutting: the part lies within a box too small for the rule, so
+    /// it was not cut (see `blocks`' bound screen).
+    #[error(
+        "lies within a box {extent:.2} mm across at its narrowest and {volume:.1} mm³ in all, before it is cut (a part needs at least {min_extent:.2} mm and {min_volume:.1} mm³)"
+    )]
+    BoxTooSmall {
+        extent: f64,
+        volume: f64,
+        min_extent: f64,
+        min_volume: f64,
+    },
+}
+
+impl PrintRule {
+    /// The violation a part within the box `size` (mm, x y z) cannot escape: every
+    /// part inside is at most that narrow and that large. `None` when such a box
+    /// can hold a part that keeps the rule.
+    pub fn box_too_small(&self, size: DVec3) -> Option<PrintViolation> {
+        let extent = size.min_element().max(0.0);
+        let volume = size.max(DVec3::ZERO).element_product();
+        (extent < self.min_extent || volume < self.min_volume).then_some(
+            PrintViolation::BoxTooSmall {
+                extent,
+                volume,
+                min_extent: self.min_extent,
+                min_volume: self.min_volume,
+            },
+        )
+    }
 }
 
 /// What [`assess`] measured.
@@ -206,6 +235,38 @@ mod tests {
             plate.violations.as_slice(),
             [PrintViolation::TooNarrow { extent, .. }] if (extent - 2.0).abs() < 1e-9
         ));
+    }
+
+    #[test]
+    fn the_box_screen_refuses_a_box_exactly_when_the_box_itself_fails() {
+        // What fits in a box is no wider and holds no more than the box: the screen
+        // must refuse a box just when the box, as a part, is too narrow or too small.
+        for size in [
+            DVec3::splat(10.0),
+            DVec3::splat(3.0),
+            DVec3::new(2.9, 20.0, 20.0),
+            DVec3::new(3.1, 3.1, 3.2),
+            DVec3::new(3.0, 3.0, 3.4),
+            DVec3::new(40.0, 40.0, 0.5),
+        ] {
+            let part = assess(&cuboid(size), &rule(), 1500).unwrap();
+            let fails = part.violations.iter().any(|v| {
+                matches!(
+                    v,
+                    PrintViolation::TooNarrow { .. } | PrintViolation::TooLittle { .. }
+                )
+            });
+            let screened = rule().box_too_small(size);
+            assert_eq!(
+                screened.is_some(),
+                fails,
+                "{size}: {screened:?} against {part:?}"
+            );
+            if let Some(PrintViolation::BoxTooSmall { extent, volume, .. }) = screened {
+                assert!((extent - size.min_element()).abs() < 1e-12);
+                assert!((volume - size.element_product()).abs() < 1e-9);
+            }
+        }
     }
 
     #[test]

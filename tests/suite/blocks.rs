@@ -740,6 +740,35 @@ fn crumbs_fail_the_check_and_stay_in_the_slabs() {
     assert_eq!(absorbed, every.count_instances(BlockKind::Rigid));
     assert!(kit.absorbed.iter().all(|a| !a.violations.is_empty()));
     assert_eq!(kit.count_instances(BlockKind::Rigid), 0);
+    // Types settled before cutting by the box their pieces lie within: cut after
+    // all (in `every`), each piece is no wider and holds no more than that box.
+    let mut boxed = 0;
+    for a in &kit.absorbed {
+        for v in &a.violations {
+            if let tilekit::check::PrintViolation::BoxTooSmall { extent, volume, .. } = *v {
+                for inst in every
+                    .instances
+                    .iter()
+                    .filter(|i| every.types[i.block_type].grammar_type == Some(a.grammar_type))
+                {
+                    let size = inst.exact.bounding_box().unwrap().size();
+                    assert!(
+                        size.min_element() <= extent + 1e-6,
+                        "{}: {size} in {extent}",
+                        a.name
+                    );
+                    assert!(
+                        inst.exact_volume <= volume,
+                        "{}: {} in {volume}",
+                        a.name,
+                        inst.exact_volume
+                    );
+                    boxed += 1;
+                }
+            }
+        }
+    }
+    assert!(boxed > 0, "no type of the house was settled by its box");
     // Every printed part, body by body, keeps the rule.
     let rule = tilekit::check::PrintRule::for_nozzle(0.4);
     let mut parts = 0;
