@@ -398,7 +398,7 @@ fn simplify_old(
 }
 
 struct Kit {
-    /// Stage times, e.g. "0.01 / 0.34 / 1.97 / 57.2 / 7.84 / 0.11".
+    /// Stage times, e.g. "0.01 / 0.34 / 1.97 / 57.2 (3×) / 7.84 (3×) / 0.11".
     stages: String,
     peak_mib: f64,
     checks: String,
@@ -408,8 +408,15 @@ struct Kit {
 fn kit(bin: &Path, model: &Path, dir: &Path, timeout: Duration) -> Kit {
     let out = dir.join("kit");
     let mut cmd = Command::new(bin);
-    cmd.arg("kit").arg(model).arg("-o").arg(&out).arg("--quiet");
+    // A kit whose checks fail is written only with --keep-failed, into DIR-failed.
+    cmd.arg("kit")
+        .arg(model)
+        .arg("-o")
+        .arg(&out)
+        .arg("--quiet")
+        .arg("--keep-failed");
     let r = run(cmd, dir, "kit", timeout);
+    let failed_out = dir.join("kit-failed");
     if r.timed_out {
         return Kit {
             stages: format!("> {} s", timeout.as_secs()),
@@ -418,7 +425,9 @@ fn kit(bin: &Path, model: &Path, dir: &Path, timeout: Duration) -> Kit {
             failures: vec![],
         };
     }
-    let Some(report) = read_json(&out.join("report.json")) else {
+    let Some(report) =
+        read_json(&out.join("report.json")).or_else(|| read_json(&failed_out.join("report.json")))
+    else {
         return Kit {
             stages: "—".to_owned(),
             peak_mib: r.peak_mib,
@@ -426,14 +435,30 @@ fn kit(bin: &Path, model: &Path, dir: &Path, timeout: Duration) -> Kit {
             failures: vec![r.reason()],
         };
     };
-    let stages: Vec<String> = report["stages"]
-        .as_array()
-        .map(|a| {
-            a.iter()
-                .map(|s| format!("{:.2}", s["seconds"].as_f64().unwrap_or(f64::NAN)))
-                .collect()
+    // The blocks and check stages run once per round of the kit stage: summed per
+    // stage, in order, with the rounds counted.
+    let mut summed: Vec<(String, f64, usize)> = Vec::new();
+    for stage in report["stages"].as_array().into_iter().flatten() {
+        let name = stage["stage"].as_str().unwrap_or("?").to_owned();
+        let seconds = stage["seconds"].as_f64().unwrap_or(f64::NAN);
+        match summed.iter_mut().find(|(n, _, _)| *n == name) {
+            Some((_, sum, rounds)) => {
+                *sum += seconds;
+                *rounds += 1;
+            }
+            None => summed.push((name, seconds, 1)),
+        }
+    }
+    let stages: Vec<String> = summed
+        .iter()
+        .map(|(_, seconds, rounds)| {
+            if *rounds > 1 {
+                format!("{seconds:.2} ({rounds}×)")
+            } else {
+                format!("{seconds:.2}")
+            }
         })
-        .unwrap_or_default();
+        .collect();
     let total: f64 = report["stages"]
         .as_array()
         .map(|a| a.iter().filter_map(|s| s["seconds"].as_f64()).sum())
@@ -633,7 +658,7 @@ fn main() {
     println!(
         "| model | triangles | slivers removed | corners | rigid tiles / types | connection classes \
          | analysis | simplify anneal (s / evaluations) | simplify random (s / evaluations) \
-         | kit stages (load / analysis / simplify / blocks / check / plates, s) | peak MiB | checks |"
+         | kit stages (load / analysis / simplify / blocks / check / plates, s; rounds) | peak MiB | checks |"
     );
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
     for r in &rows {

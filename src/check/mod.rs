@@ -20,7 +20,7 @@ pub use assembly::{AssemblyOrder, AssemblyStep, assembly_order, assembly_order_w
 pub use build_volume::{BuildFit, Orientation, fits_build_volume};
 pub use distance::hausdorff;
 pub use kit::{CheckConfig, KitReport, check_kit};
-pub use printability::{PrintRule, PrintViolation, Printability, assess};
+pub use printability::{PrintRule, PrintViolation, Printability, ScaleHint, assess, scale_hint};
 pub use solid::{SolidCheck, solid_check};
 pub use thickness::{WallThickness, wall_thickness};
 

@@ -159,6 +159,57 @@ pub fn assess(mesh: &Mesh, rule: &PrintRule, samples: usize) -> Result<Printabil
 /// How many face normals (the largest faces' first) the width is measured along.
 const WIDTH_DIRECTIONS: usize = 96;
 
+/// What the whole model breaks of the rule at its own size, and the least of a few
+/// round scale factors at which it would not: a model that is itself 1 mm across
+/// (the corpus' N-scale fence) gives no kit whose parts keep the rule, whatever
+/// the cutting does, and the person should hear so and what to do.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ScaleHint {
+    /// The model's own violations of the rule (falling apart excepted: scaling
+    /// does not join bodies).
+    pub violations: Vec<PrintViolation>,
+    /// The least factor of [`SCALES`] at which the model keeps width, volume and
+    /// walls; `None` when even the largest does not.
+    pub scale: Option<f64>,
+}
+
+/// The factors [`scale_hint`] tries, in order.
+pub const SCALES: [f64; 14] = [
+    1.25, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0, 12.0, 15.0, 20.0, 25.0,
+];
+
+/// The whole `mesh` against `rule` ([`ScaleHint`]); `None` when it keeps the rule
+/// at its own size (apart from falling apart). Widths and walls grow with the
+/// scale, the volume with its cube: the walls at scale s are measured on the mesh
+/// as it is, against the minimum divided by s.
+pub fn scale_hint(
+    mesh: &Mesh,
+    rule: &PrintRule,
+    samples: usize,
+) -> Result<Option<ScaleHint>, CheckError> {
+    let found = assess(mesh, rule, samples)?;
+    let violations: Vec<PrintViolation> = found
+        .violations
+        .into_iter()
+        .filter(|v| !matches!(v, PrintViolation::SeveralBodies { .. }))
+        .collect();
+    if violations.is_empty() {
+        return Ok(None);
+    }
+    let mut scale = None;
+    for s in SCALES {
+        if found.narrowest * s < rule.min_extent || found.volume * s * s * s < rule.min_volume {
+            continue;
+        }
+        let walls = wall_thickness(mesh, rule.min_wall / s, samples)?;
+        if walls.thin_fraction <= rule.thin_allowance {
+            scale = Some(s);
+            break;
+        }
+    }
+    Ok(Some(ScaleHint { violations, scale }))
+}
+
 /// The narrowest width of `mesh`: the least extent of its vertices along the world
 /// axes and its largest faces' normals. A convex part's narrowest width lies along
 /// one of its faces' normals or across two of its edges; so this is the width
@@ -267,6 +318,43 @@ mod tests {
                 assert!((volume - size.element_product()).abs() < 1e-9);
             }
         }
+    }
+
+    #[test]
+    fn a_thin_model_is_told_the_least_scale_that_prints_it() {
+        // 1 × 20 × 20 mm: too narrow until scaled by 3 (3 mm); its walls, 1 mm,
+        // want 0.8 mm, so the width decides. Scaled by 3 it keeps the rule.
+        let sheet = cuboid(DVec3::new(1.0, 20.0, 20.0));
+        let hint = scale_hint(&sheet, &rule(), 1500).unwrap().expect("a hint");
+        assert_eq!(hint.scale, Some(3.0));
+        assert!(
+            hint.violations
+                .iter()
+                .any(|v| matches!(v, PrintViolation::TooNarrow { .. }))
+        );
+        let mut scaled = sheet.clone();
+        for p in &mut scaled.positions {
+            *p *= 3.0;
+        }
+        assert!(assess(&scaled, &rule(), 1500).unwrap().holds());
+        // At 2.5 it would not: the hint is the least factor tried.
+        let mut less = sheet.clone();
+        for p in &mut less.positions {
+            *p *= 2.5;
+        }
+        assert!(!assess(&less, &rule(), 1500).unwrap().holds());
+        // A 2 mm cube: 8 mm³; the volume wants 30 mm³ (×1.55) and the width 3 mm
+        // (×1.5): 2 is the least factor tried that gives both.
+        let crumb = cuboid(DVec3::splat(2.0));
+        assert_eq!(
+            scale_hint(&crumb, &rule(), 1500).unwrap().unwrap().scale,
+            Some(2.0)
+        );
+        // A model that keeps the rule gets no hint.
+        assert_eq!(
+            scale_hint(&cuboid(DVec3::splat(10.0)), &rule(), 1500).unwrap(),
+            None
+        );
     }
 
     #[test]

@@ -211,6 +211,9 @@ struct Report<'a> {
     checks: &'a KitReport,
     /// Parts per plate and the largest part's print time (none without plates).
     builder: Option<&'a BuilderFigures>,
+    /// What the model itself, at the size it was cut, breaks of the printability
+    /// rule, and the least scale tried at which it would not (none when it keeps it).
+    model_too_fine: Option<&'a crate::check::ScaleHint>,
     stages: &'a [StageFigures],
 }
 
@@ -499,6 +502,15 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
     };
     let check_config = CheckConfig::for_printer(printer.nozzle_diameter, printer.build_volume)
         .with_rule(printer.print_rule());
+    // The model itself against the rule: when it is too fine at this size, no kit
+    // of it can pass, and the person is told the scale that would do.
+    let scale_hint = crate::check::scale_hint(
+        &model.mesh,
+        &printer.print_rule(),
+        check_config.thickness_samples,
+    )
+    .ok()
+    .flatten();
     // Cut and check, and again while the decomposition can be changed to free stuck
     // pieces or printable slabs (pipeline::cut_and_check).
     let (kit, report, kit_grammar) = {
@@ -570,6 +582,7 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
         for f in &report.failures {
             eprintln!("  {f}");
         }
+        print_scale_hint(scale_hint.as_ref());
         return Ok(ExitCode::from(1));
     }
     let target = if report.passed() {
@@ -609,6 +622,7 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
                 kit: kit_figures(&kit),
                 checks: &report,
                 builder: builder.as_ref(),
+                model_too_fine: scale_hint.as_ref(),
                 stages: &figures_now,
             };
             let path = staging.path().join("report.json");
@@ -650,7 +664,27 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
         for f in &report.failures {
             eprintln!("  {f}");
         }
+        print_scale_hint(scale_hint.as_ref());
         Ok(ExitCode::from(1))
+    }
+}
+
+/// After a failed kit: the model itself is too fine for the printer at this size.
+fn print_scale_hint(hint: Option<&crate::check::ScaleHint>) {
+    let Some(hint) = hint else { return };
+    let what: Vec<String> = hint.violations.iter().map(|v| v.to_string()).collect();
+    eprintln!(
+        "the model itself breaks the printability rule at this size, so no kit of it can keep it: {}",
+        what.join("; ")
+    );
+    match hint.scale {
+        Some(s) => {
+            eprintln!("  scaled by {s} (--scale {s}) the model keeps the rule, and a kit of it can")
+        }
+        None => eprintln!(
+            "  it does not even scaled by {} (the largest factor tried)",
+            crate::check::printability::SCALES[crate::check::printability::SCALES.len() - 1]
+        ),
     }
 }
 

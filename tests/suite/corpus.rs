@@ -221,6 +221,23 @@ fn kit_runs_on_the_small_corpus_models() {
             );
         }
         assert!(out.join("kit.json").exists(), "{name}: no kit.json");
+        // The N-scale fence is 1 mm thick: no kit of it can pass at its size, and
+        // the run says so, with the least scale (of those tried) that prints it.
+        if name == "fence-picket" {
+            assert!(!passed);
+            let hint = &report["model_too_fine"];
+            assert_eq!(hint["scale"].as_f64(), Some(3.0), "{name}: {hint}");
+            assert!(
+                hint["violations"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .any(|v| v["kind"] == "too-narrow"
+                        && (v["extent"].as_f64().unwrap() - 1.0).abs() < 1e-6),
+                "{name}: {hint}"
+            );
+            assert!(stderr.contains("(--scale 3)"), "{name}:\n{stderr}");
+        }
         // No rigid piece ships stuck: the kit stage keeps stuck rigid types in the
         // slabs and cuts again (issue 14).
         let kit: serde_json::Value =
