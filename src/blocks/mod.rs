@@ -809,13 +809,35 @@ fn tile_pieces(
             for (k, &p) in firsts.iter().enumerate() {
                 progress("screening rigid types", k, firsts.len());
                 let piece = &pieces[p];
-                let parts = rigid_parts(&source, &mut cache, model, p, piece, &piece_of);
-                if let Some(violations) =
-                    first_piece_breaks(&parts, &elements, model, world, &source, rule)
-                {
-                    out.push((piece.piece_type, violations));
-                } else {
-                    first_parts.insert(p, parts);
+                // Whether a hull of the piece would gain (then a fill may make it
+                // whole, and the type is decided after all its pieces are cut).
+                let mut wants_hull = false;
+                let parts =
+                    rigid_parts_unless(&source, &mut cache, model, p, piece, &piece_of, |span| {
+                        let hulls = fill::Hulls::new(
+                            &elements,
+                            std::slice::from_ref(span),
+                            model,
+                            world,
+                            res,
+                        );
+                        wants_hull = hulls.wants(span.grammar_type);
+                        if wants_hull {
+                            None
+                        } else {
+                            unclear_breaks(span.exact, rule)
+                        }
+                    });
+                match parts {
+                    Err(violations) => out.push((piece.piece_type, violations)),
+                    Ok(parts) => {
+                        match first_piece_breaks(&parts, wants_hull, model, world, &source, rule) {
+                            Some(violations) => out.push((piece.piece_type, violations)),
+                            None => {
+                                first_parts.insert(p, parts);
+                            }
+                        }
+                    }
                 }
             }
             progress("screening rigid types", firsts.len(), firsts.len());
@@ -1081,27 +1103,13 @@ fn boxed_out_types(
 /// hull would gain (a fill can make a crumb whole: cut them all and decide then).
 fn first_piece_breaks(
     parts: &RigidParts,
-    elements: &Elements,
+    wants_hull: bool,
     model: &Solid,
     world: &(DVec3, DVec3),
     source: &RegionSource,
     rule: &crate::check::PrintRule,
 ) -> Option<Vec<crate::check::PrintViolation>> {
-    let span = fill::RigidSpan {
-        members: &parts.members,
-        grammar_type: Some(parts.piece_type),
-        exact: &parts.exact,
-        exact_shape: Shape::intersection(parts.spec.base.clone()),
-        grown_shape: parts.grown_shape.clone(),
-    };
-    let hulls = fill::Hulls::new(
-        elements,
-        std::slice::from_ref(&span),
-        model,
-        world,
-        source.res,
-    );
-    if hulls.wants(Some(parts.piece_type)) {
+    if wants_hull {
         return None;
     }
     let cut = rigid_cut(parts.clone(), None, model, world, source);
@@ -1113,6 +1121,45 @@ fn first_piece_breaks(
     }
     let found = crate::check::assess(&cut.solid, rule, PRINTABILITY_SAMPLES).ok()?;
     (!found.holds()).then_some(found.violations)
+}
+
+/// What a rigid piece breaks before its clearance that the clearance cannot mend:
+/// it only takes material away, so bodies only split, the box only shrinks (the
+/// narrowest width is at most the box's least side) and the volume only falls.
+/// The walls are left to the cut piece: removing material changes which fraction
+/// of the surface is thin both ways. (The warehouse's facade trim is one piece of
+/// 1392 members and 97 792 triangles, whose clearance alone takes minutes.)
+fn unclear_breaks(
+    exact: &Mesh,
+    rule: &crate::check::PrintRule,
+) -> Option<Vec<crate::check::PrintViolation>> {
+    use crate::check::PrintViolation;
+    if exact.triangles.is_empty() {
+        return Some(vec![PrintViolation::TooLittle {
+            volume: 0.0,
+            min: rule.min_volume,
+        }]);
+    }
+    let mut violations = Vec::new();
+    let bodies = crate::mesh::topology::bodies(exact, &crate::mesh::topology::edge_uses(exact)).1;
+    if bodies > 1 {
+        violations.push(PrintViolation::SeveralBodies { bodies });
+    }
+    let size = exact.bounding_box()?.size();
+    if size.min_element() < rule.min_extent {
+        violations.push(PrintViolation::TooNarrow {
+            extent: size.min_element(),
+            min: rule.min_extent,
+        });
+    }
+    let volume = exact.signed_volume();
+    if volume < rule.min_volume {
+        violations.push(PrintViolation::TooLittle {
+            volume,
+            min: rule.min_volume,
+        });
+    }
+    (!violations.is_empty()).then_some(violations)
 }
 
 /// The box a rigid piece of these members lies within ([`boxed_out_types`]).
@@ -1408,13 +1455,47 @@ fn rigid_parts(
     piece: &crate::grammar::Piece,
     piece_of: &[usize],
 ) -> RigidParts {
+    match rigid_parts_unless(source, cache, model, p, piece, piece_of, |_| None) {
+        Ok(parts) => parts,
+        Err(_) => unreachable!("no verdict asked for"),
+    }
+}
+
+/// [`rigid_parts`], unless `verdict`, given the piece before its clearance (the
+/// costly step on big pieces), says it breaks the rule: then its violations.
+#[allow(clippy::too_many_arguments)]
+fn rigid_parts_unless(
+    source: &RegionSource,
+    cache: &mut RegionCache,
+    model: &Solid,
+    p: usize,
+    piece: &crate::grammar::Piece,
+    piece_of: &[usize],
+    verdict: impl FnOnce(&fill::RigidSpan) -> Option<Vec<crate::check::PrintViolation>>,
+) -> Result<RigidParts, Vec<crate::check::PrintViolation>> {
     let members = source.distinct(piece.members.iter().map(|&m| m as usize));
-    let shapes = members.iter().map(|&m| source.shape(m, 0.0)).collect();
+    let shapes: Vec<Shape> = members.iter().map(|&m| source.shape(m, 0.0)).collect();
     let member_solids: Vec<Solid> = members
         .iter()
         .map(|&m| source.solid(cache, m, false))
         .collect();
     let base_solid = model.intersection(&Solid::union_all(member_solids));
+    let grown_shape = Shape::union(
+        members
+            .iter()
+            .map(|&m| source.shape(m, source.clearance))
+            .collect(),
+    );
+    let whole_mesh = base_solid.to_mesh();
+    if let Some(violations) = verdict(&fill::RigidSpan {
+        members: &piece.members,
+        grammar_type: Some(piece.piece_type),
+        exact: &whole_mesh,
+        exact_shape: Shape::intersection(vec![Shape::Model, Shape::union(shapes.clone())]),
+        grown_shape: grown_shape.clone(),
+    }) {
+        return Err(violations);
+    }
     // Neighbours' grown regions, subtracted for clearance.
     let others = if source.clearance > 0.0 {
         let mut near_others: Vec<usize> = piece
@@ -1429,7 +1510,6 @@ fn rigid_parts(
     } else {
         Vec::new()
     };
-    let whole_mesh = base_solid.to_mesh();
     let member_nodes: Vec<usize> = piece.members.iter().map(|&m| m as usize).collect();
     let cleared = source.clear_of(cache, &member_nodes, &others, &base_solid, &whole_mesh);
     let spec = CutSpec {
@@ -1442,20 +1522,15 @@ fn rigid_parts(
             .collect(),
         fill: None,
     };
-    RigidParts {
-        grown_shape: Shape::union(
-            members
-                .iter()
-                .map(|&m| source.shape(m, source.clearance))
-                .collect(),
-        ),
+    Ok(RigidParts {
+        grown_shape,
         members: piece.members.clone(),
         piece: p,
         piece_type: piece.piece_type,
         spec,
         exact: whole_mesh,
         cleared,
-    }
+    })
 }
 
 /// The rigid piece's cut; with a fill, the piece is the model within the fill's
