@@ -811,32 +811,24 @@ fn tile_pieces(
                 let piece = &pieces[p];
                 // Whether a hull of the piece would gain (then a fill may make it
                 // whole, and the type is decided after all its pieces are cut).
-                let mut wants_hull = false;
-                let parts =
-                    rigid_parts_unless(&source, &mut cache, model, p, piece, &piece_of, |span| {
-                        let hulls = fill::Hulls::new(
-                            &elements,
-                            std::slice::from_ref(span),
-                            model,
-                            world,
-                            res,
-                        );
-                        wants_hull = hulls.wants(span.grammar_type);
-                        if wants_hull {
-                            None
-                        } else {
-                            unclear_breaks(span.exact, rule)
-                        }
-                    });
-                match parts {
-                    Err(violations) => out.push((piece.piece_type, violations)),
-                    Ok(parts) => {
-                        match first_piece_breaks(&parts, wants_hull, model, world, &source, rule) {
-                            Some(violations) => out.push((piece.piece_type, violations)),
-                            None => {
-                                first_parts.insert(p, parts);
-                            }
-                        }
+                let base = RigidBase::new(&source, &mut cache, model, piece);
+                let wants_hull =
+                    fill::Hulls::new(&elements, &[base.span(piece)], model, world, res)
+                        .wants(Some(piece.piece_type));
+                let verdict = if wants_hull {
+                    None
+                } else {
+                    unclear_breaks(&base.mesh, rule)
+                };
+                if let Some(violations) = verdict {
+                    out.push((piece.piece_type, violations));
+                    continue;
+                }
+                let parts = rigid_cleared(&source, &mut cache, base, p, piece, &piece_of);
+                match first_piece_breaks(&parts, wants_hull, model, world, &source, rule) {
+                    Some(violations) => out.push((piece.piece_type, violations)),
+                    None => {
+                        first_parts.insert(p, parts);
                     }
                 }
             }
@@ -1447,6 +1439,56 @@ struct RigidParts {
     grown_shape: Shape,
 }
 
+/// A rigid piece before its clearance: the model within its members' regions.
+struct RigidBase {
+    /// Its members' regions' shapes, and those grown by the clearance.
+    shapes: Vec<Shape>,
+    grown_shape: Shape,
+    solid: Solid,
+    mesh: Mesh,
+}
+
+impl RigidBase {
+    fn new(
+        source: &RegionSource,
+        cache: &mut RegionCache,
+        model: &Solid,
+        piece: &crate::grammar::Piece,
+    ) -> RigidBase {
+        let members = source.distinct(piece.members.iter().map(|&m| m as usize));
+        let shapes: Vec<Shape> = members.iter().map(|&m| source.shape(m, 0.0)).collect();
+        let member_solids: Vec<Solid> = members
+            .iter()
+            .map(|&m| source.solid(cache, m, false))
+            .collect();
+        let solid = model.intersection(&Solid::union_all(member_solids));
+        let grown_shape = Shape::union(
+            members
+                .iter()
+                .map(|&m| source.shape(m, source.clearance))
+                .collect(),
+        );
+        let mesh = solid.to_mesh();
+        RigidBase {
+            shapes,
+            grown_shape,
+            solid,
+            mesh,
+        }
+    }
+
+    /// As the fill decision sees it.
+    fn span<'b>(&'b self, piece: &'b crate::grammar::Piece) -> fill::RigidSpan<'b> {
+        fill::RigidSpan {
+            members: &piece.members,
+            grammar_type: Some(piece.piece_type),
+            exact: &self.mesh,
+            exact_shape: Shape::intersection(vec![Shape::Model, Shape::union(self.shapes.clone())]),
+            grown_shape: self.grown_shape.clone(),
+        }
+    }
+}
+
 fn rigid_parts(
     source: &RegionSource,
     cache: &mut RegionCache,
@@ -1455,47 +1497,25 @@ fn rigid_parts(
     piece: &crate::grammar::Piece,
     piece_of: &[usize],
 ) -> RigidParts {
-    match rigid_parts_unless(source, cache, model, p, piece, piece_of, |_| None) {
-        Ok(parts) => parts,
-        Err(_) => unreachable!("no verdict asked for"),
-    }
+    let base = RigidBase::new(source, cache, model, piece);
+    rigid_cleared(source, cache, base, p, piece, piece_of)
 }
 
-/// [`rigid_parts`], unless `verdict`, given the piece before its clearance (the
-/// costly step on big pieces), says it breaks the rule: then its violations.
-#[allow(clippy::too_many_arguments)]
-fn rigid_parts_unless(
+/// The piece's parts from its base: its clearance, the costly step on big pieces.
+fn rigid_cleared(
     source: &RegionSource,
     cache: &mut RegionCache,
-    model: &Solid,
+    base: RigidBase,
     p: usize,
     piece: &crate::grammar::Piece,
     piece_of: &[usize],
-    verdict: impl FnOnce(&fill::RigidSpan) -> Option<Vec<crate::check::PrintViolation>>,
-) -> Result<RigidParts, Vec<crate::check::PrintViolation>> {
-    let members = source.distinct(piece.members.iter().map(|&m| m as usize));
-    let shapes: Vec<Shape> = members.iter().map(|&m| source.shape(m, 0.0)).collect();
-    let member_solids: Vec<Solid> = members
-        .iter()
-        .map(|&m| source.solid(cache, m, false))
-        .collect();
-    let base_solid = model.intersection(&Solid::union_all(member_solids));
-    let grown_shape = Shape::union(
-        members
-            .iter()
-            .map(|&m| source.shape(m, source.clearance))
-            .collect(),
-    );
-    let whole_mesh = base_solid.to_mesh();
-    if let Some(violations) = verdict(&fill::RigidSpan {
-        members: &piece.members,
-        grammar_type: Some(piece.piece_type),
-        exact: &whole_mesh,
-        exact_shape: Shape::intersection(vec![Shape::Model, Shape::union(shapes.clone())]),
-        grown_shape: grown_shape.clone(),
-    }) {
-        return Err(violations);
-    }
+) -> RigidParts {
+    let RigidBase {
+        shapes,
+        grown_shape,
+        solid: base_solid,
+        mesh: whole_mesh,
+    } = base;
     // Neighbours' grown regions, subtracted for clearance.
     let others = if source.clearance > 0.0 {
         let mut near_others: Vec<usize> = piece
@@ -1522,7 +1542,7 @@ fn rigid_parts_unless(
             .collect(),
         fill: None,
     };
-    Ok(RigidParts {
+    RigidParts {
         grown_shape,
         members: piece.members.clone(),
         piece: p,
@@ -1530,7 +1550,7 @@ fn rigid_parts_unless(
         spec,
         exact: whole_mesh,
         cleared,
-    })
+    }
 }
 
 /// The rigid piece's cut; with a fill, the piece is the model within the fill's
