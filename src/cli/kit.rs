@@ -2,6 +2,7 @@
 //! cuts → simplify → blocks → check → variants, with progress per stage, a summary
 //! table, and the kit folder written at once (a temporary folder renamed into place).
 
+use std::io::IsTerminal;
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -107,8 +108,7 @@ struct Stages {
 
 impl Stages {
     fn new(quiet: bool, total: usize) -> Stages {
-        // SAFETY: isatty only inspects the descriptor.
-        let tty = unsafe { libc::isatty(2) } == 1;
+        let tty = std::io::stderr().is_terminal();
         Stages {
             quiet,
             tty,
@@ -142,9 +142,10 @@ impl Stages {
     fn end(&mut self, name: &str, detail: &str) -> f64 {
         let seconds = self.started.elapsed().as_secs_f64();
         if !self.quiet {
-            let lead = if self.tty { "\r" } else { "" };
+            // Over a counter's line on a terminal; plain text in a log.
+            let (lead, clear) = if self.tty { ("\r", "\x1b[K") } else { ("", "") };
             eprintln!(
-                "{lead}[{}/{}] {name:<10} {seconds:>7.2} s  {detail}\x1b[K",
+                "{lead}[{}/{}] {name:<10} {seconds:>7.2} s  {detail}{clear}",
                 self.current, self.total
             );
         }

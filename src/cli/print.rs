@@ -1,6 +1,7 @@
 //! `tilekit print FILE --port DEV`: stream a job to a printer, with a progress line,
 //! Ctrl-C to cancel safely, and an exit status that tells success, cancel or failure.
 
+use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
@@ -263,8 +264,7 @@ struct Bar {
 
 impl Bar {
     fn new(quiet: bool, job: &Job) -> Bar {
-        // SAFETY: isatty only inspects the descriptor.
-        let tty = unsafe { libc::isatty(2) } == 1;
+        let tty = std::io::stderr().is_terminal();
         Bar {
             quiet,
             tty,

@@ -4,6 +4,7 @@
 //! terminal and cleared when the work ends. Nothing is drawn with `--quiet` or when
 //! standard error is not a terminal (a log gets the stage lines only).
 
+use std::io::IsTerminal;
 use std::io::Write;
 use std::time::{Duration, Instant};
 
@@ -25,8 +26,7 @@ pub struct Counter {
 
 impl Counter {
     pub fn new(quiet: bool, prefix: &str) -> Counter {
-        // SAFETY: isatty only inspects the descriptor.
-        let tty = unsafe { libc::isatty(2) } == 1;
+        let tty = std::io::stderr().is_terminal();
         let now = Instant::now();
         Counter {
             show: !quiet && tty,

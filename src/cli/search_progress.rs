@@ -1,6 +1,7 @@
 //! The search's live progress line on standard error, and its `--time-limit`
 //! argument, shared by `tilekit simplify` and `tilekit kit`.
 
+use std::io::IsTerminal;
 use std::io::Write;
 
 use crate::grammar::SearchProgress;
@@ -53,8 +54,7 @@ pub fn line(p: &SearchProgress) -> String {
 
 /// Redraw the line in place on a terminal; nothing when standard error is not one.
 pub fn draw(p: &SearchProgress, prefix: &str) {
-    // SAFETY: isatty only inspects the descriptor.
-    if unsafe { libc::isatty(2) } != 1 {
+    if !std::io::stderr().is_terminal() {
         return;
     }
     eprint!("\r{prefix}{}\x1b[K", line(p));
@@ -63,8 +63,7 @@ pub fn draw(p: &SearchProgress, prefix: &str) {
 
 /// Clear the line (on a terminal) once the search ends.
 pub fn clear() {
-    // SAFETY: as above.
-    if unsafe { libc::isatty(2) } == 1 {
+    if std::io::stderr().is_terminal() {
         eprint!("\r\x1b[K");
         let _ = std::io::stderr().flush();
     }

@@ -403,3 +403,34 @@ fn simplify_names_a_missing_model() {
     );
     assert!(!grammar.exists(), "nothing written on failure");
 }
+
+/// Off a terminal (a log, a pipe), `kit` prints its stage lines as plain text: no
+/// carriage returns or erase-line codes, which belong to the counters on a terminal.
+#[test]
+fn kit_stage_lines_off_a_terminal_are_plain_text() {
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/fence.stl");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("kit");
+    let run = tilekit(&[
+        "kit",
+        &model.to_string_lossy(),
+        "-o",
+        &out.to_string_lossy(),
+        "--segments",
+        "8",
+    ]);
+    let stderr = text(&run.stderr);
+    let stages: Vec<&str> = stderr.lines().filter(|l| l.starts_with('[')).collect();
+    assert!(
+        stages.iter().any(|l| l.starts_with("[1/7] load ")),
+        "{stderr}"
+    );
+    assert!(
+        stages.iter().any(|l| l.starts_with("[4/7] blocks ")),
+        "{stderr}"
+    );
+    assert!(
+        !stderr.contains('\x1b') && !stderr.contains('\r'),
+        "{stderr:?}"
+    );
+}
