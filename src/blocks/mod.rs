@@ -784,7 +784,10 @@ fn tile_pieces(
     // is settled by its first offending piece). On the corpus' temple, 12 × 24 mm,
     // every rigid piece, 466 of them, took 150 s a round to cut and came out a
     // crumb; on its pyramid roof 293 pieces took 290 s, and all of 22 types failed.
-    let mut first_parts: rustc_hash::FxHashMap<usize, RigidParts> = Default::default();
+    // Each screened type's first piece, kept for the cutting below: its parts, and
+    // its cut without a fill with what the rule found (none where a hull may gain).
+    type FirstCut = Option<(Cut, Vec<crate::check::PrintViolation>)>;
+    let mut first_parts: rustc_hash::FxHashMap<usize, (RigidParts, FirstCut)> = Default::default();
     let screened: Vec<(u32, Vec<crate::check::PrintViolation>)> = match &config.print_rule {
         _ if cached => rigid_cache.screened.clone(),
         Some(rule) => {
@@ -825,11 +828,27 @@ fn tile_pieces(
                     continue;
                 }
                 let parts = rigid_cleared(&source, &mut cache, base, p, piece, &piece_of);
-                match first_piece_breaks(&parts, wants_hull, model, world, &source, rule) {
-                    Some(violations) => out.push((piece.piece_type, violations)),
-                    None => {
-                        first_parts.insert(p, parts);
+                if wants_hull {
+                    first_parts.insert(p, (parts, None));
+                    continue;
+                }
+                let cut = rigid_cut(parts.clone(), None, model, world, &source);
+                let violations = if cut.solid.triangles.is_empty() {
+                    vec![rule.nothing_left()]
+                } else {
+                    match crate::check::assess(&cut.solid, rule, PRINTABILITY_SAMPLES) {
+                        Ok(found) => found.violations,
+                        // Not measurable: cut them all and let the check decide.
+                        Err(_) => {
+                            first_parts.insert(p, (parts, None));
+                            continue;
+                        }
                     }
+                };
+                if violations.is_empty() {
+                    first_parts.insert(p, (parts, Some((cut, violations))));
+                } else {
+                    out.push((piece.piece_type, violations));
                 }
             }
             progress("screening rigid types", firsts.len(), firsts.len());
@@ -852,12 +871,19 @@ fn tile_pieces(
         assessed = rigid_cache.assessed.clone();
     } else {
         let mut parts = Vec::new();
+        let mut first_cuts: rustc_hash::FxHashMap<usize, (Cut, Vec<crate::check::PrintViolation>)> =
+            Default::default();
         for (p, piece) in pieces.iter().enumerate() {
             // Slippable tiles are not cut one by one: see `slippable_cuts`.
             if is_cut_rigid(piece) {
                 progress("cutting rigid pieces", parts.len(), of);
                 parts.push(match first_parts.remove(&p) {
-                    Some(known) => known,
+                    Some((known, first_cut)) => {
+                        if let Some(first_cut) = first_cut {
+                            first_cuts.insert(p, first_cut);
+                        }
+                        known
+                    }
                     None => rigid_parts(&source, &mut cache, model, p, piece, &piece_of),
                 });
             }
@@ -887,6 +913,12 @@ fn tile_pieces(
                 continue;
             }
             progress("filling rigid pieces", k, of);
+            // A type's first piece was cut and found to keep the rule while screening.
+            if let Some((cut, violations)) = first_cuts.remove(&p.piece) {
+                assessed[k] = Some(violations);
+                done.push(Some(cut));
+                continue;
+            }
             let cut = rigid_cut(p.clone(), None, model, world, &source);
             if let Some(rule) = &config.print_rule
                 && !doomed.contains(&p.piece_type)
@@ -1090,31 +1122,6 @@ fn boxed_out_types(
     out
 }
 
-/// What the first piece of a type breaks, cut as the type's pieces are cut when
-/// no hull of theirs gains ([`fill`]); `None` when it keeps the rule, or when a
-/// hull would gain (a fill can make a crumb whole: cut them all and decide then).
-fn first_piece_breaks(
-    parts: &RigidParts,
-    wants_hull: bool,
-    model: &Solid,
-    world: &(DVec3, DVec3),
-    source: &RegionSource,
-    rule: &crate::check::PrintRule,
-) -> Option<Vec<crate::check::PrintViolation>> {
-    if wants_hull {
-        return None;
-    }
-    let cut = rigid_cut(parts.clone(), None, model, world, source);
-    if cut.solid.triangles.is_empty() {
-        return Some(vec![crate::check::PrintViolation::TooLittle {
-            volume: 0.0,
-            min: rule.min_volume,
-        }]);
-    }
-    let found = crate::check::assess(&cut.solid, rule, PRINTABILITY_SAMPLES).ok()?;
-    (!found.holds()).then_some(found.violations)
-}
-
 /// What a rigid piece breaks before its clearance that the clearance cannot mend:
 /// it only takes material away, so bodies only split, the box only shrinks (the
 /// narrowest width is at most the box's least side) and the volume only falls.
@@ -1127,10 +1134,7 @@ fn unclear_breaks(
 ) -> Option<Vec<crate::check::PrintViolation>> {
     use crate::check::PrintViolation;
     if exact.triangles.is_empty() {
-        return Some(vec![PrintViolation::TooLittle {
-            volume: 0.0,
-            min: rule.min_volume,
-        }]);
+        return Some(vec![rule.nothing_left()]);
     }
     let mut violations = Vec::new();
     let bodies = crate::mesh::topology::bodies(exact, &crate::mesh::topology::edge_uses(exact)).1;
@@ -1198,10 +1202,7 @@ fn unprintable_types(
         // slabs (dropped, it left a hole there: the temple's pieces missed 1.4 % of
         // the model).
         let violations = if cut.solid.triangles.is_empty() {
-            Some(vec![crate::check::PrintViolation::TooLittle {
-                volume: 0.0,
-                min: rule.min_volume,
-            }])
+            Some(vec![rule.nothing_left()])
         } else {
             match assessed.get(k) {
                 Some(Some(known)) => Some(known.clone()),

@@ -77,6 +77,14 @@ pub enum PrintViolation {
 }
 
 impl PrintRule {
+    /// What a part that the cutting left empty breaks: it holds no material.
+    pub fn nothing_left(&self) -> PrintViolation {
+        PrintViolation::TooLittle {
+            volume: 0.0,
+            min: self.min_volume,
+        }
+    }
+
     /// The violation a part within the box `size` (mm, x y z) cannot escape: every
     /// part inside is at most that narrow and that large. `None` when such a box
     /// can hold a part that keeps the rule.

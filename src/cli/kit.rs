@@ -507,7 +507,7 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
     // of it can pass, and the person is told the scale that would do.
     let scale_hint = crate::check::scale_hint(
         &model.mesh,
-        &printer.print_rule(),
+        &check_config.rule,
         check_config.thickness_samples,
     )
     .ok()
@@ -684,7 +684,9 @@ fn print_scale_hint(hint: Option<&crate::check::ScaleHint>) {
         }
         None => eprintln!(
             "  it does not even scaled by {} (the largest factor tried)",
-            crate::check::printability::SCALES[crate::check::printability::SCALES.len() - 1]
+            crate::check::printability::SCALES
+                .last()
+                .expect("factors to try")
         ),
     }
 }
