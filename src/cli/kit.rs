@@ -441,6 +441,11 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
         series: None,
         time_limit: super::search_progress::time_limit(args.time_limit),
         max_evaluations: None,
+        // The slab between a counted pair's planes is printed: a period shorter
+        // than the rule's smallest extent plus the clearance on both cut faces
+        // could only give a crumb (the castle fortress's 3.18 mm crenel period).
+        min_period: printer.print_rule().min_extent
+            + 2.0 * args.clearance.unwrap_or(printer.clearance),
     };
     let (cuts, grammar) = {
         let quiet = args.quiet;

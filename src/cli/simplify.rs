@@ -94,6 +94,8 @@ pub struct SimplifyArgs {
 impl SimplifyArgs {
     fn config(&self, abstract_graph: bool) -> GrammarConfig {
         GrammarConfig {
+            // No printer here: every period counts (kit passes its printable least).
+            min_period: 0.0,
             cost: CostConfig {
                 alpha_r: self.alpha_r,
                 alpha_sa: self.alpha_sa,

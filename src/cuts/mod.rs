@@ -407,8 +407,12 @@ impl GlobalCuts {
     /// paper's global cuts change the number of tiles (Sec. 4.1), and a kit of
     /// printed pieces can repeat a period with more copies of its pieces but cannot
     /// lengthen a stretch without printing longer ones. Of the pairs a counted one
-    /// stands for, the one nearest the middle of the model represents it.
-    pub fn independent_pairs(&self, pairs: &[u32]) -> Vec<u32> {
+    /// stands for, the one nearest the middle of the model represents it. Periods
+    /// shorter than `min_period` do not count either, and so do not make their
+    /// multiples redundant: the kit passes the smallest slab it can print (the
+    /// print rule's smallest extent plus the clearance on both faces), and then a
+    /// pair two crenels apart stands in for one whose slab would be a crumb.
+    pub fn independent_pairs(&self, pairs: &[u32], min_period: f64) -> Vec<u32> {
         let tolerance = self.length_tolerance;
         let middles = self.direction_middles();
         let mut chosen: Vec<u32> = Vec::new();
@@ -418,7 +422,9 @@ impl GlobalCuts {
                 .copied()
                 .filter(|&p| {
                     let pair = &self.pairs[p as usize];
-                    pair.direction == k && pair.kind == PairKind::Period
+                    pair.direction == k
+                        && pair.kind == PairKind::Period
+                        && pair.period() >= min_period
                 })
                 .collect();
             of_direction.sort_by(|&a, &b| {

@@ -78,6 +78,11 @@ pub struct GrammarConfig {
     /// budget). Unlike the time limit this keeps a run reproducible; tests use it.
     #[serde(default)]
     pub max_evaluations: Option<usize>,
+    /// Cut pairs whose period is shorter than this, mm, are not counted in n_cuts
+    /// (see [`crate::cuts::GlobalCuts::independent_pairs`]); 0 counts every one.
+    /// `kit` passes the shortest slab it can print.
+    #[serde(default)]
+    pub min_period: f64,
 }
 
 impl Default for GrammarConfig {
@@ -91,6 +96,7 @@ impl Default for GrammarConfig {
             series: None,
             time_limit: Some(60.0),
             max_evaluations: None,
+            min_period: 0.0,
         }
     }
 }
@@ -432,7 +438,7 @@ impl<'a> Simplifier<'a> {
 
     fn cut_counts(&self, collapsed: &[bool]) -> (Vec<u32>, Vec<u32>) {
         let alive = self.cuts.alive_pairs(&self.alive_planes(collapsed));
-        let counted = self.cuts.independent_pairs(&alive);
+        let counted = self.cuts.independent_pairs(&alive, self.config.min_period);
         (alive, counted)
     }
 

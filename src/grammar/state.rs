@@ -516,7 +516,10 @@ impl<'s, 'a> State<'s, 'a> {
         }
         let cuts = self.simplifier.cuts;
         let n = cuts
-            .independent_pairs(&cuts.alive_pairs(&collapsed_alive))
+            .independent_pairs(
+                &cuts.alive_pairs(&collapsed_alive),
+                self.simplifier.config.min_period,
+            )
             .len();
         self.cut_cache.insert(hash, n);
         n

@@ -251,3 +251,40 @@ fn kit_runs_on_the_small_corpus_models() {
         }
     }
 }
+
+/// The castle fortress repeats its crenels every 3.18 mm. A cut pair one crenel
+/// apart leaves a slab 2.88 mm thick once the clearance is off both faces, below
+/// the 3 mm every part needs, and the kit failed on four such strips. `kit` counts
+/// only pairs whose period can be printed, so the search keeps a longer one alive
+/// and the kit passes at the model's own size.
+#[test]
+fn a_cut_pair_too_short_to_print_is_not_counted() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = corpus()
+        .into_iter()
+        .find(|p| name_of(p) == "castle-hex-fortress")
+        .expect("castle-hex-fortress in the corpus");
+    let out = dir.path().join("fortress");
+    let run = Command::new(env!("CARGO_BIN_EXE_tilekit"))
+        .arg("kit")
+        .arg(&model)
+        .arg("-o")
+        .arg(&out)
+        .args(["--segments", "8", "--keep-failed", "--quiet"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(0), "{stderr}");
+    let kit: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("kit.json")).unwrap()).unwrap();
+    let config = &kit["config"];
+    let least = config["print_rule"]["min_extent"].as_f64().unwrap()
+        + 2.0 * config["clearance"].as_f64().unwrap();
+    let pairs = kit["pairs"].as_array().unwrap();
+    assert!(!pairs.is_empty(), "the model repeats: a cut pair is kept");
+    for pair in pairs {
+        let offsets = pair["offsets"].as_array().unwrap();
+        let period = offsets[1].as_f64().unwrap() - offsets[0].as_f64().unwrap();
+        assert!(period >= least, "period {period} mm < {least} mm: {pair}");
+    }
+}

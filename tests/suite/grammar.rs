@@ -513,7 +513,7 @@ fn cut_pairs_are_translations_of_each_other() {
     let all: Vec<u32> = (0..c.cuts.pairs.len() as u32).collect();
     let periods: Vec<f64> = c
         .cuts
-        .independent_pairs(&all)
+        .independent_pairs(&all, 0.0)
         .iter()
         .map(|&p| c.cuts.pairs[p as usize].period())
         .collect();
@@ -522,6 +522,20 @@ fn cut_pairs_are_translations_of_each_other() {
             periods.iter().any(|&p| (p - expected).abs() < 1e-6),
             "{periods:?}"
         );
+    }
+    // With slabs shorter than 32 mm unprintable, the 30 mm period no longer counts,
+    // and the multiples it made redundant stand in for it: two windows apart
+    // (60 mm) and three (90 mm, not a multiple of 60).
+    let mut printable: Vec<f64> = c
+        .cuts
+        .independent_pairs(&all, 32.0)
+        .iter()
+        .map(|&p| c.cuts.pairs[p as usize].period())
+        .collect();
+    printable.sort_by(f64::total_cmp);
+    assert_eq!(printable.len(), 3, "{periods:?} → {printable:?}");
+    for (got, expected) in printable.iter().zip([35.0, 60.0, 90.0]) {
+        assert!((got - expected).abs() < 1e-6, "{periods:?} → {printable:?}");
     }
 }
 

@@ -46,6 +46,7 @@ fn build(name: &str) -> Case {
         series: None,
         time_limit: None,
         max_evaluations: None,
+        min_period: 0.0,
     };
     // 8 segments instead of 16 around the balls and cylinders: the same pieces,
     // coarser, cut about twice as fast (the tests run at opt-level 1).
