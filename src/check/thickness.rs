@@ -15,10 +15,14 @@ use super::{CheckError, positive};
 use crate::mesh::Mesh;
 use crate::mesh::bvh::Bvh;
 
-/// A ray's exit face counts as the wall's other side when its outward normal and
-/// the ray make at most 60° (cos 60° = 0.5): the two faces of a wedge sharper than
-/// 60° are a wall near its tip, the faces of a 90° edge are not.
-pub const WALL_OPPOSITION: f64 = 0.5;
+/// A ray's exit face counts as the wall's other side when the two faces make a
+/// wedge sharper than φ = 2·atan(1/4) ≈ 28° (cos φ = 15/17), that is when the ray
+/// and the exit face's outward normal make at most φ. A slicer drops what is
+/// narrower than about one nozzle width d; a wedge of apex φ loses the tip where it
+/// is that narrow, d / (2 tan(φ/2)) high: at most 2d, the minimum wall, for a
+/// blunter wedge. So a 53° picket tip or a 90° edge prints, blunted by less than a
+/// wall's width; a sharper fin loses more and its edge is a thin wall.
+pub const WALL_OPPOSITION: f64 = 15.0 / 17.0;
 
 /// The result of [`wall_thickness`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -179,6 +183,43 @@ mod tests {
             "{} against {expected} (sides {side})",
             report.thin_area
         );
+    }
+
+    /// A picket's pointed top: a ridge of apex 2·atan(1.5 / 3) ≈ 53° on a 3 mm
+    /// square post. It prints, blunted by less than a wall's width at the ridge, so
+    /// none of it is a thin wall (with the old 60° bound, the band along the ridge
+    /// was: 1.7 % of a picket piece, and the kit failed).
+    #[test]
+    fn a_pointed_picket_top_is_not_a_thin_wall() {
+        let post = Solid::cuboid(DVec3::new(3.0, 3.0, 6.0));
+        let top = Mesh::new(
+            vec![
+                DVec3::new(0.0, 0.0, 6.0),
+                DVec3::new(3.0, 0.0, 6.0),
+                DVec3::new(1.5, 0.0, 9.0),
+                DVec3::new(0.0, 3.0, 6.0),
+                DVec3::new(3.0, 3.0, 6.0),
+                DVec3::new(1.5, 3.0, 9.0),
+            ],
+            vec![
+                [0, 1, 2],
+                [3, 5, 4],
+                [0, 4, 1],
+                [0, 3, 4],
+                [1, 5, 2],
+                [1, 4, 5],
+                [2, 3, 0],
+                [2, 5, 3],
+            ],
+        );
+        assert!(top.signed_volume() > 0.0);
+        let picket = post.union(&Solid::from_mesh(&top).unwrap());
+        let report = wall_thickness(&picket.to_mesh(), 0.8, 50_000).unwrap();
+        assert_eq!(report.thin_area, 0.0, "{report:?}");
+        // The same picket 0.7 mm thick is a thin wall over its two broad faces.
+        let thin = picket.scale(DVec3::new(1.0, 0.7 / 3.0, 1.0)).to_mesh();
+        let report = wall_thickness(&thin, 0.8, 50_000).unwrap();
+        assert!(report.thin_fraction > 0.5, "{report:?}");
     }
 
     #[test]
