@@ -287,6 +287,9 @@ pub enum Recut {
     /// This cut pair's planes left slippable parts (these types) that break the
     /// printability rule: not cut along.
     DroppedPair { pair: u32, parts: Vec<String> },
+    /// These slippable parts fit the printer in no orientation: split along this
+    /// global cut plane too.
+    PrintSplit { plane: u32, parts: Vec<String> },
 }
 
 /// What [`cut_and_check`] ends with.
@@ -475,7 +478,9 @@ pub fn cut_and_check(
                 continue;
             }
         }
-        if recuts.len() >= growth_rounds + MAX_STUCK_ROUNDS + grammar.counted_pairs.len() {
+        if recuts.len()
+            >= growth_rounds + MAX_STUCK_ROUNDS + MAX_PRINT_SPLITS + grammar.counted_pairs.len()
+        {
             return done(kit, report, config, grammar, recuts);
         }
         let stuck: Vec<u32> = crate::check::kit::stuck_rigid_types(&kit, &report)
@@ -493,6 +498,19 @@ pub fn cut_and_check(
             ));
             config.absorb.extend(stuck.iter().copied());
             Recut::Stuck(stuck)
+        } else if let Some((plane, parts)) =
+            crate::check::kit::plane_to_split(&kit, &report, input.cuts, least_slab(&config))
+            && config.print_splits.len() < MAX_PRINT_SPLITS
+        {
+            let at = &input.cuts.planes[plane as usize];
+            rounds.again(&format!(
+                "{} fit the printer in no orientation: split along plane {plane} too ({:.1} mm along {})",
+                parts.join(", "),
+                at.offset,
+                direction_text(input.cuts.directions[at.direction as usize]),
+            ));
+            config.print_splits.push(plane);
+            Recut::PrintSplit { plane, parts }
         } else if let Some((pair, parts)) = crate::check::kit::pair_to_drop(&kit, &report) {
             rounds.again(&format!(
                 "the planes of cut pair {pair} leave slippable parts that break the printability rule ({}): not cut along",
@@ -507,6 +525,31 @@ pub fn cut_and_check(
         };
         recuts.push(recut);
     }
+}
+
+/// An axis by name (`x`, `-z`), any other direction by its components.
+fn direction_text(d: glam::DVec3) -> String {
+    for (name, axis) in [
+        ("x", glam::DVec3::X),
+        ("y", glam::DVec3::Y),
+        ("z", glam::DVec3::Z),
+    ] {
+        if (d - axis).length() < 1e-9 {
+            return name.to_owned();
+        }
+        if (d + axis).length() < 1e-9 {
+            return format!("-{name}");
+        }
+    }
+    format!("({:.3}, {:.3}, {:.3})", d.x, d.y, d.z)
+}
+
+/// The thinnest slab a split may leave: the rule's smallest extent and the
+/// clearance off both cut faces (0 without a rule).
+fn least_slab(config: &crate::blocks::BlockConfig) -> f64 {
+    config
+        .print_rule
+        .map_or(0.0, |rule| rule.min_extent + 2.0 * config.clearance)
 }
 
 /// How good a kit of [`cut_and_check`]'s rounds is: one that passes every check
@@ -534,6 +577,10 @@ pub const MAX_GROWTH_ROUNDS: usize = 8;
 
 /// Growth rounds in a row that may add no printed rigid piece before growing stops.
 pub const GROWTH_PATIENCE: usize = 2;
+
+/// Print splits [`cut_and_check`] may add (each halves the longest part that does
+/// not fit).
+pub const MAX_PRINT_SPLITS: usize = 4;
 
 /// Rounds of [`cut_and_check`] for stuck rigid types (each can only free pieces;
 /// one sufficed on every model tried).

@@ -69,6 +69,11 @@ pub struct BlockConfig {
     /// stage drops a pair whose planes leave slippable parts that cannot be printed.
     #[serde(default)]
     pub skip_pairs: Vec<u32>,
+    /// Global cut planes (indices into the cuts' planes), not of a chosen pair, to
+    /// split the slippable pieces along as well: the kit stage adds one where a part
+    /// fits the printer in no orientation. They give no variant.
+    #[serde(default)]
+    pub print_splits: Vec<u32>,
 }
 
 impl Default for BlockConfig {
@@ -82,6 +87,7 @@ impl Default for BlockConfig {
             print_rule: Some(crate::check::PrintRule::for_nozzle(0.4)),
             absorb: Vec::new(),
             skip_pairs: Vec::new(),
+            print_splits: Vec::new(),
         }
     }
 }
@@ -247,8 +253,9 @@ pub struct KitCutPair {
 pub struct SplitPlane {
     pub normal: DVec3,
     pub offset: f64,
-    /// Index into the cuts' pairs it belongs to.
-    pub pair: u32,
+    /// Index into the cuts' pairs it belongs to; `None` for a plane split along only
+    /// so that the parts fit the printer ([`BlockConfig::print_splits`]).
+    pub pair: Option<u32>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -387,7 +394,7 @@ pub fn build_kit_reusing(
     let margin = DVec3::splat(bbox.diagonal() + 1.0);
     let world = (bbox.min - margin, bbox.max + margin);
     let res = config.resolution;
-    let planes = split_planes(input, &config.skip_pairs);
+    let planes = split_planes(input, config);
 
     let trace = std::env::var_os("TILEKIT_TRACE").is_some();
     let mut lap = Instant::now();
@@ -500,24 +507,33 @@ struct Tolerances {
     replacement: f64,
 }
 
-/// The planes of the chosen (counted) cut pairs, without repeats.
-fn split_planes(input: &KitInput, skip: &[u32]) -> Vec<SplitPlane> {
+/// The planes of the chosen (counted) cut pairs, then the print splits, without
+/// repeats.
+fn split_planes(input: &KitInput, config: &BlockConfig) -> Vec<SplitPlane> {
+    let cuts = input.cuts;
+    let tol = cuts.length_tolerance.max(1e-9);
     let mut out: Vec<SplitPlane> = Vec::new();
-    for &pair in kept_pairs(input, skip) {
-        let p = &input.cuts.pairs[pair as usize];
-        let normal = input.cuts.directions[p.direction as usize];
+    let mut add = |normal: DVec3, offset: f64, pair: Option<u32>| {
+        if !out
+            .iter()
+            .any(|q| q.normal == normal && (q.offset - offset).abs() <= tol)
+        {
+            out.push(SplitPlane {
+                normal,
+                offset,
+                pair,
+            });
+        }
+    };
+    for &pair in kept_pairs(input, &config.skip_pairs) {
+        let p = &cuts.pairs[pair as usize];
         for offset in p.offsets {
-            let tol = input.cuts.length_tolerance.max(1e-9);
-            if !out
-                .iter()
-                .any(|q| q.normal == normal && (q.offset - offset).abs() <= tol)
-            {
-                out.push(SplitPlane {
-                    normal,
-                    offset,
-                    pair,
-                });
-            }
+            add(cuts.directions[p.direction as usize], offset, Some(pair));
+        }
+    }
+    for &plane in &config.print_splits {
+        if let Some(p) = cuts.planes.get(plane as usize) {
+            add(cuts.directions[p.direction as usize], p.offset, None);
         }
     }
     out

@@ -390,8 +390,9 @@ pub fn pair_to_drop(kit: &Kit, report: &KitReport) -> Option<(u32, Vec<String>)>
                     .positions
                     .iter()
                     .any(|p| (plane.normal.dot(*p) - plane.offset).abs() <= touch);
+                let Some(pair) = plane.pair else { continue };
                 if on {
-                    let entry = counts.entry(plane.pair).or_default();
+                    let entry = counts.entry(pair).or_default();
                     entry.0 += 1;
                     if !entry.1.contains(&ty.name) {
                         entry.1.push(ty.name.clone());
@@ -404,6 +405,98 @@ pub fn pair_to_drop(kit: &Kit, report: &KitReport) -> Option<(u32, Vec<String>)>
         .into_iter()
         .max_by(|a, b| a.1.0.cmp(&b.1.0).then(b.0.cmp(&a.0)))
         .map(|(pair, (_, names))| (pair, names))
+}
+
+/// Where to split the slippable parts that fit the printer in no orientation (a
+/// corpus tower 301 mm tall, a fence 225 mm long): of the global cut planes that
+/// pass by every rigid piece of the kit (none lies on both sides) and are not
+/// split along yet, the one nearest the middle of such a part, along the direction
+/// in which the part is longest among those that have a plane at least `least` mm
+/// from both of its ends; with the names of the parts too big. `None` when every
+/// part fits or no plane will do. A split plane need not be one of a symmetric
+/// pair: it gives no variant, only parts the printer can take. (Planes that a
+/// grammar piece straddles will do where that piece stayed in the slabs: growth
+/// kills planes, and the bay-bridge tower's grown grammar had none alive.)
+pub fn plane_to_split(
+    kit: &Kit,
+    report: &KitReport,
+    cuts: &crate::cuts::GlobalCuts,
+    least: f64,
+) -> Option<(u32, Vec<String>)> {
+    let tolerance = cuts.length_tolerance.max(1e-9);
+    let rigid: Vec<crate::mesh::Mesh> = kit
+        .instances
+        .iter()
+        .enumerate()
+        .filter(|(_, i)| kit.types[i.block_type].kind == BlockKind::Rigid)
+        .map(|(k, _)| kit.placed(k))
+        .collect();
+    let span = |mesh: &crate::mesh::Mesh, d: DVec3| {
+        mesh.positions
+            .iter()
+            .map(|p| p.dot(d))
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
+                (lo.min(x), hi.max(x))
+            })
+    };
+    let mut names = Vec::new();
+    // (the part's extent along the plane's direction, the plane's distance from the
+    // part's middle, the plane).
+    let mut best: Option<(f64, f64, u32)> = None;
+    for (t, ty) in kit.types.iter().enumerate() {
+        let too_big = report
+            .types
+            .get(t)
+            .and_then(|r| r.build.as_ref())
+            .is_some_and(|fit| !fit.fits);
+        if ty.kind == BlockKind::Rigid || !too_big {
+            continue;
+        }
+        names.push(ty.name.clone());
+        for &i in &ty.instances {
+            let placed = kit.placed(i);
+            for (k, &d) in cuts.directions.iter().enumerate() {
+                let (lo, hi) = span(&placed, d);
+                let middle = 0.5 * (lo + hi);
+                let mut rigid_spans: Option<Vec<(f64, f64)>> = None;
+                let nearest =
+                    cuts.planes
+                        .iter()
+                        .enumerate()
+                        .filter(|&(_, p)| {
+                            p.direction == k as u32
+                                && p.offset > lo + least
+                                && p.offset < hi - least
+                                && !kit.planes.iter().any(|q| {
+                                    q.normal == d && (q.offset - p.offset).abs() <= tolerance
+                                })
+                        })
+                        .filter(|&(_, p)| {
+                            rigid_spans
+                                .get_or_insert_with(|| rigid.iter().map(|m| span(m, d)).collect())
+                                .iter()
+                                .all(|&(a, b)| p.offset <= a || p.offset >= b)
+                        })
+                        .map(|(j, p)| ((p.offset - middle).abs(), j as u32))
+                        .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                if let Some((distance, plane)) = nearest {
+                    let candidate = (hi - lo, distance, plane);
+                    let better = best.is_none_or(|(extent, dist, p)| {
+                        candidate
+                            .0
+                            .total_cmp(&extent)
+                            .then(dist.total_cmp(&candidate.1))
+                            .then(p.cmp(&candidate.2))
+                            .is_gt()
+                    });
+                    if better {
+                        best = Some(candidate);
+                    }
+                }
+            }
+        }
+    }
+    best.map(|(_, _, plane)| (plane, names))
 }
 
 /// The grammar types of the rigid pieces the assembly check found stuck.

@@ -498,6 +498,7 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
         print_rule: Some(printer.print_rule()),
         absorb: Vec::new(),
         skip_pairs: Vec::new(),
+        print_splits: Vec::new(),
     };
     let input = KitInput {
         mesh: &model.mesh,

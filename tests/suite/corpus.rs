@@ -249,6 +249,32 @@ fn kit_runs_on_the_small_corpus_models() {
             let ty = &kit["types"][instance["block_type"].as_u64().unwrap() as usize];
             assert_ne!(ty["kind"], "rigid", "{name}: rigid {} stuck", ty["name"]);
         }
+        // The bay-bridge tower is 301 mm tall and has no symmetric cut pair: the kit
+        // is split along a plain plane as well, so that every part fits the generic
+        // printer's 200 mm cube (before, the kit failed on its one slab). Its pieces'
+        // boxes, read back from their STL files, fit in some order of the axes.
+        if name == "bridge-baybridge-tower" {
+            assert!(passed, "{name}:\n{stderr}");
+            let splits = kit["config"]["print_splits"].as_array().unwrap();
+            assert!(!splits.is_empty(), "{name}: no print split");
+            let plain = kit["planes"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .filter(|p| p["pair"].is_null())
+                .count();
+            assert_eq!(plain, splits.len(), "{name}: {}", kit["planes"]);
+            for ty in kit["types"].as_array().unwrap() {
+                let file = out
+                    .join("pieces")
+                    .join(format!("{}.stl", ty["name"].as_str().unwrap()));
+                let piece = mesh::load_model(&file, &Default::default()).unwrap();
+                let b = piece.mesh.bounding_box().unwrap();
+                let mut size = (b.max - b.min).to_array();
+                size.sort_by(f64::total_cmp);
+                assert!(size[2] <= 200.0, "{name}: {} is {size:?} mm", ty["name"]);
+            }
+        }
     }
 }
 
