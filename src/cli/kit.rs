@@ -772,6 +772,25 @@ fn print_summary(kit: &Kit, report: &KitReport) {
             pairs.join(", ")
         );
     }
+    let plain: Vec<String> = kit
+        .planes
+        .iter()
+        .filter(|p| p.pair.is_none())
+        .map(|p| {
+            let n = p.normal;
+            format!(
+                "{:.1} mm along ({:.3}, {:.3}, {:.3})",
+                p.offset, n.x, n.y, n.z
+            )
+        })
+        .collect();
+    if !plain.is_empty() {
+        println!(
+            "also split along {} plane(s) of no cut pair, so that every part fits the printer: {}",
+            plain.len(),
+            plain.join("; ")
+        );
+    }
     // The crumbs left in the slabs: the first few with their reasons, then a count
     // (a corpus model has hundreds; kit.json lists them all).
     const ABSORBED_SHOWN: usize = 6;
