@@ -168,6 +168,10 @@ pub struct VariantChecks {
     /// Bodies thinner than ε dropped from the boolean result ([`drop_slivers`]).
     pub slivers_dropped: usize,
     pub sliver_volume: f64,
+    /// Zero-area triangles removed from the boolean result (needles collapsed, caps
+    /// split into their neighbours), as the loader removes them.
+    #[serde(default)]
+    pub degenerate_removed: usize,
     pub closed_manifold: bool,
     pub consistently_oriented: bool,
     pub self_intersecting_pairs: usize,
@@ -431,11 +435,20 @@ fn check_variant(
     covered_expected: f64,
 ) -> (Mesh, VariantVolumes, VariantChecks) {
     let kit = prepared.kit;
-    let (mesh, slivers, sliver_volume) = drop_slivers(&solid.to_mesh(), kit.epsilon);
+    let (mut mesh, slivers, sliver_volume) = drop_slivers(&solid.to_mesh(), kit.epsilon);
     // The model's weld distance ε, as every other solid check uses.
     let weld = mesh.bounding_box().map_or(1e-6, |b| {
         b.diagonal() * crate::config::ToleranceConfig::default().epsilon_rel
     });
+    // The booleans leave zero-area triangles where the slabs' faces meet (needles
+    // and caps at T-junctions, like OpenSCAD's renders): removed the way the loader
+    // removes them, which keeps the surface closed and its volume. The corpus
+    // fortress's variants failed on nothing else.
+    let degenerate_removed = crate::mesh::slivers::remove_slivers(
+        &mut mesh,
+        &crate::mesh::validate::ValidationTolerances { epsilon: weld },
+    )
+    .total();
     let check = solid_check(&mesh, weld);
     let (_, body_count) = bodies(&mesh, &edge_uses(&mesh));
     let volume = mesh.signed_volume();
@@ -481,6 +494,7 @@ fn check_variant(
     let checks = VariantChecks {
         slivers_dropped: slivers,
         sliver_volume,
+        degenerate_removed,
         closed_manifold: check.closed_manifold,
         consistently_oriented: check.consistently_oriented,
         self_intersecting_pairs: check.self_intersecting_pairs,

@@ -313,4 +313,35 @@ fn a_cut_pair_too_short_to_print_is_not_counted() {
         let period = offsets[1].as_f64().unwrap() - offsets[0].as_f64().unwrap();
         assert!(period >= least, "period {period} mm < {least} mm: {pair}");
     }
+    // And the kit's own types build the model one period shorter and longer. The
+    // booleans leave zero-area triangles where slabs meet, which the variant check
+    // removes as the loader does (before, every variant failed on them alone).
+    let variants = dir.path().join("variants");
+    let run = Command::new(env!("CARGO_BIN_EXE_tilekit"))
+        .arg("variants")
+        .arg(&out)
+        .arg("-o")
+        .arg(&variants)
+        .args(["--max-periods", "1", "--no-png"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(0), "{stderr}");
+    let listed: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(variants.join("variants.json")).unwrap())
+            .unwrap();
+    let periods: Vec<i64> = listed["variants"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|v| v["kind"] == "period")
+        .inspect(|v| {
+            assert!(
+                v["checks"]["problems"].as_array().unwrap().is_empty(),
+                "{v}"
+            )
+        })
+        .map(|v| v["periods"].as_i64().unwrap())
+        .collect();
+    assert!(periods.contains(&-1) && periods.contains(&1), "{periods:?}");
 }
