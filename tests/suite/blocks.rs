@@ -262,13 +262,14 @@ fn a_failing_kit_is_written_only_when_asked_and_named_so() {
     let out = dir.path().join("tower");
     let failed = dir.path().join("tower-failed");
     let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/tower.stl");
-    // A printer whose bed takes 40 mm at most: the tower's 65 mm slabs fit it in no
-    // orientation.
+    // A printer whose build volume is a 12 mm cube: even split along the four more
+    // planes `kit` may add for the printer, the tower's slabs fit it in no
+    // orientation (a 40 mm cube took one such split, at 31.5 mm up, and passed).
     let printer = dir.path().join("small.toml");
     std::fs::write(
         &printer,
         "name = \"Small\"\nprotocol = \"marlin\"\nbaud = 115200\n\
-         build_volume = [40.0, 40.0, 40.0]\nnozzle_diameter = 0.4\n\
+         build_volume = [12.0, 12.0, 12.0]\nnozzle_diameter = 0.4\n\
          filament_diameter = 1.75\nheated_bed = true\nclearance = 0.15\n",
     )
     .unwrap();
