@@ -74,6 +74,12 @@ pub struct BlockConfig {
     /// fits the printer in no orientation. They give no variant.
     #[serde(default)]
     pub print_splits: Vec<u32>,
+    /// Cut along at most this many of the grammar's counted pairs (`kit --cuts N`):
+    /// the search may leave more alive than its target when nothing kills them (the
+    /// house keeps its x and its z period whatever the target). `None`: all of
+    /// them.
+    #[serde(default)]
+    pub max_pairs: Option<usize>,
 }
 
 impl Default for BlockConfig {
@@ -88,6 +94,7 @@ impl Default for BlockConfig {
             absorb: Vec::new(),
             skip_pairs: Vec::new(),
             print_splits: Vec::new(),
+            max_pairs: None,
         }
     }
 }
@@ -447,7 +454,7 @@ pub fn build_kit_reusing(
     mark("types");
     let overlaps = overlap_volume(&cuts);
     mark("overlaps");
-    let counted = kept_pairs(input, &config.skip_pairs).count() as u32;
+    let counted = kept_pairs(input, config).len() as u32;
     Ok(Kit {
         config: config.clone(),
         radius,
@@ -457,8 +464,9 @@ pub fn build_kit_reusing(
         types,
         instances,
         planes,
-        pairs: kept_pairs(input, &config.skip_pairs)
-            .map(|&pair| {
+        pairs: kept_pairs(input, config)
+            .into_iter()
+            .map(|pair| {
                 let p = &input.cuts.pairs[pair as usize];
                 let normal = input.cuts.directions[p.direction as usize];
                 let (a, b) = (
@@ -525,7 +533,7 @@ fn split_planes(input: &KitInput, config: &BlockConfig) -> Vec<SplitPlane> {
             });
         }
     };
-    for &pair in kept_pairs(input, &config.skip_pairs) {
+    for pair in kept_pairs(input, config) {
         let p = &cuts.pairs[pair as usize];
         for offset in p.offsets {
             add(cuts.directions[p.direction as usize], offset, Some(pair));
@@ -539,13 +547,22 @@ fn split_planes(input: &KitInput, config: &BlockConfig) -> Vec<SplitPlane> {
     out
 }
 
-/// The grammar's counted cut pairs less those `skip` names.
-fn kept_pairs<'a>(input: &'a KitInput, skip: &'a [u32]) -> impl Iterator<Item = &'a u32> {
-    input
+/// The grammar's counted cut pairs less those the config skips, and of those the
+/// first [`BlockConfig::max_pairs`] in the grammar's order (by direction, then
+/// period). A skipped pair lets the next one in: the tower's first two cut its
+/// floor into wedges, and the two diagonals after them make its 4 slab types.
+fn kept_pairs(input: &KitInput, config: &BlockConfig) -> Vec<u32> {
+    let mut kept: Vec<u32> = input
         .simplified
         .counted_pairs
         .iter()
-        .filter(move |p| !skip.contains(p))
+        .copied()
+        .filter(|p| !config.skip_pairs.contains(p))
+        .collect();
+    if let Some(max) = config.max_pairs {
+        kept.truncate(max);
+    }
+    kept
 }
 
 /// Nodes whose boxes overlap, per node (a sweep along x).

@@ -40,9 +40,13 @@ pub struct KitArgs {
     /// Neighbourhood radius r as a fraction of the model's size (the diameter of its smallest enclosing ball; for a box, its diagonal) [default: 0.02].
     #[arg(long, value_name = "FRACTION")]
     pub radius_rel: Option<f64>,
-    /// n_target: the number of non-redundant global cut pairs to keep.
-    #[arg(long = "cuts", value_name = "N", default_value_t = 2)]
-    pub n_target: usize,
+    /// n_target: the number of non-redundant global cut pairs the search aims for
+    /// [default: 2]. Given, it is also the most cut pairs the kit is cut along: the
+    /// search may leave more alive when nothing kills them (`--cuts 1` on the house
+    /// fixture: 3 wall slabs instead of 9). Without it the kit is cut along every
+    /// pair the grammar counts, less those whose slabs cannot be printed.
+    #[arg(long = "cuts", value_name = "N")]
+    pub n_target: Option<usize>,
     /// α_R, the weight of the redundancy term C_R (lower merges more).
     #[arg(long, value_name = "X", default_value_t = 1.0)]
     pub alpha_r: f64,
@@ -425,7 +429,7 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
         cost: CostConfig {
             alpha_r: args.alpha_r,
             alpha_sa: args.alpha_sa,
-            n_target: args.n_target,
+            n_target: args.n_target.unwrap_or(CostConfig::default().n_target),
             overlap: true,
             cuts: true,
         },
@@ -499,6 +503,7 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
         absorb: Vec::new(),
         skip_pairs: Vec::new(),
         print_splits: Vec::new(),
+        max_pairs: args.n_target,
     };
     let input = KitInput {
         mesh: &model.mesh,

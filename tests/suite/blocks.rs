@@ -254,6 +254,33 @@ fn kit_refuses_a_non_empty_folder_and_leaves_nothing_half_written() {
     assert!(leftovers.is_empty());
 }
 
+/// `--cuts 1` keeps one cut pair, as its help says, even where the search leaves
+/// two alive because nothing kills them (the house's x and z periods), so the
+/// house's kit is 24 window frames and 3 wall slabs, 27 printed parts, instead of
+/// 24 and 9.
+#[test]
+fn kit_cuts_along_no_more_pairs_than_asked() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("house");
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/house.stl");
+    let run = tilekit()
+        .arg("kit")
+        .arg(&model)
+        .arg("-o")
+        .arg(&out)
+        .args(["--cuts", "1", "--segments", "12", "--quiet"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(0), "{stderr}");
+    let kit: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("kit.json")).unwrap()).unwrap();
+    let pairs = kit["pairs"].as_array().unwrap();
+    assert_eq!(pairs.len(), 1, "{pairs:?}");
+    assert_eq!(kit["slippable_variants"], 2);
+    assert_eq!(kit["instances"].as_array().unwrap().len(), 27);
+}
+
 /// A kit whose checks fail writes nothing, unless `--keep-failed`, and then into
 /// DIR-failed: a folder named DIR always holds a kit that passed.
 #[test]
