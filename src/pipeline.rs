@@ -528,7 +528,7 @@ pub fn cut_and_check(
 }
 
 /// An axis by name (`x`, `-z`), any other direction by its components.
-fn direction_text(d: glam::DVec3) -> String {
+pub fn direction_text(d: glam::DVec3) -> String {
     for (name, axis) in [
         ("x", glam::DVec3::X),
         ("y", glam::DVec3::Y),
@@ -544,12 +544,11 @@ fn direction_text(d: glam::DVec3) -> String {
     format!("({:.3}, {:.3}, {:.3})", d.x, d.y, d.z)
 }
 
-/// The thinnest slab a split may leave: the rule's smallest extent and the
-/// clearance off both cut faces (0 without a rule).
+/// The thinnest slab a split may leave (0 without a rule).
 fn least_slab(config: &crate::blocks::BlockConfig) -> f64 {
     config
         .print_rule
-        .map_or(0.0, |rule| rule.min_extent + 2.0 * config.clearance)
+        .map_or(0.0, |rule| rule.least_slab(config.clearance))
 }
 
 /// How good a kit of [`cut_and_check`]'s rounds is: one that passes every check

@@ -431,14 +431,9 @@ pub fn plane_to_split(
         .filter(|(_, i)| kit.types[i.block_type].kind == BlockKind::Rigid)
         .map(|(k, _)| kit.placed(k))
         .collect();
-    let span = |mesh: &crate::mesh::Mesh, d: DVec3| {
-        mesh.positions
-            .iter()
-            .map(|p| p.dot(d))
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
-                (lo.min(x), hi.max(x))
-            })
-    };
+    // Per direction, the rigid pieces' spans along it: computed once, when first
+    // needed, for every too-big part.
+    let mut rigid_spans: Vec<Option<Vec<(f64, f64)>>> = vec![None; cuts.directions.len()];
     let mut names = Vec::new();
     // (the part's extent along the plane's direction, the plane's distance from the
     // part's middle, the plane).
@@ -456,29 +451,29 @@ pub fn plane_to_split(
         for &i in &ty.instances {
             let placed = kit.placed(i);
             for (k, &d) in cuts.directions.iter().enumerate() {
-                let (lo, hi) = span(&placed, d);
+                let (lo, hi) = placed.span_along(d);
                 let middle = 0.5 * (lo + hi);
-                let mut rigid_spans: Option<Vec<(f64, f64)>> = None;
-                let nearest =
-                    cuts.planes
-                        .iter()
-                        .enumerate()
-                        .filter(|&(_, p)| {
-                            p.direction == k as u32
-                                && p.offset > lo + least
-                                && p.offset < hi - least
-                                && !kit.planes.iter().any(|q| {
-                                    q.normal == d && (q.offset - p.offset).abs() <= tolerance
-                                })
-                        })
-                        .filter(|&(_, p)| {
-                            rigid_spans
-                                .get_or_insert_with(|| rigid.iter().map(|m| span(m, d)).collect())
+                let nearest = cuts
+                    .planes
+                    .iter()
+                    .enumerate()
+                    .filter(|&(_, p)| {
+                        p.direction == k as u32
+                            && p.offset > lo + least
+                            && p.offset < hi - least
+                            && !kit
+                                .planes
                                 .iter()
-                                .all(|&(a, b)| p.offset <= a || p.offset >= b)
-                        })
-                        .map(|(j, p)| ((p.offset - middle).abs(), j as u32))
-                        .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                                .any(|q| q.normal == d && (q.offset - p.offset).abs() <= tolerance)
+                    })
+                    .filter(|&(_, p)| {
+                        rigid_spans[k]
+                            .get_or_insert_with(|| rigid.iter().map(|m| m.span_along(d)).collect())
+                            .iter()
+                            .all(|&(a, b)| p.offset <= a || p.offset >= b)
+                    })
+                    .map(|(j, p)| ((p.offset - middle).abs(), j as u32))
+                    .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
                 if let Some((distance, plane)) = nearest {
                     let candidate = (hi - lo, distance, plane);
                     let better = best.is_none_or(|(extent, dist, p)| {

@@ -77,6 +77,12 @@ pub enum PrintViolation {
 }
 
 impl PrintRule {
+    /// The thinnest slab a cut may leave: the smallest extent, and the clearance
+    /// taken off both cut faces.
+    pub fn least_slab(&self, clearance: f64) -> f64 {
+        self.min_extent + 2.0 * clearance
+    }
+
     /// What a part that the cutting left empty breaks: it holds no material.
     pub fn nothing_left(&self) -> PrintViolation {
         PrintViolation::TooLittle {
@@ -243,16 +249,10 @@ pub fn narrowest_width(mesh: &Mesh) -> f64 {
             directions.push(n);
         }
     }
-    let used: Vec<DVec3> = mesh.used_positions().collect();
     directions
         .iter()
-        .map(|d| {
-            let (lo, hi) = used
-                .iter()
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
-                    let x = d.dot(*p);
-                    (lo.min(x), hi.max(x))
-                });
+        .map(|&d| {
+            let (lo, hi) = mesh.span_along(d);
             hi - lo
         })
         .fold(f64::INFINITY, f64::min)

@@ -448,8 +448,9 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
         // The slab between a counted pair's planes is printed: a period shorter
         // than the rule's smallest extent plus the clearance on both cut faces
         // could only give a crumb (the castle fortress's 3.18 mm crenel period).
-        min_period: printer.print_rule().min_extent
-            + 2.0 * args.clearance.unwrap_or(printer.clearance),
+        min_period: printer
+            .print_rule()
+            .least_slab(args.clearance.unwrap_or(printer.clearance)),
     };
     let (cuts, grammar) = {
         let quiet = args.quiet;
@@ -782,10 +783,10 @@ fn print_summary(kit: &Kit, report: &KitReport) {
         .iter()
         .filter(|p| p.pair.is_none())
         .map(|p| {
-            let n = p.normal;
             format!(
-                "{:.1} mm along ({:.3}, {:.3}, {:.3})",
-                p.offset, n.x, n.y, n.z
+                "{:.1} mm along {}",
+                p.offset,
+                pipeline::direction_text(p.normal)
             )
         })
         .collect();

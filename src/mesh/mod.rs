@@ -176,6 +176,16 @@ impl Mesh {
             .map(|&v| self.positions[v as usize])
     }
 
+    /// The least and greatest of `d · p` over the vertices the triangles use: the
+    /// mesh's span along `d` (infinities for a mesh without triangles).
+    pub fn span_along(&self, d: DVec3) -> (f64, f64) {
+        self.used_positions()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+                let x = d.dot(p);
+                (lo.min(x), hi.max(x))
+            })
+    }
+
     /// Append another mesh (as a separate body).
     pub fn append(&mut self, other: &Mesh) {
         let offset = self.positions.len() as u32;
