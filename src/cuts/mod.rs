@@ -30,6 +30,10 @@ use crate::symmetry::{ContextGeometry, RigidMotion};
 use crate::tiles::grid::PointGrid;
 use crate::tiles::{TileGraph, TileSource};
 
+/// Two pair directions are perpendicular when the cosine of their angle is at most
+/// this (0.5°, DESIGN.md's normal tolerance).
+const PERPENDICULAR_COS: f64 = 0.008_726_535_498_373_935;
+
 /// A valid cut plane: the points x with `direction · x = offset`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CutPlane {
@@ -412,11 +416,20 @@ impl GlobalCuts {
     /// multiples redundant: the kit passes the smallest slab it can print (the
     /// print rule's smallest extent plus the clearance on both faces), and then a
     /// pair two crenels apart stands in for one whose slab would be a crumb.
+    ///
+    /// Pairs of two directions count together only when the directions are
+    /// perpendicular: inserting a period of one pair then moves the other's slab
+    /// within its own planes. Along oblique directions (a hexagon's 60°) it shears
+    /// the other slab apart, and the kit cut along both builds neither variant (the
+    /// corpus fortress: two 6.4 mm pairs at ±60°, whose longer variants fell into 3
+    /// and 4 bodies). Directions are taken most counted pairs first (then in order),
+    /// each when it is perpendicular to every one taken before it.
     pub fn independent_pairs(&self, pairs: &[u32], min_period: f64) -> Vec<u32> {
         let tolerance = self.length_tolerance;
         let middles = self.direction_middles();
-        let mut chosen: Vec<u32> = Vec::new();
+        let mut per_direction: Vec<(u32, Vec<u32>)> = Vec::new();
         for k in 0..self.directions.len() as u32 {
+            let mut chosen: Vec<u32> = Vec::new();
             let mut of_direction: Vec<u32> = pairs
                 .iter()
                 .copied()
@@ -449,9 +462,22 @@ impl GlobalCuts {
                     chosen.push(p);
                 }
             }
+            if !chosen.is_empty() {
+                per_direction.push((k, chosen));
+            }
         }
-        chosen.sort_unstable();
-        chosen
+        per_direction.sort_by(|a, b| b.1.len().cmp(&a.1.len()).then(a.0.cmp(&b.0)));
+        let mut taken: Vec<DVec3> = Vec::new();
+        let mut counted: Vec<u32> = Vec::new();
+        for (k, chosen) in per_direction {
+            let d = self.directions[k as usize];
+            if taken.iter().all(|t| t.dot(d).abs() <= PERPENDICULAR_COS) {
+                taken.push(d);
+                counted.extend(chosen);
+            }
+        }
+        counted.sort_unstable();
+        counted
     }
 
     /// Per direction, the middle of its planes' offsets (computed once per count:

@@ -614,7 +614,16 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
     /// change by the Metropolis rule at a falling temperature.
     fn chain(&mut self, rng: &mut StdRng, mut state: State, steps: usize) {
         let mut current_cost = state.cost().total;
-        let (t0, t1) = (0.05f64, 1e-4f64);
+        // The temperature falls from t0 to t0 / COOLING, where t0 is the median size
+        // of the cost change of the chain's first proposals (made at the fixed scale
+        // FALLBACK_T0), if that is lower. A fixed scale does not suit every graph: a move
+        // changes the cost by about 0.02 on the castle fixture and by 0.0004–0.005 on
+        // the corpus temple, where the old fixed 0.05 → 0.0001 never cooled below a
+        // random walk (docs/performance.md, "A temperature on the scale of the moves").
+        let (mut t0, mut t1) = (FALLBACK_T0, FALLBACK_T0 / COOLING);
+        // A short chain (a small graph's) warms up for a small part of its steps.
+        let warm_steps = (steps / WARM_FRACTION).clamp(1, WARM_STEPS);
+        let mut warm_up: Vec<f64> = Vec::with_capacity(warm_steps);
         // A chain that has not improved on its best for this many steps has settled:
         // on small graphs that is long before the budget runs out.
         let patience = 2 * state
@@ -654,6 +663,12 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
                 since_best = 0;
             }
             let delta = total - current_cost;
+            if warm_up.len() < warm_steps {
+                warm_up.push(delta.abs());
+                if warm_up.len() == warm_steps {
+                    (t0, t1) = temperatures(&mut warm_up);
+                }
+            }
             if delta <= 0.0 || rng.random::<f64>() < (-delta / temperature).exp() {
                 current_cost = total;
             } else {
@@ -665,11 +680,43 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
     }
 }
 
+/// An annealing chain's first proposals, whose cost changes fix its temperature
+/// scale.
+const WARM_STEPS: usize = 64;
+
+/// A chain warms up for at most this fraction (1/N) of its steps.
+const WARM_FRACTION: usize = 16;
+
+/// A chain's temperature falls by this factor from its first step to its last.
+const COOLING: f64 = 500.0;
+
+/// The hottest start, and the start when the warm-up moved nothing (every proposal
+/// left the cost as it was): the fixed temperature the chains had before they
+/// took their scale from their moves. On the small fixtures a move changes the cost
+/// by more than this (a type more or less, 0.09 on the bridge), and there the chains
+/// search as they did.
+const FALLBACK_T0: f64 = 0.05;
+
+/// A chain's starting and final temperatures from the cost changes of its warm-up
+/// proposals: at the start, a typical (median nonzero) change is taken with
+/// probability 1/e, but never more readily than at [`FALLBACK_T0`]; the end is
+/// [`COOLING`] times colder.
+fn temperatures(changes: &mut [f64]) -> (f64, f64) {
+    changes.sort_by(f64::total_cmp);
+    let moved: Vec<f64> = changes.iter().copied().filter(|&d| d > 0.0).collect();
+    let t0 = moved
+        .get(moved.len() / 2)
+        .map_or(FALLBACK_T0, |&d| d.min(FALLBACK_T0));
+    (t0, t0 / COOLING)
+}
+
 /// The polish stops after a pass that lowered the cost by less than this fraction.
 const POLISH_GAIN: f64 = 2e-3;
 
-/// How many of the largest classes the annealing search tries as first moves.
-const FIRST_MOVES: usize = 2048;
+/// How many of the largest classes the annealing search tries as first moves (the
+/// 2 048 it tried before cost the temple 3 s, and the chains that start from the
+/// best of them, now cooled on the scale of their moves, end as low from the best of 64).
+const FIRST_MOVES: usize = 64;
 
 /// The seed of series `i` of the random search: SplitMix64 of the search's seed
 /// and the index, so that neighbouring series draw unrelated sequences.
@@ -689,9 +736,11 @@ fn series_seed(seed: u64, i: usize) -> u64 {
 const SCAN_PARTS: usize = 2;
 
 /// The most states the annealing search evaluates, whatever the graph's size: on
-/// real models N_C² (the random search's expectation) runs into millions, while the
-/// chains settle within a few passes over the eligible classes.
-const ANNEAL_CAP: usize = 15_000;
+/// real models N_C² (the random search's expectation) runs into millions. With the
+/// temperature on the scale of the moves, 3 000 gave the corpus models the same
+/// costs as 15 000 or better, over three seeds (docs/performance.md): the polish's
+/// descent does what a long chain did not.
+const ANNEAL_CAP: usize = 3_000;
 
 pub fn run(simplifier: &Simplifier, progress: &(dyn Fn(&SearchProgress) + Sync)) -> Grammar {
     let started = Instant::now();

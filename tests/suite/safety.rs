@@ -306,9 +306,10 @@ fn interrupt_kit_after(delay: Duration) {
 #[cfg(unix)]
 #[test]
 fn an_interrupted_kit_leaves_only_the_users_files() {
-    // At load, in the analysis, and in the blocks stage (the tower's kit takes
-    // about 14 s in a release build, longer in the test build).
-    for ms in [300, 2500, 7000] {
+    // At load, in the analysis, and in the simplify or blocks stage (the tower's
+    // kit takes about 4 s in a release build when the machine is idle: analysis
+    // to 1.4 s, simplify to 2 s, then blocks).
+    for ms in [300, 1000, 2500] {
         interrupt_kit_after(Duration::from_millis(ms));
     }
 }
