@@ -37,7 +37,7 @@ pub fn line(p: &SearchProgress) -> String {
         p.seconds
     );
     if let Some(f) = p.fraction.filter(|&f| f > 0.02 && f < 1.0) {
-        let eta = p.seconds * (1.0 - f) / f;
+        let eta = p.phase_seconds * (1.0 - f) / f;
         out.push_str(&format!(", {:.0} % of this phase", 100.0 * f));
         // The phase's ETA is from its own share done; the limit caps it.
         let eta = match p.time_limit {
@@ -66,5 +66,37 @@ pub fn clear() {
     if std::io::stderr().is_terminal() {
         eprint!("\r\x1b[K");
         let _ = std::io::stderr().flush();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grammar::SearchKind;
+
+    fn progress(seconds: f64, phase_seconds: f64, fraction: f64) -> SearchProgress {
+        SearchProgress {
+            kind: SearchKind::Anneal,
+            phase: "annealing",
+            evaluations: 1000,
+            best_cost: 1.5,
+            seconds,
+            phase_seconds,
+            fraction: Some(fraction),
+            time_limit: None,
+        }
+    }
+
+    #[test]
+    fn the_eta_is_from_the_phases_own_pace() {
+        // 4 s into a phase that began 20 s into the search, a quarter done: 12 s
+        // more (from the whole search's 24 s it would say 72 s).
+        let line = line(&progress(24.0, 4.0, 0.25));
+        assert!(line.contains("25 % of this phase, ETA 12 s"), "{line}");
+        // A time limit caps it.
+        let mut limited = progress(24.0, 4.0, 0.25);
+        limited.time_limit = Some(30.0);
+        let line = super::line(&limited);
+        assert!(line.contains("ETA 6 s (limit 30 s)"), "{line}");
     }
 }

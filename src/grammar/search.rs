@@ -87,6 +87,8 @@ pub struct SearchProgress {
     /// Best cost so far (before replacement).
     pub best_cost: f64,
     pub seconds: f64,
+    /// Seconds since the phase began (its ETA is from its own pace).
+    pub phase_seconds: f64,
     /// How much of the phase is done, 0–1, where it can be known.
     pub fraction: Option<f64>,
     pub time_limit: Option<f64>,
@@ -147,7 +149,8 @@ struct Shared<'p> {
     evaluations: AtomicUsize,
     /// Best cost so far, as f64 bits.
     best_cost: AtomicU64,
-    phase: Mutex<(&'static str, Option<f64>)>,
+    /// The phase, how much of it is done, and when it began.
+    phase: Mutex<(&'static str, Option<f64>, Instant)>,
     last_report: Mutex<Instant>,
     progress: &'p (dyn Fn(&SearchProgress) + Sync),
 }
@@ -158,7 +161,7 @@ impl Shared<'_> {
     }
 
     fn set_phase(&self, phase: &'static str, fraction: Option<f64>) {
-        *self.phase.lock().expect("phase") = (phase, fraction);
+        *self.phase.lock().expect("phase") = (phase, fraction, Instant::now());
     }
 
     fn set_fraction(&self, fraction: f64) {
@@ -184,13 +187,14 @@ impl Shared<'_> {
     }
 
     fn report(&self) {
-        let (phase, fraction) = *self.phase.lock().expect("phase");
+        let (phase, fraction, phase_started) = *self.phase.lock().expect("phase");
         (self.progress)(&SearchProgress {
             kind: self.kind,
             phase,
             evaluations: self.evaluations.load(Ordering::Relaxed),
             best_cost: f64::from_bits(self.best_cost.load(Ordering::Relaxed)),
             seconds: self.started.elapsed().as_secs_f64(),
+            phase_seconds: phase_started.elapsed().as_secs_f64(),
             fraction,
             time_limit: self.time_limit,
         });
@@ -422,15 +426,20 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
         let seeds: Vec<u64> = starts.iter().map(|_| rng.random()).collect();
         let (simplifier, shared, keep) = (self.simplifier, self.shared, self.best.keep);
         let forks: Vec<Simplifier> = starts.iter().map(|_| simplifier.fork()).collect();
-        let finished = AtomicUsize::new(0);
-        let count = starts.len();
+        // The phase's progress is the chains' steps over all their budgets (a chain
+        // that settles early counts its unused steps as done), not the number of
+        // finished chains: they run side by side and finish at about the same time.
+        let steps = ChainSteps {
+            done: AtomicUsize::new(0),
+            all: share * starts.len(),
+        };
         let chains: Vec<Run> = std::thread::scope(|scope| {
             let handles: Vec<_> = starts
                 .into_iter()
                 .zip(seeds)
                 .zip(&forks)
                 .map(|((start, seed), fork)| {
-                    let finished = &finished;
+                    let steps = &steps;
                     scope.spawn(move || {
                         let mut run = Run::new(fork, shared, keep);
                         let mut state = initial.clone();
@@ -438,9 +447,7 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
                         for c in start {
                             state.add(c);
                         }
-                        run.chain(&mut StdRng::seed_from_u64(seed), state, share);
-                        let done = finished.fetch_add(1, Ordering::Relaxed) + 1;
-                        shared.set_fraction(done as f64 / count as f64);
+                        run.chain(&mut StdRng::seed_from_u64(seed), state, share, steps);
                         run
                     })
                 })
@@ -612,7 +619,7 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
     /// One annealing chain: each step toggles a class drawn from those that can
     /// move now (the mergeable and the collapsed ones), sometimes two, and keeps the
     /// change by the Metropolis rule at a falling temperature.
-    fn chain(&mut self, rng: &mut StdRng, mut state: State, steps: usize) {
+    fn chain(&mut self, rng: &mut StdRng, mut state: State, steps: usize, progress: &ChainSteps) {
         let mut current_cost = state.cost().total;
         // The temperature falls from t0 to t0 / COOLING, where t0 is the median size
         // of the cost change of the chain's first proposals (made at the fixed scale
@@ -636,9 +643,14 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
         // does, must keep the copy up to date at the cost of every accepted step:
         // on the corpus graphs that gained at most 10 %, within the run-to-run
         // scatter; docs/performance.md.)
+        let mut counted = 0;
         for step in 0..steps {
             if since_best >= patience || self.stopped() || state.movable_count() == 0 {
                 break;
+            }
+            if step - counted == CHAIN_REPORT_STEPS {
+                progress.advance(self.shared, step - counted);
+                counted = step;
             }
             since_best += 1;
             let temperature = t0 * (t1 / t0).powf(step as f64 / steps.max(1) as f64);
@@ -677,8 +689,26 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
                 }
             }
         }
+        // Whatever the chain did not use is done too.
+        progress.advance(self.shared, steps - counted);
     }
 }
+
+/// The annealing chains' steps done so far, of all their budgets.
+struct ChainSteps {
+    done: AtomicUsize,
+    all: usize,
+}
+
+impl ChainSteps {
+    fn advance(&self, shared: &Shared, steps: usize) {
+        let done = self.done.fetch_add(steps, Ordering::Relaxed) + steps;
+        shared.set_fraction(done as f64 / self.all.max(1) as f64);
+    }
+}
+
+/// A chain reports its progress every this many steps.
+const CHAIN_REPORT_STEPS: usize = 64;
 
 /// An annealing chain's first proposals, whose cost changes fix its temperature
 /// scale.
@@ -756,7 +786,7 @@ pub fn run(simplifier: &Simplifier, progress: &(dyn Fn(&SearchProgress) + Sync))
         timed_out: AtomicBool::new(false),
         evaluations: AtomicUsize::new(0),
         best_cost: AtomicU64::new(f64::INFINITY.to_bits()),
-        phase: Mutex::new(("start", None)),
+        phase: Mutex::new(("start", None, started)),
         last_report: Mutex::new(started),
         progress,
     };
