@@ -496,3 +496,73 @@ impl GlobalCuts {
         (0.5 * (p.offsets[0] + p.offsets[1]) - middles[p.direction as usize]).abs()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Cuts with the given directions and, per pair, its direction and period (each
+    /// pair on planes of its own, starting at 0).
+    fn cuts_with(directions: &[DVec3], pairs: &[(u32, f64)]) -> GlobalCuts {
+        let mut cuts = GlobalCuts {
+            directions: directions.iter().map(|d| d.normalize()).collect(),
+            length_tolerance: 1e-3,
+            ..Default::default()
+        };
+        for &(direction, period) in pairs {
+            let first = cuts.planes.len() as u32;
+            for offset in [0.0, period] {
+                cuts.planes.push(CutPlane {
+                    direction,
+                    offset,
+                    slab_area: 1.0,
+                    crossing_edges: Vec::new(),
+                    class: 0,
+                });
+            }
+            let d = cuts.directions[direction as usize];
+            cuts.pairs.push(CutPair {
+                kind: PairKind::Period,
+                direction,
+                planes: [first, first + 1],
+                offsets: [0.0, period],
+                translation: d * period,
+            });
+        }
+        cuts
+    }
+
+    fn all(cuts: &GlobalCuts) -> Vec<u32> {
+        (0..cuts.pairs.len() as u32).collect()
+    }
+
+    #[test]
+    fn only_pairs_of_perpendicular_directions_count_together() {
+        let sixty = DVec3::new(0.5, 0.75f64.sqrt(), 0.0);
+        let hundred_fifty = DVec3::new(-(0.75f64.sqrt()), 0.5, 0.0);
+        // x has two independent periods, y one, 60° one: x and y count, 60° does not
+        // (it is oblique to x, which has more pairs).
+        let cuts = cuts_with(
+            &[DVec3::X, DVec3::Y, sixty],
+            &[(0, 10.0), (0, 25.0), (1, 12.0), (2, 7.0)],
+        );
+        assert_eq!(cuts.independent_pairs(&all(&cuts), 0.0), vec![0, 1, 2]);
+        // With more pairs at 60°, 60° and its perpendicular 150° count, x does not.
+        let cuts = cuts_with(
+            &[DVec3::X, sixty, hundred_fifty],
+            &[(0, 10.0), (1, 7.0), (1, 11.0), (2, 9.0)],
+        );
+        assert_eq!(cuts.independent_pairs(&all(&cuts), 0.0), vec![1, 2, 3]);
+        // z is perpendicular to every direction in the plane: x, y and z all count.
+        let cuts = cuts_with(
+            &[DVec3::X, DVec3::Y, DVec3::Z],
+            &[(0, 10.0), (1, 12.0), (2, 30.0)],
+        );
+        assert_eq!(cuts.independent_pairs(&all(&cuts), 0.0), vec![0, 1, 2]);
+        // A multiple of a counted period stays redundant, and a period below the
+        // least one counts neither itself nor against its multiples.
+        let cuts = cuts_with(&[DVec3::X], &[(0, 10.0), (0, 20.0), (0, 3.0), (0, 6.0)]);
+        assert_eq!(cuts.independent_pairs(&all(&cuts), 0.0), vec![0, 2]);
+        assert_eq!(cuts.independent_pairs(&all(&cuts), 5.0), vec![0, 3]);
+    }
+}
