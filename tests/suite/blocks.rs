@@ -214,14 +214,7 @@ fn kit_refuses_a_non_empty_folder_and_leaves_nothing_half_written() {
     std::fs::create_dir(&out).unwrap();
     std::fs::write(out.join("keep.txt"), "mine").unwrap();
     let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/window-wall.stl");
-    let run = tilekit()
-        .arg("kit")
-        .arg(&model)
-        .arg("-o")
-        .arg(&out)
-        .arg("--quiet")
-        .output()
-        .unwrap();
+    let run = crate::common::run_kit(&model, &out, &["--quiet"]);
     // A place the user must change: exit 2, as for other input to fix.
     assert_eq!(run.status.code(), Some(2));
     let stderr = String::from_utf8_lossy(&run.stderr);
@@ -235,14 +228,7 @@ fn kit_refuses_a_non_empty_folder_and_leaves_nothing_half_written() {
     );
     // A bad printer stops before anything is written, and no staging folder stays.
     let fresh = dir.path().join("fresh");
-    let run = tilekit()
-        .arg("kit")
-        .arg(&model)
-        .arg("-o")
-        .arg(&fresh)
-        .args(["--printer", "no-such-printer", "--quiet"])
-        .output()
-        .unwrap();
+    let run = crate::common::run_kit(&model, &fresh, &["--printer", "no-such-printer", "--quiet"]);
     assert_ne!(run.status.code(), Some(0));
     assert!(String::from_utf8_lossy(&run.stderr).contains("no-such-printer"));
     assert!(!fresh.exists());
@@ -263,18 +249,14 @@ fn kit_cuts_along_no_more_pairs_than_asked() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("house");
     let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/house.stl");
-    let run = tilekit()
-        .arg("kit")
-        .arg(&model)
-        .arg("-o")
-        .arg(&out)
-        .args(["--cuts", "1", "--segments", "12", "--quiet"])
-        .output()
-        .unwrap();
+    let run = crate::common::run_kit(
+        &model,
+        &out,
+        &["--cuts", "1", "--segments", "12", "--quiet"],
+    );
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert_eq!(run.status.code(), Some(0), "{stderr}");
-    let kit: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("kit.json")).unwrap()).unwrap();
+    let kit: serde_json::Value = crate::common::read_json(&out.join("kit.json"));
     let pairs = kit["pairs"].as_array().unwrap();
     assert_eq!(pairs.len(), 1, "{pairs:?}");
     assert_eq!(kit["slippable_variants"], 2);
@@ -328,9 +310,7 @@ fn a_failing_kit_is_written_only_when_asked_and_named_so() {
     let run = kit(&["--keep-failed"]);
     assert_eq!(run.status.code(), Some(1));
     assert!(!out.exists());
-    let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(failed.join("report.json")).unwrap())
-            .unwrap();
+    let report: serde_json::Value = crate::common::read_json(&failed.join("report.json"));
     assert_eq!(report["passed"], false);
     // A second failing run does not replace it unasked: refused before any work
     // (exit 2, a place to change), not after the whole run.
@@ -351,14 +331,7 @@ fn kit_writes_a_folder_that_reads_back() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("kit");
     let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/window-wall.stl");
-    let run = tilekit()
-        .arg("kit")
-        .arg(&model)
-        .arg("-o")
-        .arg(&out)
-        .args(["--segments", "12", "--quiet"])
-        .output()
-        .unwrap();
+    let run = crate::common::run_kit(&model, &out, &["--segments", "12", "--quiet"]);
     let stdout = String::from_utf8_lossy(&run.stdout);
     assert!(stdout.contains("partition:"), "{stdout}");
     for file in ["kit.json", "report.json", "model.stl"] {
@@ -378,8 +351,7 @@ fn kit_writes_a_folder_that_reads_back() {
             t.volume
         );
     }
-    let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    let report: serde_json::Value = crate::common::read_json(&out.join("report.json"));
     assert_eq!(report["format"], "tilekit-report");
     assert_eq!(
         report["kit"]["rigid_pieces"].as_u64().unwrap() as usize,

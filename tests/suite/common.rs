@@ -1,7 +1,30 @@
-//! Small meshes built in code, shared by the test modules.
+//! Small meshes built in code, and running `tilekit kit` and reading what it
+//! writes, shared by the test modules.
+
+use std::path::Path;
+use std::process::{Command, Output};
 
 use glam::DVec3;
 use tilekit::mesh::Mesh;
+
+/// `tilekit kit MODEL -o OUT ARGS…`, run to its end.
+pub fn run_kit(model: &Path, out: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_tilekit"))
+        .arg("kit")
+        .arg(model)
+        .arg("-o")
+        .arg(out)
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+/// A JSON file a command wrote (kit.json, report.json, variants.json), parsed; the
+/// test fails naming the file when it is missing or not JSON.
+pub fn read_json(path: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
 
 /// An axis-aligned cube [0, s]³ with outward triangles (12 triangles, 8 vertices).
 pub fn cube(s: f64) -> Mesh {

@@ -193,9 +193,7 @@ fn kit_runs_on_the_small_corpus_models() {
             failed.display()
         );
         let out = if code == Some(0) { out } else { failed };
-        let report: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap())
-                .unwrap();
+        let report: serde_json::Value = crate::common::read_json(&out.join("report.json"));
         let passed = report["passed"].as_bool().unwrap();
         assert_eq!(
             passed,
@@ -240,8 +238,7 @@ fn kit_runs_on_the_small_corpus_models() {
         }
         // No rigid piece ships stuck: the kit stage keeps stuck rigid types in the
         // slabs and cuts again (issue 14).
-        let kit: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(out.join("kit.json")).unwrap()).unwrap();
+        let kit: serde_json::Value = crate::common::read_json(&out.join("kit.json"));
         let checks = &report["checks"];
         for k in checks["assembly"]["stuck"].as_array().unwrap() {
             let part = &checks["assembly_parts"][k.as_u64().unwrap() as usize];
@@ -291,18 +288,14 @@ fn a_cut_pair_too_short_to_print_is_not_counted() {
         .find(|p| name_of(p) == "castle-hex-fortress")
         .expect("castle-hex-fortress in the corpus");
     let out = dir.path().join("fortress");
-    let run = Command::new(env!("CARGO_BIN_EXE_tilekit"))
-        .arg("kit")
-        .arg(&model)
-        .arg("-o")
-        .arg(&out)
-        .args(["--segments", "8", "--keep-failed", "--quiet"])
-        .output()
-        .unwrap();
+    let run = crate::common::run_kit(
+        &model,
+        &out,
+        &["--segments", "8", "--keep-failed", "--quiet"],
+    );
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert_eq!(run.status.code(), Some(0), "{stderr}");
-    let kit: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("kit.json")).unwrap()).unwrap();
+    let kit: serde_json::Value = crate::common::read_json(&out.join("kit.json"));
     let config = &kit["config"];
     let least = config["print_rule"]["min_extent"].as_f64().unwrap()
         + 2.0 * config["clearance"].as_f64().unwrap();
@@ -327,9 +320,7 @@ fn a_cut_pair_too_short_to_print_is_not_counted() {
         .unwrap();
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert_eq!(run.status.code(), Some(0), "{stderr}");
-    let listed: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(variants.join("variants.json")).unwrap())
-            .unwrap();
+    let listed: serde_json::Value = crate::common::read_json(&variants.join("variants.json"));
     let periods: Vec<i64> = listed["variants"]
         .as_array()
         .unwrap()

@@ -52,9 +52,7 @@ fn plates_of_the_fence_kit_hold_every_piece_inside_and_apart() {
         .output()
         .unwrap();
     assert!(out.status.success(), "{}", text(&out.stderr));
-    let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(plates.join("report.json")).unwrap())
-            .unwrap();
+    let report: serde_json::Value = crate::common::read_json(&plates.join("report.json"));
     let count = report["plates"].as_u64().unwrap() as usize;
     let bound = report["lower_bound"].as_u64().unwrap() as usize;
     assert!(
@@ -67,8 +65,7 @@ fn plates_of_the_fence_kit_hold_every_piece_inside_and_apart() {
             .contains(&format!("lower bound {bound}"))
     );
     // Instances per type, from the kit.
-    let kit_json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(kit.join("kit.json")).unwrap()).unwrap();
+    let kit_json: serde_json::Value = crate::common::read_json(&kit.join("kit.json"));
     let mut expected: Vec<(String, usize)> = kit_json["types"]
         .as_array()
         .unwrap()
@@ -83,9 +80,7 @@ fn plates_of_the_fence_kit_hold_every_piece_inside_and_apart() {
     expected.sort();
     // `tilekit kit` laid its pieces on its printer's plates too (the default
     // profile, 5 mm apart), with the same counts.
-    let own: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(kit.join("plates/report.json")).unwrap())
-            .unwrap();
+    let own: serde_json::Value = crate::common::read_json(&kit.join("plates/report.json"));
     let mut own_counts: Vec<(String, usize)> = own["types"]
         .as_array()
         .unwrap()
@@ -245,9 +240,7 @@ fn piece_files_get_one_copy_each_plus_spares() {
         .output()
         .unwrap();
     assert!(out.status.success(), "{}", text(&out.stderr));
-    let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out_dir.join("report.json")).unwrap())
-            .unwrap();
+    let report: serde_json::Value = crate::common::read_json(&out_dir.join("report.json"));
     let counts: Vec<(String, u64)> = report["types"]
         .as_array()
         .unwrap()

@@ -162,13 +162,7 @@ pub fn fence_kit() -> &'static Path {
         let dir = tempfile::tempdir().unwrap().keep();
         let kit = dir.join("kit");
         let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/fence.stl");
-        let out = tilekit()
-            .arg("kit")
-            .arg(&fixture)
-            .arg("-o")
-            .arg(&kit)
-            .output()
-            .unwrap();
+        let out = crate::common::run_kit(&fixture, &kit, &[]);
         assert!(out.status.success(), "{}", text(&out.stderr));
         kit
     })

@@ -305,9 +305,7 @@ fn variants_command_writes_the_bridge_variants_and_names_a_missing_piece() {
         assert!(written.join(format!("{name}.stl")).is_file(), "{name}.stl");
         assert!(written.join(format!("{name}.png")).is_file(), "{name}.png");
     }
-    let json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(written.join("variants.json")).unwrap())
-            .unwrap();
+    let json: serde_json::Value = crate::common::read_json(&written.join("variants.json"));
     assert_eq!(json["format"], "tilekit-variants");
     assert_eq!(
         json["variants"].as_array().unwrap().len(),
