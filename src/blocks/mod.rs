@@ -549,8 +549,8 @@ fn split_planes(input: &KitInput, config: &BlockConfig) -> Vec<SplitPlane> {
 
 /// The grammar's counted cut pairs less those the config skips, and of those the
 /// first [`BlockConfig::max_pairs`] in the grammar's order (by direction, then
-/// period). A skipped pair lets the next one in: the tower's first two cut its
-/// floor into wedges, and the two diagonals after them make its 4 slab types.
+/// period). A skipped pair lets the next one in (a pair whose planes leave a slab
+/// too thin to print is skipped, and the kit cut again).
 fn kept_pairs(input: &KitInput, config: &BlockConfig) -> Vec<u32> {
     let mut kept: Vec<u32> = input
         .simplified

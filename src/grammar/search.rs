@@ -627,7 +627,7 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
         // changes the cost by about 0.02 on the castle fixture and by 0.0004–0.005 on
         // the corpus temple, where the old fixed 0.05 → 0.0001 never cooled below a
         // random walk (docs/performance.md, "A temperature on the scale of the moves").
-        let (mut t0, mut t1) = (FALLBACK_T0, FALLBACK_T0 / COOLING);
+        let mut t0 = FALLBACK_T0;
         // A short chain (a small graph's) warms up for a small part of its steps.
         let warm_steps = (steps / WARM_FRACTION).clamp(1, WARM_STEPS);
         let mut warm_up: Vec<f64> = Vec::with_capacity(warm_steps);
@@ -653,7 +653,7 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
                 counted = step;
             }
             since_best += 1;
-            let temperature = t0 * (t1 / t0).powf(step as f64 / steps.max(1) as f64);
+            let temperature = t0 * COOLING.powf(-(step as f64) / steps.max(1) as f64);
             let c = state.movable(rng.random_range(0..state.movable_count()));
             if !Self::may_toggle(&mut state, c) {
                 continue;
@@ -678,7 +678,7 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
             if warm_up.len() < warm_steps {
                 warm_up.push(delta.abs());
                 if warm_up.len() == warm_steps {
-                    (t0, t1) = temperatures(&mut warm_up);
+                    t0 = start_temperature(&mut warm_up);
                 }
             }
             if delta <= 0.0 || rng.random::<f64>() < (-delta / temperature).exp() {
@@ -727,17 +727,15 @@ const COOLING: f64 = 500.0;
 /// search as they did.
 const FALLBACK_T0: f64 = 0.05;
 
-/// A chain's starting and final temperatures from the cost changes of its warm-up
-/// proposals: at the start, a typical (median nonzero) change is taken with
-/// probability 1/e, but never more readily than at [`FALLBACK_T0`]; the end is
-/// [`COOLING`] times colder.
-fn temperatures(changes: &mut [f64]) -> (f64, f64) {
+/// A chain's starting temperature from the cost changes of its warm-up proposals:
+/// a typical (median nonzero) change is taken with probability 1/e, but never more
+/// readily than at [`FALLBACK_T0`]. (The end is [`COOLING`] times colder.)
+fn start_temperature(changes: &mut [f64]) -> f64 {
     changes.sort_by(f64::total_cmp);
-    let moved: Vec<f64> = changes.iter().copied().filter(|&d| d > 0.0).collect();
-    let t0 = moved
+    let moved = &changes[changes.partition_point(|&d| d <= 0.0)..];
+    moved
         .get(moved.len() / 2)
-        .map_or(FALLBACK_T0, |&d| d.min(FALLBACK_T0));
-    (t0, t0 / COOLING)
+        .map_or(FALLBACK_T0, |&d| d.min(FALLBACK_T0))
 }
 
 /// The polish stops after a pass that lowered the cost by less than this fraction.
