@@ -75,6 +75,10 @@ pub struct SearchReport {
     pub time_limit: Option<f64>,
     #[serde(default)]
     pub timed_out: bool,
+    /// Anneal: each chain's starting temperature, from the cost changes of its
+    /// first proposals (the chains in their order; empty for the other searches).
+    #[serde(default)]
+    pub chain_temperatures: Vec<f64>,
 }
 
 /// What a running search reports a few times a second.
@@ -222,6 +226,8 @@ struct Run<'s, 'a, 'p> {
     best: Best,
     evaluations: usize,
     trajectory: Vec<(f64, f64)>,
+    /// The starting temperature of every annealing chain this run made.
+    chain_temperatures: Vec<f64>,
 }
 
 impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
@@ -235,6 +241,7 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
             },
             evaluations: 0,
             trajectory: Vec::new(),
+            chain_temperatures: Vec::new(),
         }
     }
 
@@ -533,6 +540,7 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
     fn absorb(&mut self, other: Run) {
         self.evaluations += other.evaluations;
         self.trajectory.extend(other.trajectory);
+        self.chain_temperatures.extend(other.chain_temperatures);
         for kept in other.best.list {
             self.best.insert(kept);
         }
@@ -691,6 +699,7 @@ impl<'s, 'a, 'p> Run<'s, 'a, 'p> {
         }
         // Whatever the chain did not use is done too.
         progress.advance(self.shared, steps - counted);
+        self.chain_temperatures.push(t0);
     }
 }
 
@@ -870,6 +879,7 @@ pub fn run(simplifier: &Simplifier, progress: &(dyn Fn(&SearchProgress) + Sync))
             trajectory,
             time_limit,
             timed_out,
+            chain_temperatures: run.chain_temperatures,
         },
     }
 }

@@ -393,6 +393,23 @@ fn same_seed_same_result() {
 }
 
 #[test]
+fn annealing_chains_start_at_the_scale_of_their_moves() {
+    // On the castle a move changes the cost by about 0.02: every chain starts
+    // below the fixed 0.05 it used to, and never above it; the report lists one
+    // temperature per chain (at most three), and none for the random search.
+    let c = case("castle");
+    let anneal = run(&c, config(SearchKind::Anneal, Operations::default()));
+    let temperatures = &anneal.search.chain_temperatures;
+    assert!((1..=3).contains(&temperatures.len()), "{temperatures:?}");
+    assert!(
+        temperatures.iter().all(|&t| t > 0.0 && t < 0.05),
+        "{temperatures:?}"
+    );
+    let random = run(&c, config(SearchKind::Random, Operations::default()));
+    assert!(random.search.chain_temperatures.is_empty());
+}
+
+#[test]
 fn tower_keeps_its_rings() {
     // A ring of tiles joined by one class forms a cycle; collapsing it is unsafe
     // (Sec. 4.4) and fixes the ring's size. By default every cyclic class stays
