@@ -53,6 +53,9 @@ pub const VOLUME_TOLERANCE: f64 = 1e-3;
 /// Exact pieces below this volume (mm³) that Manifold refuses are slivers, taken as
 /// empty.
 pub const DEGENERATE_VOLUME: f64 = 1e-3;
+/// How far past a pair's planes the geometric variant's slabs reach into each other,
+/// as a fraction of r ([`period_solid`]).
+pub const PERIOD_OVERLAP: f64 = 0.125;
 
 #[derive(Debug, Error)]
 pub enum VariantError {
@@ -359,17 +362,45 @@ pub fn period_placements(
 
 /// The geometric variant: the model's slabs, translated and united. Returns the solid
 /// and vol(A), vol(M), vol(B).
-pub fn period_solid(model: &Solid, pair: &KitCutPair, periods: i32) -> (Solid, [f64; 3]) {
+///
+/// The slabs are united with `overlap` (less than r) of the model on each side of the
+/// planes they meet at, not as slabs that only touch: Manifold 3.0, which manifold-rs
+/// 0.7 vendors, leaves the two faces of solids that only touch in the union, and
+/// whether it does changes with the plane's offset by 0.1 mm (the corpus keep's
+/// lengthened variants came out as two bodies; PyPI's manifold3d 3.0.1–3.3.2 does the
+/// same on them, 4.0 does not). Within r of its planes the model is the same on both
+/// sides of a pair (that is how the pair was found), so the overlaps agree; where
+/// they do not, the volume check below tells.
+pub fn period_solid(
+    model: &Solid,
+    pair: &KitCutPair,
+    periods: i32,
+    overlap: f64,
+) -> (Solid, [f64; 3]) {
     let n = pair.normal;
     let [o1, o2] = pair.offsets;
-    let a = model.trim_by_plane(-n, -o1);
-    let b = model.trim_by_plane(n, o2);
-    let m = model.trim_by_plane(n, o1).trim_by_plane(-n, -o2);
-    let volumes = [a.volume(), m.volume(), b.volume()];
-    let mut parts = vec![a, b.translate(pair.translation * periods as f64)];
-    for j in 0..=periods.max(-1) {
-        parts.push(m.translate(pair.translation * j as f64));
-    }
+    let h = overlap;
+    let below = |offset: f64| model.trim_by_plane(-n, -offset);
+    let above = |offset: f64| model.trim_by_plane(n, offset);
+    let volumes = [
+        below(o1).volume(),
+        above(o1).trim_by_plane(-n, -o2).volume(),
+        above(o2).volume(),
+    ];
+    let t = pair.translation;
+    let parts = if periods < 0 {
+        // A ∪ (B − T), which meet at o1.
+        vec![below(o1 + h), above(o2 - h).translate(-t)]
+    } else {
+        // A ∪ M, then M + jT (j = 1 … k − 1), then (M ∪ B) + kT.
+        let middle = above(o1 - h).trim_by_plane(-n, -(o2 + h));
+        let mut parts = vec![below(o2 + h)];
+        for j in 1..periods {
+            parts.push(middle.translate(t * j as f64));
+        }
+        parts.push(above(o1 - h).translate(t * periods as f64));
+        parts
+    };
     (Solid::union_all(parts), volumes)
 }
 
@@ -531,7 +562,12 @@ pub fn period_variant(
     }
     let sides = classify(kit, pair)?;
     let placements = period_placements(kit, &sides, p, periods);
-    let (solid, [va, vm, vb]) = period_solid(&prepared.model_solid, p, periods);
+    let (solid, [va, vm, vb]) = period_solid(
+        &prepared.model_solid,
+        p,
+        periods,
+        kit.radius * PERIOD_OVERLAP,
+    );
     let expected = va + (periods + 1) as f64 * vm + vb;
     let m_share: f64 = sides
         .iter()
@@ -890,7 +926,7 @@ mod tests {
         let (kit, _) = comb_kit();
         let pair = &kit.pairs[0];
         for (k, volume, length) in [(-1, 420.0, 30.0), (1, 700.0, 50.0), (2, 840.0, 60.0)] {
-            let (solid, [a, m, b]) = period_solid(&model, pair, k);
+            let (solid, [a, m, b]) = period_solid(&model, pair, k, kit.radius * PERIOD_OVERLAP);
             assert!(
                 (a - 140.0).abs() < 1e-3 && (m - 140.0).abs() < 1e-3,
                 "{a} {m}"

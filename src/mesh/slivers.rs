@@ -200,6 +200,11 @@ pub fn remove_slivers(mesh: &mut Mesh, tol: &ValidationTolerances) -> SliverRepo
         let mut round = collapse_needles(mesh, limit);
         round.add(split_caps(mesh, limit));
         if round.total() == 0 {
+            // Caps whose neighbours across their long edges are caps too wait for
+            // each other for ever: zip such clusters as a whole.
+            round.add(zip_collinear_clusters(mesh, limit));
+        }
+        if round.total() == 0 {
             break;
         }
         report.add(round);
@@ -380,6 +385,196 @@ fn split_caps(mesh: &mut Mesh, limit: f64) -> SliverReport {
     report
 }
 
+/// Clusters of slivers larger than this are left for validation to report.
+const MAX_CLUSTER: usize = 64;
+
+/// Remove each cluster of slivers (joined through shared edges) whose vertices all
+/// lie on one line, when splitting one cap at a time cannot: every cap's neighbour
+/// across its long edge is another cap of the cluster (a fan of caps on a vertical
+/// edge where a boolean met two copies of one wall, say). Such a cluster encloses
+/// nothing, and its boundary runs along the line both ways: split into the line's
+/// elementary pieces between consecutive cluster vertices, every piece is used once
+/// in each direction. So the cluster is dropped and each real triangle along its
+/// boundary is split, as a fan from its apex, at the cluster vertices that lie
+/// within its edge; the pieces then close against each other. A cluster where that
+/// would not close exactly (a piece used twice one way, an apex already joined to a
+/// new vertex, a neighbour that is a sliver or borders the cluster twice) is left as
+/// it is.
+fn zip_collinear_clusters(mesh: &mut Mesh, limit: f64) -> SliverReport {
+    let mut report = SliverReport::default();
+    let n = mesh.triangles.len();
+    let sliver: Vec<bool> = (0..n).map(|t| is_sliver(mesh, t, limit)).collect();
+    let mut half: FxHashMap<(u32, u32), Vec<u32>> = FxHashMap::default();
+    for (t, tri) in mesh.triangles.iter().enumerate() {
+        for k in 0..3 {
+            half.entry((tri[k], tri[(k + 1) % 3]))
+                .or_default()
+                .push(t as u32);
+        }
+    }
+    let mut seen = vec![false; n];
+    let mut dead = vec![false; n];
+    let mut replaced: FxHashMap<usize, Vec<[u32; 3]>> = FxHashMap::default();
+    for start in 0..n {
+        if !sliver[start] || seen[start] {
+            continue;
+        }
+        // The cluster: slivers joined to `start` through edges, either direction.
+        let mut cluster = vec![start];
+        seen[start] = true;
+        let mut head = 0;
+        while head < cluster.len() {
+            let tri = mesh.triangles[cluster[head]];
+            head += 1;
+            for k in 0..3 {
+                let (a, b) = (tri[k], tri[(k + 1) % 3]);
+                for key in [(a, b), (b, a)] {
+                    for &u in half.get(&key).into_iter().flatten() {
+                        let u = u as usize;
+                        if sliver[u] && !seen[u] {
+                            seen[u] = true;
+                            cluster.push(u);
+                        }
+                    }
+                }
+            }
+        }
+        if cluster.len() > MAX_CLUSTER {
+            continue;
+        }
+        if let Some(zipped) = zip_cluster(mesh, &cluster, &half, &sliver, &replaced, limit) {
+            for &t in &cluster {
+                dead[t] = true;
+            }
+            report.caps += cluster.len();
+            replaced.extend(zipped);
+        }
+    }
+    if report.caps == 0 {
+        return report;
+    }
+    let mut added = Vec::new();
+    let mut kept = Vec::with_capacity(n);
+    for (t, tri) in mesh.triangles.iter().enumerate() {
+        if dead[t] {
+            continue;
+        }
+        match replaced.remove(&t) {
+            Some(fan) => added.extend(fan),
+            None => kept.push(*tri),
+        }
+    }
+    kept.extend(added);
+    mesh.triangles = kept;
+    report
+}
+
+/// The fans that replace the real triangles around one collinear cluster, or `None`
+/// when the cluster cannot be zipped exactly (see [`zip_collinear_clusters`]).
+fn zip_cluster(
+    mesh: &Mesh,
+    cluster: &[usize],
+    half: &FxHashMap<(u32, u32), Vec<u32>>,
+    sliver: &[bool],
+    taken: &FxHashMap<usize, Vec<[u32; 3]>>,
+    limit: f64,
+) -> Option<Vec<(usize, Vec<[u32; 3]>)>> {
+    let mut vertices: Vec<u32> = cluster.iter().flat_map(|&t| mesh.triangles[t]).collect();
+    vertices.sort_unstable();
+    vertices.dedup();
+    if vertices.len() < 3 {
+        return None;
+    }
+    let at = |v: u32| mesh.positions[v as usize];
+    // The line through the two vertices farthest apart.
+    let (mut from, mut to, mut longest) = (vertices[0], vertices[1], -1.0);
+    for (i, &a) in vertices.iter().enumerate() {
+        for &b in &vertices[i + 1..] {
+            let d = at(a).distance_squared(at(b));
+            if d > longest {
+                (from, to, longest) = (a, b, d);
+            }
+        }
+    }
+    let origin = at(from);
+    let direction = (at(to) - origin).try_normalize()?;
+    let mut along: Vec<(f64, u32)> = Vec::with_capacity(vertices.len());
+    for &v in &vertices {
+        let offset = at(v) - origin;
+        let s = offset.dot(direction);
+        if (offset - direction * s).length() > limit {
+            return None;
+        }
+        along.push((s, v));
+    }
+    along.sort_by(|a, b| a.0.total_cmp(&b.0));
+    if along.windows(2).any(|w| w[1].0 - w[0].0 < limit) {
+        // Two vertices at one point: a needle's business, not this.
+        return None;
+    }
+    let position: FxHashMap<u32, usize> = along
+        .iter()
+        .enumerate()
+        .map(|(i, &(_, v))| (v, i))
+        .collect();
+    let in_cluster = |t: u32| cluster.contains(&(t as usize));
+    let mut fans: Vec<(usize, Vec<[u32; 3]>)> = Vec::new();
+    // Directed elementary pieces (i → i + 1 or back) the fans use along the line.
+    let mut pieces: FxHashMap<(usize, usize), u32> = FxHashMap::default();
+    for &t in cluster {
+        let tri = mesh.triangles[t];
+        for k in 0..3 {
+            let (a, b) = (tri[k], tri[(k + 1) % 3]);
+            let inner = half
+                .get(&(b, a))
+                .is_some_and(|users| users.iter().any(|&u| in_cluster(u)));
+            if inner {
+                continue;
+            }
+            // A boundary edge: one real triangle across it, (b, a, x).
+            let across = half.get(&(b, a))?;
+            let &[real] = &across[..] else {
+                return None;
+            };
+            let real = real as usize;
+            if sliver[real] || taken.contains_key(&real) || fans.iter().any(|f| f.0 == real) {
+                return None;
+            }
+            let rt = mesh.triangles[real];
+            let m = (0..3).find(|&i| rt[i] == b)?;
+            if rt[(m + 1) % 3] != a {
+                return None;
+            }
+            let x = rt[(m + 2) % 3];
+            let (ib, ia) = (position[&b], position[&a]);
+            let chain: Vec<u32> = if ib < ia {
+                (ib..=ia).map(|i| along[i].1).collect()
+            } else {
+                (ia..=ib).rev().map(|i| along[i].1).collect()
+            };
+            for &c in &chain[1..chain.len() - 1] {
+                if half.contains_key(&(c, x)) || half.contains_key(&(x, c)) {
+                    return None;
+                }
+            }
+            let mut fan = Vec::with_capacity(chain.len() - 1);
+            for w in chain.windows(2) {
+                fan.push([w[0], w[1], x]);
+                *pieces
+                    .entry((position[&w[0]], position[&w[1]]))
+                    .or_default() += 1;
+            }
+            fans.push((real, fan));
+        }
+    }
+    // Closed only if every elementary piece is used exactly once each way.
+    let closed = (0..along.len() - 1).all(|i| {
+        pieces.get(&(i, i + 1)).copied().unwrap_or(0) == 1
+            && pieces.get(&(i + 1, i)).copied().unwrap_or(0) == 1
+    }) && pieces.len() == 2 * (along.len() - 1);
+    closed.then_some(fans)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -483,6 +678,63 @@ mod tests {
         assert_eq!(report.pairs, 1, "{report:?}");
         assert_eq!(mesh.triangles.len(), 4);
         assert!(closed_and_oriented(&mesh));
+    }
+
+    /// The tetrahedron's edge 0–1 carries vertices 4, 5 (x = 0.3, 0.5) on the face
+    /// [0, 2, 1] and 6 (x = 0.8) on the face [0, 1, 3]; three zero-area caps close the
+    /// two chains against each other, each with another cap across its long edge (as
+    /// a boolean left them on the corpus keep's variant). Split one at a time, they
+    /// would wait for each other for ever; zipped as a cluster, they go.
+    fn fan_of_caps() -> Mesh {
+        let mut positions = capped_tetrahedron().positions;
+        positions[4] = DVec3::new(0.3, 0.0, 0.0);
+        positions.push(DVec3::new(0.5, 0.0, 0.0));
+        positions.push(DVec3::new(0.8, 0.0, 0.0));
+        let triangles = vec![
+            // [0, 2, 1] split along 1 → 5 → 4 → 0.
+            [2, 1, 5],
+            [2, 5, 4],
+            [2, 4, 0],
+            // [0, 1, 3] split along 0 → 6 → 1.
+            [0, 6, 3],
+            [6, 1, 3],
+            [1, 2, 3],
+            [0, 3, 2],
+            // The caps: long edges 0–5, 1–0 and 0–1.
+            [0, 4, 5],
+            [5, 1, 0],
+            [1, 6, 0],
+        ];
+        Mesh::new(positions, triangles)
+    }
+
+    #[test]
+    fn a_fan_of_caps_on_one_line_is_zipped() {
+        let mut mesh = fan_of_caps();
+        assert!(closed_and_oriented(&mesh));
+        let volume = mesh.signed_volume();
+        assert!((volume - 1.0 / 6.0).abs() < 1e-12);
+        let limit = tol().degenerate_height();
+        // One cap at a time cannot: every cap's neighbour is a cap.
+        let mut alone = mesh.clone();
+        assert_eq!(split_caps(&mut alone, limit).total(), 0);
+        let report = remove_slivers(&mut mesh, &tol());
+        assert_eq!(report.caps, 3, "{report:?}");
+        assert!(closed_and_oriented(&mesh));
+        assert_eq!(mesh.triangles.len(), 10);
+        assert!((mesh.signed_volume() - volume).abs() < 1e-15);
+        assert!((0..mesh.triangles.len()).all(|t| !is_sliver(&mesh, t, limit)));
+    }
+
+    #[test]
+    fn a_cluster_on_an_open_surface_is_left_alone() {
+        // Without the triangle across the cap edge 1 → 6 the fans cannot close.
+        let mut mesh = fan_of_caps();
+        mesh.triangles.retain(|t| *t != [6, 1, 3]);
+        let before = mesh.triangles.clone();
+        let report = zip_collinear_clusters(&mut mesh, tol().degenerate_height());
+        assert_eq!(report.total(), 0);
+        assert_eq!(mesh.triangles, before);
     }
 
     #[test]

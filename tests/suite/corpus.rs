@@ -336,3 +336,73 @@ fn a_cut_pair_too_short_to_print_is_not_counted() {
         .collect();
     assert!(periods.contains(&-1) && periods.contains(&1), "{periods:?}");
 }
+
+/// The castle keep's cut pair runs at 15° through its solid main tower, 5 mm apart.
+/// Its lengthened variants came out as two bodies: Manifold 3.0 left the faces of
+/// slabs that only touch inside the union, and a fan of zero-area triangles where
+/// the slab's copy met the parapet was left over. The slabs are now united with a
+/// little overlap and such fans are zipped (`period_solid`, the sliver pass). Each
+/// variant is one closed solid of the expected volume, for trimesh too.
+#[test]
+fn the_keeps_variants_are_each_one_solid() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = corpus()
+        .into_iter()
+        .find(|p| name_of(p) == "castle-keep-turrets")
+        .expect("castle-keep-turrets in the corpus");
+    let out = dir.path().join("keep");
+    let run = crate::common::run_kit(&model, &out, &["--segments", "8", "--quiet"]);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(0), "{stderr}");
+    let variants = dir.path().join("variants");
+    let run = Command::new(env!("CARGO_BIN_EXE_tilekit"))
+        .arg("variants")
+        .arg(&out)
+        .arg("-o")
+        .arg(&variants)
+        .args(["--max-periods", "2", "--no-png"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(0), "{stderr}");
+    let listed: serde_json::Value = crate::common::read_json(&variants.join("variants.json"));
+    let periods: Vec<&serde_json::Value> = listed["variants"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|v| v["kind"] == "period")
+        .collect();
+    assert_eq!(periods.len(), 3, "one pair: shorter, +1, +2");
+    for v in periods {
+        let name = v["name"].as_str().unwrap();
+        assert!(
+            v["checks"]["problems"].as_array().unwrap().is_empty(),
+            "{v}"
+        );
+        assert_eq!(v["checks"]["bodies"], 1, "{name}");
+        // trimesh on the written file: closed, consistently wound, one body, and the
+        // volume the kit expects.
+        let expected = v["volumes"]["expected"].as_f64().unwrap();
+        let script = "import sys, trimesh\n\
+                      m = trimesh.load(sys.argv[1])\n\
+                      print(m.is_watertight, m.is_winding_consistent, \
+                      len(m.split(only_watertight=False)), m.volume)";
+        let run = Command::new("python3")
+            .args(["-c", script])
+            .arg(variants.join(format!("{name}.stl")))
+            .output()
+            .expect("python3 with trimesh (.ci/run installs it)");
+        let said = String::from_utf8_lossy(&run.stdout);
+        let fields: Vec<&str> = said.split_whitespace().collect();
+        assert_eq!(
+            fields[..3],
+            ["True", "True", "1"],
+            "{name}: trimesh says {said}"
+        );
+        let volume: f64 = fields[3].parse().unwrap();
+        assert!(
+            ((volume - expected) / expected).abs() < 1e-3,
+            "{name}: {volume} against {expected}"
+        );
+    }
+}
