@@ -472,14 +472,17 @@ fn check_variant(
         b.diagonal() * crate::config::ToleranceConfig::default().epsilon_rel
     });
     // The booleans leave zero-area triangles where the slabs' faces meet (needles
-    // and caps at T-junctions, like OpenSCAD's renders): removed the way the loader
-    // removes them, which keeps the surface closed and its volume. The corpus
-    // fortress's variants failed on nothing else.
-    let degenerate_removed = crate::mesh::slivers::remove_slivers(
-        &mut mesh,
+    // and caps at T-junctions, like OpenSCAD's renders), and vertices a hair apart
+    // where a slab's copy meets the model's own surface: welded within ε and removed
+    // the way the loader does it, which keeps the surface closed and its volume. The
+    // corpus fortress's variants failed on nothing else, and the hex tower's shorter
+    // one on a needle 0.0003 mm long once the slabs overlap (`period_solid`).
+    let welded = crate::mesh::slivers::weld_and_remove_slivers(
+        &mesh,
         &crate::mesh::validate::ValidationTolerances { epsilon: weld },
-    )
-    .total();
+    );
+    let degenerate_removed = welded.slivers.total();
+    mesh = welded.mesh;
     let check = solid_check(&mesh, weld);
     let (_, body_count) = bodies(&mesh, &edge_uses(&mesh));
     let volume = mesh.signed_volume();

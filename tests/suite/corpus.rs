@@ -341,19 +341,27 @@ fn a_cut_pair_too_short_to_print_is_not_counted() {
 /// Its lengthened variants came out as two bodies: Manifold 3.0 left the faces of
 /// slabs that only touch inside the union, and a fan of zero-area triangles where
 /// the slab's copy met the parapet was left over. The slabs are now united with a
-/// little overlap and such fans are zipped (`period_solid`, the sliver pass). Each
-/// variant is one closed solid of the expected volume, for trimesh too.
+/// little overlap and such fans are zipped (`period_solid`, the sliver pass); the
+/// overlap left the hex tower's shorter variant a needle 0.0003 mm long, which the
+/// variant check now welds as the loader does. Each variant of both is one closed
+/// solid of the expected volume, for trimesh too.
 #[test]
 fn the_keeps_variants_are_each_one_solid() {
+    for name in ["castle-keep-turrets", "tower-hex-keep-upper"] {
+        keep_variants_are_solids(name);
+    }
+}
+
+fn keep_variants_are_solids(name: &str) {
     let dir = tempfile::tempdir().unwrap();
     let model = corpus()
         .into_iter()
-        .find(|p| name_of(p) == "castle-keep-turrets")
-        .expect("castle-keep-turrets in the corpus");
+        .find(|p| name_of(p) == name)
+        .unwrap_or_else(|| panic!("{name} in the corpus"));
     let out = dir.path().join("keep");
     let run = crate::common::run_kit(&model, &out, &["--segments", "8", "--quiet"]);
     let stderr = String::from_utf8_lossy(&run.stderr);
-    assert_eq!(run.status.code(), Some(0), "{stderr}");
+    assert_eq!(run.status.code(), Some(0), "{name}: {stderr}");
     let variants = dir.path().join("variants");
     let run = Command::new(env!("CARGO_BIN_EXE_tilekit"))
         .arg("variants")
@@ -372,9 +380,9 @@ fn the_keeps_variants_are_each_one_solid() {
         .iter()
         .filter(|v| v["kind"] == "period")
         .collect();
-    assert_eq!(periods.len(), 3, "one pair: shorter, +1, +2");
+    assert_eq!(periods.len(), 3, "{name}: one pair: shorter, +1, +2");
     for v in periods {
-        let name = v["name"].as_str().unwrap();
+        let name = format!("{name} {}", v["name"].as_str().unwrap());
         assert!(
             v["checks"]["problems"].as_array().unwrap().is_empty(),
             "{v}"
@@ -389,7 +397,7 @@ fn the_keeps_variants_are_each_one_solid() {
                       len(m.split(only_watertight=False)), m.volume)";
         let run = Command::new("python3")
             .args(["-c", script])
-            .arg(variants.join(format!("{name}.stl")))
+            .arg(variants.join(format!("{}.stl", v["name"].as_str().unwrap())))
             .output()
             .expect("python3 with trimesh (.ci/run installs it)");
         let said = String::from_utf8_lossy(&run.stdout);
