@@ -104,10 +104,10 @@ fn run_print(args: &PrintArgs) -> Result<ExitCode, PrintError> {
     let baud = args.baud.unwrap_or(profile.baud);
     let job = gcode::read_job(&args.file)?;
     // Nothing is sent before the whole job is known to be safe for this printer.
-    gcode::check_temperatures(
+    gcode::check_job(
         &job,
         &args.file.display().to_string(),
-        &profile.temperatures,
+        &profile.job_limits(),
     )?;
     let skip = match args.resume_from {
         None => 0,

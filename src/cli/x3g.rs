@@ -29,15 +29,12 @@ pub fn run(args: X3gArgs) -> Result<ExitCode, CliError> {
 
 fn encode(args: &X3gArgs) -> Result<ExitCode, PrintError> {
     let profile = profile::load(&args.printer, &profile::default_dir())?;
+    let limits = profile.job_limits();
     let machine = profile.s3g.ok_or_else(|| ProfileError::MissingS3g {
         path: PathBuf::from(&args.printer),
     })?;
     let job = gcode::read_job(&args.file)?;
-    gcode::check_temperatures(
-        &job,
-        &args.file.display().to_string(),
-        &profile.temperatures,
-    )?;
+    gcode::check_job(&job, &args.file.display().to_string(), &limits)?;
     // The build name the printer shows: the output's stem, as GPX does.
     let name = args
         .output

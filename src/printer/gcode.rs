@@ -107,6 +107,11 @@ const KNOWN_M: &[f64] = &[
     201.0, 202.0, 203.0, 204.0, 205.0, 206.0, 207.0, 220.0, 221.0, 400.0, 486.0, 500.0, 501.0,
     502.0, 503.0, 900.0, 907.0,
 ];
+/// Commands whose parameters may be bare letters: G28 X (home X), G29's flags,
+/// MakerBot's G161/G162 X Y (home to min/max) and M132 X Y (recall home offsets),
+/// M17/M18/M84 X (motors on/off).
+const BARE_G: &[f64] = &[28.0, 29.0, 161.0, 162.0];
+const BARE_M: &[f64] = &[17.0, 18.0, 84.0, 132.0];
 /// Prusa's dotted checks (M862.1 nozzle, M862.3 model, …) pass through as a family.
 const KNOWN_M_FAMILIES: &[f64] = &[862.0];
 /// Commands whose rest of line is free text (messages), not words.
@@ -136,6 +141,12 @@ pub fn parse_command(line: usize, text: &str) -> Result<Command, LineFault> {
         problem,
     };
     let bytes = text.as_bytes();
+    // The character (not the byte) at byte `i`, and its column in characters.
+    let unexpected = |i: usize| {
+        let c = text[i..].chars().next().unwrap_or('?');
+        let column = text[..i].chars().count() + 1;
+        fault(format!("unexpected character {c:?} at column {column}"))
+    };
     let mut words = Vec::new();
     let mut i = 0;
     while i < bytes.len() {
@@ -145,10 +156,7 @@ pub fn parse_command(line: usize, text: &str) -> Result<Command, LineFault> {
             continue;
         }
         if !c.is_ascii_alphabetic() {
-            return Err(fault(format!(
-                "unexpected character {c:?} at column {}",
-                i + 1
-            )));
+            return Err(unexpected(i));
         }
         let letter = c.to_ascii_uppercase();
         i += 1;
@@ -177,10 +185,7 @@ pub fn parse_command(line: usize, text: &str) -> Result<Command, LineFault> {
         if i < bytes.len() && !(bytes[i] as char).is_ascii_whitespace() {
             let next = bytes[i] as char;
             if !next.is_ascii_alphabetic() {
-                return Err(fault(format!(
-                    "unexpected character {next:?} at column {}",
-                    i + 1
-                )));
+                return Err(unexpected(i));
             }
         }
         words.push((letter, value));
@@ -208,6 +213,17 @@ pub fn parse_command(line: usize, text: &str) -> Result<Command, LineFault> {
             )));
         }
     }
+    // `G1 X` or `G1 X1O` (a letter O for a zero): a parameter without a number is
+    // an axis flag only where the command takes flags (home these axes, disable
+    // these motors); anywhere else Marlin reads it as 0 and moves there.
+    let takes_flags = match (letter, value) {
+        ('G', Some(v)) => BARE_G.contains(&v),
+        ('M', Some(v)) => BARE_M.contains(&v),
+        _ => false,
+    };
+    if !takes_flags && let Some((bare, _)) = words[1..].iter().find(|(_, v)| v.is_none()) {
+        return Err(fault(format!("{bare} has no number")));
+    }
     Ok(Command {
         line,
         text: text.to_owned(),
@@ -220,6 +236,8 @@ const FAULTS_SHOWN: usize = 10;
 
 /// Parse a job from text. `name` is used in messages.
 pub fn parse_job(name: &str, text: &str) -> Result<Job, GcodeError> {
+    // A byte-order mark (Windows editors write one) is not part of the first line.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     if text.contains('\0') {
         return Err(GcodeError::NotGcode {
             path: name.to_owned(),
@@ -274,39 +292,132 @@ pub fn parse_job(name: &str, text: &str) -> Result<Job, GcodeError> {
     })
 }
 
-/// Refuse a job that sets the hot end above `nozzle_max` or the bed above `bed_max`
-/// (°C, the profile's limits), or either below 0, before anything is sent or
-/// encoded: `M104 S99999` would otherwise go out as 65 535 °C in x3g.
-pub fn check_temperatures(
-    job: &Job,
-    name: &str,
-    limits: &super::profile::Temperatures,
-) -> Result<(), GcodeError> {
-    let (nozzle_max, bed_max) = (limits.nozzle_max, limits.bed_max);
+/// What a job may ask of a printer (from its profile: [`super::profile::Profile::job_limits`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JobLimits {
+    /// Highest hot-end and bed temperatures, °C.
+    pub nozzle_max: f64,
+    pub bed_max: f64,
+    /// The build volume in machine coordinates, widened by the profile's margin.
+    pub min: [f64; 3],
+    pub max: [f64; 3],
+    /// Tools T0 … T(extruders − 1).
+    pub extruders: u32,
+}
+
+/// Refuse a job that asks what the printer cannot do, before anything is sent or
+/// encoded: the hot end above `nozzle_max` or the bed above `bed_max` (or either
+/// below 0: `M104 S99999` would otherwise go out as 65 535 °C in x3g), a tool it
+/// does not have, or a move outside the build volume and its margin.
+///
+/// Moves are checked per axis where the job's coordinates are the machine's: once
+/// the axis is homed or moved to an absolute position, and until a `G92` sets it
+/// (a job that redefines its coordinates is not second-guessed). A move relative to
+/// an unknown start is not checked either, nor are arcs (G2/G3: tilekit's slicer
+/// writes none).
+pub fn check_job(job: &Job, name: &str, limits: &JobLimits) -> Result<(), GcodeError> {
     let mut faults = Vec::new();
     let mut count = 0;
+    let mut fault = |c: &Command, problem: String| {
+        count += 1;
+        if faults.len() < FAULTS_SHOWN {
+            faults.push(LineFault {
+                line: c.line,
+                text: c.text.clone(),
+                problem,
+            });
+        }
+    };
+    let mut state = MachineState::default();
+    const AXES: [char; 3] = ['X', 'Y', 'Z'];
+    let mut known = [false; 3];
+    let mut shifted = [false; 3];
     for c in &job.commands {
         let (letter, code) = c.code();
-        let (what, limit) = match (letter, code) {
-            ('M', 104.0) | ('M', 109.0) => ("hot end", nozzle_max),
-            ('M', 140.0) | ('M', 190.0) => ("bed", bed_max),
-            _ => continue,
+        let heater = match (letter, code) {
+            ('M', 104.0) | ('M', 109.0) => Some(("hot end", limits.nozzle_max)),
+            ('M', 140.0) | ('M', 190.0) => Some(("bed", limits.bed_max)),
+            _ => None,
         };
-        for word in ['S', 'R'] {
-            if let Some(t) = c.get(word)
-                && !(0.0..=limit).contains(&t)
-            {
-                count += 1;
-                if faults.len() < FAULTS_SHOWN {
-                    faults.push(LineFault {
-                        line: c.line,
-                        text: c.text.clone(),
-                        problem: format!(
+        if let Some((what, limit)) = heater {
+            for word in ['S', 'R'] {
+                if let Some(t) = c.get(word)
+                    && !(0.0..=limit).contains(&t)
+                {
+                    fault(
+                        c,
+                        format!(
                             "{t} °C for the {what} is outside 0 to {limit} °C, the printer profile's limit"
                         ),
-                    });
+                    );
                 }
             }
+        }
+        let tool = match (letter, code) {
+            ('T', t) => Some(t),
+            ('M', 104.0 | 109.0 | 106.0 | 107.0) => c.get('T'),
+            _ => None,
+        };
+        if let Some(t) = tool
+            && t >= limits.extruders as f64
+        {
+            fault(
+                c,
+                format!(
+                    "tool T{t} does not exist: the printer profile has {} extruder{} (T0{})",
+                    limits.extruders,
+                    if limits.extruders == 1 { "" } else { "s" },
+                    if limits.extruders > 1 {
+                        format!(" … T{}", limits.extruders - 1)
+                    } else {
+                        String::new()
+                    }
+                ),
+            );
+        }
+        state.apply(c);
+        let after = [state.x, state.y, state.z];
+        match (letter, code as i64) {
+            ('G', 0 | 1) => {
+                for (k, axis) in AXES.into_iter().enumerate() {
+                    if c.has(axis) && state.absolute {
+                        known[k] = true;
+                    }
+                    if c.has(axis) && known[k] && !shifted[k] {
+                        let v = after[k];
+                        if !(limits.min[k]..=limits.max[k]).contains(&v) {
+                            fault(
+                                c,
+                                format!(
+                                    "{axis} moves to {} mm, outside the build volume ({} to {} mm with the profile's margin)",
+                                    fmt(v),
+                                    fmt(limits.min[k]),
+                                    fmt(limits.max[k])
+                                ),
+                            );
+                        }
+                    }
+                }
+            }
+            ('G', 28 | 161 | 162) => {
+                let all = !AXES.iter().any(|&a| c.has(a));
+                for (k, axis) in AXES.into_iter().enumerate() {
+                    if all || c.has(axis) {
+                        // MakerBot's G161/G162 home to an end stop whose position the
+                        // job then declares with G92; Marlin's G28 puts the axis at 0.
+                        known[k] = code as i64 == 28;
+                    }
+                }
+            }
+            ('G', 92) => {
+                let all = !AXES.iter().any(|&a| c.has(a)) && !c.has('E');
+                for (k, axis) in AXES.into_iter().enumerate() {
+                    if all || c.has(axis) {
+                        shifted[k] = true;
+                    }
+                }
+            }
+            _ => {}
         }
     }
     if count > 0 {
@@ -604,5 +715,85 @@ mod tests {
             (210.0, 60.0, 128.0, 1200.0)
         );
         assert!(s.homed && s.absolute);
+    }
+
+    fn limits() -> JobLimits {
+        JobLimits {
+            nozzle_max: 300.0,
+            bed_max: 120.0,
+            min: [-10.0, -10.0, -10.0],
+            max: [210.0, 210.0, 210.0],
+            extruders: 1,
+        }
+    }
+
+    fn problems(text: &str) -> Vec<(usize, String)> {
+        let job = parse_job("t", text).unwrap();
+        match check_job(&job, "t", &limits()) {
+            Ok(()) => Vec::new(),
+            Err(GcodeError::BadLines { faults, .. }) => {
+                faults.into_iter().map(|f| (f.line, f.problem)).collect()
+            }
+            Err(e) => panic!("{e}"),
+        }
+    }
+
+    #[test]
+    fn a_parameter_needs_a_number_except_where_it_is_a_flag() {
+        // Issue 16: `G1 X1O` (the letter O for a zero) and `G1 X` went out as they
+        // were, and Marlin reads the bare letter as 0.
+        for (job, bare) in [("G1 X1O", 'O'), ("G1 X", 'X'), ("M104 S", 'S')] {
+            let e = parse_job("t", &format!("G28\n{job}\n"))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(&format!("line 2: {bare} has no number")), "{e}");
+        }
+        // Homing and motor commands take axis flags.
+        let job = parse_job("t", "G28 X Y\nM84 X E\nM18\nG161 X Y F2500\nG28 O\n").unwrap();
+        assert_eq!(job.commands.len(), 5);
+    }
+
+    #[test]
+    fn a_byte_order_mark_is_not_part_of_the_first_command() {
+        let job = parse_job("t", "\u{feff}G28\nG1 X1\n").unwrap();
+        assert_eq!(job.commands[0].text, "G28");
+        // Elsewhere a character that is not ASCII is named as itself, not by a byte.
+        let e = parse_job("t", "G28\nG1 X1 ° \n").unwrap_err().to_string();
+        assert!(e.contains("unexpected character '°' at column 7"), "{e}");
+    }
+
+    #[test]
+    fn moves_tools_and_temperatures_are_checked_against_the_profile() {
+        assert!(problems("G28\nG1 X10 Y10 Z0.2\nG1 X200 Y-5\nG4 S1\nG4 P500\n").is_empty());
+        let found =
+            problems("G28\nG1 X100000\nG1 Y-20\nG91\nG1 Z220\nG90\nT9\nM104 T1 S200\nM140 S130\n");
+        let lines: Vec<usize> = found.iter().map(|f| f.0).collect();
+        assert_eq!(lines, [2, 3, 5, 7, 8, 9], "{found:?}");
+        assert!(
+            found[0]
+                .1
+                .contains("X moves to 100000 mm, outside the build volume (-10 to 210 mm")
+        );
+        assert!(
+            found[2].1.contains("Z moves to 220 mm"),
+            "relative moves add up"
+        );
+        assert!(
+            found[3]
+                .1
+                .contains("tool T9 does not exist: the printer profile has 1 extruder")
+        );
+        assert!(found[5].1.contains("130 °C for the bed"));
+    }
+
+    #[test]
+    fn moves_are_not_checked_where_the_job_redefines_or_does_not_know_its_coordinates() {
+        // Relative from an unknown start; after G92 (MakerBot jobs declare their
+        // end-stop position so); MakerBot's homing to the maximum.
+        assert!(problems("G91\nG1 X500\n").is_empty());
+        assert!(problems("G28\nG92 X-300\nG1 X-290\n").is_empty());
+        assert!(problems("G162 X Y\nG92 X152 Y75\nG1 X150\n").is_empty());
+        // G92 E0 leaves the axes checked.
+        assert_eq!(problems("G28\nG92 E0\nG1 X-50\n").len(), 1);
     }
 }

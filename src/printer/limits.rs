@@ -131,6 +131,8 @@ fn ranges(p: &Profile) -> Vec<Range> {
             "s",
         ),
     ];
+    out.push(range("move_margin", p.move_margin, 0.0, 100.0, "mm"));
+    out.push(range("extruders", p.extruders as f64, 1.0, 16.0, ""));
     for (i, size) in p.build_volume.iter().enumerate() {
         out.push(range(
             &format!("build_volume[{i}]"),

@@ -60,6 +60,14 @@ pub struct Profile {
     pub heated_bed: bool,
     /// Clearance between mating kit surfaces, per side, in mm.
     pub clearance: f64,
+    /// How far past the build volume a job's moves may reach, in mm (purge lines
+    /// drawn just off the bed, a park position): `print` and `x3g` refuse moves
+    /// beyond it.
+    #[serde(default = "default_move_margin")]
+    pub move_margin: f64,
+    /// Extruders (tools T0 … T(n−1)); a job that selects another is refused.
+    #[serde(default = "default_extruders")]
+    pub extruders: u32,
     #[serde(default)]
     pub temperatures: Temperatures,
     #[serde(default)]
@@ -116,7 +124,29 @@ pub enum BedOrigin {
     Center,
 }
 
+fn default_move_margin() -> f64 {
+    10.0
+}
+
+fn default_extruders() -> u32 {
+    1
+}
+
 impl Profile {
+    /// What a job sent to this printer may ask of it.
+    pub fn job_limits(&self) -> super::gcode::JobLimits {
+        let [x0, y0] = self.bed_min();
+        let m = self.move_margin;
+        let [sx, sy, sz] = self.build_volume;
+        super::gcode::JobLimits {
+            nozzle_max: self.temperatures.nozzle_max,
+            bed_max: self.temperatures.bed_max,
+            min: [x0 - m, y0 - m, -m],
+            max: [x0 + sx + m, y0 + sy + m, sz + m],
+            extruders: self.extruders,
+        }
+    }
+
     /// The firmware coordinates of the bed's front-left corner: plate coordinates
     /// (0..X, 0..Y) plus this are machine coordinates.
     pub fn bed_min(&self) -> [f64; 2] {

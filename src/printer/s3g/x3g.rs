@@ -11,7 +11,7 @@
 //!   named in the move is sent as a relative zero. When a named axis is unknown and
 //!   all others are known, the move is sent as command 139 (absolute point, no
 //!   acceleration) with a fixed DDA, as GPX does.
-//! - G92 → 140, G28/G161/G162 → 131/132, G4 → 133, M104/M109 → 136 action 3
+//! - G92 → 140, G28/G161/G162 → 131/132, G4 → 133 (P ms, or S s without P), M104/M109 → 136 action 3
 //!   (+ 135 wait), M140/M190 → 136 action 31 (+ 141) when the machine has a heated
 //!   platform (otherwise nothing, as GPX), M106/M107 → 136 action 13, M17/M18/M84 →
 //!   137, M132 → 144, M73 → 150 (the first one also sends 153 build start and 134
@@ -135,8 +135,10 @@ impl Encoder<'_> {
         match (letter, code as i64, code.fract() == 0.0) {
             ('G', 0 | 1, true) => self.mov(c),
             ('G', 4, true) => {
-                let Some(ms) = c.get('P') else {
-                    return Err(Self::unsupported(c, "G4 needs P milliseconds"));
+                // P milliseconds, as GPX reads it; S seconds where there is no P
+                // (Marlin's other form: GPX drops such a dwell without a word).
+                let Some(ms) = c.get('P').or(c.get('S').map(|s| s * 1000.0)) else {
+                    return Err(Self::unsupported(c, "G4 needs P milliseconds or S seconds"));
                 };
                 let mut p = vec![133u8];
                 push_u32(&mut p, p_to_ms(ms));
