@@ -4,8 +4,7 @@
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
 use clap::Args;
@@ -16,7 +15,7 @@ use crate::printer::marlin::reply::Temperatures;
 use crate::printer::marlin::{self, Host, Outcome, Status};
 use crate::printer::port::{Port, SerialPort};
 use crate::printer::profile::{self, Protocol};
-use crate::printer::{PrintError, s3g};
+use crate::printer::{Interrupt, PrintError, s3g};
 
 #[derive(Debug, Args)]
 pub struct PrintArgs {
@@ -61,16 +60,17 @@ pub struct PrintArgs {
     pub quiet: bool,
 }
 
-/// Set by SIGINT; read by the streaming loop.
-static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+/// Ctrl-C presses, counted by the SIGINT handler; read by the streaming loop.
+static INTERRUPTED: AtomicUsize = AtomicUsize::new(0);
 
 extern "C" fn on_sigint(_: libc::c_int) {
-    INTERRUPTED.store(true, Ordering::SeqCst);
+    INTERRUPTED.fetch_add(1, Ordering::SeqCst);
 }
 
-/// Route Ctrl-C to a flag instead of killing the process, so the cancel G-code
-/// (heaters off, motors off) still goes out.
-fn install_ctrl_c() -> Arc<AtomicBool> {
+/// Route Ctrl-C to a counter instead of killing the process, so the cancel G-code
+/// (heaters off, lift, park, motors off) still goes out; a second press stops at
+/// once.
+fn install_ctrl_c() -> Interrupt {
     // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
     unsafe {
         let mut action: libc::sigaction = std::mem::zeroed();
@@ -80,18 +80,18 @@ fn install_ctrl_c() -> Arc<AtomicBool> {
         libc::sigaction(libc::SIGINT, &action, std::ptr::null_mut());
         libc::sigaction(libc::SIGTERM, &action, std::ptr::null_mut());
     }
-    let flag = Arc::new(AtomicBool::new(false));
-    let watched = flag.clone();
+    let interrupt = Interrupt::default();
+    let watched = interrupt.clone();
     std::thread::spawn(move || {
         loop {
-            if INTERRUPTED.load(Ordering::SeqCst) {
-                watched.store(true, Ordering::SeqCst);
-                return;
+            let presses = INTERRUPTED.load(Ordering::SeqCst);
+            if presses > watched.presses() {
+                watched.set(presses);
             }
             std::thread::sleep(Duration::from_millis(20));
         }
     });
-    flag
+    interrupt
 }
 
 pub fn run(args: PrintArgs) -> Result<ExitCode, CliError> {
@@ -200,6 +200,14 @@ fn run_print(args: &PrintArgs) -> Result<ExitCode, PrintError> {
                 .unwrap_or(profile.marlin.reconnect_grace_s),
         ),
         reset_on_connect: !args.no_reset,
+        emergency_stop: profile.marlin.emergency_stop.gcode().to_owned(),
+        build_top: profile.build_volume[2],
+        // Front left, 5 mm in: the bed comes forward on a bed-slinger, out of the
+        // way of the print on the others.
+        park_xy: {
+            let [x0, y0] = profile.bed_min();
+            Some([x0 + 5.0, y0 + profile.build_volume[1] - 5.0])
+        },
         ..Default::default()
     };
     opts.cancel_gcode = profile
@@ -240,12 +248,40 @@ fn report_outcome(file: &std::path::Path, outcome: Outcome) -> ExitCode {
             println!("printed {}", file.display());
             ExitCode::SUCCESS
         }
-        Outcome::Cancelled { last_line } => {
+        Outcome::Cancelled {
+            last_line,
+            confirmed,
+        } => {
+            if confirmed {
+                eprintln!(
+                    "cancelled: sent the cancel G-code (heaters off, nozzle lifted and parked, motors off); {}",
+                    resume_hint(last_line)
+                );
+            } else {
+                eprintln!(
+                    "cancelled: the printer stopped answering, so the cancel G-code may not have run: check that its heaters are off; {}",
+                    resume_hint(last_line)
+                );
+            }
+            ExitCode::from(130)
+        }
+        Outcome::Aborted { last_line } => {
             eprintln!(
-                "cancelled: sent the cancel G-code (heaters and motors off); the last acknowledged job line is file line {last_line}"
+                "stopped at once: sent M112 (emergency stop: heaters and motors off); the printer needs a reset before it prints again; {}",
+                resume_hint(last_line)
             );
             ExitCode::from(130)
         }
+    }
+}
+
+fn resume_hint(last_line: usize) -> String {
+    if last_line == 0 {
+        "no job line was acknowledged".to_owned()
+    } else {
+        format!(
+            "the last acknowledged job line is file line {last_line} (--resume-from {last_line})"
+        )
     }
 }
 

@@ -13,7 +13,41 @@ pub mod pty;
 pub mod s3g;
 pub mod sim;
 
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
 use thiserror::Error;
+
+/// Ctrl-C as the streaming loops see it: how many times it has been pressed. The
+/// first press cancels safely (the rest of the job is dropped, heaters off, the
+/// head lifted and parked); a second one stops at once.
+#[derive(Debug, Clone, Default)]
+pub struct Interrupt(Arc<AtomicUsize>);
+
+impl Interrupt {
+    pub fn press(&self) {
+        self.0.fetch_add(1, Ordering::SeqCst);
+    }
+
+    /// Set the count (the signal watcher copies the handler's count).
+    pub fn set(&self, presses: usize) {
+        self.0.store(presses, Ordering::SeqCst);
+    }
+
+    pub fn presses(&self) -> usize {
+        self.0.load(Ordering::SeqCst)
+    }
+
+    /// Pressed at least once: cancel.
+    pub fn cancelled(&self) -> bool {
+        self.presses() >= 1
+    }
+
+    /// Pressed twice: stop at once.
+    pub fn aborted(&self) -> bool {
+        self.presses() >= 2
+    }
+}
 
 /// Everything that can stop `tilekit print`, `x3g` or `printer-sim`.
 #[derive(Debug, Error)]

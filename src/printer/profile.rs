@@ -249,6 +249,34 @@ pub struct MarlinSettings {
     pub connect_timeout_s: f64,
     /// Seconds a vanished port may take to come back before the job stops.
     pub reconnect_grace_s: f64,
+    /// What the first Ctrl-C sends at once beside M108, for the firmware's
+    /// emergency parser.
+    #[serde(default)]
+    pub emergency_stop: EmergencyStop,
+}
+
+/// `marlin.emergency_stop`: sent with M108 the moment a print is cancelled.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
+pub enum EmergencyStop {
+    /// Quick stop: the planned moves are dropped, the printer stays up.
+    #[default]
+    M410,
+    /// Kill: heaters and motors off at once; the board needs a reset.
+    M112,
+    /// Nothing beyond M108 (a firmware without an emergency parser).
+    #[serde(rename = "none")]
+    Nothing,
+}
+
+impl EmergencyStop {
+    /// The command, or "" for none.
+    pub fn gcode(self) -> &'static str {
+        match self {
+            EmergencyStop::M410 => "M410",
+            EmergencyStop::M112 => "M112",
+            EmergencyStop::Nothing => "",
+        }
+    }
 }
 
 impl Default for MarlinSettings {
@@ -259,6 +287,7 @@ impl Default for MarlinSettings {
             timeout_s: 10.0,
             connect_timeout_s: 10.0,
             reconnect_grace_s: 30.0,
+            emergency_stop: EmergencyStop::default(),
         }
     }
 }

@@ -533,10 +533,130 @@ fn ctrl_c_sends_the_cancel_gcode_and_exits_130() {
         .collect();
     let job = gcode::read_job(&file).unwrap();
     assert!(numbered.len() < job.commands.len());
+    // Heaters and fan off, then the nozzle lifted 10 mm and the head parked at the
+    // front left, then the motors off (issue 16: there was no lift or park).
     assert_eq!(
-        &numbered[numbered.len() - 4..],
-        ["M104 S0", "M140 S0", "M107", "M84"]
+        &numbered[numbered.len() - 8..],
+        [
+            "M104 S0",
+            "M140 S0",
+            "M107",
+            "G91",
+            "G1 Z10 F600",
+            "G90",
+            "G1 X5 Y195 F3000",
+            "M84"
+        ]
     );
+    // M108 and the quick stop went out at once, for the emergency parser.
+    assert!(log.iter().any(|l| l == "- M108"), "{log:?}");
+    assert!(log.iter().any(|l| l == "- M410"), "{log:?}");
+    // The resume line is the last job line the printer answered, counted after the
+    // lines in flight at Ctrl-C were answered: the last job line in the log.
+    let stderr = text(&out.stderr);
+    let last_job = log
+        .iter()
+        .filter_map(|l| l.strip_prefix('N'))
+        .map(|l| l.split_once(' ').unwrap().1)
+        .take_while(|c| *c != "M104 S0")
+        .count();
+    let line = job.commands[last_job - 1].line;
+    assert!(
+        stderr.contains(&format!("--resume-from {line})")),
+        "expected file line {line}: {stderr}"
+    );
+}
+
+/// A job whose bed is heating (M190) when Ctrl-C comes, with its nozzle's M109
+/// queued behind: M108 broke the bed's wait, and the nozzle then heated for a
+/// minute before the cancel's M104 S0 ran (issue 16). M108 now goes out again
+/// while job lines are in the firmware, so the heaters are off within 2 s.
+#[test]
+fn ctrl_c_during_a_bed_wait_turns_the_heaters_off_within_2_s() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("heat.gcode");
+    let moves: String = (0..40)
+        .map(|i| format!("G1 X{} Y{} F3000\n", 10 + i, 20 + i))
+        .collect();
+    std::fs::write(
+        &file,
+        format!("M140 S60\nM104 S210\nM190 S60\nM109 S210\nG28\nG1 Z0.3 F600\n{moves}"),
+    )
+    .unwrap();
+    // Real time: the bed takes about 12 s to reach 60 °C, the nozzle a minute.
+    let sim = Sim::start(dir.path(), "sim", &["--time-scale", "1"]);
+    let child = spawn_print(&sim.link, &file, &["--quiet"]);
+    let started = std::time::Instant::now();
+    while !sim.log_lines().iter().any(|l| l.ends_with(" M104 S210")) {
+        assert!(started.elapsed().as_secs() < 30, "the job never started");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    assert!(
+        !sim.log_lines().iter().any(|l| l.ends_with(" M190 S60")),
+        "the bed's wait ended before Ctrl-C"
+    );
+    // SAFETY: sending a signal to our own child process.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let pressed = std::time::Instant::now();
+    while !sim
+        .log_lines()
+        .iter()
+        .any(|l| l.starts_with('N') && l.ends_with(" M104 S0"))
+    {
+        assert!(
+            pressed.elapsed() < std::time::Duration::from_secs(2),
+            "the nozzle's heater was still on 2 s after Ctrl-C: {:?}",
+            sim.log_lines()
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(130), "{}", text(&out.stderr));
+    let log = sim.settled_log_lines();
+    // Nothing of the job after the bed's wait ran: the M109 behind it was never
+    // sent (a command that blocks goes last in the firmware), nor any move.
+    let numbered: Vec<&str> = log
+        .iter()
+        .filter_map(|l| l.strip_prefix('N'))
+        .map(|l| l.split_once(' ').unwrap().1)
+        .collect();
+    assert!(!numbered.contains(&"M109 S210"), "{numbered:?}");
+    assert!(
+        !numbered.iter().any(|c| c.starts_with("G1 X")),
+        "{numbered:?}"
+    );
+    assert!(log.iter().any(|l| l == "- M108"), "{log:?}");
+}
+
+/// A second Ctrl-C stops at once with M112, the firmware's emergency stop: here
+/// the first one waits behind a 30 s dwell, which M108 does not break.
+#[test]
+fn a_second_ctrl_c_stops_at_once_with_m112() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("dwell.gcode");
+    std::fs::write(&file, "G28\nG4 S30\nG1 X10 F3000\n").unwrap();
+    let sim = Sim::start(dir.path(), "sim", &["--time-scale", "1"]);
+    let child = spawn_print(&sim.link, &file, &["--quiet"]);
+    let started = std::time::Instant::now();
+    while !sim.log_lines().iter().any(|l| l.ends_with(" G28")) {
+        assert!(started.elapsed().as_secs() < 30, "the job never started");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    // SAFETY: sending signals to our own child process.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let second = std::time::Instant::now();
+    let out = child.wait_with_output().unwrap();
+    assert!(second.elapsed() < std::time::Duration::from_secs(2));
+    assert_eq!(out.status.code(), Some(130), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("stopped at once: sent M112"),
+        "{}",
+        text(&out.stderr)
+    );
+    assert!(sim.settled_log_lines().iter().any(|l| l == "- M112"));
 }
 
 #[test]

@@ -2,8 +2,6 @@
 //! firmware on the master side of a real pseudo-terminal, line by line, and the
 //! library's Marlin host streams to the slave side through the real serial port.
 
-use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -121,7 +119,7 @@ fn host(
             reconnect_grace: Duration::from_millis(200),
             ..Default::default()
         };
-        let mut host = Host::connect(opener, path, opts, Arc::new(AtomicBool::new(false)))?;
+        let mut host = Host::connect(opener, path, opts, Default::default())?;
         host.stream(&job, 0, &mut |_| {})
     })
 }
@@ -254,4 +252,54 @@ fn a_fatal_firmware_error_stops_the_job_with_its_message() {
     let msg = e.to_string();
     assert!(msg.contains("Thermal Runaway"), "{msg}");
     assert!(msg.contains("file line 1"), "{msg}");
+}
+
+/// A printer that stops answering mid-job: Ctrl-C used to wait out the silence
+/// timeout and its re-synchronizations (36 s, exit 1). It now gives up on the
+/// printer 2 s after the last thing it said, and says the cancel is unconfirmed.
+#[test]
+fn a_silent_printer_is_abandoned_within_2_s_of_ctrl_c() {
+    let mut s = Script::new(false);
+    let path = s.pty.path().clone();
+    let interrupt = tilekit::printer::Interrupt::default();
+    let pressed = interrupt.clone();
+    let h = std::thread::spawn(move || {
+        let p = path.clone();
+        let opener: marlin::Opener =
+            Box::new(move || Ok(Box::new(SerialPort::open(&p, 115200)?) as Box<dyn Port>));
+        let opts = marlin::Options {
+            window: 2,
+            timeout: Duration::from_secs(10),
+            reset_on_connect: false,
+            reconnect_grace: Duration::from_millis(200),
+            ..Default::default()
+        };
+        let mut host = Host::connect(opener, path, opts, pressed)?;
+        host.stream(&job(50), 0, &mut |_| {})
+    });
+    s.handshake();
+    // Three lines run, then the printer says nothing more.
+    for _ in 0..3 {
+        let (_, _) = numbered(&s.expect());
+        s.send("ok\n");
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    interrupt.press();
+    let started = Instant::now();
+    let (outcome, _) = h.join().unwrap().expect("a cancel, not an error");
+    assert!(
+        started.elapsed() < Duration::from_millis(2600),
+        "{:?}",
+        started.elapsed()
+    );
+    assert_eq!(
+        outcome,
+        Outcome::Cancelled {
+            last_line: 3,
+            confirmed: false
+        }
+    );
+    // M108 and the quick stop went out at once.
+    let sent = s.quiet(Duration::from_millis(200));
+    assert!(sent.iter().any(|l| l == "M108"), "{sent:?}");
 }

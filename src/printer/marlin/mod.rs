@@ -16,8 +16,6 @@ pub mod reply;
 use std::collections::VecDeque;
 use std::io::Write;
 use std::path::PathBuf;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use thiserror::Error;
@@ -45,6 +43,15 @@ pub struct Options {
     pub cancel_gcode: Vec<String>,
     /// Pulse DTR on connect (resets most boards).
     pub reset_on_connect: bool,
+    /// Sent at once with M108 on the first Ctrl-C, for the firmware's emergency
+    /// parser: `M410` (quick stop: drop the planned moves), `M112` (kill: heaters
+    /// off at once, the board needs a reset) or nothing.
+    pub emergency_stop: String,
+    /// The build volume's top (mm) and a park position (machine X, Y) inside it: a
+    /// cancelled job lifts the nozzle off the print (by up to 10 mm, never above
+    /// the top) and parks the head.
+    pub build_top: f64,
+    pub park_xy: Option<[f64; 2]>,
 }
 
 impl Default for Options {
@@ -63,6 +70,9 @@ impl Default for Options {
                 "M84".into(),
             ],
             reset_on_connect: true,
+            emergency_stop: "M410".into(),
+            build_top: 200.0,
+            park_xy: None,
         }
     }
 }
@@ -84,11 +94,28 @@ pub struct Status {
 pub enum Outcome {
     Completed,
     /// Stopped by the user; the cancel G-code was sent. `last_line` is the last
-    /// acknowledged file line (0: none).
+    /// acknowledged file line (0: none), counted once the lines in flight when
+    /// Ctrl-C came have been answered. `confirmed`: the printer answered the cancel
+    /// G-code; false when it stopped answering and was abandoned.
     Cancelled {
+        last_line: usize,
+        confirmed: bool,
+    },
+    /// Ctrl-C twice: M112 (emergency stop) went out at once; the board needs a
+    /// reset.
+    Aborted {
         last_line: usize,
     },
 }
+
+/// A printer that sends nothing at all this long after Ctrl-C is abandoned.
+const CANCEL_SILENCE: Duration = Duration::from_secs(2);
+/// How often M108 goes out again while job lines are still in the firmware: it
+/// breaks only the heating wait that runs when it arrives, and a queued M109
+/// starts its own after it.
+const CANCEL_M108_EVERY: Duration = Duration::from_millis(250);
+/// The most a cancelled job lifts the nozzle, mm.
+const CANCEL_LIFT: f64 = 10.0;
 
 #[derive(Debug, Clone, Default)]
 pub struct Summary {
@@ -172,7 +199,12 @@ pub struct Host {
     port: Box<dyn Port>,
     reader: LineReader,
     opts: Options,
-    cancel: Arc<AtomicBool>,
+    cancel: crate::printer::Interrupt,
+    /// Since Ctrl-C: when, and when M108 last went out.
+    cancel_started: Option<Instant>,
+    last_m108: Instant,
+    /// The last line of any kind from the printer.
+    last_any_rx: Instant,
     // Session: lines numbered from 1 after an M110 N0.
     entries: Vec<Entry>,
     /// Job commands before the session's first entry, already done.
@@ -206,8 +238,6 @@ pub struct Host {
     job_lines: Vec<usize>,
     job_texts: Vec<String>,
     job_ref: Option<Job>,
-    /// The last acknowledged file line when Ctrl-C came.
-    cancel_line: usize,
 }
 
 const POLL: Duration = Duration::from_millis(20);
@@ -224,7 +254,7 @@ impl Host {
         mut opener: Opener,
         port_name: PathBuf,
         opts: Options,
-        cancel: Arc<AtomicBool>,
+        cancel: crate::printer::Interrupt,
     ) -> Result<Host, StreamError> {
         let port = opener()?;
         let mut host = Host {
@@ -234,6 +264,9 @@ impl Host {
             reader: LineReader::new(),
             opts,
             cancel,
+            cancel_started: None,
+            last_m108: Instant::now(),
+            last_any_rx: Instant::now(),
             entries: Vec::new(),
             session_base: 0,
             next: 1,
@@ -256,7 +289,6 @@ impl Host {
             job_lines: Vec::new(),
             job_texts: Vec::new(),
             job_ref: None,
-            cancel_line: 0,
         };
         if host.opts.reset_on_connect {
             let _ = host.port.pulse_reset();
@@ -479,16 +511,39 @@ impl Host {
         self.job_ref = Some(job.clone());
         self.status.total = self.job_len;
         self.start_session(skip, skip > 0);
-        let mut cancelling = false;
         loop {
-            if !cancelling && self.cancel.load(Ordering::SeqCst) {
-                cancelling = true;
+            if self.cancel_started.is_none() && self.cancel.cancelled() {
                 self.begin_cancel()?;
             }
+            if let Some(started) = self.cancel_started {
+                if self.cancel.aborted() {
+                    // Second Ctrl-C: stop at once.
+                    let _ = self.write_raw("M112\n");
+                    return Ok((
+                        Outcome::Aborted {
+                            last_line: self.last_job_line(),
+                        },
+                        self.summary.clone(),
+                    ));
+                }
+                if self.last_any_rx.elapsed() > CANCEL_SILENCE && started.elapsed() > CANCEL_SILENCE
+                {
+                    // The printer has stopped answering: do not wait for it.
+                    return Ok((
+                        Outcome::Cancelled {
+                            last_line: self.last_job_line(),
+                            confirmed: false,
+                        },
+                        self.summary.clone(),
+                    ));
+                }
+                self.repeat_m108();
+            }
             if self.acked as usize == self.entries.len() {
-                let outcome = if cancelling {
+                let outcome = if self.cancel_started.is_some() {
                     Outcome::Cancelled {
-                        last_line: self.cancel_line,
+                        last_line: self.last_job_line(),
+                        confirmed: true,
                     }
                 } else {
                     Outcome::Completed
@@ -500,6 +555,7 @@ impl Host {
             self.send_ahead()?;
             match self.reader.read_line(self.port.as_mut()) {
                 ReadLine::Line(l) => {
+                    self.last_any_rx = Instant::now();
                     if self.shows_progress(&l) {
                         self.last_rx = Instant::now();
                     }
@@ -515,10 +571,38 @@ impl Host {
                         self.probe_until = None;
                         self.resend_sends_ok = Some(false);
                     }
-                    self.check_silence()?;
+                    if self.cancel_started.is_none() {
+                        self.check_silence()?;
+                    }
                 }
-                ReadLine::Disconnected(reason) => self.reconnect(reason)?,
+                ReadLine::Disconnected(reason) => {
+                    if self.cancel_started.is_some() {
+                        return Ok((
+                            Outcome::Cancelled {
+                                last_line: self.last_job_line(),
+                                confirmed: false,
+                            },
+                            self.summary.clone(),
+                        ));
+                    }
+                    self.reconnect(reason)?
+                }
             }
+        }
+    }
+
+    /// While job lines sent before Ctrl-C are still in the firmware, M108 again
+    /// every [`CANCEL_M108_EVERY`]: a heat-and-wait queued behind the one the first
+    /// M108 broke would otherwise heat for a minute before the heaters go off.
+    fn repeat_m108(&mut self) {
+        let job_in_flight = self.in_flight.iter().any(|&(n, _)| {
+            self.entries
+                .get(n as usize - 1)
+                .is_some_and(|e| e.job_index.is_some())
+        });
+        if job_in_flight && self.last_m108.elapsed() >= CANCEL_M108_EVERY {
+            self.last_m108 = Instant::now();
+            let _ = self.write_raw("M108\n");
         }
     }
 
@@ -551,7 +635,21 @@ impl Host {
             return Ok(());
         }
         let mut out = String::new();
-        while (self.next as usize) <= self.entries.len() && self.in_flight.len() < self.window() {
+        // A command that blocks for long (heat and wait, homing, a dwell) goes last:
+        // nothing follows it until it is answered. The firmware could not start on
+        // the lines behind it anyway, and a Ctrl-C during it then never waits
+        // behind a queued M109 or G28 before the heaters go off.
+        let behind_block = |host: &Host| {
+            host.in_flight.back().is_some_and(|&(n, _)| {
+                host.entries
+                    .get(n as usize - 1)
+                    .is_some_and(|e| blocks_for_long(&e.text))
+            })
+        };
+        while (self.next as usize) <= self.entries.len()
+            && self.in_flight.len() < self.window()
+            && !behind_block(self)
+        {
             let line = numbered(self.next, &self.entries[self.next as usize - 1].text) + "\n";
             // A line longer than the whole buffer still goes, alone.
             if !self.in_flight.is_empty() && self.bytes_in_flight + line.len() > self.opts.rx_bytes
@@ -774,7 +872,7 @@ impl Host {
         let from = self.job_done();
         let started = Instant::now();
         loop {
-            if self.cancel.load(Ordering::SeqCst) || started.elapsed() > self.opts.reconnect_grace {
+            if self.cancel.cancelled() || started.elapsed() > self.opts.reconnect_grace {
                 return Err(StreamError::Disconnected {
                     reason,
                     grace_s: self.opts.reconnect_grace.as_secs_f64(),
@@ -797,20 +895,85 @@ impl Host {
         Ok(())
     }
 
+    /// The first Ctrl-C: M108 (and the profile's emergency stop) at once, nothing
+    /// more of the job, then the cancel G-code with a lift and a park before its
+    /// motors-off line.
     fn begin_cancel(&mut self) -> Result<(), StreamError> {
-        self.cancel_line = self.last_job_line();
-        // M108 breaks a heating wait at once (Marlin's emergency parser).
-        let _ = self.write_raw("M108\n");
+        self.cancel_started = Some(Instant::now());
+        self.last_m108 = Instant::now();
+        self.last_any_rx = Instant::now();
+        // M108 breaks a heating wait at once (Marlin's emergency parser); M410
+        // drops the planned moves.
+        let mut now = String::from("M108\n");
+        if !self.opts.emergency_stop.trim().is_empty() {
+            now += self.opts.emergency_stop.trim();
+            now.push('\n');
+        }
+        let _ = self.write_raw(&now);
         let sent = self.max_sent as usize;
         self.entries.truncate(sent.max(self.acked as usize));
         self.next = self.next.min(sent as u64 + 1);
-        for text in self.opts.cancel_gcode.clone() {
+        let lines = self.cancel_lines();
+        for text in lines {
             self.entries.push(Entry {
                 text,
                 job_index: None,
             });
         }
         Ok(())
+    }
+
+    /// The cancel G-code, with the lift (relative, so it holds whatever the firmware
+    /// thinks its position is, and at most up to the build volume's top from the
+    /// highest Z sent) and the park (only where the job never redefined X or Y with
+    /// G92) before its first M84 or M18.
+    fn cancel_lines(&self) -> Vec<String> {
+        let job = self.job_ref.as_ref();
+        let sent_job: usize = self
+            .entries
+            .iter()
+            .filter_map(|e| e.job_index)
+            .max()
+            .map_or(self.session_base, |i| i + 1);
+        let commands = job.map_or(&[][..], |j| &j.commands[..sent_job.min(j.commands.len())]);
+        let state = MachineState::after(commands, commands.len());
+        let top_z = commands
+            .iter()
+            .scan(MachineState::default(), |s, c| {
+                s.apply(c);
+                Some(s.z)
+            })
+            .fold(state.z, f64::max);
+        let redefined = commands
+            .iter()
+            .any(|c| c.code() == ('G', 92.0) && (c.has('X') || c.has('Y') || c.words.len() == 1));
+        let mut motion = Vec::new();
+        let lift = (self.opts.build_top - top_z).min(CANCEL_LIFT);
+        if lift > 0.1 {
+            motion.push("G91".to_owned());
+            motion.push(format!("G1 Z{} F600", crate::printer::gcode::fmt(lift)));
+            motion.push("G90".to_owned());
+        }
+        if let Some([x, y]) = self.opts.park_xy
+            && !redefined
+            && state.homed
+        {
+            motion.push(format!(
+                "G1 X{} Y{} F3000",
+                crate::printer::gcode::fmt(x),
+                crate::printer::gcode::fmt(y)
+            ));
+        }
+        let mut out = self.opts.cancel_gcode.clone();
+        let at = out
+            .iter()
+            .position(|l| {
+                let word = l.split_whitespace().next().unwrap_or("");
+                word.eq_ignore_ascii_case("M84") || word.eq_ignore_ascii_case("M18")
+            })
+            .unwrap_or(out.len());
+        out.splice(at..at, motion);
+        out
     }
 }
 

@@ -8,8 +8,6 @@
 
 use std::io::Write;
 use std::path::PathBuf;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use super::{Response, S3gError, frame, query};
@@ -121,7 +119,7 @@ pub fn stream(
     name: PathBuf,
     packets: &[Vec<u8>],
     opts: &Options,
-    cancel: Arc<AtomicBool>,
+    cancel: crate::printer::Interrupt,
     progress: &mut dyn FnMut(usize, usize, &Temperatures),
 ) -> Result<Outcome, S3gError> {
     let mut link = Link {
@@ -142,7 +140,7 @@ pub fn stream(
     let mut temps_decile = 0usize;
     let mut list: Vec<Vec<u8>> = packets.to_vec();
     while index < list.len() {
-        if !cancelled && cancel.load(Ordering::SeqCst) {
+        if !cancelled && cancel.cancelled() {
             cancelled = true;
             list.truncate(index);
             list.extend(opts.cancel_packets.iter().cloned());
@@ -230,7 +228,10 @@ pub fn stream(
         progress(index.min(packets.len()), packets.len(), &temps);
     }
     Ok(if cancelled {
-        Outcome::Cancelled { last_line: 0 }
+        Outcome::Cancelled {
+            last_line: 0,
+            confirmed: true,
+        }
     } else {
         Outcome::Completed
     })

@@ -45,6 +45,10 @@ pub struct Firmware {
     /// after each line once the host has re-synchronized.
     pending_resets: u64,
     pending_disconnects: u64,
+    /// The bytes of the line now arriving, as the emergency parser sees them.
+    arriving: Vec<u8>,
+    /// After M112: nothing is read or answered until a reset.
+    halted: bool,
 }
 
 impl Firmware {
@@ -69,6 +73,8 @@ impl Firmware {
             spurious: false,
             pending_resets: 0,
             pending_disconnects: 0,
+            arriving: Vec::new(),
+            halted: false,
         }
     }
 
@@ -78,6 +84,8 @@ impl Firmware {
         self.planner.clear();
         self.block = None;
         self.last_n = 0;
+        self.arriving.clear();
+        self.halted = false;
         self.nozzle.target = 0.0;
         self.bed.target = 0.0;
         self.auto_report = None;
@@ -111,7 +119,21 @@ impl Firmware {
                 self.wire.idle_wait(Duration::from_millis(5));
                 continue;
             }
+            if self.halted {
+                self.wire.flush_log();
+                self.wire.idle_wait(Duration::from_millis(5));
+                continue;
+            }
             for b in input {
+                // Marlin's emergency parser reads M108, M410 and M112 as the bytes
+                // arrive, before the command queue and whether or not it has room.
+                if b == b'\n' || b == b'\r' {
+                    let line = String::from_utf8_lossy(&self.arriving).trim().to_owned();
+                    self.arriving.clear();
+                    self.emergency(&line)?;
+                } else {
+                    self.arriving.push(b);
+                }
                 // A full UART ring loses what arrives: an overrun.
                 if self.rx.len() < self.wire.opts.rx_bytes {
                     self.rx.push_back(b);
@@ -187,17 +209,8 @@ impl Firmware {
         let text = text.trim().to_owned();
         if !numbered {
             let cmd = text.split(';').next().unwrap_or("").trim().to_owned();
-            // M108 is taken at once by the emergency parser, never queued.
-            if cmd.starts_with("M108") {
-                if self
-                    .block
-                    .as_ref()
-                    .is_some_and(|(b, _, _)| matches!(b, Block::Heat { .. }))
-                    && let Some((_, n, c)) = self.block.take()
-                {
-                    self.finish(n, &c)?;
-                }
-                self.wire.log("- M108");
+            // Taken by the emergency parser as it arrived, never queued.
+            if ["M108", "M410", "M112"].iter().any(|e| cmd.starts_with(e)) {
                 return Ok(());
             }
             self.queue.push_back((None, cmd));
@@ -379,6 +392,39 @@ impl Firmware {
             }
         }
         Ok(true)
+    }
+
+    /// The emergency parser's commands (unnumbered, as a host sends them): M108
+    /// ends a heating wait, M410 drops the planned moves, M112 kills the firmware
+    /// (heaters off, nothing answered until a reset).
+    fn emergency(&mut self, line: &str) -> Result<(), SimError> {
+        let word = line.split([' ', ';']).next().unwrap_or("");
+        match word {
+            "M108" => {
+                if self
+                    .block
+                    .as_ref()
+                    .is_some_and(|(b, _, _)| matches!(b, Block::Heat { .. }))
+                    && let Some((_, n, c)) = self.block.take()
+                {
+                    self.finish(n, &c)?;
+                }
+                self.wire.log("- M108");
+            }
+            "M410" => {
+                self.planner.clear();
+                self.wire.log("- M410");
+            }
+            "M112" => {
+                self.nozzle.target = 0.0;
+                self.bed.target = 0.0;
+                self.halted = true;
+                self.wire.log("- M112");
+                self.wire.send("Error:Printer halted. kill() called!\n")?;
+            }
+            _ => {}
+        }
+        Ok(())
     }
 
     fn finish(&mut self, n: Option<u64>, cmd: &str) -> Result<(), SimError> {
