@@ -124,20 +124,90 @@ fn host(
     })
 }
 
-/// Play a correct firmware from here on: accept lines in order, answer `ok`.
+/// Play a correct firmware from here on: accept lines in order, answer `ok`, and
+/// answer the host's end-of-job check ([`verify`]).
 fn serve(script: &mut Script, executed: &mut Vec<String>, last: &mut u64, total: usize) {
     while executed.len() < total {
         let l = script.expect();
+        if l == "M105" {
+            script.send("ok T:25.0 /0.0 B:25.0 /0.0\n");
+            continue;
+        }
         let (n, cmd) = numbered(&l);
         if n == *last + 1 {
             *last = n;
             executed.push(cmd);
             script.send("ok\n");
         } else {
-            script.send(&format!(
-                "Error:Line Number is not Last Line Number+1, Last Line: {last}\nResend: {}\n",
-                *last + 1
-            ));
+            script.refuse(*last);
+        }
+    }
+    verify(script, *last);
+}
+
+/// The host's end-of-job check: an M105 (every line before it has been read), then
+/// a line numbered past anything sent, which the firmware refuses with `Resend:`
+/// and its own last line + 1.
+fn verify(script: &mut Script, last: u64) {
+    assert_eq!(script.expect(), "M105");
+    script.send("ok T:25.0 /0.0 B:25.0 /0.0\n");
+    let (n, cmd) = numbered(&script.expect());
+    assert_eq!(cmd, "M105");
+    assert!(n > last + 1, "the probe is numbered past every line");
+    script.refuse(last);
+}
+
+impl Script {
+    /// Refuse a line out of order, as Marlin does.
+    fn refuse(&mut self, last: u64) {
+        let ok = if self.resend_ok { "ok\n" } else { "" };
+        self.send(&format!(
+            "Error:Line Number is not Last Line Number+1, Last Line: {last}\nResend: {}\n{ok}",
+            last + 1
+        ));
+    }
+}
+
+/// The last line's `ok` alone does not make a job printed: here the firmware
+/// answers it but never counts it (OctoPrint's emulator marked a line received and
+/// did not run it, and tilekit said "printed", exit 0). The end-of-job check asks
+/// the firmware's line counter, the line goes again, and only then is the job done.
+#[test]
+fn a_line_the_firmware_did_not_count_is_sent_again_before_the_job_is_printed() {
+    let mut s = Script::new(false);
+    let j = job(6);
+    let expected: Vec<String> = j.commands.iter().map(|c| c.text.clone()).collect();
+    let h = host(&s, j, 1);
+    s.handshake();
+    let mut executed = Vec::new();
+    let mut last = 0;
+    serve_until(&mut s, &mut executed, &mut last, 5);
+    // Line 6: an `ok`, but not counted.
+    let (n, _) = numbered(&s.expect());
+    assert_eq!(n, 6);
+    s.send("ok\n");
+    // The check finds the firmware at line 5, and line 6 goes again.
+    assert_eq!(s.expect(), "M105");
+    s.send("ok T:25.0 /0.0 B:25.0 /0.0\n");
+    let (probe, _) = numbered(&s.expect());
+    assert!(probe > 6);
+    s.refuse(5);
+    serve(&mut s, &mut executed, &mut last, expected.len());
+    let (outcome, _) = h.join().unwrap().unwrap();
+    assert_eq!(outcome, Outcome::Completed);
+    assert_eq!(executed, expected, "every line once");
+}
+
+/// [`serve`] up to `count` executed lines, without the end-of-job check.
+fn serve_until(script: &mut Script, executed: &mut Vec<String>, last: &mut u64, count: usize) {
+    while executed.len() < count {
+        let (n, cmd) = numbered(&script.expect());
+        if n == *last + 1 {
+            *last = n;
+            executed.push(cmd);
+            script.send("ok\n");
+        } else {
+            script.refuse(*last);
         }
     }
 }
@@ -302,4 +372,35 @@ fn a_silent_printer_is_abandoned_within_2_s_of_ctrl_c() {
     // M108 and the quick stop went out at once.
     let sent = s.quiet(Duration::from_millis(200));
     assert!(sent.iter().any(|l| l == "M108"), "{sent:?}");
+}
+
+/// A firmware that asks for the same line again and again however often it comes:
+/// the job stops with a message naming the line (it used to resend for ever).
+#[test]
+fn a_line_asked_for_again_and_again_stops_the_job() {
+    let mut s = Script::new(false);
+    let h = host(&s, job(6), 1);
+    s.handshake();
+    let mut last = 0;
+    let mut executed = Vec::new();
+    serve_until(&mut s, &mut executed, &mut last, 2);
+    // Line 3 is refused every time it comes.
+    loop {
+        match s.line(Duration::from_secs(5)) {
+            Some(l) if l.starts_with('N') => s.refuse(2),
+            Some(_) => {}
+            None => break,
+        }
+        if h.is_finished() {
+            break;
+        }
+    }
+    let e = h.join().unwrap().unwrap_err();
+    let msg = e.to_string();
+    assert!(msg.contains("resend storm"), "{msg}");
+    assert!(
+        msg.contains("line 3 (file line 3) 11 times in a row"),
+        "{msg}"
+    );
+    assert!(msg.contains("--resume-from 2"), "{msg}");
 }

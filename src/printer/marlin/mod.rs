@@ -116,6 +116,12 @@ const CANCEL_SILENCE: Duration = Duration::from_secs(2);
 const CANCEL_M108_EVERY: Duration = Duration::from_millis(250);
 /// The most a cancelled job lifts the nozzle, mm.
 const CANCEL_LIFT: f64 = 10.0;
+/// A line asked for again this many times in a row stops the job.
+const RESEND_LIMIT: u32 = 10;
+/// Of the last this many lines sent, more than half resends stops the job: a
+/// firmware that stays behind by a line or two and has every line sent twice
+/// (18 944 resends against OctoPrint's emulator, ending in "printed").
+const STORM_WINDOW: usize = 200;
 
 #[derive(Debug, Clone, Default)]
 pub struct Summary {
@@ -157,6 +163,8 @@ pub enum StreamError {
     },
     #[error("--resume-from {line}: the job has no command after file line {line}")]
     ResumeBeyondEnd { line: usize },
+    #[error("a resend storm: {detail}; the link or the firmware is not sound, so the job stops rather than run lines twice or not at all; {}", where_stopped(*.last_line))]
+    ResendStorm { detail: String, last_line: usize },
 }
 
 fn where_stopped(last_line: usize) -> String {
@@ -176,7 +184,8 @@ impl StreamError {
             StreamError::Silent { last_line, .. }
             | StreamError::Firmware { last_line, .. }
             | StreamError::Disconnected { last_line, .. }
-            | StreamError::ResendOutOfRange { last_line, .. } => Some(*last_line),
+            | StreamError::ResendOutOfRange { last_line, .. }
+            | StreamError::ResendStorm { last_line, .. } => Some(*last_line),
             _ => None,
         }
     }
@@ -228,6 +237,14 @@ pub struct Host {
     /// Its `ok T:` came and the line-number probe is out: the Resend it draws names
     /// the firmware's last line.
     sync_probe: bool,
+    /// The line number the firmware asked for last and how many times in a row.
+    resend_of: (u64, u32),
+    /// For the last [`STORM_WINDOW`] lines sent: whether each was a line sent
+    /// before (a resend).
+    recent_sends: VecDeque<bool>,
+    /// The firmware's own line counter has confirmed that the last line of the
+    /// session was received (the end-of-job probe): only then is a job printed.
+    verified: bool,
     resyncs_in_a_row: u32,
     last_rx: Instant,
     advanced_window: Option<usize>,
@@ -280,6 +297,9 @@ impl Host {
             ignore_resend: None,
             sync_pending: false,
             sync_probe: false,
+            verified: false,
+            resend_of: (0, 0),
+            recent_sends: VecDeque::new(),
             resyncs_in_a_row: 0,
             last_rx: Instant::now(),
             advanced_window: None,
@@ -494,6 +514,7 @@ impl Host {
         self.ignore_resend = None;
         self.sync_pending = false;
         self.sync_probe = false;
+        self.verified = false;
         self.resyncs_in_a_row = 0;
     }
 
@@ -539,7 +560,22 @@ impl Host {
                 }
                 self.repeat_m108();
             }
-            if self.acked as usize == self.entries.len() {
+            if self.acked as usize == self.entries.len()
+                && self.cancel_started.is_none()
+                && !self.verified
+                && !self.sync_pending
+            {
+                // Every line has its `ok`; ask the firmware's line counter whether
+                // it has the last one (an `ok` can be miscounted: a refused line
+                // taken for a repeat, a line marked received but not run). Lines
+                // it does not have go again; a job is printed only once it does.
+                self.sync_pending = true;
+                self.last_rx = Instant::now();
+                self.write_raw("M105\n")?;
+            }
+            if self.acked as usize == self.entries.len()
+                && (self.verified || self.cancel_started.is_some())
+            {
                 let outcome = if self.cancel_started.is_some() {
                     Outcome::Cancelled {
                         last_line: self.last_job_line(),
@@ -655,6 +691,18 @@ impl Host {
             if !self.in_flight.is_empty() && self.bytes_in_flight + line.len() > self.opts.rx_bytes
             {
                 break;
+            }
+            let again = self.next <= self.max_sent;
+            self.recent_sends.push_back(again);
+            if self.recent_sends.len() > STORM_WINDOW {
+                self.recent_sends.pop_front();
+            }
+            let resent = self.recent_sends.iter().filter(|&&r| r).count();
+            if self.recent_sends.len() == STORM_WINDOW && resent > STORM_WINDOW / 2 {
+                return Err(StreamError::ResendStorm {
+                    detail: format!("{resent} of the last {STORM_WINDOW} lines sent were resends"),
+                    last_line: self.last_job_line(),
+                });
             }
             self.bytes_in_flight += line.len();
             self.in_flight.push_back((self.next, line.len()));
@@ -785,7 +833,10 @@ impl Host {
             self.swallow_ok += 1;
         }
         if self.sync_probe {
-            // The answer to the probe: exactly lines before n ran.
+            // The answer to the probe: exactly lines before n ran. (The probe's own
+            // refusal is not a resend of a job line.)
+            self.summary.resends -= 1;
+            self.status.resends -= 1;
             self.sync_probe = false;
             self.sync_pending = false;
             if n == 0 || n > self.max_sent + 1 {
@@ -795,6 +846,7 @@ impl Host {
                     last_line: self.last_job_line(),
                 });
             }
+            self.verified = n - 1 == self.entries.len() as u64;
             self.in_flight.clear();
             self.bytes_in_flight = 0;
             self.acked = n - 1;
@@ -813,6 +865,26 @@ impl Host {
             // request came is being refused too: nothing new to do.
             self.ignore_resend = Some((m, budget - 1));
             return Ok(());
+        }
+        self.resend_of = if self.resend_of.0 == n {
+            (n, self.resend_of.1 + 1)
+        } else {
+            (n, 1)
+        };
+        if self.resend_of.1 > RESEND_LIMIT {
+            let file_line = self
+                .entries
+                .get((n as usize).saturating_sub(1))
+                .and_then(|e| e.job_index)
+                .map(|i| format!("file line {}", self.job_lines[i]))
+                .unwrap_or_else(|| "a line tilekit added".to_owned());
+            return Err(StreamError::ResendStorm {
+                detail: format!(
+                    "the printer asked for line {n} ({file_line}) {} times in a row",
+                    self.resend_of.1
+                ),
+                last_line: self.last_job_line(),
+            });
         }
         // The firmware may be ahead of a rewound `next`: it can ask for any line up
         // to one past the highest ever sent.
