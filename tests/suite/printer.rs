@@ -764,7 +764,30 @@ fn bad_input_is_refused_before_anything_is_sent() {
     let out = print(silent.path(), &good, &["--connect-timeout", "1"]);
     assert_eq!(out.status.code(), Some(1), "{}", text(&out.stderr));
     assert!(
-        text(&out.stderr).contains("never answered"),
+        text(&out.stderr).contains("never answered")
+            && text(&out.stderr).contains("sent nothing at all"),
+        "{}",
+        text(&out.stderr)
+    );
+
+    // One that answers with noise, as at a wrong baud rate (issue 16: when
+    // something answered but not as expected, say what it said).
+    let noisy = tilekit::printer::pty::Pty::open().unwrap();
+    let device = noisy.path().clone();
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let stopped = stop.clone();
+    let talker = std::thread::spawn(move || {
+        while !stopped.load(std::sync::atomic::Ordering::SeqCst) {
+            let _ = noisy.write_all(b"\xf8\x80x\xfe~\x06 garbage\n");
+            std::thread::sleep(std::time::Duration::from_millis(100));
+        }
+    });
+    let out = print(&device, &good, &["--connect-timeout", "1"]);
+    stop.store(true, std::sync::atomic::Ordering::SeqCst);
+    talker.join().unwrap();
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("it sent, last:") && text(&out.stderr).contains("garbage"),
         "{}",
         text(&out.stderr)
     );

@@ -136,8 +136,14 @@ pub struct Summary {
 pub enum StreamError {
     #[error(transparent)]
     Port(#[from] PortError),
-    #[error("the printer on {port} never answered (waited {waited_s:.1} s for `start` or an `ok`)")]
-    NeverAnswered { port: PathBuf, waited_s: f64 },
+    #[error("the printer on {port} never answered (waited {waited_s:.1} s for `start` or an `ok`){}", said_instead(.heard))]
+    NeverAnswered {
+        port: PathBuf,
+        waited_s: f64,
+        /// The last lines it sent instead (at most [`HEARD_LINES`]), as text with
+        /// bytes that are not UTF-8 shown as U+FFFD.
+        heard: Vec<String>,
+    },
     #[error(
         "the printer stopped answering (nothing for {waited_s:.1} s, {resyncs} M105 re-synchronizations unanswered); {}",
         where_stopped(*.last_line)
@@ -165,6 +171,21 @@ pub enum StreamError {
     ResumeBeyondEnd { line: usize },
     #[error("a resend storm: {detail}; the link or the firmware is not sound, so the job stops rather than run lines twice or not at all; {}", where_stopped(*.last_line))]
     ResendStorm { detail: String, last_line: usize },
+}
+
+/// Lines kept from a handshake that did not complete, for the error.
+const HEARD_LINES: usize = 3;
+
+fn said_instead(heard: &[String]) -> String {
+    if heard.is_empty() {
+        "; it sent nothing at all (is it on, on this port, at this baud rate?)".to_owned()
+    } else {
+        let quoted: Vec<String> = heard.iter().map(|l| format!("{l:?}")).collect();
+        format!(
+            "; it sent, last: {} (a wrong baud rate shows as noise)",
+            quoted.join(", ")
+        )
+    }
 }
 
 fn where_stopped(last_line: usize) -> String {
@@ -344,11 +365,13 @@ impl Host {
         // A board that resets on open prints `start` within about two seconds; one
         // that does not reset stays silent, so ask anyway after a short wait.
         let mut next_ask = started + Duration::from_millis(1500);
+        let mut heard: VecDeque<String> = VecDeque::new();
         loop {
             if started.elapsed() > limit {
                 return Err(StreamError::NeverAnswered {
                     port: self.port_name.clone(),
                     waited_s: limit.as_secs_f64(),
+                    heard: heard.into(),
                 });
             }
             let now = Instant::now();
@@ -381,6 +404,12 @@ impl Host {
             match self.reader.read_line(self.port.as_mut()) {
                 ReadLine::Line(l) => {
                     self.last_rx = Instant::now();
+                    if !l.trim().is_empty() {
+                        heard.push_back(l.trim().chars().take(80).collect());
+                        if heard.len() > HEARD_LINES {
+                            heard.pop_front();
+                        }
+                    }
                     match reply::parse(&l) {
                         Reply::Ok { temps: Some(t), .. } => {
                             if let Phase::Counting { oks, learn } = phase {
