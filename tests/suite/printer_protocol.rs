@@ -404,3 +404,52 @@ fn a_line_asked_for_again_and_again_stops_the_job() {
     );
     assert!(msg.contains("--resume-from 2"), "{msg}");
 }
+
+/// After a Resend, the lines sent behind the refused one are still in the
+/// firmware's receive buffer until it reads (and refuses) them: the replacements
+/// must fit beside them. tilekit sent a whole window at once and overran a small
+/// buffer (issue 16: 313 s for a job against a 64-byte buffer).
+#[test]
+fn replacements_after_a_resend_fit_beside_the_unread_lines() {
+    let mut s = Script::new(false);
+    // Lines of about 30 bytes: four fill the 128-byte buffer.
+    let text: String = (1..=12)
+        .map(|i| format!("G1 X{i}.5 Y{i}.25 E0.1 F3000\n"))
+        .collect();
+    let j = gcode::parse_job("test", &text).unwrap();
+    let expected: Vec<String> = j.commands.iter().map(|c| c.text.clone()).collect();
+    let h = host(&s, j, 4);
+    s.handshake();
+    let first: Vec<String> = (0..4).map(|_| s.expect()).collect();
+    let bytes = |lines: &[String]| lines.iter().map(|l| l.len() + 1).sum::<usize>();
+    assert_eq!(first.len(), 4);
+    // Line 1 refused: lines 2–4 are unread in the buffer.
+    s.refuse(0);
+    let unread = bytes(&first[1..]);
+    let resent = s.quiet(Duration::from_millis(300));
+    let numbers: Vec<u64> = resent.iter().map(|l| numbered(l).0).collect();
+    assert!(
+        unread + bytes(&resent) <= 128,
+        "{unread} unread bytes + {} resent ({numbers:?}) overrun a 128-byte buffer",
+        bytes(&resent)
+    );
+    assert_eq!(numbers[0], 1);
+    // The firmware now reads and refuses the unread lines, then runs the rest.
+    for _ in 1..4 {
+        s.refuse(0);
+    }
+    let mut executed = Vec::new();
+    let mut last = 0;
+    for l in resent {
+        let (n, cmd) = numbered(&l);
+        if n == last + 1 {
+            last = n;
+            executed.push(cmd);
+            s.send("ok\n");
+        }
+    }
+    serve(&mut s, &mut executed, &mut last, expected.len());
+    let (outcome, _) = h.join().unwrap().unwrap();
+    assert_eq!(outcome, Outcome::Completed);
+    assert_eq!(executed, expected);
+}

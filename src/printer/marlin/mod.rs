@@ -245,6 +245,14 @@ pub struct Host {
     acked: u64,
     in_flight: VecDeque<(u64, usize)>,
     bytes_in_flight: usize,
+    /// Lines sent after one the firmware refused, which it has not read yet: they
+    /// still fill its receive buffer until it refuses each in turn (one repeated
+    /// Resend apiece) or a line sent after them is answered. Their bytes, oldest
+    /// first.
+    unread: VecDeque<usize>,
+    /// The line the firmware asked for when `unread` was filled: an `ok` for it or
+    /// a later one means the unread lines have been read.
+    unread_after: u64,
     /// `ok`s that belong to a `Resend` (Marlin 1.1.x sends one), not to a line.
     swallow_ok: u32,
     /// Whether a `Resend` is followed by an `ok` on this firmware; None until seen.
@@ -312,6 +320,8 @@ impl Host {
             acked: 0,
             in_flight: VecDeque::new(),
             bytes_in_flight: 0,
+            unread: VecDeque::new(),
+            unread_after: 0,
             swallow_ok: 0,
             resend_sends_ok: None,
             probe_until: None,
@@ -538,6 +548,7 @@ impl Host {
         self.acked = 0;
         self.in_flight.clear();
         self.bytes_in_flight = 0;
+        self.unread.clear();
         self.swallow_ok = 0;
         self.probe_until = None;
         self.ignore_resend = None;
@@ -717,8 +728,8 @@ impl Host {
         {
             let line = numbered(self.next, &self.entries[self.next as usize - 1].text) + "\n";
             // A line longer than the whole buffer still goes, alone.
-            if !self.in_flight.is_empty() && self.bytes_in_flight + line.len() > self.opts.rx_bytes
-            {
+            let occupied = self.bytes_in_flight + self.unread.iter().sum::<usize>();
+            if !self.in_flight.is_empty() && occupied + line.len() > self.opts.rx_bytes {
                 break;
             }
             let again = self.next <= self.max_sent;
@@ -756,6 +767,10 @@ impl Host {
             }
             self.in_flight.pop_front();
             self.bytes_in_flight -= len;
+            // A line sent after the unread ones has been read: so have they.
+            if m >= self.unread_after {
+                self.unread.clear();
+            }
         }
         self.acked = self.acked.max(n.min(self.next - 1));
     }
@@ -878,6 +893,7 @@ impl Host {
             self.verified = n - 1 == self.entries.len() as u64;
             self.in_flight.clear();
             self.bytes_in_flight = 0;
+            self.unread.clear();
             self.acked = n - 1;
             self.next = n;
             self.ignore_resend = None;
@@ -891,8 +907,10 @@ impl Host {
             && budget > 0
         {
             // One of the lines that were already on their way when the first
-            // request came is being refused too: nothing new to do.
+            // request came is being refused too: nothing new to do, but its bytes
+            // have left the firmware's buffer.
             self.ignore_resend = Some((m, budget - 1));
+            self.unread.pop_front();
             return Ok(());
         }
         self.resend_of = if self.resend_of.0 == n {
@@ -927,9 +945,17 @@ impl Host {
         // The firmware has received everything before n (some of it may still be
         // queued, its `ok`s to come); n and later are gone and go again.
         let stale = self.in_flight.iter().filter(|(m, _)| *m > n).count();
+        // Lines after n are still in the firmware's receive buffer, unread: the
+        // replacements must fit beside them, or they overrun it (against a 64-byte
+        // buffer a job took 313 s). Line n itself has been read (and refused).
+        self.unread.clear();
+        self.unread_after = n;
         while self.in_flight.back().is_some_and(|(m, _)| *m >= n) {
-            let (_, len) = self.in_flight.pop_back().unwrap();
+            let (m, len) = self.in_flight.pop_back().unwrap();
             self.bytes_in_flight -= len;
+            if m > n {
+                self.unread.push_front(len);
+            }
         }
         self.next = n;
         self.ignore_resend = Some((n, stale));
