@@ -255,12 +255,12 @@ fn report_outcome(file: &std::path::Path, outcome: Outcome) -> ExitCode {
             if confirmed {
                 eprintln!(
                     "cancelled: sent the cancel G-code (heaters off, nozzle lifted and parked, motors off); {}",
-                    resume_hint(last_line)
+                    marlin::where_stopped(last_line)
                 );
             } else {
                 eprintln!(
                     "cancelled: the printer stopped answering, so the cancel G-code may not have run: check that its heaters are off; {}",
-                    resume_hint(last_line)
+                    marlin::where_stopped(last_line)
                 );
             }
             ExitCode::from(130)
@@ -268,20 +268,10 @@ fn report_outcome(file: &std::path::Path, outcome: Outcome) -> ExitCode {
         Outcome::Aborted { last_line } => {
             eprintln!(
                 "stopped at once: sent M112 (emergency stop: heaters and motors off); the printer needs a reset before it prints again; {}",
-                resume_hint(last_line)
+                marlin::where_stopped(last_line)
             );
             ExitCode::from(130)
         }
-    }
-}
-
-fn resume_hint(last_line: usize) -> String {
-    if last_line == 0 {
-        "no job line was acknowledged".to_owned()
-    } else {
-        format!(
-            "the last acknowledged job line is file line {last_line} (--resume-from {last_line})"
-        )
     }
 }
 

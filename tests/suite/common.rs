@@ -19,6 +19,22 @@ pub fn run_kit(model: &Path, out: &Path, args: &[&str]) -> Output {
         .unwrap()
 }
 
+/// `tilekit variants KIT -o OUT --max-periods N --no-png`, which must succeed; its
+/// variants.json.
+pub fn run_variants(kit: &Path, out: &Path, max_periods: u32) -> serde_json::Value {
+    let run = Command::new(env!("CARGO_BIN_EXE_tilekit"))
+        .arg("variants")
+        .arg(kit)
+        .arg("-o")
+        .arg(out)
+        .args(["--max-periods", &max_periods.to_string(), "--no-png"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(0), "{}: {stderr}", kit.display());
+    read_json(&out.join("variants.json"))
+}
+
 /// A JSON file a command wrote (kit.json, report.json, variants.json), parsed; the
 /// test fails naming the file when it is missing or not JSON.
 pub fn read_json(path: &Path) -> serde_json::Value {

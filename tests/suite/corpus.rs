@@ -309,18 +309,7 @@ fn a_cut_pair_too_short_to_print_is_not_counted() {
     // And the kit's own types build the model one period shorter and longer. The
     // booleans leave zero-area triangles where slabs meet, which the variant check
     // removes as the loader does (before, every variant failed on them alone).
-    let variants = dir.path().join("variants");
-    let run = Command::new(env!("CARGO_BIN_EXE_tilekit"))
-        .arg("variants")
-        .arg(&out)
-        .arg("-o")
-        .arg(&variants)
-        .args(["--max-periods", "1", "--no-png"])
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&run.stderr);
-    assert_eq!(run.status.code(), Some(0), "{stderr}");
-    let listed: serde_json::Value = crate::common::read_json(&variants.join("variants.json"));
+    let listed = crate::common::run_variants(&out, &dir.path().join("variants"), 1);
     let periods: Vec<i64> = listed["variants"]
         .as_array()
         .unwrap()
@@ -363,17 +352,7 @@ fn keep_variants_are_solids(name: &str) {
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert_eq!(run.status.code(), Some(0), "{name}: {stderr}");
     let variants = dir.path().join("variants");
-    let run = Command::new(env!("CARGO_BIN_EXE_tilekit"))
-        .arg("variants")
-        .arg(&out)
-        .arg("-o")
-        .arg(&variants)
-        .args(["--max-periods", "2", "--no-png"])
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&run.stderr);
-    assert_eq!(run.status.code(), Some(0), "{stderr}");
-    let listed: serde_json::Value = crate::common::read_json(&variants.join("variants.json"));
+    let listed = crate::common::run_variants(&out, &variants, 2);
     let periods: Vec<&serde_json::Value> = listed["variants"]
         .as_array()
         .unwrap()

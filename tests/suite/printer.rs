@@ -172,6 +172,16 @@ fn write_s3g_job(dir: &Path, lines: usize, seed: u64) -> PathBuf {
     file
 }
 
+/// Wait until the simulator's log has a line for which `seen` holds; the test
+/// fails after `seconds`, saying what it waited for.
+fn wait_for_log(sim: &Sim, seconds: u64, what: &str, seen: impl Fn(&str) -> bool) {
+    let started = std::time::Instant::now();
+    while !sim.log_lines().iter().any(|l| seen(l)) {
+        assert!(started.elapsed().as_secs() < seconds, "{what}");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}
+
 /// `tilekit print FILE --port DEV --no-reset` with `extra`, running on its own with
 /// its output captured.
 fn spawn_print(dev: &Path, file: &Path, extra: &[&str]) -> Child {
@@ -515,11 +525,7 @@ fn ctrl_c_sends_the_cancel_gcode_and_exits_130() {
     let sim = Sim::start(dir.path(), "sim", &["--time-scale", "20"]);
     let child = spawn_print(&sim.link, &file, &["--quiet"]);
     // Wait until streaming has begun (the log shows job lines), then interrupt.
-    let started = std::time::Instant::now();
-    while !sim.log_lines().iter().any(|l| l.starts_with("N20 ")) {
-        assert!(started.elapsed().as_secs() < 60, "streaming never began");
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    }
+    wait_for_log(&sim, 60, "streaming never began", |l| l.starts_with("N20 "));
     // SAFETY: sending a signal to our own child process.
     unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
     let out = child.wait_with_output().unwrap();
@@ -562,7 +568,9 @@ fn ctrl_c_sends_the_cancel_gcode_and_exits_130() {
         .count();
     let line = job.commands[last_job - 1].line;
     assert!(
-        stderr.contains(&format!("--resume-from {line})")),
+        stderr.contains(&format!(
+            "file line {line}; continue with --resume-from {line}"
+        )),
         "expected file line {line}: {stderr}"
     );
 }
@@ -586,11 +594,9 @@ fn ctrl_c_during_a_bed_wait_turns_the_heaters_off_within_2_s() {
     // Real time: the bed takes about 12 s to reach 60 °C, the nozzle a minute.
     let sim = Sim::start(dir.path(), "sim", &["--time-scale", "1"]);
     let child = spawn_print(&sim.link, &file, &["--quiet"]);
-    let started = std::time::Instant::now();
-    while !sim.log_lines().iter().any(|l| l.ends_with(" M104 S210")) {
-        assert!(started.elapsed().as_secs() < 30, "the job never started");
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    }
+    wait_for_log(&sim, 30, "the job never started", |l| {
+        l.ends_with(" M104 S210")
+    });
     std::thread::sleep(std::time::Duration::from_millis(1500));
     assert!(
         !sim.log_lines().iter().any(|l| l.ends_with(" M190 S60")),
@@ -638,11 +644,7 @@ fn a_second_ctrl_c_stops_at_once_with_m112() {
     std::fs::write(&file, "G28\nG4 S30\nG1 X10 F3000\n").unwrap();
     let sim = Sim::start(dir.path(), "sim", &["--time-scale", "1"]);
     let child = spawn_print(&sim.link, &file, &["--quiet"]);
-    let started = std::time::Instant::now();
-    while !sim.log_lines().iter().any(|l| l.ends_with(" G28")) {
-        assert!(started.elapsed().as_secs() < 30, "the job never started");
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    }
+    wait_for_log(&sim, 30, "the job never started", |l| l.ends_with(" G28"));
     // SAFETY: sending signals to our own child process.
     unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
     std::thread::sleep(std::time::Duration::from_millis(500));

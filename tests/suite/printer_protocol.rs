@@ -145,6 +145,24 @@ fn serve(script: &mut Script, executed: &mut Vec<String>, last: &mut u64, total:
     verify(script, *last);
 }
 
+/// Run the lines already received that come in order (answering `ok`), and drop
+/// the rest, as the firmware does with lines it has refused.
+fn accept_in_order(
+    script: &mut Script,
+    lines: Vec<String>,
+    executed: &mut Vec<String>,
+    last: &mut u64,
+) {
+    for l in lines {
+        let (n, cmd) = numbered(&l);
+        if n == *last + 1 {
+            *last = n;
+            executed.push(cmd);
+            script.send("ok\n");
+        }
+    }
+}
+
 /// The host's end-of-job check: an M105 (every line before it has been read), then
 /// a line numbered past anything sent, which the firmware refuses with `Resend:`
 /// and its own last line + 1.
@@ -240,14 +258,7 @@ fn a_late_ok_after_a_resend_is_not_a_second_go_ahead() {
         "{resent:?}"
     );
     let mut last = 1;
-    for l in resent {
-        let (n, cmd) = numbered(&l);
-        if n == last + 1 {
-            last = n;
-            executed.push(cmd);
-            s.send("ok\n");
-        }
-    }
+    accept_in_order(&mut s, resent, &mut executed, &mut last);
     serve(&mut s, &mut executed, &mut last, expected.len());
     let (outcome, summary) = h.join().unwrap().unwrap();
     assert_eq!(outcome, Outcome::Completed);
@@ -440,14 +451,7 @@ fn replacements_after_a_resend_fit_beside_the_unread_lines() {
     }
     let mut executed = Vec::new();
     let mut last = 0;
-    for l in resent {
-        let (n, cmd) = numbered(&l);
-        if n == last + 1 {
-            last = n;
-            executed.push(cmd);
-            s.send("ok\n");
-        }
-    }
+    accept_in_order(&mut s, resent, &mut executed, &mut last);
     serve(&mut s, &mut executed, &mut last, expected.len());
     let (outcome, _) = h.join().unwrap().unwrap();
     assert_eq!(outcome, Outcome::Completed);

@@ -188,7 +188,8 @@ fn said_instead(heard: &[String]) -> String {
     }
 }
 
-fn where_stopped(last_line: usize) -> String {
+/// Where a stopped job got to, and how to continue it.
+pub fn where_stopped(last_line: usize) -> String {
     if last_line == 0 {
         "no line of the job was acknowledged; nothing ran".to_owned()
     } else {
