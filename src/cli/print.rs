@@ -185,7 +185,7 @@ fn run_print(args: &PrintArgs) -> Result<ExitCode, PrintError> {
             source,
         })?;
         bar.finish();
-        return Ok(report_outcome(&args.file, outcome));
+        return Ok(report_outcome(&args.file, outcome, protocol));
     }
     let mut opts = marlin::Options {
         window: args.window.unwrap_or(profile.marlin.buffer_lines),
@@ -239,10 +239,10 @@ fn run_print(args: &PrintArgs) -> Result<ExitCode, PrintError> {
         "{} lines sent, {} resends, {} re-synchronizations, {} reconnects",
         summary.lines_sent, summary.resends, summary.resyncs, summary.reconnects
     );
-    Ok(report_outcome(&args.file, outcome))
+    Ok(report_outcome(&args.file, outcome, protocol))
 }
 
-fn report_outcome(file: &std::path::Path, outcome: Outcome) -> ExitCode {
+fn report_outcome(file: &std::path::Path, outcome: Outcome, protocol: Protocol) -> ExitCode {
     match outcome {
         Outcome::Completed => {
             println!("printed {}", file.display());
@@ -266,10 +266,16 @@ fn report_outcome(file: &std::path::Path, outcome: Outcome) -> ExitCode {
             ExitCode::from(130)
         }
         Outcome::Aborted { last_line } => {
-            eprintln!(
-                "stopped at once: sent M112 (emergency stop: heaters and motors off); the printer needs a reset before it prints again; {}",
-                marlin::where_stopped(last_line)
-            );
+            if protocol == Protocol::S3g {
+                eprintln!(
+                    "stopped at once: sent abort (the machine stops, empties its buffer and turns its heaters off)"
+                );
+            } else {
+                eprintln!(
+                    "stopped at once: sent M112 (emergency stop: heaters and motors off); the printer needs a reset before it prints again; {}",
+                    marlin::where_stopped(last_line)
+                );
+            }
             ExitCode::from(130)
         }
     }

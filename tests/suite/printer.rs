@@ -1074,6 +1074,46 @@ fn the_s3g_progress_line_shows_the_printers_temperatures() {
     }
 }
 
+/// On a MakerBot a heating wait holds the command buffer, the cancel packets
+/// behind it too: a second Ctrl-C sends abort (query 7), which the firmware takes
+/// ahead of its buffer, and exits at once.
+#[test]
+fn a_second_ctrl_c_on_an_s3g_printer_aborts_at_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("heat.gcode");
+    let moves: String = (0..20)
+        .map(|i| format!("G1 X{} Y{} F3000\n", i, i))
+        .collect();
+    std::fs::write(&file, format!("G28\nM104 S230\nM109 S230\n{moves}")).unwrap();
+    // Real time: the nozzle takes over a minute to reach 230 °C.
+    let sim = Sim::start(
+        dir.path(),
+        "sim",
+        &["--protocol", "s3g", "--time-scale", "1", "--buffer", "4"],
+    );
+    let child = spawn_print(
+        &sim.link,
+        &file,
+        &["--quiet", "--printer", "makerbot-replicator-2"],
+    );
+    wait_for_log(&sim, 30, "streaming never began", |l| l.starts_with("P "));
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    // SAFETY: sending signals to our own child process.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let second = std::time::Instant::now();
+    let out = child.wait_with_output().unwrap();
+    assert!(second.elapsed() < std::time::Duration::from_secs(2));
+    assert_eq!(out.status.code(), Some(130), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("stopped at once: sent abort"),
+        "{}",
+        text(&out.stderr)
+    );
+    assert!(sim.settled_log_lines().iter().any(|l| l == "# abort"));
+}
+
 #[test]
 fn ctrl_c_on_an_s3g_printer_sends_the_cancel_packets_and_exits_130() {
     let dir = tempfile::tempdir().unwrap();

@@ -140,6 +140,9 @@ pub fn stream(
     let mut temps_decile = 0usize;
     let mut list: Vec<Vec<u8>> = packets.to_vec();
     while index < list.len() {
+        if cancel.aborted() {
+            return Ok(abort(&mut link, opts));
+        }
         if !cancelled && cancel.cancelled() {
             cancelled = true;
             list.truncate(index);
@@ -167,7 +170,14 @@ pub fn stream(
                         index += 1;
                         break;
                     }
-                    Response::BufferFull => std::thread::sleep(opts.buffer_full_wait),
+                    Response::BufferFull => {
+                        // A full buffer behind a heating wait holds the cancel
+                        // packets too: a second Ctrl-C must not wait for it.
+                        if cancel.aborted() {
+                            return Ok(abort(&mut link, opts));
+                        }
+                        std::thread::sleep(opts.buffer_full_wait)
+                    }
                     Response::CrcMismatch | Response::PacketTimeout | Response::GenericError => {
                         tries += 1;
                     }
@@ -235,6 +245,15 @@ pub fn stream(
     } else {
         Outcome::Completed
     })
+}
+
+/// The second Ctrl-C: abort immediately (query 7), which the firmware takes ahead
+/// of its full buffer. Its answer is awaited briefly, not required.
+fn abort(link: &mut Link, opts: &Options) -> Outcome {
+    if link.send(&[super::query::ABORT]).is_ok() {
+        let _ = link.read_reply(opts.reply_timeout);
+    }
+    Outcome::Aborted { last_line: 0 }
 }
 
 /// The toolhead's (and the platform's) current and target temperatures, by tool

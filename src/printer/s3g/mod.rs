@@ -105,6 +105,9 @@ pub mod query {
     pub const GET_VERSION: u8 = 0;
     /// Free bytes in the command buffer → u32.
     pub const GET_BUFFER_SIZE: u8 = 2;
+    /// Abort immediately: the machine stops, its buffer is emptied and its heaters
+    /// go off; the job is over (a second Ctrl-C).
+    pub const ABORT: u8 = 7;
     /// Build statistics → state u8, hours u8, minutes u8, commands run u32, u32.
     pub const GET_BUILD_STATS: u8 = 24;
     /// Tool query: tool index u8, sub-query u8 → the sub-query's answer.

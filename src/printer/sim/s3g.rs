@@ -291,6 +291,13 @@ impl Firmware {
     fn query(&mut self, payload: &[u8]) -> Result<(), SimError> {
         match payload[0] {
             query::GET_VERSION => self.reply(&[0x81, 0x2c, 0x03]),
+            query::ABORT => {
+                self.queue.clear();
+                self.nozzle.target = 0.0;
+                self.platform.target = 0.0;
+                self.wire.log("# abort");
+                self.reply(&[0x81])
+            }
             query::GET_BUFFER_SIZE => {
                 let free = ((self.wire.opts.buffer - self.queue.len().min(self.wire.opts.buffer))
                     * 32) as u32;
