@@ -182,6 +182,15 @@ fn wait_for_log(sim: &Sim, seconds: u64, what: &str, seen: impl Fn(&str) -> bool
     }
 }
 
+/// Ctrl-C twice, half a second apart; returns when the second went.
+fn interrupt_twice(child: &Child) -> std::time::Instant {
+    // SAFETY: sending signals to our own child process.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    std::time::Instant::now()
+}
+
 /// `tilekit print FILE --port DEV --no-reset` with `extra`, running on its own with
 /// its output captured.
 fn spawn_print(dev: &Path, file: &Path, extra: &[&str]) -> Child {
@@ -645,11 +654,7 @@ fn a_second_ctrl_c_stops_at_once_with_m112() {
     let sim = Sim::start(dir.path(), "sim", &["--time-scale", "1"]);
     let child = spawn_print(&sim.link, &file, &["--quiet"]);
     wait_for_log(&sim, 30, "the job never started", |l| l.ends_with(" G28"));
-    // SAFETY: sending signals to our own child process.
-    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
-    std::thread::sleep(std::time::Duration::from_millis(500));
-    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
-    let second = std::time::Instant::now();
+    let second = interrupt_twice(&child);
     let out = child.wait_with_output().unwrap();
     assert!(second.elapsed() < std::time::Duration::from_secs(2));
     assert_eq!(out.status.code(), Some(130), "{}", text(&out.stderr));
@@ -1098,11 +1103,7 @@ fn a_second_ctrl_c_on_an_s3g_printer_aborts_at_once() {
     );
     wait_for_log(&sim, 30, "streaming never began", |l| l.starts_with("P "));
     std::thread::sleep(std::time::Duration::from_millis(1500));
-    // SAFETY: sending signals to our own child process.
-    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
-    std::thread::sleep(std::time::Duration::from_millis(500));
-    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
-    let second = std::time::Instant::now();
+    let second = interrupt_twice(&child);
     let out = child.wait_with_output().unwrap();
     assert!(second.elapsed() < std::time::Duration::from_secs(2));
     assert_eq!(out.status.code(), Some(130), "{}", text(&out.stderr));

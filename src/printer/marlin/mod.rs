@@ -272,6 +272,8 @@ pub struct Host {
     /// For the last [`STORM_WINDOW`] lines sent: whether each was a line sent
     /// before (a resend).
     recent_sends: VecDeque<bool>,
+    /// How many of `recent_sends` are resends.
+    recent_resends: usize,
     /// The firmware's own line counter has confirmed that the last line of the
     /// session was received (the end-of-job probe): only then is a job printed.
     verified: bool,
@@ -332,6 +334,7 @@ impl Host {
             verified: false,
             resend_of: (0, 0),
             recent_sends: VecDeque::new(),
+            recent_resends: 0,
             resyncs_in_a_row: 0,
             last_rx: Instant::now(),
             advanced_window: None,
@@ -581,23 +584,14 @@ impl Host {
                 if self.cancel.aborted() {
                     // Second Ctrl-C: stop at once.
                     let _ = self.write_raw("M112\n");
-                    return Ok((
-                        Outcome::Aborted {
-                            last_line: self.last_job_line(),
-                        },
-                        self.summary.clone(),
-                    ));
+                    return self.ended(Outcome::Aborted {
+                        last_line: self.last_job_line(),
+                    });
                 }
                 if self.last_any_rx.elapsed() > CANCEL_SILENCE && started.elapsed() > CANCEL_SILENCE
                 {
                     // The printer has stopped answering: do not wait for it.
-                    return Ok((
-                        Outcome::Cancelled {
-                            last_line: self.last_job_line(),
-                            confirmed: false,
-                        },
-                        self.summary.clone(),
-                    ));
+                    return self.abandoned();
                 }
                 self.repeat_m108();
             }
@@ -654,13 +648,7 @@ impl Host {
                 }
                 ReadLine::Disconnected(reason) => {
                     if self.cancel_started.is_some() {
-                        return Ok((
-                            Outcome::Cancelled {
-                                last_line: self.last_job_line(),
-                                confirmed: false,
-                            },
-                            self.summary.clone(),
-                        ));
+                        return self.abandoned();
                     }
                     self.reconnect(reason)?
                 }
@@ -668,15 +656,33 @@ impl Host {
         }
     }
 
+    /// The session's line numbered `n` (from 1).
+    fn entry_of(&self, n: u64) -> Option<&Entry> {
+        self.entries.get((n as usize).checked_sub(1)?)
+    }
+
+    /// The stream's end: `outcome` and what it took.
+    fn ended(&self, outcome: Outcome) -> Result<(Outcome, Summary), StreamError> {
+        Ok((outcome, self.summary.clone()))
+    }
+
+    /// Ctrl-C, and the printer no longer answers (or its port is gone): give up on
+    /// it without knowing whether the cancel G-code ran.
+    fn abandoned(&self) -> Result<(Outcome, Summary), StreamError> {
+        self.ended(Outcome::Cancelled {
+            last_line: self.last_job_line(),
+            confirmed: false,
+        })
+    }
+
     /// While job lines sent before Ctrl-C are still in the firmware, M108 again
     /// every [`CANCEL_M108_EVERY`]: a heat-and-wait queued behind the one the first
     /// M108 broke would otherwise heat for a minute before the heaters go off.
     fn repeat_m108(&mut self) {
-        let job_in_flight = self.in_flight.iter().any(|&(n, _)| {
-            self.entries
-                .get(n as usize - 1)
-                .is_some_and(|e| e.job_index.is_some())
-        });
+        let job_in_flight = self
+            .in_flight
+            .iter()
+            .any(|&(n, _)| self.entry_of(n).is_some_and(|e| e.job_index.is_some()));
         if job_in_flight && self.last_m108.elapsed() >= CANCEL_M108_EVERY {
             self.last_m108 = Instant::now();
             let _ = self.write_raw("M108\n");
@@ -691,11 +697,10 @@ impl Host {
     /// with lines in flight, a sign they were lost, not of progress.
     fn shows_progress(&self, line: &str) -> bool {
         match reply::parse(line) {
-            Reply::Temperature(_) => self.in_flight.front().is_some_and(|&(n, _)| {
-                self.entries
-                    .get(n as usize - 1)
-                    .is_some_and(|e| blocks_for_long(&e.text))
-            }),
+            Reply::Temperature(_) => self
+                .in_flight
+                .front()
+                .is_some_and(|&(n, _)| self.entry_of(n).is_some_and(|e| blocks_for_long(&e.text))),
             Reply::Wait | Reply::Other(_) => false,
             _ => true,
         }
@@ -717,11 +722,9 @@ impl Host {
         // the lines behind it anyway, and a Ctrl-C during it then never waits
         // behind a queued M109 or G28 before the heaters go off.
         let behind_block = |host: &Host| {
-            host.in_flight.back().is_some_and(|&(n, _)| {
-                host.entries
-                    .get(n as usize - 1)
-                    .is_some_and(|e| blocks_for_long(&e.text))
-            })
+            host.in_flight
+                .back()
+                .is_some_and(|&(n, _)| host.entry_of(n).is_some_and(|e| blocks_for_long(&e.text)))
         };
         while (self.next as usize) <= self.entries.len()
             && self.in_flight.len() < self.window()
@@ -735,10 +738,12 @@ impl Host {
             }
             let again = self.next <= self.max_sent;
             self.recent_sends.push_back(again);
-            if self.recent_sends.len() > STORM_WINDOW {
-                self.recent_sends.pop_front();
+            self.recent_resends += usize::from(again);
+            if self.recent_sends.len() > STORM_WINDOW && self.recent_sends.pop_front() == Some(true)
+            {
+                self.recent_resends -= 1;
             }
-            let resent = self.recent_sends.iter().filter(|&&r| r).count();
+            let resent = self.recent_resends;
             if self.recent_sends.len() == STORM_WINDOW && resent > STORM_WINDOW / 2 {
                 return Err(StreamError::ResendStorm {
                     detail: format!("{resent} of the last {STORM_WINDOW} lines sent were resends"),
@@ -1064,17 +1069,17 @@ impl Host {
             .max()
             .map_or(self.session_base, |i| i + 1);
         let commands = job.map_or(&[][..], |j| &j.commands[..sent_job.min(j.commands.len())]);
-        let state = MachineState::after(commands, commands.len());
-        let top_z = commands
-            .iter()
-            .scan(MachineState::default(), |s, c| {
-                s.apply(c);
-                Some(s.z)
-            })
-            .fold(state.z, f64::max);
-        let redefined = commands
-            .iter()
-            .any(|c| c.code() == ('G', 92.0) && (c.has('X') || c.has('Y') || c.words.len() == 1));
+        // One pass over what was sent: where it ended, the highest Z on the way,
+        // and whether it redefined X or Y.
+        let mut state = MachineState::default();
+        let (mut top_z, mut redefined) = (f64::NEG_INFINITY, false);
+        for c in commands {
+            state.apply(c);
+            top_z = top_z.max(state.z);
+            redefined |=
+                c.code() == ('G', 92.0) && (c.has('X') || c.has('Y') || c.words.len() == 1);
+        }
+        let top_z = top_z.max(state.z);
         let mut motion = Vec::new();
         let lift = (self.opts.build_top - top_z).min(CANCEL_LIFT);
         if lift > 0.1 {
