@@ -271,6 +271,8 @@ pub trait KitRounds {
     fn end(&mut self, stage: &'static str, detail: &str);
     /// The kit is cut again, for `reason`.
     fn again(&mut self, reason: &str);
+    /// A line on what a round came to (the pair choice's verdicts).
+    fn note(&mut self, _what: &str) {}
 }
 
 /// Why [`cut_and_check`] cut the kit again.
@@ -290,6 +292,14 @@ pub enum Recut {
     /// These slippable parts fit the printer in no orientation: split along this
     /// global cut plane too.
     PrintSplit { plane: u32, parts: Vec<String> },
+    /// The kit passed without this cut pair too, with fewer printed parts and no
+    /// more types ([`crate::blocks::BlockConfig::pairs_by_parts`]).
+    FewerParts {
+        pair: u32,
+        /// Printed parts and types with the pair, then without it.
+        before: (usize, usize),
+        after: (usize, usize),
+    },
 }
 
 /// What [`cut_and_check`] ends with.
@@ -321,6 +331,9 @@ pub struct CheckedKit {
 ///
 /// The last two only join pieces; there are at most [`MAX_STUCK_ROUNDS`] plus one
 /// per cut pair of them.
+///
+/// 4. once the kit passes, leave out each cut pair that only adds printed parts
+///    ([`fewer_parts`]).
 pub fn cut_and_check(
     input: &crate::blocks::KitInput,
     config: &crate::blocks::BlockConfig,
@@ -328,13 +341,26 @@ pub fn cut_and_check(
     grow: Option<&crate::grammar::Simplifier>,
     rounds: &mut dyn KitRounds,
 ) -> Result<CheckedKit, crate::blocks::BlockError> {
+    // The rigid pieces do not change from round to round unless the grammar grows:
+    // cut once per grammar.
+    let mut rigid = crate::blocks::RigidCache::default();
+    let checked = decomposition_rounds(input, config, check, grow, rounds, &mut rigid)?;
+    fewer_parts(input, check, rounds, &mut rigid, checked)
+}
+
+/// Steps 1–3 of [`cut_and_check`].
+fn decomposition_rounds(
+    input: &crate::blocks::KitInput,
+    config: &crate::blocks::BlockConfig,
+    check: &crate::check::CheckConfig,
+    grow: Option<&crate::grammar::Simplifier>,
+    rounds: &mut dyn KitRounds,
+    rigid: &mut crate::blocks::RigidCache,
+) -> Result<CheckedKit, crate::blocks::BlockError> {
     let mut config = config.clone();
     let mut recuts = Vec::new();
     let mut grammar = input.simplified.clone();
     let mut growth_rounds = 0;
-    // The rigid pieces do not change from round to round unless the grammar grows:
-    // cut once per grammar.
-    let mut rigid = crate::blocks::RigidCache::default();
     let mut growing = grow.is_some();
     let mut idle_rounds = 0;
     let mut best_grown: Option<(KitMerit, crate::grammar::Simplified)> = None;
@@ -349,32 +375,7 @@ pub fn cut_and_check(
             simplified: &grammar,
             ..*input
         };
-        rounds.begin("blocks");
-        let kit = crate::blocks::build_kit_reusing(
-            &round_input,
-            &config,
-            &mut |what: &str, d, n| rounds.step(what, d, n),
-            &mut rigid,
-        )?;
-        rounds.end(
-            "blocks",
-            &format!(
-                "{} pieces of {} types",
-                kit.instances.len(),
-                kit.types.len()
-            ),
-        );
-        rounds.begin("check");
-        let report =
-            crate::check::check_kit(&kit, check, &mut |what: &str, d, n| rounds.step(what, d, n));
-        rounds.end(
-            "check",
-            &format!(
-                "{} failures, {} warnings",
-                report.failures.len(),
-                report.warnings.len()
-            ),
-        );
+        let (kit, report) = cut_round(&round_input, &config, check, rounds, rigid)?;
         let done = |kit, report, config, grammar, recuts| {
             Ok(CheckedKit {
                 kit,
@@ -525,6 +526,194 @@ pub fn cut_and_check(
         };
         recuts.push(recut);
     }
+}
+
+/// One blocks stage and one check stage.
+fn cut_round(
+    input: &crate::blocks::KitInput,
+    config: &crate::blocks::BlockConfig,
+    check: &crate::check::CheckConfig,
+    rounds: &mut dyn KitRounds,
+    rigid: &mut crate::blocks::RigidCache,
+) -> Result<(crate::blocks::Kit, crate::check::KitReport), crate::blocks::BlockError> {
+    rounds.begin("blocks");
+    let kit = crate::blocks::build_kit_reusing(
+        input,
+        config,
+        &mut |what: &str, d, n| rounds.step(what, d, n),
+        rigid,
+    )?;
+    rounds.end(
+        "blocks",
+        &format!(
+            "{} pieces of {} types",
+            kit.instances.len(),
+            kit.types.len()
+        ),
+    );
+    rounds.begin("check");
+    let report =
+        crate::check::check_kit(&kit, check, &mut |what: &str, d, n| rounds.step(what, d, n));
+    rounds.end(
+        "check",
+        &format!(
+            "{} failures, {} warnings",
+            report.failures.len(),
+            report.warnings.len()
+        ),
+    );
+    Ok((kit, report))
+}
+
+/// Step 4 of [`cut_and_check`]: the choice of cut pairs by what their slabs come
+/// out as (our extension; the paper cuts along every pair its grammar keeps).
+///
+/// A pair's planes buy variants along its period, and cost parts: the picket
+/// fence's rails cut each of its 15 pickets in three (45 parts, against 15), and
+/// the house's second pair turns 3 wall slabs into 12. Once the kit passes, each
+/// of its pairs but one is left out in turn, with the grammar and the other
+/// settings kept, and of the kits that pass with fewer printed parts and no more
+/// types the one with the fewest parts is taken; then again, while two pairs or
+/// more are left. Two things a kit of blocks must keep:
+/// - the pair along which the model repeats most often (its length over the
+///   pair's period) always stays: the fence's posts, the castle's long walls. The
+///   fence without its post pair is 12 parts, but a fence of one length;
+/// - no part may come out larger than half the model, unless one was already:
+///   the castle without its short walls' pair is 46 parts against 62, but one of
+///   them is three walls and their towers, 53 % of the castle.
+fn fewer_parts(
+    input: &crate::blocks::KitInput,
+    check: &crate::check::CheckConfig,
+    rounds: &mut dyn KitRounds,
+    rigid: &mut crate::blocks::RigidCache,
+    mut checked: CheckedKit,
+) -> Result<CheckedKit, crate::blocks::BlockError> {
+    if !checked.config.pairs_by_parts
+        || checked.config.mode != crate::blocks::PieceMode::Tiles
+        || !checked.report.passed()
+    {
+        return Ok(checked);
+    }
+    let figures = |kit: &crate::blocks::Kit, report: &crate::check::KitReport| {
+        (report.assembly_parts.len(), kit.types.len())
+    };
+    let largest_part =
+        |kit: &crate::blocks::Kit| kit.types.iter().map(|t| t.volume).fold(0.0, f64::max);
+    let Some(main) = most_repeated_pair(input.mesh, &checked.kit.pairs) else {
+        return Ok(checked);
+    };
+    while checked.kit.pairs.len() > 1 {
+        let before = figures(&checked.kit, &checked.report);
+        let largest_allowed = largest_part(&checked.kit).max(0.5 * checked.kit.volumes.model);
+        let round_input = crate::blocks::KitInput {
+            simplified: &checked.grammar,
+            ..*input
+        };
+        // The best kit without one pair: (parts, types), the pair, and the kit.
+        type Trial = (
+            (usize, usize),
+            u32,
+            (
+                crate::blocks::Kit,
+                crate::check::KitReport,
+                crate::blocks::BlockConfig,
+            ),
+        );
+        let mut best: Option<Trial> = None;
+        let candidates: Vec<u32> = checked
+            .kit
+            .pairs
+            .iter()
+            .map(|p| p.pair)
+            .filter(|&p| p != main)
+            .collect();
+        for pair in candidates {
+            let mut config = checked.config.clone();
+            config.skip_pairs.push(pair);
+            rounds.again(&format!(
+                "the kit passes with {} printed parts of {} types: trying it without cut pair {pair}",
+                before.0, before.1
+            ));
+            let (kit, report) = cut_round(&round_input, &config, check, rounds, rigid)?;
+            let after = figures(&kit, &report);
+            let largest = largest_part(&kit);
+            let verdict = if !report.passed() {
+                "fails its checks".to_owned()
+            } else if !kit.pairs.iter().any(|p| p.pair == main) {
+                "loses the main cut pair".to_owned()
+            } else if largest > largest_allowed {
+                format!(
+                    "has a part of {:.0} % of the model",
+                    100.0 * largest / kit.volumes.model
+                )
+            } else if after.0 >= before.0 || after.1 > before.1 {
+                "no fewer parts, or more types".to_owned()
+            } else {
+                String::new()
+            };
+            let better = verdict.is_empty() && best.as_ref().is_none_or(|(b, ..)| after < *b);
+            rounds.note(&format!(
+                "without cut pair {pair}: {} printed parts of {} types{}",
+                after.0,
+                after.1,
+                if verdict.is_empty() {
+                    String::new()
+                } else {
+                    format!(", but it {verdict}")
+                }
+            ));
+            if better {
+                best = Some((after, pair, (kit, report, config)));
+            }
+        }
+        let Some((after, pair, (kit, report, config))) = best else {
+            break;
+        };
+        rounds.note(&format!(
+            "cut pair {pair} left out: {} printed parts of {} types, against {} of {}",
+            after.0, after.1, before.0, before.1
+        ));
+        checked.recuts.push(Recut::FewerParts {
+            pair,
+            before,
+            after,
+        });
+        checked.kit = kit;
+        checked.report = report;
+        checked.config = config;
+    }
+    Ok(checked)
+}
+
+/// The cut pair along which the model repeats most often: its extent along the
+/// pair's normal over the pair's period (the first of equals).
+fn most_repeated_pair(
+    mesh: &crate::mesh::Mesh,
+    pairs: &[crate::blocks::KitCutPair],
+) -> Option<u32> {
+    let repeats = |p: &crate::blocks::KitCutPair| {
+        let (lo, hi) = mesh
+            .positions
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(lo, hi), v| {
+                let x = v.dot(p.normal);
+                (lo.min(x), hi.max(x))
+            });
+        let period = p.translation.dot(p.normal).abs();
+        if period > 0.0 {
+            (hi - lo) / period
+        } else {
+            0.0
+        }
+    };
+    let mut best: Option<(f64, u32)> = None;
+    for p in pairs {
+        let r = repeats(p);
+        if best.is_none_or(|(b, _)| r > b) {
+            best = Some((r, p.pair));
+        }
+    }
+    best.map(|(_, pair)| pair)
 }
 
 /// An axis by name (`x`, `-z`), any other direction by its components.

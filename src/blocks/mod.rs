@@ -83,11 +83,18 @@ pub struct BlockConfig {
     pub max_pairs: Option<usize>,
     /// Cut also one period beyond each chosen pair's planes, as far as the model
     /// repeats ([`period_planes`]): the periods become slabs of one type.
-    #[serde(default = "period_slabs_default")]
+    #[serde(default = "on_by_default")]
     pub period_slabs: bool,
+    /// Once the kit passes, leave out each cut pair whose planes only add printed
+    /// parts: `pipeline::cut_and_check` cuts the kit again without it and keeps that
+    /// kit when it passes too, with fewer printed parts and no more types, as long
+    /// as one pair stays (the picket fence's rails cut each picket in three).
+    /// `false` (`kit --every-pair`): cut along every pair the grammar counts.
+    #[serde(default = "on_by_default")]
+    pub pairs_by_parts: bool,
 }
 
-fn period_slabs_default() -> bool {
+fn on_by_default() -> bool {
     true
 }
 
@@ -105,6 +112,7 @@ impl Default for BlockConfig {
             print_splits: Vec::new(),
             max_pairs: None,
             period_slabs: true,
+            pairs_by_parts: true,
         }
     }
 }

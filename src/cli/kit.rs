@@ -76,6 +76,12 @@ pub struct KitArgs {
     /// is a slab of one type (more parts, fewer types).
     #[arg(long)]
     pub no_period_slabs: bool,
+    /// Cut along every cut pair the grammar counts. By default, once the kit
+    /// passes, a pair is left out when the kit without it passes too with fewer
+    /// printed parts and no more types (one pair always stays): fewer parts to
+    /// print and glue, but no variants along the pair left out.
+    #[arg(long)]
+    pub every_pair: bool,
     /// Plate thickness t: how deep planar patches reach into the model, mm
     /// [default: r].
     #[arg(long, value_name = "MM")]
@@ -197,6 +203,12 @@ impl<R: FnMut(&'static str, f64)> pipeline::KitRounds for StageRounds<'_, R> {
             eprintln!("      {reason}: cutting again");
         }
     }
+
+    fn note(&mut self, what: &str) {
+        if !self.quiet {
+            eprintln!("      {what}");
+        }
+    }
 }
 
 /// One stage's figures for the report.
@@ -219,6 +231,8 @@ struct Report<'a> {
     passed: bool,
     grammar: GrammarFigures<'a>,
     kit: KitFigures,
+    /// The cut pairs of the grammar the kit was not cut along, and why.
+    cut_pairs_left_out: &'a [LeftOutPair],
     checks: &'a KitReport,
     /// Parts per plate and the largest part's print time (none without plates).
     builder: Option<&'a BuilderFigures>,
@@ -331,6 +345,48 @@ struct KitFigures {
     slippable_variants: u64,
     volumes: blocks::KitVolumes,
     types: Vec<TypeFigures>,
+}
+
+/// A counted cut pair the kit is not cut along (`pipeline::Recut`).
+#[derive(Debug, Serialize)]
+struct LeftOutPair {
+    pair: u32,
+    /// `unprintable-slabs`: its planes left slippable parts that break the
+    /// printability rule; `fewer-parts`: the kit without it passed with fewer
+    /// printed parts and no more types.
+    why: &'static str,
+    /// The slippable parts that broke the rule (`unprintable-slabs`).
+    parts: Vec<String>,
+    /// Printed parts and types with the pair, and without it (`fewer-parts`).
+    with: Option<(usize, usize)>,
+    without: Option<(usize, usize)>,
+}
+
+fn left_out_pairs(recuts: &[pipeline::Recut]) -> Vec<LeftOutPair> {
+    recuts
+        .iter()
+        .filter_map(|r| match r {
+            pipeline::Recut::DroppedPair { pair, parts } => Some(LeftOutPair {
+                pair: *pair,
+                why: "unprintable-slabs",
+                parts: parts.clone(),
+                with: None,
+                without: None,
+            }),
+            pipeline::Recut::FewerParts {
+                pair,
+                before,
+                after,
+            } => Some(LeftOutPair {
+                pair: *pair,
+                why: "fewer-parts",
+                parts: Vec::new(),
+                with: Some(*before),
+                without: Some(*after),
+            }),
+            _ => None,
+        })
+        .collect()
 }
 
 #[derive(Debug, Serialize)]
@@ -512,6 +568,7 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
         print_splits: Vec::new(),
         max_pairs: args.n_target,
         period_slabs: !args.no_period_slabs,
+        pairs_by_parts: !args.every_pair,
     };
     let input = KitInput {
         mesh: &model.mesh,
@@ -533,6 +590,7 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
     .flatten();
     // Cut and check, and again while the decomposition can be changed to free stuck
     // pieces or printable slabs (pipeline::cut_and_check).
+    let left_out: Vec<LeftOutPair>;
     let (kit, report, kit_grammar) = {
         let mut rounds = StageRounds {
             stages: &mut stages,
@@ -558,6 +616,7 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
             &mut rounds,
         )
         .map_err(|e| CliError::Output(format!("cutting blocks: {e}")))?;
+        left_out = left_out_pairs(&checked.recuts);
         (checked.kit, checked.report, checked.grammar)
     };
 
@@ -593,7 +652,7 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
     // A kit that failed its checks is written only on request, and under another
     // name, so that a folder called DIR always holds a kit that passed.
     if !report.passed() && !args.keep_failed {
-        print_summary(&kit, &report);
+        print_summary(&kit, &report, &left_out);
         eprintln!(
             "no kit written: {} check(s) failed (--keep-failed writes it to {} to look at):",
             report.failures.len(),
@@ -640,6 +699,7 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
                     search: &grammar.search,
                 },
                 kit: kit_figures(&kit),
+                cut_pairs_left_out: &left_out,
                 checks: &report,
                 builder: builder.as_ref(),
                 model_too_fine: scale_hint.as_ref(),
@@ -665,7 +725,7 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
     written?;
     stages.end("write", &target.display().to_string());
 
-    print_summary(&kit, &report);
+    print_summary(&kit, &report, &left_out);
     if let Some(builder) = &builder {
         print_builder(builder);
     }
@@ -710,7 +770,7 @@ fn print_scale_hint(hint: Option<&crate::check::ScaleHint>) {
     }
 }
 
-fn print_summary(kit: &Kit, report: &KitReport) {
+fn print_summary(kit: &Kit, report: &KitReport, left_out: &[LeftOutPair]) {
     println!(
         "{:<6} {:<6} {:>5} {:>9} {:>22} {:>9} {:>7}  checks",
         "type", "kind", "count", "volume", "size (mm)", "narrowest", "wall"
@@ -773,17 +833,18 @@ fn print_summary(kit: &Kit, report: &KitReport) {
         f.cut_pairs,
         f.slippable_variants
     );
-    if !kit.config.skip_pairs.is_empty() {
-        let pairs: Vec<String> = kit
-            .config
-            .skip_pairs
-            .iter()
-            .map(|p| p.to_string())
-            .collect();
-        println!(
-            "cut pairs not cut along (their planes left slippable parts that cannot be printed): {}",
-            pairs.join(", ")
-        );
+    for p in left_out {
+        match (p.with, p.without) {
+            (Some(with), Some(without)) => println!(
+                "cut pair {} not cut along: the kit without it has {} printed parts of {} types, against {} of {} (--every-pair cuts along it)",
+                p.pair, without.0, without.1, with.0, with.1
+            ),
+            _ => println!(
+                "cut pair {} not cut along: its planes left slippable parts that cannot be printed ({})",
+                p.pair,
+                p.parts.join(", ")
+            ),
+        }
     }
     let plain: Vec<String> = kit
         .planes

@@ -295,6 +295,60 @@ fn kit_cuts_along_no_more_pairs_than_asked() {
     assert_eq!(kit["instances"].as_array().unwrap().len(), 27);
 }
 
+/// The tower's grammar counts two perpendicular cut pairs. By default the kit is
+/// cut along one, since without the other it passes with fewer printed parts and
+/// fewer types, and report.json says which pair was left out and what it came to;
+/// `--every-pair` cuts along both.
+#[test]
+fn kit_leaves_out_a_pair_that_only_adds_parts_unless_every_pair() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/tower.stl");
+    let mut figures = Vec::new();
+    for every in [false, true] {
+        let out = dir.path().join(format!("tower-{every}"));
+        let mut args = vec!["--segments", "12", "--quiet"];
+        if every {
+            args.push("--every-pair");
+        }
+        let run = crate::common::run_kit(&model, &out, &args);
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert_eq!(run.status.code(), Some(0), "{stderr}");
+        let kit: serde_json::Value = crate::common::read_json(&out.join("kit.json"));
+        let report: serde_json::Value = crate::common::read_json(&out.join("report.json"));
+        assert_eq!(report["passed"], true);
+        assert_eq!(kit["config"]["pairs_by_parts"], !every);
+        let parts = report["checks"]["assembly_parts"].as_array().unwrap().len();
+        let types = kit["types"].as_array().unwrap().len();
+        let pairs: Vec<u64> = kit["pairs"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|p| p["pair"].as_u64().unwrap())
+            .collect();
+        figures.push((parts, types, pairs, report["cut_pairs_left_out"].clone()));
+    }
+    let (parts, types, pairs, left_out) = &figures[0];
+    let (all_parts, all_types, all_pairs, none_left_out) = &figures[1];
+    assert_eq!(all_pairs.len(), 2, "{all_pairs:?}");
+    assert_eq!(pairs.len(), 1, "{pairs:?}");
+    assert!(all_pairs.contains(&pairs[0]));
+    assert!(
+        parts < all_parts && types <= all_types,
+        "{parts}/{types} against {all_parts}/{all_types}"
+    );
+    assert_eq!(none_left_out.as_array().unwrap().len(), 0);
+    let left_out = left_out.as_array().unwrap();
+    assert_eq!(left_out.len(), 1, "{left_out:?}");
+    let gone = left_out[0]["pair"].as_u64().unwrap();
+    assert!(all_pairs.contains(&gone) && gone != pairs[0]);
+    assert_eq!(left_out[0]["why"], "fewer-parts");
+    assert_eq!(
+        left_out[0]["with"],
+        serde_json::json!([all_parts, all_types])
+    );
+    assert_eq!(left_out[0]["without"], serde_json::json!([parts, types]));
+}
+
 /// A kit whose checks fail writes nothing, unless `--keep-failed`, and then into
 /// DIR-failed: a folder named DIR always holds a kit that passed.
 #[test]
@@ -505,6 +559,9 @@ fn assert_every_check_passes_with_grammars(
     .expect("kit");
     let (kit, report, cut_from) = (checked.kit, checked.report, checked.grammar);
     assert!(report.failures.is_empty(), "{name}: {:#?}", report.failures);
+    // Issue 14: at least one alive cut pair on every fixture.
+    assert!(!kit.pairs.is_empty(), "{name}: no cut pair");
+    assert_eq!(report.assembly_parts.len(), printed_parts(&kit), "{name}");
     let order = report.assembly.as_ref().expect("assembly computed");
     assert!(order.complete());
     // Every printed part is placed exactly once.
@@ -524,6 +581,14 @@ fn assert_every_check_passes_with_grammars(
         kit.types.len()
     );
     (kit, stages.grammar.best, cut_from)
+}
+
+/// The kit's printed parts: each piece's connected bodies.
+fn printed_parts(kit: &Kit) -> usize {
+    kit.types
+        .iter()
+        .map(|t| tilekit::blocks::split_bodies(&t.solid).len() * t.instances.len())
+        .sum()
 }
 
 /// The kit's rigid instances.
@@ -553,6 +618,14 @@ fn the_house_kit_passes_every_check_with_whole_windows() {
     let rigid = rigid_instances(&kit);
     // 24 windows (12 on each face), one type.
     assert_eq!(rigid.len(), 24);
+    // Issue 14's bound: at most 30 printed parts. The search keeps the house's x
+    // and z periods; cut along both, the walls are 12 slabs of 9 types (36 parts).
+    // Without the z pair they are 4 columns, two of them alike: 28 parts of 4
+    // types, and the x pair, along which the house repeats most, stays.
+    assert_eq!(printed_parts(&kit), 28);
+    assert_eq!(kit.pairs.len(), 1, "{:?}", kit.pairs);
+    assert!(kit.pairs[0].normal.x.abs() > 0.999, "{:?}", kit.pairs);
+    assert_eq!(kit.types.len(), 4);
     assert_eq!(
         kit.types
             .iter()
@@ -599,12 +672,19 @@ fn the_house_kit_passes_every_check_with_whole_windows() {
 #[test]
 fn the_tower_kit_passes_every_check_with_whole_merlons() {
     let (kit, searched, cut_from) = assert_every_check_passes_with_grammars("tower");
-    // The octagon repeats along x, y and both diagonals. The kit is cut along
+    // The octagon repeats along x, y and both diagonals. The grammar counts
     // pairs of perpendicular directions only (a period inserted along x would
-    // shear a diagonal slab apart): two pairs, at right angles.
-    assert_eq!(kit.pairs.len(), 2, "{:?}", kit.pairs);
-    let normals: Vec<glam::DVec3> = kit.pairs.iter().map(|p| p.normal).collect();
-    assert!(normals[0].dot(normals[1]).abs() < 1e-6, "{normals:?}");
+    // shear a diagonal slab apart): two pairs, at right angles. The kit without
+    // one of them passes with 11 printed parts of 4 types, against 17 of 7, so it
+    // is cut along one (`kit --every-pair` cuts along both).
+    assert_eq!(
+        cut_from.counted_pairs.len(),
+        2,
+        "{:?}",
+        cut_from.counted_pairs
+    );
+    assert_eq!(kit.pairs.len(), 1, "{:?}", kit.pairs);
+    assert!(cut_from.counted_pairs.contains(&kit.pairs[0].pair));
     assert!(cut_from.collapsed_classes.len() > searched.collapsed_classes.len());
     let rigid = rigid_instances(&kit);
     // 8 merlons, one type (the paper's tower: 8 rigid pieces).
@@ -849,6 +929,11 @@ fn the_castle_kit_passes_every_check_with_its_wall_merlons() {
     }
     // Issue 14's bound for the castle: at most 150 printed parts of 15 types.
     assert!(kit.instances.len() <= 150 && kit.types.len() <= 15);
+    // Both wall directions stay cut: without the short walls' pair the kit has 46
+    // parts of 4 types, but one of them is three walls and their towers, more
+    // than half the castle; the long walls' pair is the one the castle repeats
+    // along most, which always stays.
+    assert_eq!(kit.pairs.len(), 2, "{:?}", kit.pairs);
     // Its walls repeat a merlon period on beyond the cut pairs' own planes: the kit
     // is cut one period further out on both walls of each pair, and every period
     // cell holds slabs of the same types (the pair's own cell's), several of them.

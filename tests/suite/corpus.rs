@@ -276,10 +276,11 @@ fn kit_runs_on_the_small_corpus_models() {
 }
 
 /// The N-scale picket fence at the scale its hint names (×3) passes every check,
-/// and is a construction set: 15 pickets, two cut pairs (along the fence, and
-/// through the rails), and every picket period a slab. So its three bands each have
-/// 13 identical middle pieces and 2 ends (the two ends of a band are one type,
-/// turned): 45 parts of 6 types.
+/// and is a construction set: 15 pickets, every picket period a slab. The grammar
+/// counts two cut pairs, along the fence and through the rails; cut along both,
+/// each picket is three parts (45 of 6 types), so the kit leaves the rails' pair
+/// out and keeps the fence's, along which it repeats most: 13 identical middle
+/// pickets and 2 ends (one type, turned), 15 parts of 2 types.
 #[test]
 fn the_picket_fence_at_its_hinted_scale_is_a_kit_of_period_slabs() {
     let dir = tempfile::tempdir().unwrap();
@@ -306,7 +307,7 @@ fn the_picket_fence_at_its_hinted_scale_is_a_kit_of_period_slabs() {
         assert!(t["incongruent"].as_array().unwrap().is_empty(), "{t}");
     }
     let kit: serde_json::Value = crate::common::read_json(&out.join("kit.json"));
-    assert_eq!(kit["pairs"].as_array().unwrap().len(), 2);
+    assert_eq!(kit["pairs"].as_array().unwrap().len(), 1);
     let mut counts: Vec<usize> = kit["types"]
         .as_array()
         .unwrap()
@@ -314,7 +315,7 @@ fn the_picket_fence_at_its_hinted_scale_is_a_kit_of_period_slabs() {
         .map(|t| t["instances"].as_array().unwrap().len())
         .collect();
     counts.sort();
-    assert_eq!(counts, [2, 2, 2, 13, 13, 13]);
+    assert_eq!(counts, [2, 13]);
 }
 
 /// The castle fortress repeats its crenels every 3.18 mm. A cut pair one crenel
