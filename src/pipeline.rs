@@ -172,7 +172,6 @@ pub fn simplify_with_progress(
     progress: Progress,
     search: &(dyn Fn(&crate::grammar::SearchProgress) + Sync),
 ) -> Result<(crate::cuts::GlobalCuts, crate::grammar::Grammar), crate::grammar::GrammarError> {
-    use crate::grammar::{ShapeMatcher, Simplifier};
     let radius = graph_radius(model, graph);
     let cuts = crate::cuts::find_cuts_with_progress(
         &model.mesh,
@@ -183,9 +182,31 @@ pub fn simplify_with_progress(
         progress,
     );
     let matcher = surface_matcher(model, features, graph);
-    let grammar = Simplifier::new(graph, &cuts, Some(&matcher as &dyn ShapeMatcher), config)?
-        .run_with_progress(search);
+    let grammar = simplifier_for(model, graph, &cuts, &matcher, config)?.run_with_progress(search);
     Ok((cuts, grammar))
+}
+
+/// The simplifier [`simplify`] runs, and the kit stage's growth rounds evaluate
+/// with: with the tiles' material estimates when the cost counts C_P (α_P > 0).
+pub fn simplifier_for<'a>(
+    model: &Model,
+    graph: &'a crate::tiles::TileGraph,
+    cuts: &'a crate::cuts::GlobalCuts,
+    matcher: &'a crate::grammar::SurfaceMatcher<'_>,
+    config: crate::grammar::GrammarConfig,
+) -> Result<crate::grammar::Simplifier<'a>, crate::grammar::GrammarError> {
+    use crate::grammar::{ShapeMatcher, Simplifier};
+    let counts_printability = config.cost.alpha_p > 0.0;
+    let simplifier = Simplifier::new(graph, cuts, Some(matcher as &dyn ShapeMatcher), config)?;
+    if !counts_printability {
+        return Ok(simplifier);
+    }
+    let reach = crate::blocks::primitive_radius(graph_radius(model, graph));
+    simplifier.with_material(&crate::tiles::material::node_material(
+        &model.mesh,
+        graph,
+        reach,
+    ))
 }
 
 /// The surface matcher tile replacement compares shapes with, as [`simplify`]

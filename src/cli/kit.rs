@@ -53,6 +53,12 @@ pub struct KitArgs {
     /// α_SA: C_R is not counted below this.
     #[arg(long, value_name = "X", default_value_t = 0.05)]
     pub alpha_sa: f64,
+    /// α_P, the weight of the printability term C_P (ours): the rigid pieces whose
+    /// estimated material is below the printer profile's least part volume, over
+    /// the rigid tiles, so that the search merges crumbs into printable groups. 0
+    /// leaves it out (the paper's cost).
+    #[arg(long, value_name = "X", default_value_t = 1.0)]
+    pub alpha_p: f64,
     /// Seed of the search's random choices; the same seed gives the same kit.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -494,6 +500,8 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
             n_target: args.n_target.unwrap_or(CostConfig::default().n_target),
             overlap: true,
             cuts: true,
+            alpha_p: args.alpha_p,
+            min_material: printer.print_rule().min_volume,
         },
         operations: Operations {
             replace: true,
@@ -601,13 +609,9 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
         // The growth rounds evaluate grammars as the search did: the same graph,
         // cuts, configuration and surface matcher.
         let matcher = pipeline::surface_matcher(&model, &analysis.features, &graph);
-        let grower = crate::grammar::Simplifier::new(
-            &graph,
-            &cuts,
-            Some(&matcher as &dyn crate::grammar::ShapeMatcher),
-            grammar.config.clone(),
-        )
-        .map_err(CliError::Grammar)?;
+        let grower =
+            pipeline::simplifier_for(&model, &graph, &cuts, &matcher, grammar.config.clone())
+                .map_err(CliError::Grammar)?;
         let checked = pipeline::cut_and_check(
             &input,
             &block_config,

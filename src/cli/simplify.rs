@@ -102,6 +102,9 @@ impl SimplifyArgs {
                 n_target: self.n_target,
                 overlap: self.overlap_term.unwrap_or(!abstract_graph),
                 cuts: self.cut_term.unwrap_or(!abstract_graph),
+                // The paper's cost: no printer here, so no printability term.
+                alpha_p: 0.0,
+                min_material: 0.0,
             },
             operations: Operations {
                 replace: !self.no_replace,

@@ -1,5 +1,7 @@
 //! The paper's cost model (Sec. 4.1, Eq. 1–6; DESIGN.md "Cost"): redundancy C_R,
-//! complexity C_C, bounding-box overlap C_O and the global-cut term C_GC.
+//! complexity C_C, bounding-box overlap C_O and the global-cut term C_GC; and our
+//! printability term C_P (issue 14), counted only where a material estimate per
+//! tile is given (`tilekit kit` gives one; `tilekit simplify` is the paper's).
 
 use serde::{Deserialize, Serialize};
 
@@ -18,6 +20,14 @@ pub struct CostConfig {
     pub overlap: bool,
     /// Count C_GC (likewise).
     pub cuts: bool,
+    /// α_P, the weight of the printability term C_P (ours; 0, the default, leaves
+    /// it out, as the paper does).
+    #[serde(default)]
+    pub alpha_p: f64,
+    /// The least material a rigid piece may have, mm³ (the printability rule's
+    /// `min_volume`): C_P counts the rigid pieces whose estimate is below it.
+    #[serde(default)]
+    pub min_material: f64,
 }
 
 impl Default for CostConfig {
@@ -28,6 +38,8 @@ impl Default for CostConfig {
             n_target: 2,
             overlap: true,
             cuts: true,
+            alpha_p: 0.0,
+            min_material: 0.0,
         }
     }
 }
@@ -43,7 +55,11 @@ pub struct CostTerms {
     pub overlap: f64,
     /// C_GC = |n_target − n_cuts|.
     pub cuts: f64,
-    /// α_R·C_R + C_C + C_O + C_GC (terms switched off count 0).
+    /// C_P = rigid pieces whose material estimate is below the rule's least volume,
+    /// over the rigid tiles of the initial graph (ours; 0 when not counted).
+    #[serde(default)]
+    pub printability: f64,
+    /// α_R·C_R + C_C + C_O + C_GC + α_P·C_P (terms switched off count 0).
     pub total: f64,
 }
 
@@ -54,15 +70,26 @@ impl CostTerms {
         complexity: f64,
         overlap: f64,
         cuts: f64,
+        printability: f64,
     ) -> Self {
         let overlap = if config.overlap { overlap } else { 0.0 };
         let cuts = if config.cuts { cuts } else { 0.0 };
+        let printability = if config.alpha_p > 0.0 {
+            printability
+        } else {
+            0.0
+        };
         CostTerms {
             redundancy,
             complexity,
             overlap,
             cuts,
-            total: config.alpha_r * redundancy + complexity + overlap + cuts,
+            printability,
+            total: config.alpha_r * redundancy
+                + complexity
+                + overlap
+                + cuts
+                + config.alpha_p * printability,
         }
     }
 }
@@ -87,6 +114,16 @@ pub fn complexity(types_now: usize, types_initially: usize) -> f64 {
         0.0
     } else {
         types_now as f64 / types_initially as f64
+    }
+}
+
+/// C_P: crumbs among the rigid pieces, over the initial graph's rigid tiles (a
+/// constant, so that merging two crumbs into one already lowers it).
+pub fn printability(crumbs: usize, initial_rigid_tiles: usize) -> f64 {
+    if initial_rigid_tiles == 0 {
+        0.0
+    } else {
+        crumbs as f64 / initial_rigid_tiles as f64
     }
 }
 
@@ -214,14 +251,24 @@ mod tests {
             alpha_r: 2.0,
             ..Default::default()
         };
-        let t = CostTerms::new(&config, 0.1, 0.5, 0.2, 1.0);
+        let t = CostTerms::new(&config, 0.1, 0.5, 0.2, 1.0, 0.3);
         assert!((t.total - (2.0 * 0.1 + 0.5 + 0.2 + 1.0)).abs() < 1e-12);
+        assert_eq!(t.printability, 0.0, "C_P is off without α_P");
         let off = CostConfig {
             overlap: false,
             cuts: false,
             ..Default::default()
         };
-        let t = CostTerms::new(&off, 0.1, 0.5, 0.2, 1.0);
+        let t = CostTerms::new(&off, 0.1, 0.5, 0.2, 1.0, 0.0);
         assert!((t.total - 0.6).abs() < 1e-12);
+        let printable = CostConfig {
+            alpha_p: 2.0,
+            ..Default::default()
+        };
+        let t = CostTerms::new(&printable, 0.1, 0.5, 0.2, 1.0, 0.25);
+        assert_eq!(t.printability, 0.25);
+        assert!((t.total - (0.1 + 0.5 + 0.2 + 1.0 + 2.0 * 0.25)).abs() < 1e-12);
+        assert_eq!(printability(3, 12), 0.25);
+        assert_eq!(printability(3, 0), 0.0);
     }
 }

@@ -116,6 +116,10 @@ pub enum GrammarError {
         value: f64,
         range: &'static str,
     },
+    #[error("{estimates} material estimates were given for a graph of {nodes} nodes")]
+    MaterialMismatch { estimates: usize, nodes: usize },
+    #[error("the material estimate of node {node} is {value} mm³, not a volume")]
+    BadMaterial { node: usize, value: f64 },
 }
 
 /// Counts and costs of one decomposition (a Table-1 row half).
@@ -216,6 +220,21 @@ pub struct Simplifier<'a> {
     initial_rigid_types: usize,
     total_area: f64,
     box_thickness: f64,
+    /// Per node, the estimate of the material its block holds, fixed point
+    /// ([`MATERIAL_SCALE`]); empty: C_P is not counted ([`Self::with_material`]).
+    node_material: Vec<i128>,
+    /// The cost's `min_material`, fixed point.
+    min_material: i128,
+    /// Rigid tiles of the graph: C_P's denominator.
+    rigid_tiles: usize,
+}
+
+/// Material estimates are summed in fixed point (1/2^30 mm³), so that a piece's sum
+/// is the same whatever the order of its merges and splits.
+const MATERIAL_SCALE: f64 = (1u64 << 30) as f64;
+
+fn fixed_material(mm3: f64) -> i128 {
+    (mm3 * MATERIAL_SCALE).round() as i128
 }
 
 impl<'a> Simplifier<'a> {
@@ -243,6 +262,18 @@ impl<'a> Simplifier<'a> {
                 cost.alpha_sa,
                 cost.alpha_sa.is_finite() && (0.0..=1.0).contains(&cost.alpha_sa),
                 "a fraction from 0 to 1",
+            ),
+            (
+                "α_P",
+                cost.alpha_p,
+                cost.alpha_p.is_finite() && (0.0..=1000.0).contains(&cost.alpha_p),
+                "a number from 0 to 1000",
+            ),
+            (
+                "the least material of a rigid piece",
+                cost.min_material,
+                cost.min_material.is_finite() && cost.min_material >= 0.0,
+                "a volume of 0 mm³ or more",
             ),
         ] {
             if !ok {
@@ -299,6 +330,7 @@ impl<'a> Simplifier<'a> {
             eligible_rank[c as usize] = k as u32;
         }
         let initial_rigid_types = graph.count_types(TileKind::Rigid);
+        let min_material = fixed_material(config.cost.min_material);
         let total_area = match &graph.model {
             Some(m) if m.area > 0.0 => m.area,
             _ => graph.total_area(),
@@ -333,7 +365,49 @@ impl<'a> Simplifier<'a> {
             initial_rigid_types,
             total_area,
             box_thickness,
+            node_material: Vec::new(),
+            min_material,
+            rigid_tiles: graph
+                .nodes
+                .iter()
+                .filter(|n| graph.types[n.tile_type as usize].kind == TileKind::Rigid)
+                .count(),
         })
+    }
+
+    /// Count C_P from these per-node material estimates, mm³ (one per graph node:
+    /// [`crate::tiles::material::node_material`]), when the cost's α_P is above 0.
+    pub fn with_material(mut self, per_node: &[f64]) -> Result<Self, GrammarError> {
+        if per_node.len() != self.graph.nodes.len() {
+            return Err(GrammarError::MaterialMismatch {
+                estimates: per_node.len(),
+                nodes: self.graph.nodes.len(),
+            });
+        }
+        if let Some((node, &v)) = per_node
+            .iter()
+            .enumerate()
+            .find(|(_, v)| !(v.is_finite() && **v >= 0.0))
+        {
+            return Err(GrammarError::BadMaterial { node, value: v });
+        }
+        self.node_material = per_node.iter().map(|&v| fixed_material(v)).collect();
+        Ok(self)
+    }
+
+    /// Whether C_P is counted.
+    fn counts_printability(&self) -> bool {
+        self.config.cost.alpha_p > 0.0 && !self.node_material.is_empty()
+    }
+
+    /// A node's material estimate, fixed point (0 without estimates).
+    fn material_of(&self, node: u32) -> i128 {
+        self.node_material.get(node as usize).copied().unwrap_or(0)
+    }
+
+    /// Is a rigid piece with this much material (fixed point) a crumb to C_P?
+    fn is_crumb(&self, material: i128) -> bool {
+        self.counts_printability() && material < self.min_material
     }
 
     /// A copy whose shape registry and match cache start as this one's are now and
@@ -363,6 +437,9 @@ impl<'a> Simplifier<'a> {
             initial_rigid_types: self.initial_rigid_types,
             total_area: self.total_area,
             box_thickness: self.box_thickness,
+            node_material: self.node_material.clone(),
+            min_material: self.min_material,
+            rigid_tiles: self.rigid_tiles,
         }
     }
 
@@ -724,12 +801,20 @@ impl<'a> Simplifier<'a> {
         };
         let (alive_pairs, counted_pairs) = self.cut_counts(collapsed);
         let n_cuts = counted_pairs.len();
+        let crumbs = pieces
+            .iter()
+            .filter(|p| {
+                types[p.piece_type as usize].kind == TileKind::Rigid
+                    && self.is_crumb(p.members.iter().map(|&m| self.material_of(m)).sum())
+            })
+            .count();
         let cost = CostTerms::new(
             &self.config.cost,
             redundancy,
             complexity,
             overlap,
             cost::cut_term(self.config.cost.n_target, n_cuts),
+            cost::printability(crumbs, self.rigid_tiles),
         );
         let rigid_pieces = pieces
             .iter()

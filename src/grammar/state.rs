@@ -51,6 +51,8 @@ struct Piece {
     raw: BoundingBox,
     bounds: BoundingBox,
     volume: f64,
+    /// Σ of its members' material estimates, fixed point (C_P).
+    material: i128,
     /// Neighbouring pieces and the number of graph edges to each.
     neighbours: FxHashMap<u32, u32>,
     /// Σ over its neighbours of the volume its box shares with theirs, fixed point.
@@ -70,6 +72,7 @@ impl Clone for Piece {
             raw: self.raw,
             bounds: self.bounds,
             volume: self.volume,
+            material: self.material,
             neighbours: self.neighbours.clone(),
             overlap: self.overlap,
             term: self.term,
@@ -86,6 +89,7 @@ impl Clone for Piece {
         self.raw = source.raw;
         self.bounds = source.bounds;
         self.volume = source.volume;
+        self.material = source.material;
         self.neighbours.clone_from(&source.neighbours);
         self.overlap = source.overlap;
         self.term = source.term;
@@ -102,6 +106,7 @@ impl Piece {
         self.raw = raw;
         self.bounds = bounds;
         self.volume = cost::volume(&bounds);
+        self.material += taken.material;
     }
 }
 
@@ -129,6 +134,8 @@ pub struct State<'s, 'a> {
     /// Σ area of one instance per rigid shape, fixed point.
     rigid_area: i128,
     rigid_pieces: usize,
+    /// Rigid pieces whose material is below the rule's least (C_P).
+    crumbs: usize,
     term_sum: i64,
     signature: u64,
     /// Per plane: collapsed classes that kill it; the dead planes' hash; n_cuts.
@@ -210,6 +217,7 @@ impl<'s, 'a> State<'s, 'a> {
             rigid_shapes: 0,
             rigid_area: 0,
             rigid_pieces: 0,
+            crumbs: 0,
             term_sum: 0,
             signature: 0,
             plane_kills: vec![0; simplifier.cuts.planes.len()],
@@ -240,6 +248,7 @@ impl<'s, 'a> State<'s, 'a> {
                 shape_area: fixed_area(simplifier.single_area(node.tile_type)),
                 member_hash: node_hash(n as u32),
                 volume: cost::volume(&bounds),
+                material: simplifier.material_of(n as u32),
                 raw: node.bounds,
                 bounds,
                 neighbours: FxHashMap::default(),
@@ -404,6 +413,7 @@ impl<'s, 'a> State<'s, 'a> {
         self.rigid_shapes = pristine.rigid_shapes;
         self.rigid_area = pristine.rigid_area;
         self.rigid_pieces = pristine.rigid_pieces;
+        self.crumbs = pristine.crumbs;
         self.term_sum = pristine.term_sum;
         self.signature = pristine.signature;
         self.plane_kills.clone_from(&pristine.plane_kills);
@@ -758,6 +768,9 @@ impl<'s, 'a> State<'s, 'a> {
         }
         if rigid {
             self.rigid_pieces -= 1;
+            if self.simplifier.is_crumb(self.piece(p).material) {
+                self.crumbs -= 1;
+            }
         }
         if let Some(r) = self
             .replacement
@@ -786,6 +799,9 @@ impl<'s, 'a> State<'s, 'a> {
         }
         if rigid {
             self.rigid_pieces += 1;
+            if self.simplifier.is_crumb(self.piece(p).material) {
+                self.crumbs += 1;
+            }
         }
         if let Some(r) = self
             .replacement
@@ -1140,11 +1156,13 @@ impl<'s, 'a> State<'s, 'a> {
             let label = labels[k];
             let mut key = ShapeKey::default();
             let mut hash = 0u64;
+            let mut material: i128 = 0;
             let mut neighbours: FxHashMap<u32, u32> = FxHashMap::default();
             if k == remainder {
                 // What the cut-off members took with them.
                 key = old.key;
                 hash = old.member_hash;
+                material = old.material;
                 neighbours = std::mem::take(&mut old.neighbours);
                 for (j, other) in parts.iter().enumerate() {
                     if j == k {
@@ -1154,6 +1172,7 @@ impl<'s, 'a> State<'s, 'a> {
                         let node = &graph.nodes[m as usize];
                         key.remove_member(node.tile_type);
                         hash = hash.wrapping_sub(node_hash(m));
+                        material -= simplifier.material_of(m);
                         for &(n, class) in &adjacency[m as usize] {
                             if self.piece_of[n as usize] != p {
                                 let count = neighbours
@@ -1178,6 +1197,7 @@ impl<'s, 'a> State<'s, 'a> {
                 for &m in part {
                     key.add_member(graph.nodes[m as usize].tile_type);
                     hash = hash.wrapping_add(node_hash(m));
+                    material += simplifier.material_of(m);
                     for &(n, class) in &adjacency[m as usize] {
                         let q = self.piece_of[n as usize];
                         if q != p {
@@ -1215,6 +1235,7 @@ impl<'s, 'a> State<'s, 'a> {
                 shape_area: old.shape_area,
                 member_hash: hash,
                 volume: cost::volume(&bounds),
+                material,
                 raw,
                 bounds,
                 neighbours,
@@ -1424,6 +1445,7 @@ impl<'s, 'a> State<'s, 'a> {
             complexity,
             overlap,
             cost::cut_term(config.n_target, self.n_cuts),
+            cost::printability(self.crumbs, s.rigid_tiles),
         )
     }
 

@@ -11,6 +11,7 @@ mod connections;
 pub mod graph;
 pub mod grid;
 pub mod json;
+pub mod material;
 mod profiles;
 mod rigid_area;
 mod sampling;

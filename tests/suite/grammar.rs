@@ -101,6 +101,25 @@ fn exact_simplifier(c: &Case) -> Simplifier<'_> {
     unsafe_simplifier(c, None, SearchKind::Greedy)
 }
 
+/// [`exact_simplifier`] with the printability term on, as `tilekit kit` counts it:
+/// the tiles' material estimates at the blocks' primitive radius and the default
+/// rule's 30 mm³.
+fn printability_simplifier(c: &Case) -> Simplifier<'_> {
+    let mut config = config(SearchKind::Greedy, unsafe_ops());
+    config.cost.alpha_p = 1.0;
+    config.cost.min_material = 30.0;
+    let radius = c.graph.model.as_ref().unwrap().radius;
+    let material = tilekit::tiles::material::node_material(
+        &c.model.mesh,
+        &c.graph,
+        tilekit::blocks::primitive_radius(radius),
+    );
+    Simplifier::new(&c.graph, &c.cuts, None, config)
+        .unwrap()
+        .with_material(&material)
+        .unwrap()
+}
+
 #[test]
 fn collapse_order_does_not_change_the_partition_or_the_cost() {
     let c = case("castle");
@@ -153,9 +172,12 @@ fn toggle_if_legal(state: &mut State, k: u32) -> bool {
 fn incremental_state_equals_the_full_evaluation() {
     for name in ["castle", "house", "tower"] {
         let c = case(name);
-        let simplifier = exact_simplifier(&c);
+        let simplifier = printability_simplifier(&c);
         let eligible = simplifier.eligible_classes().to_vec();
         let mut rng = StdRng::seed_from_u64(11);
+        // C_P takes values between its extremes on the way (crumbs merge into
+        // printable pieces, and undos split them again).
+        let mut printability_seen: Vec<f64> = Vec::new();
         let mut state = State::initial(&simplifier);
         let none = simplifier.evaluate_collapses(state.collapsed());
         assert!(
@@ -221,6 +243,7 @@ fn incremental_state_equals_the_full_evaluation() {
                 ("C_C", a.complexity, b.complexity),
                 ("C_O", a.overlap, b.overlap),
                 ("C_GC", a.cuts, b.cuts),
+                ("C_P", a.printability, b.printability),
                 ("total", a.total, b.total),
             ] {
                 assert!(
@@ -228,8 +251,17 @@ fn incremental_state_equals_the_full_evaluation() {
                     "{name} step {step} {what}: {x} vs {y}"
                 );
             }
+            printability_seen.push(a.printability);
         }
         assert!(checked > 10, "{name}: only {checked} states checked");
+        let initial_printability = none.summary.cost.printability;
+        assert!(initial_printability > 0.0, "{name}: no crumb to start with");
+        assert!(
+            printability_seen
+                .iter()
+                .any(|&p| p > 0.0 && p < initial_printability),
+            "{name}: C_P never moved: {printability_seen:?}"
+        );
         // Undoing every collapse gives back the initial graph, signature included.
         let initial = State::initial(&simplifier);
         for k in state.collapsed_classes() {
@@ -765,4 +797,74 @@ fn search_trajectory_falls_to_the_best_cost() {
         }
         assert_eq!(t.last().unwrap().1, g.best.summary.cost.total, "{search:?}");
     }
+}
+
+/// The printability term steers the search. With the kit's safe operations most
+/// fixtures' searches cannot join their crumbs into printable pieces (that takes
+/// the kit stage's growth, through line stretches), but on the bridge they merge
+/// further: with the paper's cost its 96 rigid pieces are all crumbs by the tiles'
+/// material estimates (against the rule's 30 mm³), C_P = 96 / 104 rigid tiles;
+/// with C_P counted the anneal's best has 64, merged, at a C_C no worse than
+/// twice the paper's.
+#[test]
+fn the_printability_term_leaves_fewer_crumbs_in_the_searchs_best() {
+    let c = case("bridge");
+    let judge = printability_simplifier(&c);
+    let crumbs_of = |collapsed: &[u32]| {
+        let mut mask = vec![false; c.graph.connection_classes.len()];
+        for &k in collapsed {
+            mask[k as usize] = true;
+        }
+        judge.evaluate_collapses(&mask).summary.cost.printability
+    };
+    let mut paper = config(SearchKind::Anneal, Operations::default());
+    paper.max_evaluations = Some(4000);
+    let mut ours = paper.clone();
+    ours.cost.alpha_p = 1.0;
+    ours.cost.min_material = 30.0;
+    let without = run(&c, paper);
+    let matcher = surface_matcher(&c);
+    let radius = c.graph.model.as_ref().unwrap().radius;
+    let material = tilekit::tiles::material::node_material(
+        &c.model.mesh,
+        &c.graph,
+        tilekit::blocks::primitive_radius(radius),
+    );
+    let with = Simplifier::new(&c.graph, &c.cuts, Some(&matcher), ours)
+        .unwrap()
+        .with_material(&material)
+        .unwrap()
+        .run();
+    let (before, after) = (
+        crumbs_of(&without.best.collapsed_classes),
+        crumbs_of(&with.best.collapsed_classes),
+    );
+    assert!(before > 0.8, "the paper's best: C_P {before}");
+    assert!(after < 0.75 * before, "C_P {after} against {before}");
+    assert!((with.best.summary.cost.printability - after).abs() < 1e-12);
+    assert!(
+        with.best.summary.cost.complexity <= 2.0 * without.best.summary.cost.complexity,
+        "{:?} against {:?}",
+        with.best.summary.cost,
+        without.best.summary.cost
+    );
+    // Off by default: `tilekit simplify`'s cost is the paper's.
+    assert_eq!(without.best.summary.cost.printability, 0.0);
+}
+
+/// Material estimates that do not fit the graph are refused, not read past.
+#[test]
+fn material_estimates_must_fit_the_graph() {
+    let c = case("bridge");
+    let n = c.graph.nodes.len();
+    let fresh = || Simplifier::new(&c.graph, &c.cuts, None, GrammarConfig::default()).unwrap();
+    let short = fresh().with_material(&vec![1.0; n - 1]);
+    assert!(matches!(
+        short,
+        Err(tilekit::grammar::GrammarError::MaterialMismatch { .. })
+    ));
+    let mut bad = vec![1.0; n];
+    bad[3] = f64::NAN;
+    let err = fresh().with_material(&bad).err().expect("a NaN is refused");
+    assert!(err.to_string().contains("node 3"), "{err}");
 }

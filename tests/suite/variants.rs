@@ -33,6 +33,7 @@ fn build(name: &str) -> Case {
             n_target: 2,
             overlap: true,
             cuts: true,
+            ..CostConfig::default()
         },
         operations: Operations {
             replace: true,
