@@ -182,7 +182,17 @@ pub fn simplify_with_progress(
         progress,
     );
     let matcher = surface_matcher(model, features, graph);
-    let grammar = simplifier_for(model, graph, &cuts, &matcher, config)?.run_with_progress(search);
+    // The tiles' material estimates (for C_P) take about 2 s on the largest corpus
+    // model: say so.
+    let estimating = config.cost.alpha_p > 0.0;
+    if estimating {
+        progress("tile material estimates", 0, 1);
+    }
+    let simplifier = simplifier_for(model, graph, &cuts, &matcher, config)?;
+    if estimating {
+        progress("tile material estimates", 1, 1);
+    }
+    let grammar = simplifier.run_with_progress(search);
     Ok((cuts, grammar))
 }
 

@@ -235,32 +235,9 @@ pub fn material_fraction(mesh: &Mesh, point: DVec3, scale: f64) -> f64 {
 mod tests {
     use super::*;
 
-    /// An axis-aligned box from `min` to `max`, outward-wound.
+    /// An axis-aligned box from `min` to `max`, outward-wound (Manifold's).
     fn cuboid(min: DVec3, max: DVec3) -> Mesh {
-        let p = |x: usize, y: usize, z: usize| {
-            DVec3::new([min.x, max.x][x], [min.y, max.y][y], [min.z, max.z][z])
-        };
-        let positions: Vec<DVec3> = (0..8)
-            .map(|i| p(i & 1, (i >> 1) & 1, (i >> 2) & 1))
-            .collect();
-        let triangles = vec![
-            [0, 2, 1],
-            [1, 2, 3],
-            [4, 5, 6],
-            [5, 7, 6],
-            [0, 1, 4],
-            [1, 5, 4],
-            [2, 6, 3],
-            [3, 6, 7],
-            [0, 4, 2],
-            [2, 4, 6],
-            [1, 3, 5],
-            [3, 7, 5],
-        ];
-        Mesh {
-            positions,
-            triangles,
-        }
+        crate::csg::Solid::box_between(min, max).to_mesh()
     }
 
     #[test]
