@@ -323,6 +323,14 @@ pub enum Recut {
     /// These slippable parts fit the printer in no orientation: split along this
     /// global cut plane too.
     PrintSplit { plane: u32, parts: Vec<String> },
+    /// These rigid types (labels) were nubs, kept in the slabs: the kit passed
+    /// without them too, with fewer printed parts and no more types
+    /// ([`crate::blocks::BlockConfig::nubs_by_parts`]).
+    Nubs {
+        types: Vec<String>,
+        before: (usize, usize),
+        after: (usize, usize),
+    },
     /// The kit passed without this cut pair too, with fewer printed parts and no
     /// more types ([`crate::blocks::BlockConfig::pairs_by_parts`]).
     FewerParts {
@@ -376,7 +384,90 @@ pub fn cut_and_check(
     // cut once per grammar.
     let mut rigid = crate::blocks::RigidCache::default();
     let checked = decomposition_rounds(input, config, check, grow, rounds, &mut rigid)?;
+    let checked = fewer_nubs(input, check, rounds, &mut rigid, checked)?;
     fewer_parts(input, check, rounds, &mut rigid, checked)
+}
+
+/// Step 4 of [`cut_and_check`], first half: nubs kept in the slabs. A rigid type
+/// whose parts each keep the printability rule but are below
+/// [`crate::blocks::NUB_VOLUME_FACTOR`] times its least volume is a crumb that
+/// passes (the corpus Tudor house's 40 corner nubs of 36 mm³, the brick fence's 36
+/// mortar-crossing balls of 54–80 mm³ at ×3): pressed into a socket of a slab, it
+/// carries nothing, and it is one more part to print, pick up and place. Once the
+/// kit passes, all nub types are kept in the slabs at once, and that kit is taken
+/// when it passes too with fewer printed parts and no more types.
+fn fewer_nubs(
+    input: &crate::blocks::KitInput,
+    check: &crate::check::CheckConfig,
+    rounds: &mut dyn KitRounds,
+    rigid: &mut crate::blocks::RigidCache,
+    mut checked: CheckedKit,
+) -> Result<CheckedKit, crate::blocks::BlockError> {
+    let Some(rule) = checked.config.print_rule else {
+        return Ok(checked);
+    };
+    if !checked.config.nubs_by_parts
+        || checked.config.mode != crate::blocks::PieceMode::Tiles
+        || !checked.report.passed()
+    {
+        return Ok(checked);
+    }
+    let bound = crate::blocks::NUB_VOLUME_FACTOR * rule.min_volume;
+    let nubs: Vec<u32> = checked
+        .kit
+        .types
+        .iter()
+        .filter(|t| t.kind == crate::blocks::BlockKind::Rigid && t.volume < bound)
+        .filter_map(|t| t.grammar_type)
+        .collect();
+    if nubs.is_empty() {
+        return Ok(checked);
+    }
+    let labels: Vec<String> = nubs
+        .iter()
+        .map(|&t| checked.grammar.types[t as usize].label.clone())
+        .collect();
+    let before = (checked.report.assembly_parts.len(), checked.kit.types.len());
+    rounds.again(&format!(
+        "the kit passes with {} printed parts of {} types: trying it with its nubs ({}, under {bound:.0} mm³ each) kept in the slabs",
+        before.0,
+        before.1,
+        labels.join(", ")
+    ));
+    let mut config = checked.config.clone();
+    config.nubs.extend(nubs.iter().copied());
+    let round_input = crate::blocks::KitInput {
+        simplified: &checked.grammar,
+        ..*input
+    };
+    let (kit, report) = cut_round(&round_input, &config, check, rounds, rigid)?;
+    let after = (report.assembly_parts.len(), kit.types.len());
+    if report.passed() && after.0 < before.0 && after.1 <= before.1 {
+        rounds.note(&format!(
+            "nubs kept in the slabs: {} printed parts of {} types, against {} of {}",
+            after.0, after.1, before.0, before.1
+        ));
+        checked.recuts.push(Recut::Nubs {
+            types: labels,
+            before,
+            after,
+        });
+        checked.kit = kit;
+        checked.report = report;
+        checked.config = config;
+    } else {
+        rounds.note(&format!(
+            "with the nubs kept in: {} printed parts of {} types{}: cut out as before",
+            after.0,
+            after.1,
+            if report.passed() {
+                ""
+            } else {
+                ", and it fails its checks"
+            }
+        ));
+    }
+    Ok(checked)
 }
 
 /// Steps 1–3 of [`cut_and_check`].

@@ -66,6 +66,11 @@ pub struct BlockConfig {
     /// the kit stage puts here the types whose pieces the assembly check found stuck.
     #[serde(default)]
     pub absorb: Vec<u32>,
+    /// Rigid grammar types kept in the slippable pieces as nubs: printable, but so
+    /// small that the kit without them passed with fewer parts (the kit stage's
+    /// `pipeline::cut_and_check` fills it; [`NUB_VOLUME_FACTOR`]).
+    #[serde(default)]
+    pub nubs: Vec<u32>,
     /// Chosen cut pairs (indices into the cuts' pairs) not to cut along: the kit
     /// stage drops a pair whose planes leave slippable parts that cannot be printed.
     #[serde(default)]
@@ -92,6 +97,11 @@ pub struct BlockConfig {
     /// `false` (`kit --every-pair`): cut along every pair the grammar counts.
     #[serde(default = "on_by_default")]
     pub pairs_by_parts: bool,
+    /// Once the kit passes, keep its nub types ([`NUB_VOLUME_FACTOR`]) in the slabs
+    /// when the kit without them passes too with fewer printed parts and no more
+    /// types (`pipeline::cut_and_check`). `false` (`kit --keep-nubs`): cut them out.
+    #[serde(default = "on_by_default")]
+    pub nubs_by_parts: bool,
 }
 
 fn on_by_default() -> bool {
@@ -108,11 +118,13 @@ impl Default for BlockConfig {
             // The generic Marlin profile's 0.4 mm nozzle.
             print_rule: Some(crate::check::PrintRule::for_nozzle(0.4)),
             absorb: Vec::new(),
+            nubs: Vec::new(),
             skip_pairs: Vec::new(),
             print_splits: Vec::new(),
             max_pairs: None,
             period_slabs: true,
             pairs_by_parts: true,
+            nubs_by_parts: true,
         }
     }
 }
@@ -321,7 +333,17 @@ pub struct AbsorbedType {
     /// ([`BlockConfig::absorb`]).
     #[serde(default)]
     pub stuck: bool,
+    /// Kept in as a nub ([`BlockConfig::nubs`]).
+    #[serde(default)]
+    pub nub: bool,
 }
+
+/// A rigid type whose printed pieces are each below this many times the
+/// printability rule's least volume is a nub (90 mm³ by default: a 4 × 7 × 4 mm
+/// ball of a brick fence's mortar crossing, a Tudor house's 36 mm³ corner), which
+/// the kit keeps in its slabs when that leaves fewer parts
+/// (`pipeline::cut_and_check`). The tower's merlons, 116 mm³, are not.
+pub const NUB_VOLUME_FACTOR: f64 = 3.0;
 
 impl Kit {
     pub fn count_types(&self, kind: BlockKind) -> usize {
@@ -1095,14 +1117,19 @@ fn tile_pieces(
             pieces: pieces.iter().filter(|piece| piece.piece_type == t).count(),
             violations,
             stuck: false,
+            nub: false,
         });
     }
-    for &t in &config.absorb {
-        if (t as usize) < input.simplified.types.len()
-            && !absorbed.iter().any(|a| a.grammar_type == t)
-        {
-            let types = &input.simplified.types;
-            absorbed.push(absorbed_type(&rigid, types, t, Vec::new(), true));
+    for (list, stuck) in [(&config.absorb, true), (&config.nubs, false)] {
+        for &t in list {
+            if (t as usize) < input.simplified.types.len()
+                && !absorbed.iter().any(|a| a.grammar_type == t)
+            {
+                let types = &input.simplified.types;
+                let mut a = absorbed_type(&rigid, types, t, Vec::new(), stuck);
+                a.nub = !stuck;
+                absorbed.push(a);
+            }
         }
     }
     let is_absorbed = |t: u32| absorbed.iter().any(|a| a.grammar_type == t);
@@ -1332,6 +1359,7 @@ fn absorbed_type(
         pieces: rigid.iter().filter(|c| c.grammar_type == Some(t)).count(),
         violations,
         stuck,
+        nub: false,
     }
 }
 

@@ -88,6 +88,13 @@ pub struct KitArgs {
     /// print and glue, but no variants along the pair left out.
     #[arg(long)]
     pub every_pair: bool,
+    /// Cut out every printable rigid type. By default, once the kit passes, the
+    /// rigid types whose parts are each below three times the profile's least part
+    /// volume (nubs, such as a brick fence's mortar crossings) are kept in the slabs
+    /// when the kit without them passes too with fewer printed parts and no more
+    /// types.
+    #[arg(long)]
+    pub keep_nubs: bool,
     /// Plate thickness t: how deep planar patches reach into the model, mm
     /// [default: r].
     #[arg(long, value_name = "MM")]
@@ -572,11 +579,13 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
         },
         print_rule: Some(printer.print_rule()),
         absorb: Vec::new(),
+        nubs: Vec::new(),
         skip_pairs: Vec::new(),
         print_splits: Vec::new(),
         max_pairs: args.n_target,
         period_slabs: !args.no_period_slabs,
         pairs_by_parts: !args.every_pair,
+        nubs_by_parts: !args.keep_nubs,
     };
     let input = KitInput {
         mesh: &model.mesh,
@@ -876,6 +885,12 @@ fn print_summary(kit: &Kit, report: &KitReport, left_out: &[LeftOutPair]) {
         let mut why: Vec<String> = a.violations.iter().map(|v| v.to_string()).collect();
         if a.stuck {
             why.push("cannot be put in by a straight motion".to_owned());
+        }
+        if a.nub {
+            why.push(
+                "is a nub: the kit without its pieces passed with fewer parts (--keep-nubs cuts them out)"
+                    .to_owned(),
+            );
         }
         println!(
             "kept in the slippable pieces: grammar type {} ({} pieces), alone it {}",

@@ -488,13 +488,13 @@ impl Stages {
         let analysis =
             tilekit::pipeline::analyze(model, model.tolerances.radius).expect("analysis");
         let graph = analysis.tiling.graph;
-        let (cuts, grammar) = tilekit::pipeline::simplify(
-            model,
-            &analysis.features,
-            &graph,
-            GrammarConfig::default(),
-        )
-        .expect("grammar");
+        // The kit's search: the paper's cost and our printability term.
+        let mut config = GrammarConfig::default();
+        config.cost.alpha_p = 1.0;
+        config.cost.min_material = 30.0;
+        let (cuts, grammar) =
+            tilekit::pipeline::simplify(model, &analysis.features, &graph, config)
+                .expect("grammar");
         Stages {
             features: analysis.features,
             graph,
@@ -597,6 +597,92 @@ fn rigid_instances(kit: &Kit) -> Vec<&tilekit::blocks::Instance> {
         .iter()
         .filter(|i| kit.types[i.block_type].kind == BlockKind::Rigid)
         .collect()
+}
+
+/// The kit stage keeps nubs in the slabs: rigid types whose parts keep the rule
+/// but are each below three times its least volume, when the kit without them
+/// passes too with fewer parts. No fixture's rigid types are that small at the
+/// default 30 mm³ (the tower's merlons are 116 mm³), so the rule here asks 40 mm³:
+/// the merlons still print, but are nubs (under 120), and the tower is its slabs
+/// alone; with `nubs_by_parts` off they are cut out as before.
+#[test]
+fn nubs_stay_in_the_slabs_when_that_leaves_fewer_parts() {
+    struct Quiet;
+    impl tilekit::pipeline::KitRounds for Quiet {
+        fn begin(&mut self, _: &'static str) {}
+        fn step(&mut self, _: &str, _: usize, _: usize) {}
+        fn end(&mut self, _: &'static str, _: &str) {}
+        fn again(&mut self, _: &str) {}
+    }
+    let model = fixture("tower");
+    let stages = Stages::of(&model);
+    let input = stages.input(&model);
+    let rule = tilekit::check::PrintRule {
+        min_volume: 40.0,
+        ..tilekit::check::PrintRule::for_nozzle(0.4)
+    };
+    let check =
+        tilekit::check::CheckConfig::for_printer(0.4, [220.0, 220.0, 250.0]).with_rule(rule);
+    let matcher = tilekit::pipeline::surface_matcher(&model, &stages.features, &stages.graph);
+    let grower = tilekit::grammar::Simplifier::new(
+        &stages.graph,
+        &stages.cuts,
+        Some(&matcher as &dyn tilekit::grammar::ShapeMatcher),
+        stages.grammar.config.clone(),
+    )
+    .expect("simplifier");
+    let kit_with = |nubs_by_parts: bool| {
+        let config = BlockConfig {
+            print_rule: Some(rule),
+            nubs_by_parts,
+            ..BlockConfig::default()
+        };
+        tilekit::pipeline::cut_and_check(&input, &config, &check, Some(&grower), &mut Quiet)
+            .expect("kit")
+    };
+    let kept = kit_with(false);
+    let merged = kit_with(true);
+    assert!(kept.report.passed() && merged.report.passed());
+    // Cut out: the 8 merlons, 116 mm³ each, keep the rule at 40 mm³.
+    let merlons: Vec<&tilekit::blocks::BlockType> = kept
+        .kit
+        .types
+        .iter()
+        .filter(|t| t.kind == BlockKind::Rigid)
+        .collect();
+    assert_eq!(merlons.len(), 1);
+    assert_eq!(merlons[0].instances.len(), 8);
+    assert!(
+        (40.0..120.0).contains(&merlons[0].volume),
+        "{}",
+        merlons[0].volume
+    );
+    assert!(kept.config.nubs.is_empty());
+    // Kept in: no rigid part, fewer parts, no more types, and the kit says why.
+    assert_eq!(merged.kit.count_instances(BlockKind::Rigid), 0);
+    assert!(merged.report.assembly_parts.len() < kept.report.assembly_parts.len());
+    assert!(merged.kit.types.len() <= kept.kit.types.len());
+    let grammar_type = merlons[0].grammar_type.expect("a grammar type");
+    assert_eq!(merged.config.nubs, vec![grammar_type]);
+    let absorbed = merged
+        .kit
+        .absorbed
+        .iter()
+        .find(|a| a.grammar_type == grammar_type)
+        .expect("the merlons are listed as kept in");
+    assert!(absorbed.nub && !absorbed.stuck && absorbed.pieces == 8);
+    assert!(matches!(
+        merged
+            .recuts
+            .iter()
+            .find(|r| matches!(r, tilekit::pipeline::Recut::Nubs { .. })),
+        Some(tilekit::pipeline::Recut::Nubs { .. })
+    ));
+    // The material is all there: the slabs took the merlons in.
+    assert!(
+        (merged.kit.volumes.pieces_exact - merged.kit.volumes.model).abs()
+            < 1e-5 * merged.kit.volumes.model
+    );
 }
 
 #[test]
