@@ -84,7 +84,8 @@ pub struct KitArgs {
     pub no_period_slabs: bool,
     /// Cut along every cut pair the grammar counts. By default, once the kit
     /// passes, a pair is left out when the kit without it passes too with fewer
-    /// printed parts and no more types (one pair always stays): fewer parts to
+    /// printed parts and no more types (the pair the model repeats along most
+    /// always stays, and no part may grow past half the model): fewer parts to
     /// print and glue, but no variants along the pair left out.
     #[arg(long)]
     pub every_pair: bool,
