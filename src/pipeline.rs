@@ -388,6 +388,13 @@ pub fn cut_and_check(
     fewer_parts(input, check, rounds, &mut rigid, checked)
 }
 
+/// Whether step 4 of [`cut_and_check`] may rework this kit: the step is `on`, the
+/// pieces are tiles (a cut-cells kit has no rigid types or choice of pairs), and
+/// the kit passes (the changes are only taken by a kit that passes too).
+fn reworkable(checked: &CheckedKit, on: bool) -> bool {
+    on && checked.config.mode == crate::blocks::PieceMode::Tiles && checked.report.passed()
+}
+
 /// Step 4 of [`cut_and_check`], first half: nubs kept in the slabs. A rigid type
 /// whose parts each keep the printability rule but are below
 /// [`crate::blocks::NUB_VOLUME_FACTOR`] times its least volume is a crumb that
@@ -406,10 +413,7 @@ fn fewer_nubs(
     let Some(rule) = checked.config.print_rule else {
         return Ok(checked);
     };
-    if !checked.config.nubs_by_parts
-        || checked.config.mode != crate::blocks::PieceMode::Tiles
-        || !checked.report.passed()
-    {
+    if !reworkable(&checked, checked.config.nubs_by_parts) {
         return Ok(checked);
     }
     let bound = crate::blocks::NUB_VOLUME_FACTOR * rule.min_volume;
@@ -710,10 +714,7 @@ fn fewer_parts(
     rigid: &mut crate::blocks::RigidCache,
     mut checked: CheckedKit,
 ) -> Result<CheckedKit, crate::blocks::BlockError> {
-    if !checked.config.pairs_by_parts
-        || checked.config.mode != crate::blocks::PieceMode::Tiles
-        || !checked.report.passed()
-    {
+    if !reworkable(&checked, checked.config.pairs_by_parts) {
         return Ok(checked);
     }
     let figures = |kit: &crate::blocks::Kit, report: &crate::check::KitReport| {

@@ -521,6 +521,37 @@ fn assert_every_check_passes(name: &str) -> Kit {
     assert_every_check_passes_with_grammars(name).0
 }
 
+/// Progress that goes nowhere.
+struct Quiet;
+
+impl tilekit::pipeline::KitRounds for Quiet {
+    fn begin(&mut self, _: &'static str) {}
+    fn step(&mut self, _: &str, _: usize, _: usize) {}
+    fn end(&mut self, _: &'static str, _: &str) {}
+    fn again(&mut self, _: &str) {}
+}
+
+/// `pipeline::cut_and_check` on a fixture's stages, with the growth rounds'
+/// simplifier made as `tilekit kit` makes it.
+fn cut_and_check_fixture(
+    model: &Model,
+    stages: &Stages,
+    config: &BlockConfig,
+    check: &tilekit::check::CheckConfig,
+) -> tilekit::pipeline::CheckedKit {
+    let input = stages.input(model);
+    let matcher = tilekit::pipeline::surface_matcher(model, &stages.features, &stages.graph);
+    let grower = tilekit::pipeline::simplifier_for(
+        model,
+        &stages.graph,
+        &stages.cuts,
+        &matcher,
+        stages.grammar.config.clone(),
+    )
+    .expect("simplifier");
+    tilekit::pipeline::cut_and_check(&input, config, check, Some(&grower), &mut Quiet).expect("kit")
+}
+
 /// [`assert_every_check_passes`], with the search's grammar and the one the kit was
 /// cut from.
 fn assert_every_check_passes_with_grammars(
@@ -530,33 +561,10 @@ fn assert_every_check_passes_with_grammars(
     tilekit::grammar::Simplified,
     tilekit::grammar::Simplified,
 ) {
-    struct Quiet;
-    impl tilekit::pipeline::KitRounds for Quiet {
-        fn begin(&mut self, _: &'static str) {}
-        fn step(&mut self, _: &str, _: usize, _: usize) {}
-        fn end(&mut self, _: &'static str, _: &str) {}
-        fn again(&mut self, _: &str) {}
-    }
     let model = fixture(name);
     let stages = Stages::of(&model);
-    let input = stages.input(&model);
     let config = tilekit::check::CheckConfig::for_printer(0.4, [220.0, 220.0, 250.0]);
-    let matcher = tilekit::pipeline::surface_matcher(&model, &stages.features, &stages.graph);
-    let grower = tilekit::grammar::Simplifier::new(
-        &stages.graph,
-        &stages.cuts,
-        Some(&matcher as &dyn tilekit::grammar::ShapeMatcher),
-        stages.grammar.config.clone(),
-    )
-    .expect("simplifier");
-    let checked = tilekit::pipeline::cut_and_check(
-        &input,
-        &BlockConfig::default(),
-        &config,
-        Some(&grower),
-        &mut Quiet,
-    )
-    .expect("kit");
+    let checked = cut_and_check_fixture(&model, &stages, &BlockConfig::default(), &config);
     let (kit, report, cut_from) = (checked.kit, checked.report, checked.grammar);
     assert!(report.failures.is_empty(), "{name}: {:#?}", report.failures);
     // Issue 14: at least one alive cut pair on every fixture.
@@ -607,38 +615,21 @@ fn rigid_instances(kit: &Kit) -> Vec<&tilekit::blocks::Instance> {
 /// alone; with `nubs_by_parts` off they are cut out as before.
 #[test]
 fn nubs_stay_in_the_slabs_when_that_leaves_fewer_parts() {
-    struct Quiet;
-    impl tilekit::pipeline::KitRounds for Quiet {
-        fn begin(&mut self, _: &'static str) {}
-        fn step(&mut self, _: &str, _: usize, _: usize) {}
-        fn end(&mut self, _: &'static str, _: &str) {}
-        fn again(&mut self, _: &str) {}
-    }
     let model = fixture("tower");
     let stages = Stages::of(&model);
-    let input = stages.input(&model);
     let rule = tilekit::check::PrintRule {
         min_volume: 40.0,
         ..tilekit::check::PrintRule::for_nozzle(0.4)
     };
     let check =
         tilekit::check::CheckConfig::for_printer(0.4, [220.0, 220.0, 250.0]).with_rule(rule);
-    let matcher = tilekit::pipeline::surface_matcher(&model, &stages.features, &stages.graph);
-    let grower = tilekit::grammar::Simplifier::new(
-        &stages.graph,
-        &stages.cuts,
-        Some(&matcher as &dyn tilekit::grammar::ShapeMatcher),
-        stages.grammar.config.clone(),
-    )
-    .expect("simplifier");
     let kit_with = |nubs_by_parts: bool| {
         let config = BlockConfig {
             print_rule: Some(rule),
             nubs_by_parts,
             ..BlockConfig::default()
         };
-        tilekit::pipeline::cut_and_check(&input, &config, &check, Some(&grower), &mut Quiet)
-            .expect("kit")
+        cut_and_check_fixture(&model, &stages, &config, &check)
     };
     let kept = kit_with(false);
     let merged = kit_with(true);
