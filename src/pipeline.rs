@@ -157,6 +157,7 @@ pub fn simplify(
         features,
         graph,
         config,
+        None,
         &mut progress::ignore,
         &|_| {},
     )
@@ -164,11 +165,15 @@ pub fn simplify(
 
 /// [`simplify`], with the global cuts' counter passed to `progress`
 /// (`"cuts: directions"`) and the search's progress to `search` a few times a second.
+/// `material`: the tiles' material estimates ([`tile_material`]) when the caller
+/// has them already (for C_P; made here when the cost counts it and they are not
+/// given).
 pub fn simplify_with_progress(
     model: &Model,
     features: &Features,
     graph: &crate::tiles::TileGraph,
     config: crate::grammar::GrammarConfig,
+    material: Option<&[f64]>,
     progress: Progress,
     search: &(dyn Fn(&crate::grammar::SearchProgress) + Sync),
 ) -> Result<(crate::cuts::GlobalCuts, crate::grammar::Grammar), crate::grammar::GrammarError> {
@@ -182,41 +187,47 @@ pub fn simplify_with_progress(
         progress,
     );
     let matcher = surface_matcher(model, features, graph);
-    // The tiles' material estimates (for C_P) take about 2 s on the largest corpus
-    // model: say so.
-    let estimating = config.cost.alpha_p > 0.0;
-    if estimating {
-        progress("tile material estimates", 0, 1);
-    }
-    let simplifier = simplifier_for(model, graph, &cuts, &matcher, config)?;
-    if estimating {
-        progress("tile material estimates", 1, 1);
-    }
-    let grammar = simplifier.run_with_progress(search);
+    let made;
+    let material = match material {
+        Some(m) => Some(m),
+        None if config.cost.alpha_p > 0.0 => {
+            // About 2 s on the largest corpus model: say so.
+            progress("tile material estimates", 0, 1);
+            made = tile_material(model, graph);
+            progress("tile material estimates", 1, 1);
+            Some(made.as_slice())
+        }
+        None => None,
+    };
+    let grammar =
+        simplifier_for(graph, &cuts, &matcher, config, material)?.run_with_progress(search);
     Ok((cuts, grammar))
 }
 
+/// The tiles' material estimates for C_P ([`crate::tiles::material`]), at the
+/// blocks' primitive radius.
+pub fn tile_material(model: &Model, graph: &crate::tiles::TileGraph) -> Vec<f64> {
+    let reach = crate::blocks::primitive_radius(graph_radius(model, graph));
+    crate::tiles::material::node_material(&model.mesh, graph, reach)
+}
+
 /// The simplifier [`simplify`] runs, and the kit stage's growth rounds evaluate
-/// with: with the tiles' material estimates when the cost counts C_P (α_P > 0).
+/// with: with the tiles' material estimates when the cost counts C_P (α_P > 0)
+/// and they are given.
 pub fn simplifier_for<'a>(
-    model: &Model,
     graph: &'a crate::tiles::TileGraph,
     cuts: &'a crate::cuts::GlobalCuts,
     matcher: &'a crate::grammar::SurfaceMatcher<'_>,
     config: crate::grammar::GrammarConfig,
+    material: Option<&[f64]>,
 ) -> Result<crate::grammar::Simplifier<'a>, crate::grammar::GrammarError> {
     use crate::grammar::{ShapeMatcher, Simplifier};
     let counts_printability = config.cost.alpha_p > 0.0;
     let simplifier = Simplifier::new(graph, cuts, Some(matcher as &dyn ShapeMatcher), config)?;
-    if !counts_printability {
-        return Ok(simplifier);
+    match material {
+        Some(m) if counts_printability => simplifier.with_material(m),
+        _ => Ok(simplifier),
     }
-    let reach = crate::blocks::primitive_radius(graph_radius(model, graph));
-    simplifier.with_material(&crate::tiles::material::node_material(
-        &model.mesh,
-        graph,
-        reach,
-    ))
 }
 
 /// The surface matcher tile replacement compares shapes with, as [`simplify`]
@@ -395,6 +406,17 @@ fn reworkable(checked: &CheckedKit, on: bool) -> bool {
     on && checked.config.mode == crate::blocks::PieceMode::Tiles && checked.report.passed()
 }
 
+/// A kit's printed parts and types.
+fn parts_and_types(kit: &crate::blocks::Kit, report: &crate::check::KitReport) -> (usize, usize) {
+    (report.assembly_parts.len(), kit.types.len())
+}
+
+/// Does a kit of `after` (parts, types) beat one of `before`: fewer printed parts
+/// and no more types?
+fn fewer(after: (usize, usize), before: (usize, usize)) -> bool {
+    after.0 < before.0 && after.1 <= before.1
+}
+
 /// Step 4 of [`cut_and_check`], first half: nubs kept in the slabs. A rigid type
 /// whose parts each keep the printability rule but are below
 /// [`crate::blocks::NUB_VOLUME_FACTOR`] times its least volume is a crumb that
@@ -431,7 +453,7 @@ fn fewer_nubs(
         .iter()
         .map(|&t| checked.grammar.types[t as usize].label.clone())
         .collect();
-    let before = (checked.report.assembly_parts.len(), checked.kit.types.len());
+    let before = parts_and_types(&checked.kit, &checked.report);
     rounds.again(&format!(
         "the kit passes with {} printed parts of {} types: trying it with its nubs ({}, under {bound:.0} mm³ each) kept in the slabs",
         before.0,
@@ -445,8 +467,8 @@ fn fewer_nubs(
         ..*input
     };
     let (kit, report) = cut_round(&round_input, &config, check, rounds, rigid)?;
-    let after = (report.assembly_parts.len(), kit.types.len());
-    if report.passed() && after.0 < before.0 && after.1 <= before.1 {
+    let after = parts_and_types(&kit, &report);
+    if report.passed() && fewer(after, before) {
         rounds.note(&format!(
             "nubs kept in the slabs: {} printed parts of {} types, against {} of {}",
             after.0, after.1, before.0, before.1
@@ -717,16 +739,13 @@ fn fewer_parts(
     if !reworkable(&checked, checked.config.pairs_by_parts) {
         return Ok(checked);
     }
-    let figures = |kit: &crate::blocks::Kit, report: &crate::check::KitReport| {
-        (report.assembly_parts.len(), kit.types.len())
-    };
     let largest_part =
         |kit: &crate::blocks::Kit| kit.types.iter().map(|t| t.volume).fold(0.0, f64::max);
     let Some(main) = most_repeated_pair(input.mesh, &checked.kit.pairs) else {
         return Ok(checked);
     };
     while checked.kit.pairs.len() > 1 {
-        let before = figures(&checked.kit, &checked.report);
+        let before = parts_and_types(&checked.kit, &checked.report);
         let largest_allowed = largest_part(&checked.kit).max(0.5 * checked.kit.volumes.model);
         let round_input = crate::blocks::KitInput {
             simplified: &checked.grammar,
@@ -758,18 +777,16 @@ fn fewer_parts(
                 before.0, before.1
             ));
             let (kit, report) = cut_round(&round_input, &config, check, rounds, rigid)?;
-            let after = figures(&kit, &report);
+            let after = parts_and_types(&kit, &report);
             let largest = largest_part(&kit);
             let verdict = if !report.passed() {
                 "fails its checks".to_owned()
-            } else if !kit.pairs.iter().any(|p| p.pair == main) {
-                "loses the main cut pair".to_owned()
             } else if largest > largest_allowed {
                 format!(
                     "has a part of {:.0} % of the model",
                     100.0 * largest / kit.volumes.model
                 )
-            } else if after.0 >= before.0 || after.1 > before.1 {
+            } else if !fewer(after, before) {
                 "no fewer parts, or more types".to_owned()
             } else {
                 String::new()

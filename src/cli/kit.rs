@@ -530,6 +530,14 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
             .print_rule()
             .least_slab(args.clearance.unwrap_or(printer.clearance)),
     };
+    // The tiles' material estimates, made once for the search and the growth
+    // rounds (C_P).
+    let material = (config.cost.alpha_p > 0.0).then(|| {
+        stages.step("tile material estimates", 0, 1);
+        let made = pipeline::tile_material(&model, &graph);
+        stages.step("tile material estimates", 1, 1);
+        made
+    });
     let (cuts, grammar) = {
         let quiet = args.quiet;
         let prefix = format!("[{}/{}] ", stages.current, stages.total);
@@ -539,6 +547,7 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
             &analysis.features,
             &graph,
             config,
+            material.as_deref(),
             &mut progress,
             &|p| {
                 if !quiet {
@@ -619,9 +628,14 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
         // The growth rounds evaluate grammars as the search did: the same graph,
         // cuts, configuration and surface matcher.
         let matcher = pipeline::surface_matcher(&model, &analysis.features, &graph);
-        let grower =
-            pipeline::simplifier_for(&model, &graph, &cuts, &matcher, grammar.config.clone())
-                .map_err(CliError::Grammar)?;
+        let grower = pipeline::simplifier_for(
+            &graph,
+            &cuts,
+            &matcher,
+            grammar.config.clone(),
+            material.as_deref(),
+        )
+        .map_err(CliError::Grammar)?;
         let checked = pipeline::cut_and_check(
             &input,
             &block_config,

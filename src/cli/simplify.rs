@@ -218,6 +218,7 @@ pub fn simplify(args: &SimplifyArgs) -> Result<Simplification, CliError> {
             &s.features,
             &graph,
             config,
+            None,
             &mut |what, done, of| counter.step(what, done, of),
             &search,
         ),

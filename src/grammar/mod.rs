@@ -801,13 +801,17 @@ impl<'a> Simplifier<'a> {
         };
         let (alive_pairs, counted_pairs) = self.cut_counts(collapsed);
         let n_cuts = counted_pairs.len();
-        let crumbs = pieces
-            .iter()
-            .filter(|p| {
-                types[p.piece_type as usize].kind == TileKind::Rigid
-                    && self.is_crumb(p.members.iter().map(|&m| self.material_of(m)).sum())
-            })
-            .count();
+        let crumbs = if self.counts_printability() {
+            pieces
+                .iter()
+                .filter(|p| {
+                    types[p.piece_type as usize].kind == TileKind::Rigid
+                        && self.is_crumb(p.members.iter().map(|&m| self.material_of(m)).sum())
+                })
+                .count()
+        } else {
+            0
+        };
         let cost = CostTerms::new(
             &self.config.cost,
             redundancy,

@@ -15,6 +15,7 @@
 
 use glam::DVec3;
 
+use super::grid::PointGrid;
 use super::{TileGraph, TileSource};
 use crate::mesh::Mesh;
 use crate::mesh::bvh::Bvh;
@@ -40,7 +41,7 @@ pub fn node_material(mesh: &Mesh, graph: &TileGraph, reach: f64) -> Vec<f64> {
             _ => None,
         })
         .collect();
-    let near = NearCorners::new(&corners, 2.0 * reach);
+    let near = PointGrid::new(corners, 2.0 * reach);
     let directions = sphere_directions(BALL_RAYS);
     // One node per type; the corners' balls on both cores (the warehouse's 2 378
     // corner types take most of the time).
@@ -102,16 +103,19 @@ pub fn node_material(mesh: &Mesh, graph: &TileGraph, reach: f64) -> Vec<f64> {
 fn corner_material(
     mesh: &Mesh,
     bvh: &Bvh,
-    near: &NearCorners,
+    near: &PointGrid,
     center: DVec3,
     reach: f64,
     directions: &[DVec3],
 ) -> f64 {
-    let others: Vec<DVec3> = near
-        .within(center)
-        .map(|o| o - center)
-        .filter(|d| d.length_squared() > (1e-9 * reach).powi(2))
-        .collect();
+    // The other corners within 2R: their bisectors can cut the ball.
+    let mut others: Vec<DVec3> = Vec::new();
+    near.for_each_within(center, 2.0 * reach, |_, o| {
+        let d = o - center;
+        if d.length_squared() > (1e-9 * reach).powi(2) {
+            others.push(d);
+        }
+    });
     let step = 1e-9 * reach.max(1.0);
     let mut sum = 0.0;
     for &u in directions {
@@ -183,40 +187,6 @@ fn sphere_directions(count: usize) -> Vec<DVec3> {
         .collect()
 }
 
-/// Corner positions bucketed on a grid of cell `size`, for "corners within `size`".
-struct NearCorners {
-    size: f64,
-    cells: rustc_hash::FxHashMap<(i64, i64, i64), Vec<DVec3>>,
-}
-
-impl NearCorners {
-    fn new(points: &[DVec3], size: f64) -> NearCorners {
-        let size = size.max(f64::MIN_POSITIVE);
-        let mut cells: rustc_hash::FxHashMap<(i64, i64, i64), Vec<DVec3>> = Default::default();
-        for &p in points {
-            cells.entry(Self::cell(p, size)).or_default().push(p);
-        }
-        NearCorners { size, cells }
-    }
-
-    fn cell(p: DVec3, size: f64) -> (i64, i64, i64) {
-        let c = (p / size).floor();
-        (c.x as i64, c.y as i64, c.z as i64)
-    }
-
-    /// Corners within the cell size of `p` (itself included).
-    fn within(&self, p: DVec3) -> impl Iterator<Item = DVec3> + '_ {
-        let (x, y, z) = Self::cell(p, self.size);
-        let size2 = self.size * self.size;
-        (-1..=1)
-            .flat_map(move |dx| (-1..=1).flat_map(move |dy| (-1..=1).map(move |dz| (dx, dy, dz))))
-            .filter_map(move |(dx, dy, dz)| self.cells.get(&(x + dx, y + dy, z + dz)))
-            .flatten()
-            .copied()
-            .filter(move |q| q.distance_squared(p) <= size2)
-    }
-}
-
 /// The fraction of a small ball around `point` (on the surface) that lies inside the
 /// closed mesh: its winding number there, without the triangles whose plane holds
 /// the point. `scale` is the model's size, for what "holds" means.
@@ -257,7 +227,7 @@ mod tests {
         let bvh = Bvh::new(&mesh);
         let points = sphere_directions(BALL_RAYS);
         let ball = 4.0 / 3.0 * std::f64::consts::PI;
-        let alone = NearCorners::new(&[DVec3::ZERO], 2.0);
+        let alone = PointGrid::new(vec![DVec3::ZERO], 2.0);
         let m = corner_material(&mesh, &bvh, &alone, DVec3::ZERO, 1.0, &points);
         assert!((m / ball - 0.125).abs() < 0.003, "{}", m / ball);
         // A thin box, 0.6 thick: two corners 0.6 apart split the material between
@@ -266,10 +236,10 @@ mod tests {
         let thin = cuboid(DVec3::ZERO, DVec3::new(10.0, 10.0, 0.6));
         let bvh = Bvh::new(&thin);
         let (a, b) = (DVec3::ZERO, DVec3::new(0.0, 0.0, 0.6));
-        let both = NearCorners::new(&[a, b], 2.0);
+        let both = PointGrid::new(vec![a, b], 2.0);
         let ma = corner_material(&thin, &bvh, &both, a, 1.0, &points);
         let mb = corner_material(&thin, &bvh, &both, b, 1.0, &points);
-        let single = corner_material(&thin, &bvh, &NearCorners::new(&[a], 2.0), a, 1.0, &points);
+        let single = corner_material(&thin, &bvh, &PointGrid::new(vec![a], 2.0), a, 1.0, &points);
         assert!((ma - mb).abs() < 0.25 * (ma + mb) / 2.0, "{ma} {mb}");
         assert!(ma < 0.75 * single, "{ma} against {single} alone");
         assert!(inside(&thin, &bvh, DVec3::new(5.0, 5.0, 0.3)));

@@ -541,12 +541,13 @@ fn cut_and_check_fixture(
 ) -> tilekit::pipeline::CheckedKit {
     let input = stages.input(model);
     let matcher = tilekit::pipeline::surface_matcher(model, &stages.features, &stages.graph);
+    let material = tilekit::pipeline::tile_material(model, &stages.graph);
     let grower = tilekit::pipeline::simplifier_for(
-        model,
         &stages.graph,
         &stages.cuts,
         &matcher,
         stages.grammar.config.clone(),
+        Some(&material),
     )
     .expect("simplifier");
     tilekit::pipeline::cut_and_check(&input, config, check, Some(&grower), &mut Quiet).expect("kit")
@@ -662,13 +663,12 @@ fn nubs_stay_in_the_slabs_when_that_leaves_fewer_parts() {
         .find(|a| a.grammar_type == grammar_type)
         .expect("the merlons are listed as kept in");
     assert!(absorbed.nub && !absorbed.stuck && absorbed.pieces == 8);
-    assert!(matches!(
+    assert!(
         merged
             .recuts
             .iter()
-            .find(|r| matches!(r, tilekit::pipeline::Recut::Nubs { .. })),
-        Some(tilekit::pipeline::Recut::Nubs { .. })
-    ));
+            .any(|r| matches!(r, tilekit::pipeline::Recut::Nubs { .. }))
+    );
     // The material is all there: the slabs took the merlons in.
     assert!(
         (merged.kit.volumes.pieces_exact - merged.kit.volumes.model).abs()
