@@ -37,9 +37,12 @@ pub struct KitArgs {
     /// nozzle and build volume.
     #[arg(long, value_name = "NAME", default_value = "marlin-generic")]
     pub printer: String,
-    /// Neighbourhood radius r as a fraction of the model's size (the diameter of its smallest enclosing ball; for a box, its diagonal) [default: 0.02].
-    #[arg(long, value_name = "FRACTION")]
-    pub radius_rel: Option<f64>,
+    /// Neighbourhood radius r as a fraction of the model's size (the diameter of its smallest enclosing ball; for a box, its diagonal) [default: 0.02]. `auto`: cut a kit at each of --radius-candidates and keep the one that passes every check with the most cut pairs, then the fewest printed parts, then the fewest types (report.json's radius_choice says what each came to).
+    #[arg(long, value_name = "FRACTION|auto", value_parser = parse_radius_rel)]
+    pub radius_rel: Option<RadiusRel>,
+    /// The fractions `--radius-rel auto` tries, in order.
+    #[arg(long, value_name = "FRACTIONS", value_delimiter = ',', default_values_t = DEFAULT_RADIUS_CANDIDATES)]
+    pub radius_candidates: Vec<f64>,
     /// n_target: the number of non-redundant global cut pairs the search aims for
     /// [default: 2]. Given, it is also the most cut pairs the kit is cut along: the
     /// search may leave more alive when nothing kills them (`--cuts 1` on the house
@@ -115,6 +118,26 @@ pub struct KitArgs {
     #[arg(long, short)]
     pub quiet: bool,
 }
+
+/// `--radius-rel`: a fraction of the model's size, or `auto`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum RadiusRel {
+    Fraction(f64),
+    Auto,
+}
+
+fn parse_radius_rel(text: &str) -> Result<RadiusRel, String> {
+    if text.eq_ignore_ascii_case("auto") {
+        return Ok(RadiusRel::Auto);
+    }
+    text.parse::<f64>().map(RadiusRel::Fraction).map_err(|_| {
+        format!("`{text}` is neither a fraction of the model's size (0.02) nor `auto`")
+    })
+}
+
+/// What `--radius-rel auto` tries: the default 2 % and a step either side, up to the
+/// 4 % at which the house fixture's window corners see each other (issue 14).
+const DEFAULT_RADIUS_CANDIDATES: [f64; 4] = [0.015, 0.02, 0.03, 0.04];
 
 /// Where `--keep-failed` writes a kit that failed its checks: DIR-failed, beside DIR.
 pub fn failed_folder(dir: &std::path::Path) -> std::path::PathBuf {
@@ -234,6 +257,14 @@ struct StageFigures {
     peak_mib: Option<f64>,
 }
 
+fn stage_figures(stage: &'static str, seconds: f64) -> StageFigures {
+    StageFigures {
+        stage,
+        seconds,
+        peak_mib: super::analyze::peak_memory_mib(),
+    }
+}
+
 /// `report.json`: DESIGN.md "Figures every run reports", and the checks.
 #[derive(Debug, Serialize)]
 struct Report<'a> {
@@ -241,6 +272,9 @@ struct Report<'a> {
     version: u32,
     model: String,
     radius: f64,
+    /// What `--radius-rel auto` tried and why it kept `radius` (none: r was given
+    /// or the default).
+    radius_choice: Option<&'a RadiusChoice>,
     printer: &'a str,
     passed: bool,
     grammar: GrammarFigures<'a>,
@@ -448,13 +482,6 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
         .map_err(|e| CliError::Output(format!("printer profile: {e}")))?;
     let mut stages = Stages::new(args.quiet, 7);
     let mut figures: Vec<StageFigures> = Vec::new();
-    let mut record = |stage: &'static str, seconds: f64| {
-        figures.push(StageFigures {
-            stage,
-            seconds,
-            peak_mib: super::analyze::peak_memory_mib(),
-        })
-    };
 
     stages.begin("load");
     let model =
@@ -462,7 +489,7 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
             path: args.model.clone(),
             source,
         })?;
-    record(
+    figures.push(stage_figures(
         "load",
         stages.end(
             "load",
@@ -472,16 +499,205 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
                 model.tolerances.diagonal
             ),
         ),
-    );
-    let radius = args
-        .radius_rel
-        .map(|rel| rel * model.tolerances.diagonal)
-        .unwrap_or(model.tolerances.radius);
+    ));
+    let check_config = CheckConfig::for_printer(printer.nozzle_diameter, printer.build_volume)
+        .with_rule(printer.print_rule());
+    // The model itself against the rule: when it is too fine at this size, no kit
+    // of it can pass, and the person is told the scale that would do.
+    let scale_hint = crate::check::scale_hint(
+        &model.mesh,
+        &check_config.rule,
+        check_config.thickness_samples,
+    )
+    .ok()
+    .flatten();
+    let (trial, radius_choice) = match args.radius_rel {
+        Some(RadiusRel::Auto) => {
+            let (trial, choice) =
+                choose_radius(&args, &model, &printer, &check_config, &mut stages)?;
+            (trial, Some(choice))
+        }
+        fixed => {
+            let radius = match fixed {
+                Some(RadiusRel::Fraction(rel)) => rel * model.tolerances.diagonal,
+                _ => model.tolerances.radius,
+            };
+            (
+                cut_at(&args, &model, &printer, &check_config, radius, &mut stages)?,
+                None,
+            )
+        }
+    };
+    let Trial {
+        radius,
+        grammar,
+        checked,
+        left_out,
+        figures: trial_figures,
+    } = trial;
+    figures.extend(trial_figures);
+    let (kit, report, kit_grammar) = (checked.kit, checked.report, checked.grammar);
 
+    // The pieces on the printer's plates (`tilekit plate` with its defaults). A
+    // piece too large for the printer has failed the build-volume check already:
+    // then the kit has no plates, and says why.
+    stages.begin("plates");
+    let types: Vec<crate::plate::PieceType> = kit
+        .types
+        .iter()
+        .map(|t| crate::plate::PieceType {
+            name: t.name.clone(),
+            mesh: t.solid.clone(),
+            count: t.instances.len(),
+        })
+        .collect();
+    let plates = crate::plate::plan(&types, printer.build_volume, super::plate::DEFAULT_SPACING);
+    let plates_detail = match &plates {
+        Ok(plan) => format!(
+            "{} plate(s) of {} (lower bound {})",
+            plan.packing.plates, printer.name, plan.packing.lower_bound
+        ),
+        Err(e) => format!("none: {e}"),
+    };
+    // What a builder sees before printing: parts per plate, and how long the
+    // largest part takes (sliced with the built-in slicer at its defaults).
+    let builder = plates.as_ref().ok().map(|plan| {
+        stages.label("plates: slicing the largest part for its print time");
+        builder_figures(&kit, plan, &printer)
+    });
+    figures.push(stage_figures(
+        "plates",
+        stages.end("plates", &plates_detail),
+    ));
+
+    // A kit that failed its checks is written only on request, and under another
+    // name, so that a folder called DIR always holds a kit that passed.
+    if !report.passed() && !args.keep_failed {
+        print_summary(&kit, &report, &left_out);
+        eprintln!(
+            "no kit written: {} check(s) failed (--keep-failed writes it to {} to look at):",
+            report.failures.len(),
+            failed_dir.display()
+        );
+        for f in &report.failures {
+            eprintln!("  {f}");
+        }
+        print_scale_hint(scale_hint.as_ref());
+        return Ok(ExitCode::from(1));
+    }
+    let target = if report.passed() {
+        args.output.clone()
+    } else {
+        failed_dir.clone()
+    };
+    // Everything goes into a staging folder first, renamed into place at the end.
+    stages.begin("write");
+    let staging = crate::output::staging::Staging::new(&target)?;
+    let source = args.model.display().to_string();
+    // A few seconds on a corpus kit (3 s of the castle keep's 4 s are the exports):
+    // say which part is being written.
+    stages.label("write: pieces, kit.json, model.stl");
+    let written = folder::write_kit_files(staging.path(), &kit, &model.mesh, Some(&source))
+        .map_err(kit_folder)
+        .and_then(|()| {
+            stages.label("write: kit.3mf, assembly.3mf, kit.scad, pictures");
+            blocks::export::write_exports(staging.path(), &kit, &model.mesh)
+                .map_err(|e| CliError::Output(format!("kit exports: {e}")))
+        })
+        .and_then(|()| {
+            let figures_now = figures.clone();
+            let document = Report {
+                format: "tilekit-report",
+                version: 1,
+                model: source.clone(),
+                radius,
+                radius_choice: radius_choice.as_ref(),
+                printer: &printer.name,
+                passed: report.passed(),
+                grammar: GrammarFigures {
+                    initial: &grammar.initial.summary,
+                    best: &grammar.best.summary,
+                    cut_from: &kit_grammar.summary,
+                    search: &grammar.search,
+                },
+                kit: kit_figures(&kit),
+                cut_pairs_left_out: &left_out,
+                checks: &report,
+                builder: builder.as_ref(),
+                model_too_fine: scale_hint.as_ref(),
+                stages: &figures_now,
+            };
+            let path = staging.path().join("report.json");
+            let text = serde_json::to_string_pretty(&document).expect("a report serializes");
+            crate::files::write_atomically(&path, text.as_bytes())
+                .map_err(|source| kit_folder(folder::KitFolderError::Io { path, source }))
+        })
+        .and_then(|()| match &plates {
+            Ok(plan) => {
+                stages.label("write: plates");
+                let dir = staging.path().join("plates");
+                std::fs::create_dir_all(&dir)
+                    .map_err(|e| CliError::Output(format!("{}: {e}", dir.display())))?;
+                super::plate::write(&dir, plan, &printer.name, printer.filament_diameter)
+            }
+            Err(_) => Ok(()),
+        })
+        .and_then(|()| staging.publish(args.force).map_err(CliError::from));
+    // On an error the staging folder is removed as it is dropped.
+    written?;
+    stages.end("write", &target.display().to_string());
+
+    print_summary(&kit, &report, &left_out);
+    if let Some(builder) = &builder {
+        print_builder(builder);
+    }
+    if report.passed() {
+        println!(
+            "kit written to {}: every check passed",
+            args.output.display()
+        );
+        Ok(ExitCode::SUCCESS)
+    } else {
+        eprintln!(
+            "failed kit written to {} (--keep-failed): {} check(s) failed:",
+            target.display(),
+            report.failures.len()
+        );
+        for f in &report.failures {
+            eprintln!("  {f}");
+        }
+        print_scale_hint(scale_hint.as_ref());
+        Ok(ExitCode::from(1))
+    }
+}
+
+/// One radius's kit, cut and checked (stages 2–6), before its plates and files.
+struct Trial {
+    radius: f64,
+    grammar: crate::grammar::Grammar,
+    checked: pipeline::CheckedKit,
+    left_out: Vec<LeftOutPair>,
+    /// Stages 2–6's figures for the report.
+    figures: Vec<StageFigures>,
+}
+
+/// Stages 2–6 at neighbourhood radius `radius` (mm): analysis, simplify, blocks and
+/// check, with the decomposition reworked until the kit can be built.
+fn cut_at(
+    args: &KitArgs,
+    model: &mesh::Model,
+    printer: &profile::Profile,
+    check_config: &CheckConfig,
+    radius: f64,
+    stages: &mut Stages,
+) -> Result<Trial, CliError> {
+    let mut figures: Vec<StageFigures> = Vec::new();
+    let mut record =
+        |stage: &'static str, seconds: f64| figures.push(stage_figures(stage, seconds));
     stages.begin("analysis");
     let analysis = {
         let mut progress = |what: &str, done: usize, of: usize| stages.step(what, done, of);
-        pipeline::analyze_with_progress(&model, radius, &mut progress)
+        pipeline::analyze_with_progress(model, radius, &mut progress)
     }
     .map_err(CliError::Pipeline)?;
     let mut graph = analysis.tiling.graph.clone();
@@ -534,7 +750,7 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
     // rounds (C_P).
     let material = (config.cost.alpha_p > 0.0).then(|| {
         stages.step("tile material estimates", 0, 1);
-        let made = pipeline::tile_material(&model, &graph);
+        let made = pipeline::tile_material(model, &graph);
         stages.step("tile material estimates", 1, 1);
         made
     });
@@ -543,7 +759,7 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
         let prefix = format!("[{}/{}] ", stages.current, stages.total);
         let mut progress = |what: &str, done: usize, of: usize| stages.step(what, done, of);
         pipeline::simplify_with_progress(
-            &model,
+            model,
             &analysis.features,
             &graph,
             config,
@@ -604,30 +820,18 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
         cuts: &cuts,
         simplified: &grammar.best,
     };
-    let check_config = CheckConfig::for_printer(printer.nozzle_diameter, printer.build_volume)
-        .with_rule(printer.print_rule());
-    // The model itself against the rule: when it is too fine at this size, no kit
-    // of it can pass, and the person is told the scale that would do.
-    let scale_hint = crate::check::scale_hint(
-        &model.mesh,
-        &check_config.rule,
-        check_config.thickness_samples,
-    )
-    .ok()
-    .flatten();
     // Cut and check, and again while the decomposition can be changed to free stuck
     // pieces or printable slabs (pipeline::cut_and_check).
-    let left_out: Vec<LeftOutPair>;
-    let (kit, report, kit_grammar) = {
+    let checked = {
         let mut rounds = StageRounds {
-            stages: &mut stages,
+            stages,
             record: &mut record,
             quiet: args.quiet,
             started: false,
         };
         // The growth rounds evaluate grammars as the search did: the same graph,
         // cuts, configuration and surface matcher.
-        let matcher = pipeline::surface_matcher(&model, &analysis.features, &graph);
+        let matcher = pipeline::surface_matcher(model, &analysis.features, &graph);
         let grower = pipeline::simplifier_for(
             &graph,
             &cuts,
@@ -636,145 +840,185 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
             material.as_deref(),
         )
         .map_err(CliError::Grammar)?;
-        let checked = pipeline::cut_and_check(
+
+        pipeline::cut_and_check(
             &input,
             &block_config,
-            &check_config,
+            check_config,
             Some(&grower),
             &mut rounds,
         )
-        .map_err(|e| CliError::Output(format!("cutting blocks: {e}")))?;
-        left_out = left_out_pairs(&checked.recuts);
-        (checked.kit, checked.report, checked.grammar)
+        .map_err(|e| CliError::Output(format!("cutting blocks: {e}")))?
     };
+    Ok(Trial {
+        radius,
+        left_out: left_out_pairs(&checked.recuts),
+        checked,
+        grammar,
+        figures,
+    })
+}
 
-    // The pieces on the printer's plates (`tilekit plate` with its defaults). A
-    // piece too large for the printer has failed the build-volume check already:
-    // then the kit has no plates, and says why.
-    stages.begin("plates");
-    let types: Vec<crate::plate::PieceType> = kit
-        .types
-        .iter()
-        .map(|t| crate::plate::PieceType {
-            name: t.name.clone(),
-            mesh: t.solid.clone(),
-            count: t.instances.len(),
-        })
-        .collect();
-    let plates = crate::plate::plan(&types, printer.build_volume, super::plate::DEFAULT_SPACING);
-    let plates_detail = match &plates {
-        Ok(plan) => format!(
-            "{} plate(s) of {} (lower bound {})",
-            plan.packing.plates, printer.name, plan.packing.lower_bound
-        ),
-        Err(e) => format!("none: {e}"),
-    };
-    // What a builder sees before printing: parts per plate, and how long the
-    // largest part takes (sliced with the built-in slicer at its defaults).
-    let builder = plates.as_ref().ok().map(|plan| {
-        stages.label("plates: slicing the largest part for its print time");
-        builder_figures(&kit, plan, &printer)
-    });
-    record("plates", stages.end("plates", &plates_detail));
+/// `report.json`'s `radius_choice`: what `--radius-rel auto` tried and kept.
+#[derive(Debug, Serialize)]
+struct RadiusChoice {
+    /// The fraction of the model's size kept.
+    chosen: f64,
+    /// Why, in words.
+    why: String,
+    /// Every candidate, in the order tried.
+    tried: Vec<RadiusTried>,
+    /// All the candidates' stages 2–6 together, s.
+    seconds: f64,
+}
 
-    // A kit that failed its checks is written only on request, and under another
-    // name, so that a folder called DIR always holds a kit that passed.
-    if !report.passed() && !args.keep_failed {
-        print_summary(&kit, &report, &left_out);
-        eprintln!(
-            "no kit written: {} check(s) failed (--keep-failed writes it to {} to look at):",
-            report.failures.len(),
-            failed_dir.display()
-        );
-        for f in &report.failures {
-            eprintln!("  {f}");
+#[derive(Debug, Serialize)]
+struct RadiusTried {
+    radius_rel: f64,
+    /// r in mm.
+    radius: f64,
+    /// What its kit came to (none when it could not be cut: `error`).
+    passed: Option<bool>,
+    failures: Option<usize>,
+    printed_parts: Option<usize>,
+    types: Option<usize>,
+    cut_pairs: Option<usize>,
+    error: Option<String>,
+    seconds: f64,
+}
+
+impl RadiusTried {
+    /// How a candidate ranks, lower first: a kit that passes before one that fails;
+    /// among those that pass, the most cut pairs (the variations the kit can build),
+    /// then the fewest printed parts, then the fewest types; among those that fail,
+    /// the fewest failures. Ties go to the fraction nearest the default.
+    fn rank(&self) -> Option<(bool, usize, usize, usize, f64)> {
+        let default = crate::config::ToleranceConfig::default().radius_rel;
+        let near = (self.radius_rel - default).abs();
+        match (
+            self.passed?,
+            self.cut_pairs?,
+            self.printed_parts?,
+            self.types?,
+        ) {
+            (true, pairs, parts, types) => Some((false, usize::MAX - pairs, parts, types, near)),
+            (false, ..) => Some((true, self.failures?, 0, 0, near)),
         }
-        print_scale_hint(scale_hint.as_ref());
-        return Ok(ExitCode::from(1));
     }
-    let target = if report.passed() {
-        args.output.clone()
-    } else {
-        failed_dir.clone()
-    };
-    // Everything goes into a staging folder first, renamed into place at the end.
-    stages.begin("write");
-    let staging = crate::output::staging::Staging::new(&target)?;
-    let source = args.model.display().to_string();
-    // A few seconds on a corpus kit (3 s of the castle keep's 4 s are the exports):
-    // say which part is being written.
-    stages.label("write: pieces, kit.json, model.stl");
-    let written = folder::write_kit_files(staging.path(), &kit, &model.mesh, Some(&source))
-        .map_err(kit_folder)
-        .and_then(|()| {
-            stages.label("write: kit.3mf, assembly.3mf, kit.scad, pictures");
-            blocks::export::write_exports(staging.path(), &kit, &model.mesh)
-                .map_err(|e| CliError::Output(format!("kit exports: {e}")))
-        })
-        .and_then(|()| {
-            let figures_now = figures.clone();
-            let document = Report {
-                format: "tilekit-report",
-                version: 1,
-                model: source.clone(),
-                radius,
-                printer: &printer.name,
-                passed: report.passed(),
-                grammar: GrammarFigures {
-                    initial: &grammar.initial.summary,
-                    best: &grammar.best.summary,
-                    cut_from: &kit_grammar.summary,
-                    search: &grammar.search,
-                },
-                kit: kit_figures(&kit),
-                cut_pairs_left_out: &left_out,
-                checks: &report,
-                builder: builder.as_ref(),
-                model_too_fine: scale_hint.as_ref(),
-                stages: &figures_now,
-            };
-            let path = staging.path().join("report.json");
-            let text = serde_json::to_string_pretty(&document).expect("a report serializes");
-            crate::files::write_atomically(&path, text.as_bytes())
-                .map_err(|source| kit_folder(folder::KitFolderError::Io { path, source }))
-        })
-        .and_then(|()| match &plates {
-            Ok(plan) => {
-                stages.label("write: plates");
-                let dir = staging.path().join("plates");
-                std::fs::create_dir_all(&dir)
-                    .map_err(|e| CliError::Output(format!("{}: {e}", dir.display())))?;
-                super::plate::write(&dir, plan, &printer.name, printer.filament_diameter)
+}
+
+/// `--radius-rel auto`: stages 2–6 at every candidate fraction, and the best kit
+/// by [`RadiusTried::rank`]. Only the best so far is held; a candidate that cannot
+/// be cut (an r too small for the model's size) is reported and passed over.
+fn choose_radius(
+    args: &KitArgs,
+    model: &mesh::Model,
+    printer: &profile::Profile,
+    check_config: &CheckConfig,
+    stages: &mut Stages,
+) -> Result<(Trial, RadiusChoice), CliError> {
+    if args.radius_candidates.is_empty() {
+        return Err(CliError::Input(
+            "--radius-rel auto needs at least one fraction in --radius-candidates".to_owned(),
+        ));
+    }
+    let started = Instant::now();
+    let after_load = stages.current;
+    let mut tried: Vec<RadiusTried> = Vec::new();
+    let mut best: Option<(usize, Trial)> = None;
+    let mut first_error: Option<CliError> = None;
+    let count = args.radius_candidates.len();
+    for (k, &rel) in args.radius_candidates.iter().enumerate() {
+        let radius = rel * model.tolerances.diagonal;
+        stages.current = after_load;
+        if !args.quiet {
+            eprintln!(
+                "radius {}/{count}: r = {rel} of the model's size = {radius:.2} mm",
+                k + 1
+            );
+        }
+        let begun = Instant::now();
+        let mut row = RadiusTried {
+            radius_rel: rel,
+            radius,
+            passed: None,
+            failures: None,
+            printed_parts: None,
+            types: None,
+            cut_pairs: None,
+            error: None,
+            seconds: 0.0,
+        };
+        match cut_at(args, model, printer, check_config, radius, stages) {
+            Ok(trial) => {
+                let report = &trial.checked.report;
+                row.passed = Some(report.passed());
+                row.failures = Some(report.failures.len());
+                row.printed_parts = Some(report.assembly_parts.len());
+                row.types = Some(trial.checked.kit.types.len());
+                row.cut_pairs = Some(trial.checked.kit.pairs.len());
+                row.seconds = begun.elapsed().as_secs_f64();
+                if !args.quiet {
+                    eprintln!(
+                        "      r = {rel}: {}, {} printed parts of {} types, {} cut pairs",
+                        if report.passed() {
+                            "passed".to_owned()
+                        } else {
+                            format!("{} check(s) failed", report.failures.len())
+                        },
+                        report.assembly_parts.len(),
+                        trial.checked.kit.types.len(),
+                        trial.checked.kit.pairs.len()
+                    );
+                }
+                let better = match &best {
+                    None => true,
+                    Some((at, _)) => row.rank() < tried[*at].rank(),
+                };
+                tried.push(row);
+                if better {
+                    best = Some((tried.len() - 1, trial));
+                }
             }
-            Err(_) => Ok(()),
-        })
-        .and_then(|()| staging.publish(args.force).map_err(CliError::from));
-    // On an error the staging folder is removed as it is dropped.
-    written?;
-    stages.end("write", &target.display().to_string());
-
-    print_summary(&kit, &report, &left_out);
-    if let Some(builder) = &builder {
-        print_builder(builder);
-    }
-    if report.passed() {
-        println!(
-            "kit written to {}: every check passed",
-            args.output.display()
-        );
-        Ok(ExitCode::SUCCESS)
-    } else {
-        eprintln!(
-            "failed kit written to {} (--keep-failed): {} check(s) failed:",
-            target.display(),
-            report.failures.len()
-        );
-        for f in &report.failures {
-            eprintln!("  {f}");
+            Err(e) => {
+                row.error = Some(super::error_chain(&e));
+                row.seconds = begun.elapsed().as_secs_f64();
+                if !args.quiet {
+                    eprintln!("      r = {rel}: no kit: {}", super::error_chain(&e));
+                }
+                first_error.get_or_insert(e);
+                tried.push(row);
+            }
         }
-        print_scale_hint(scale_hint.as_ref());
-        Ok(ExitCode::from(1))
     }
+    let Some((at, trial)) = best else {
+        return Err(first_error.expect("a candidate that failed"));
+    };
+    let kept = &tried[at];
+    let why = if kept.passed == Some(true) {
+        format!(
+            "of the {} candidates whose kit passed every check, it keeps the most cut pairs ({}), then the fewest printed parts ({}), then the fewest types ({})",
+            tried.iter().filter(|t| t.passed == Some(true)).count(),
+            kept.cut_pairs.unwrap_or(0),
+            kept.printed_parts.unwrap_or(0),
+            kept.types.unwrap_or(0)
+        )
+    } else {
+        format!(
+            "no candidate's kit passed every check; its kit failed the fewest ({})",
+            kept.failures.unwrap_or(0)
+        )
+    };
+    if !args.quiet {
+        eprintln!("radius: r = {} kept: {why}", kept.radius_rel);
+    }
+    let choice = RadiusChoice {
+        chosen: kept.radius_rel,
+        why,
+        seconds: started.elapsed().as_secs_f64(),
+        tried,
+    };
+    Ok((trial, choice))
 }
 
 /// After a failed kit: the model itself is too fine for the printer at this size.

@@ -172,6 +172,18 @@ pub fn print_error(error: &CliError) {
     }
 }
 
+/// An error and its causes on one line ("a: b: c"), for a report.
+pub fn error_chain(error: &CliError) -> String {
+    let mut text = error.to_string();
+    let mut source = std::error::Error::source(error);
+    while let Some(cause) = source {
+        text.push_str(": ");
+        text.push_str(&cause.to_string());
+        source = cause.source();
+    }
+    text
+}
+
 pub fn run(cli: Cli) -> Result<ExitCode, CliError> {
     // Ctrl-C removes what is half-written; `print` stops the printer safely itself,
     // and the simulator writes nothing but its log.

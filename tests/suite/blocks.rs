@@ -349,6 +349,103 @@ fn kit_leaves_out_a_pair_that_only_adds_parts_unless_every_pair() {
     assert_eq!(left_out[0]["without"], serde_json::json!([parts, types]));
 }
 
+/// `--radius-rel auto` cuts a kit at every candidate and keeps the best by the
+/// documented order: passed, then most cut pairs, then fewest printed parts, then
+/// fewest types. On the bridge, r = 1.5 % gives one part and no cut pair, 3 % four
+/// parts along one pair: the pair wins over the parts. A candidate that cannot be
+/// cut (r above half the model) is reported and passed over. The kit kept is the
+/// kit that `--radius-rel` at the kept fraction makes.
+#[test]
+fn kit_chooses_its_radius_by_pairs_then_parts_and_reports_every_candidate() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/bridge.stl");
+    let auto = dir.path().join("auto");
+    let run = crate::common::run_kit(
+        &model,
+        &auto,
+        &[
+            "--radius-rel",
+            "auto",
+            "--radius-candidates",
+            "0.015,0.9,0.03",
+            "--segments",
+            "12",
+        ],
+    );
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(0), "{stderr}");
+    assert!(stderr.contains("radius 3/3"), "{stderr}");
+    let report: serde_json::Value = crate::common::read_json(&auto.join("report.json"));
+    let choice = &report["radius_choice"];
+    let tried = choice["tried"].as_array().unwrap();
+    let fractions: Vec<f64> = tried
+        .iter()
+        .map(|t| t["radius_rel"].as_f64().unwrap())
+        .collect();
+    assert_eq!(fractions, [0.015, 0.9, 0.03]);
+    assert!(tried[1]["passed"].is_null());
+    let error = tried[1]["error"].as_str().unwrap();
+    assert!(error.contains("more than half"), "{error}");
+    // The order, recomputed from the rows.
+    let key = |t: &serde_json::Value| {
+        let n = |f: &str| t[f].as_u64().unwrap();
+        (
+            !t["passed"].as_bool().unwrap(),
+            u64::MAX - n("cut_pairs"),
+            n("printed_parts"),
+            n("types"),
+        )
+    };
+    let best = [&tried[0], &tried[2]]
+        .into_iter()
+        .min_by_key(|t| key(t))
+        .unwrap();
+    assert_eq!(choice["chosen"], best["radius_rel"]);
+    assert_eq!(choice["chosen"], 0.03, "{choice}");
+    assert_eq!(tried[0]["cut_pairs"], 0, "{choice}");
+    assert!(
+        tried[0]["printed_parts"].as_u64() < tried[2]["printed_parts"].as_u64(),
+        "{choice}"
+    );
+    let diagonal = report["radius"].as_f64().unwrap() / 0.03;
+    assert!((tried[0]["radius"].as_f64().unwrap() - 0.015 * diagonal).abs() < 1e-9);
+    // The kit kept is the one the fixed fraction makes.
+    let fixed = dir.path().join("fixed");
+    let run = crate::common::run_kit(
+        &model,
+        &fixed,
+        &["--radius-rel", "0.03", "--segments", "12", "--quiet"],
+    );
+    assert_eq!(run.status.code(), Some(0));
+    let fixed_report: serde_json::Value = crate::common::read_json(&fixed.join("report.json"));
+    assert!(fixed_report["radius_choice"].is_null());
+    assert_eq!(fixed_report["radius"], report["radius"]);
+    assert_eq!(fixed_report["kit"], report["kit"]);
+    assert_eq!(
+        fixed_report["checks"]["assembly_parts"]
+            .as_array()
+            .unwrap()
+            .len() as u64,
+        best["printed_parts"].as_u64().unwrap()
+    );
+    // No candidate that can be cut: the first one's error, and nothing written.
+    let none = dir.path().join("none");
+    let run = crate::common::run_kit(
+        &model,
+        &none,
+        &["--radius-rel", "auto", "--radius-candidates", "0.9", "-q"],
+    );
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_ne!(run.status.code(), Some(0));
+    assert!(stderr.contains("more than half the model"), "{stderr}");
+    assert!(!none.exists());
+    // Neither a fraction nor `auto`: clap's usage error names the value.
+    let run = crate::common::run_kit(&model, &none, &["--radius-rel", "big"]);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("`big` is neither"), "{stderr}");
+}
+
 /// A kit whose checks fail writes nothing, unless `--keep-failed`, and then into
 /// DIR-failed: a folder named DIR always holds a kit that passed.
 #[test]
