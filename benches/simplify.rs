@@ -122,6 +122,7 @@ fn main() {
         merge_same_type: true,
         collapse_cycles: true,
         collapse_lines: true,
+        collapse_spans: 0.0,
         ..Default::default()
     };
     let mut table1 = Vec::new();

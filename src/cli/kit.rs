@@ -75,6 +75,12 @@ pub struct KitArgs {
     /// All three unsafe simplifications (Sec. 4.4): fewer pieces, fewer variations.
     #[arg(long = "unsafe")]
     pub unsafe_operations: bool,
+    /// Let the search also collapse rigid tiles with the line stretches and planar
+    /// parts no larger than this many r next to them (their boxes' diagonals), so
+    /// that a piece spans the short stretches and small faces between its corners:
+    /// a window recess with its reveals and bottom. 0: none, as in the paper.
+    #[arg(long, value_name = "R", default_value_t = 0.0)]
+    pub collapse_spans: f64,
     /// `tiles`: a piece per simplified tile group (Sec. 5); `cuts`: split the model
     /// along its global cuts only (Sec. 6, Fig. 16).
     #[arg(long, value_enum, default_value_t = PieceMode::Tiles)]
@@ -732,6 +738,7 @@ fn cut_at(
             merge_same_type: args.unsafe_operations,
             collapse_cycles: args.unsafe_operations,
             collapse_lines: args.unsafe_operations,
+            collapse_spans: args.collapse_spans,
         },
         search: args.search,
         seed: args.seed,

@@ -63,6 +63,11 @@ pub struct SimplifyArgs {
     /// (Sec. 4.4).
     #[arg(long)]
     pub collapse_lines: bool,
+    /// Ours: also collapse rigid tiles with the line stretches and planar parts no
+    /// larger than this many r next to them, so that a block spans the short
+    /// stretches and small faces between its corners (0: none, as in the paper).
+    #[arg(long, value_name = "R", default_value_t = 0.0)]
+    pub collapse_spans: f64,
     /// All three unsafe operations at once (as the paper's own experiments use).
     #[arg(long = "unsafe")]
     pub unsafe_operations: bool,
@@ -111,6 +116,7 @@ impl SimplifyArgs {
                 merge_same_type: self.merge_same_type || self.unsafe_operations,
                 collapse_cycles: self.collapse_cycles || self.unsafe_operations,
                 collapse_lines: self.collapse_lines || self.unsafe_operations,
+                collapse_spans: self.collapse_spans,
             },
             search: self.search,
             seed: self.seed,

@@ -49,6 +49,14 @@ pub struct Operations {
     /// Unsafe: collapse classes joining rigid tiles to 1-slippable stretches, which
     /// fixes the stretch's length.
     pub collapse_lines: bool,
+    /// Ours (issue 14): also collapse classes joining rigid tiles to line stretches
+    /// and planar parts no larger than this many r (their boxes' diagonals; 0: none),
+    /// so that a block spans the short stretches and small faces between its
+    /// corners (a window recess with its reveals and its bottom). A span that small
+    /// has no length variation worth keeping, and the cut constraint still keeps
+    /// every span a counted pair's planes cross.
+    #[serde(default)]
+    pub collapse_spans: f64,
 }
 
 impl Default for Operations {
@@ -58,6 +66,7 @@ impl Default for Operations {
             merge_same_type: false,
             collapse_cycles: false,
             collapse_lines: false,
+            collapse_spans: 0.0,
         }
     }
 }
@@ -270,6 +279,13 @@ impl<'a> Simplifier<'a> {
                 "a number from 0 to 1000",
             ),
             (
+                "the largest span collapsed (--collapse-spans)",
+                config.operations.collapse_spans,
+                config.operations.collapse_spans.is_finite()
+                    && config.operations.collapse_spans >= 0.0,
+                "a number of r, 0 or more",
+            ),
+            (
                 "the least material of a rigid piece",
                 cost.min_material,
                 cost.min_material.is_finite() && cost.min_material >= 0.0,
@@ -308,14 +324,23 @@ impl<'a> Simplifier<'a> {
         }
         let ops = config.operations;
         let kind = |t: u32| graph.types[t as usize].kind;
+        // The largest span a rigid tile may be collapsed with, mm (none without a
+        // model's r).
+        let span = match &graph.model {
+            Some(m) if ops.collapse_spans > 0.0 => ops.collapse_spans * m.radius,
+            _ => 0.0,
+        };
         let mut eligible: Vec<u32> = (0..classes as u32)
             .filter(|&c| {
                 let class = &graph.connection_classes[c as usize];
                 let kinds = [kind(class.type_a), kind(class.type_b)];
+                let with_slippable =
+                    kinds.contains(&TileKind::Rigid) && kinds.iter().any(|&k| k != TileKind::Rigid);
                 let allowed_kinds = kinds.iter().all(|&k| k == TileKind::Rigid)
                     || (ops.collapse_lines
                         && kinds.contains(&TileKind::Rigid)
-                        && kinds.contains(&TileKind::OneSlippable));
+                        && kinds.contains(&TileKind::OneSlippable))
+                    || (with_slippable && spans_within(graph, &class_edges[c as usize], span));
                 allowed_kinds
                     && (ops.merge_same_type || class.type_a != class.type_b)
                     && (ops.collapse_cycles || !has_cycle(graph, &class_edges[c as usize]))
@@ -992,6 +1017,20 @@ impl<'a> Simplifier<'a> {
     pub fn run_with_progress(&self, progress: &(dyn Fn(&SearchProgress) + Sync)) -> Grammar {
         search::run(self, progress)
     }
+}
+
+/// Whether every slippable tile on the edges of a class is a span no larger than
+/// `span` mm (its box's diagonal): [`Operations::collapse_spans`].
+fn spans_within(graph: &TileGraph, edges: &[u32], span: f64) -> bool {
+    span > 0.0
+        && edges.iter().all(|&e| {
+            let edge = &graph.edges[e as usize];
+            [edge.a, edge.b].iter().all(|&n| {
+                let node = &graph.nodes[n as usize];
+                graph.types[node.tile_type as usize].kind == TileKind::Rigid
+                    || node.bounds.diagonal() <= span
+            })
+        })
 }
 
 /// Do the edges of one class, on their own, contain a cycle?

@@ -17,7 +17,7 @@ use tilekit::grammar::{
 use tilekit::mesh::topology::UnionFind;
 use tilekit::mesh::{self, Model};
 use tilekit::pipeline;
-use tilekit::tiles::TileGraph;
+use tilekit::tiles::{TileGraph, TileKind};
 
 struct Case {
     model: Model,
@@ -60,6 +60,7 @@ fn unsafe_ops() -> Operations {
         merge_same_type: true,
         collapse_cycles: true,
         collapse_lines: true,
+        collapse_spans: 0.0,
         ..Default::default()
     }
 }
@@ -106,6 +107,9 @@ fn exact_simplifier(c: &Case) -> Simplifier<'_> {
 /// rule's 30 mm³.
 fn printability_simplifier(c: &Case) -> Simplifier<'_> {
     let mut config = config(SearchKind::Greedy, unsafe_ops());
+    // Every operation: the incremental state must also follow pieces that span
+    // planar parts.
+    config.operations.collapse_spans = 4.0;
     config.cost.alpha_p = 1.0;
     config.cost.min_material = 30.0;
     let radius = c.graph.model.as_ref().unwrap().radius;
@@ -174,6 +178,17 @@ fn incremental_state_equals_the_full_evaluation() {
         let c = case(name);
         let simplifier = printability_simplifier(&c);
         let eligible = simplifier.eligible_classes().to_vec();
+        let kind = |t: u32| c.graph.types[t as usize].kind;
+        // The tower's small planar parts share their classes with large ones.
+        assert!(
+            name == "tower"
+                || eligible.iter().any(|&k| {
+                    let class = &c.graph.connection_classes[k as usize];
+                    kind(class.type_a) == TileKind::TwoSlippable
+                        || kind(class.type_b) == TileKind::TwoSlippable
+                }),
+            "{name}: no planar collapse to follow"
+        );
         let mut rng = StdRng::seed_from_u64(11);
         // C_P takes values between its extremes on the way (crumbs merge into
         // printable pieces, and undos split them again).
@@ -648,6 +663,7 @@ fn replacement_merges_the_flawed_window() {
     let c = case("window-wall-flawed");
     let lines = Operations {
         collapse_lines: true,
+        collapse_spans: 0.0,
         ..Default::default()
     };
     let with = run(&c, config(SearchKind::Anneal, lines));
@@ -797,6 +813,70 @@ fn search_trajectory_falls_to_the_best_cost() {
         }
         assert_eq!(t.last().unwrap().1, g.best.summary.cost.total, "{search:?}");
     }
+}
+
+/// `collapse_spans`: a class joining rigid tiles to line stretches or planar parts
+/// is eligible exactly when every slippable tile on its edges is no larger than
+/// the span (its box's diagonal). On the house at 4 r that takes in each window
+/// recess's reveal stretches and bottom, and the search's best holds the 24 window
+/// recesses directly (rigid pieces of one type with 24 instances; without spans
+/// they are 96 corner crumbs, which only the kit stage's growth joins), with
+/// fewer crumbs by C_P.
+#[test]
+fn collapsed_spans_make_the_house_windows_in_the_search() {
+    let c = case("house");
+    let radius = c.graph.model.as_ref().unwrap().radius;
+    let material = tilekit::tiles::material::node_material(
+        &c.model.mesh,
+        &c.graph,
+        tilekit::blocks::primitive_radius(radius),
+    );
+    let kind = |t: u32| c.graph.types[t as usize].kind;
+    let matcher = surface_matcher(&c);
+    let mut best = Vec::new();
+    for span in [0.0, 4.0] {
+        let mut config = config(SearchKind::Anneal, Operations::default());
+        config.operations.collapse_spans = span;
+        config.cost.alpha_p = 1.0;
+        config.cost.min_material = 30.0;
+        config.max_evaluations = Some(4000);
+        let simplifier = Simplifier::new(&c.graph, &c.cuts, Some(&matcher), config)
+            .unwrap()
+            .with_material(&material)
+            .unwrap();
+        // Eligibility, recomputed from the graph.
+        for (k, class) in c.graph.connection_classes.iter().enumerate() {
+            let kinds = [kind(class.type_a), kind(class.type_b)];
+            if !(kinds.contains(&TileKind::Rigid) && kinds.iter().any(|&k| k != TileKind::Rigid)) {
+                continue;
+            }
+            let small = c
+                .graph
+                .edges
+                .iter()
+                .filter(|e| e.class as usize == k)
+                .flat_map(|e| [e.a, e.b])
+                .map(|n| &c.graph.nodes[n as usize])
+                .all(|n| {
+                    kind(n.tile_type) == TileKind::Rigid || n.bounds.diagonal() <= span * radius
+                });
+            assert_eq!(
+                simplifier.is_eligible(k as u32),
+                span > 0.0 && small,
+                "span {span}, class {k}"
+            );
+        }
+        best.push(simplifier.run().best);
+    }
+    let (without, with) = (&best[0], &best[1]);
+    assert!(
+        with.summary.cost.printability < without.summary.cost.printability,
+        "{:?} against {:?}",
+        with.summary.cost,
+        without.summary.cost
+    );
+    assert_eq!(with.summary.rigid_pieces, 32, "{:?}", with.summary);
+    assert_eq!(without.summary.rigid_pieces, 104, "{:?}", without.summary);
 }
 
 /// The printability term steers the search. With the kit's safe operations most

@@ -40,6 +40,7 @@ fn build(name: &str) -> Case {
             merge_same_type: false,
             collapse_cycles: false,
             collapse_lines: false,
+            collapse_spans: 0.0,
         },
         search: SearchKind::Anneal,
         seed: 1,
