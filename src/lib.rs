@@ -15,6 +15,7 @@ pub mod features;
 pub mod files;
 pub mod fixtures;
 pub mod grammar;
+pub mod instructions;
 pub mod mesh;
 pub mod output;
 pub mod pipeline;

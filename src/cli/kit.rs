@@ -486,7 +486,7 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
     }
     let printer = profile::load(&args.printer, &profile::default_dir())
         .map_err(|e| CliError::Output(format!("printer profile: {e}")))?;
-    let mut stages = Stages::new(args.quiet, 7);
+    let mut stages = Stages::new(args.quiet, 8);
     let mut figures: Vec<StageFigures> = Vec::new();
 
     stages.begin("load");
@@ -598,6 +598,7 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
     };
     // Everything goes into a staging folder first, renamed into place at the end.
     stages.begin("write");
+    let mut figures_end_write: Option<f64> = None;
     let staging = crate::output::staging::Staging::new(&target)?;
     let source = args.model.display().to_string();
     // A few seconds on a corpus kit (3 s of the castle keep's 4 s are the exports):
@@ -648,10 +649,53 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
             }
             Err(_) => Ok(()),
         })
+        .and_then(|()| {
+            // The booklet, for a kit that passed (one that failed would show how
+            // to build what cannot be built).
+            if !report.passed() {
+                return Ok(());
+            }
+            figures_end_write = Some(stages.end("write", &target.display().to_string()));
+            stages.begin("booklet");
+            let title = super::instructions::title_of(Some(&source), &args.output);
+            let path = staging.path().join("instructions.pdf");
+            let made = super::instructions::write_booklet(
+                &kit,
+                &report,
+                &printer,
+                &title,
+                staging.path(),
+                &path,
+                crate::instructions::Paper::A4,
+                &mut |what, done, of| stages.step(what, done, of),
+            );
+            match made {
+                Ok(booklet) => {
+                    stages.end(
+                        "booklet",
+                        &format!(
+                            "instructions.pdf: {} pages, {} steps",
+                            booklet.pages,
+                            booklet.cameras.len()
+                        ),
+                    );
+                    Ok(())
+                }
+                // No font on this machine: the kit is whole without its booklet.
+                Err(e) if crate::instructions::pdf::find_font().is_err() => {
+                    stages.end("booklet", "none");
+                    eprintln!("note: no instructions.pdf: {}", super::error_chain(&e));
+                    Ok(())
+                }
+                Err(e) => Err(e),
+            }
+        })
         .and_then(|()| staging.publish(args.force).map_err(CliError::from));
     // On an error the staging folder is removed as it is dropped.
     written?;
-    stages.end("write", &target.display().to_string());
+    if figures_end_write.is_none() {
+        stages.end("write", &target.display().to_string());
+    }
 
     print_summary(&kit, &report, &left_out);
     if let Some(builder) = &builder {

@@ -3,6 +3,7 @@
 mod analyze;
 mod fixture;
 mod inspect;
+mod instructions;
 mod kit;
 mod plate;
 mod print;
@@ -45,6 +46,9 @@ pub enum Command {
     /// pair shortened and lengthened by whole periods, and swaps of rigid types with
     /// congruent mating faces (Sec. 4.5, 6); STL, pictures and variants.json.
     Variants(variants::VariantsArgs),
+    /// Draw a kit folder's assembly booklet as a PDF: cover, print sheet per plate,
+    /// parts list, and numbered steps in the kit's checked assembly order.
+    Instructions(instructions::InstructionsArgs),
     /// Simplify a tile graph into a few block types that keep the model's
     /// variability: global cuts, joint edge collapses, tile replacement and a search
     /// over the paper's cost (Sec. 4).
@@ -173,9 +177,9 @@ pub fn print_error(error: &CliError) {
 }
 
 /// An error and its causes on one line ("a: b: c"), for a report.
-pub fn error_chain(error: &CliError) -> String {
+pub fn error_chain(error: &dyn std::error::Error) -> String {
     let mut text = error.to_string();
-    let mut source = std::error::Error::source(error);
+    let mut source = error.source();
     while let Some(cause) = source {
         text.push_str(": ");
         text.push_str(&cause.to_string());
@@ -196,6 +200,7 @@ pub fn run(cli: Cli) -> Result<ExitCode, CliError> {
         Command::Analyze(args) => analyze::run(args),
         Command::Kit(args) => kit::run(args),
         Command::Variants(args) => variants::run(args),
+        Command::Instructions(args) => instructions::run(args),
         Command::Render(args) => render::run(args),
         Command::Simplify(args) => simplify::run(args),
         Command::Plate(args) => plate::run(args),

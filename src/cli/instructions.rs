@@ -1,0 +1,180 @@
+//! `tilekit instructions KIT_DIR -o FILE.pdf`: the assembly booklet of a kit
+//! folder (`src/instructions`): cover, print sheets, parts list and numbered steps.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::Args;
+
+use super::CliError;
+use super::progress::Counter;
+use crate::blocks::folder;
+use crate::check::KitReport;
+use crate::instructions::{self, BookInput, BookletFigures, Paper};
+use crate::printer::profile;
+
+#[derive(Debug, Args)]
+#[command(
+    after_help = "Example:\n  tilekit kit fixtures/castle.stl -o castle-kit\n  \
+    tilekit instructions castle-kit -o castle.pdf --paper letter --force\n\n\
+    `tilekit kit` writes KIT_DIR/instructions.pdf itself (A4); this command draws it \
+    again, on other paper or for another printer's plates. The text is in DejaVu Sans \
+    (Debian's fonts-dejavu-core), or the TrueType font $TILEKIT_FONT names."
+)]
+pub struct InstructionsArgs {
+    /// A kit folder written by `tilekit kit` (kit.json, report.json, pieces/), whose
+    /// checks passed.
+    pub kit: PathBuf,
+    /// The PDF to write [default: KIT_DIR/instructions.pdf].
+    #[arg(short, long, value_name = "FILE.pdf")]
+    pub output: Option<PathBuf>,
+    /// Paper size.
+    #[arg(long, value_enum, default_value_t = Paper::A4)]
+    pub paper: Paper,
+    /// Printer profile whose build plates the print sheets show (as `tilekit plate`).
+    #[arg(long, value_name = "PROFILE", default_value = "marlin-generic")]
+    pub printer: String,
+    /// Replace an existing file.
+    #[arg(long)]
+    pub force: bool,
+    /// No progress lines.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+pub fn run(args: InstructionsArgs) -> Result<ExitCode, CliError> {
+    let output = args
+        .output
+        .clone()
+        .unwrap_or_else(|| args.kit.join("instructions.pdf"));
+    if output.extension().and_then(|e| e.to_str()) != Some("pdf") {
+        return Err(CliError::Input(format!(
+            "{}: the booklet is a PDF; name the file FILE.pdf",
+            output.display()
+        )));
+    }
+    if output.exists() && !args.force {
+        return Err(CliError::Input(format!(
+            "{} exists (--force replaces it)",
+            output.display()
+        )));
+    }
+    let not_a_kit = |e: folder::KitFolderError| {
+        CliError::Input(format!("{}: not a kit folder: {e}", args.kit.display()))
+    };
+    if !folder::check_report(&args.kit).map_err(not_a_kit)? {
+        return Err(CliError::Input(format!(
+            "{} failed its checks (see its report.json): a booklet would show how to build what cannot be built",
+            args.kit.display()
+        )));
+    }
+    let (kit, _model, source) = folder::read_kit(&args.kit).map_err(not_a_kit)?;
+    let report = read_checks(&args.kit)?;
+    let printer = profile::load(&args.printer, &profile::default_dir())
+        .map_err(|e| CliError::Printer(e.into()))?;
+    let title = title_of(source.as_deref(), &args.kit);
+    let mut counter = Counter::new(args.quiet, "");
+    let figures = write_booklet(
+        &kit,
+        &report,
+        &printer,
+        &title,
+        &args.kit,
+        &output,
+        args.paper,
+        &mut |what, done, of| counter.step(what, done, of),
+    )?;
+    counter.clear();
+    print_figures(&output, &figures);
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The model's name for the cover: the source file's stem, else the folder's name.
+pub fn title_of(source: Option<&str>, dir: &Path) -> String {
+    source
+        .map(Path::new)
+        .and_then(|p| p.file_stem())
+        .or_else(|| dir.file_name())
+        .map_or_else(|| "kit".to_owned(), |s| s.to_string_lossy().into_owned())
+}
+
+/// The check report in a kit folder's report.json.
+fn read_checks(dir: &Path) -> Result<KitReport, CliError> {
+    let path = dir.join("report.json");
+    let bad = |problem: String| CliError::Input(format!("{}: {problem}", path.display()));
+    let text = std::fs::read_to_string(&path).map_err(|e| bad(e.to_string()))?;
+    let value: serde_json::Value = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+    serde_json::from_value(value["checks"].clone())
+        .map_err(|e| bad(format!("its \"checks\" are not a check report: {e}")))
+}
+
+/// Plan the plates as `tilekit kit` does, draw the booklet and write it to
+/// `output` at once (a temporary file renamed into place). `kit_dir`: where the
+/// sliced plates' G-code would be (`plates/plate-K.gcode`).
+#[allow(clippy::too_many_arguments)]
+pub fn write_booklet(
+    kit: &crate::blocks::Kit,
+    report: &KitReport,
+    printer: &profile::Profile,
+    title: &str,
+    kit_dir: &Path,
+    output: &Path,
+    paper: Paper,
+    progress: crate::progress::Progress,
+) -> Result<BookletFigures, CliError> {
+    let types: Vec<crate::plate::PieceType> = kit
+        .types
+        .iter()
+        .map(|t| crate::plate::PieceType {
+            name: t.name.clone(),
+            mesh: t.solid.clone(),
+            count: t.instances.len(),
+        })
+        .collect();
+    let plates =
+        crate::plate::plan(&types, printer.build_volume, super::plate::DEFAULT_SPACING).ok();
+    let gcode = (0..plates.as_ref().map_or(0, |p| p.packing.plates))
+        .map(|k| {
+            let name = format!("plate-{}.gcode", k + 1);
+            kit_dir
+                .join("plates")
+                .join(&name)
+                .is_file()
+                .then(|| format!("plates/{name}"))
+        })
+        .collect();
+    let input = BookInput {
+        title,
+        kit,
+        report,
+        plates: plates.as_ref(),
+        gcode,
+        printer: &printer.name,
+        clearance: kit.config.clearance,
+    };
+    let booklet_error = |e: instructions::InstructionsError| {
+        CliError::Output(format!("instructions: {}", super::error_chain(&e)))
+    };
+    let font = instructions::pdf::find_font().map_err(booklet_error)?;
+    let booklet = instructions::plan(&input).map_err(booklet_error)?;
+    let (bytes, figures) =
+        instructions::write_pdf(&input, &booklet, paper, &font, progress).map_err(booklet_error)?;
+    crate::files::write_atomically(output, &bytes)
+        .map_err(|e| CliError::Output(format!("{}: {e}", output.display())))?;
+    Ok(figures)
+}
+
+pub fn print_figures(output: &Path, figures: &BookletFigures) {
+    println!(
+        "wrote {}: {} pages, {} steps, pictures at {:.0} dpi or more{}",
+        output.display(),
+        figures.pages,
+        figures.cameras.len(),
+        figures.min_dpi,
+        if figures.arrows > 0 {
+            format!(", {} arrows for parts that go in sideways", figures.arrows)
+        } else {
+            String::new()
+        }
+    );
+}
