@@ -41,6 +41,8 @@ mod variants;
 mod export;
 // Build plates: orientation, packing, plate 3MF files through trimesh.
 mod plate;
+
+mod instructions;
 // The built-in slicer: G-code read back on boxes and a kit's plates, x3g against GPX.
 mod slice;
 // Slicing through PrusaSlicer's command line: layers, positions, x3g, failures.
