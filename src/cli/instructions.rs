@@ -68,7 +68,7 @@ pub fn run(args: InstructionsArgs) -> Result<ExitCode, CliError> {
             args.kit.display()
         )));
     }
-    let (kit, _model, source) = folder::read_kit(&args.kit).map_err(not_a_kit)?;
+    let (kit, model, source) = folder::read_kit(&args.kit).map_err(not_a_kit)?;
     let report = read_checks(&args.kit)?;
     let printer = profile::load(&args.printer, &profile::default_dir())
         .map_err(|e| CliError::Printer(e.into()))?;
@@ -76,6 +76,7 @@ pub fn run(args: InstructionsArgs) -> Result<ExitCode, CliError> {
     let mut counter = Counter::new(args.quiet, "");
     let figures = write_booklet(
         &kit,
+        &model,
         &report,
         &printer,
         &title,
@@ -114,6 +115,7 @@ fn read_checks(dir: &Path) -> Result<KitReport, CliError> {
 #[allow(clippy::too_many_arguments)]
 pub fn write_booklet(
     kit: &crate::blocks::Kit,
+    model: &crate::mesh::Mesh,
     report: &KitReport,
     printer: &profile::Profile,
     title: &str,
@@ -143,6 +145,13 @@ pub fn write_booklet(
                 .then(|| format!("plates/{name}"))
         })
         .collect();
+    // The variants the booklet shows: one period shorter and longer along each
+    // cut pair, and the swaps (`tilekit variants --max-periods 1`).
+    let variants = crate::blocks::variants::variants(kit, model, 1, &mut |what| {
+        progress(&format!("variants: {what}"), 0, 1)
+    })
+    .map(|v| v.variants)
+    .map_err(|e| CliError::Output(format!("instructions: variants: {e}")))?;
     let input = BookInput {
         title,
         kit,
@@ -151,6 +160,7 @@ pub fn write_booklet(
         gcode,
         printer: &printer.name,
         clearance: kit.config.clearance,
+        variants: &variants,
     };
     let booklet_error = |e: instructions::InstructionsError| {
         CliError::Output(format!("instructions: {}", super::error_chain(&e)))

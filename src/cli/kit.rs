@@ -661,6 +661,7 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
             let path = staging.path().join("instructions.pdf");
             let made = super::instructions::write_booklet(
                 &kit,
+                &model.mesh,
                 &report,
                 &printer,
                 &title,

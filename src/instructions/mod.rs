@@ -21,6 +21,7 @@ use serde::Serialize;
 use thiserror::Error;
 
 use crate::blocks::Kit;
+use crate::blocks::variants::{Variant, VariantKind};
 use crate::check::KitReport;
 use crate::mesh::Mesh;
 use crate::plate::PlatePlan;
@@ -79,6 +80,9 @@ pub struct BookInput<'a> {
     pub printer: &'a str,
     /// The kit's clearance per side, mm (for what counts as resting on a part).
     pub clearance: f64,
+    /// The variants the kit builds (`blocks::variants`); those that failed their
+    /// checks get no page.
+    pub variants: &'a [Variant],
 }
 
 /// One page of the booklet.
@@ -96,6 +100,10 @@ pub enum PageKind {
     },
     Step {
         step: usize,
+    },
+    /// A variant's page (index into the input's variants).
+    Variant {
+        variant: usize,
     },
 }
 
@@ -202,6 +210,14 @@ pub fn plan(input: &BookInput) -> Result<Booklet, InstructionsError> {
             .map(|c| PageKind::Parts { types: c.to_vec() }),
     );
     pages.extend((0..steps.len()).map(|step| PageKind::Step { step }));
+    pages.extend(
+        input
+            .variants
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| v.checks.passed())
+            .map(|(variant, _)| PageKind::Variant { variant }),
+    );
     Ok(Booklet {
         steps,
         step_counts,
@@ -328,8 +344,8 @@ pub fn write_pdf(
                             MAX_PARTS_PER_STEP
                         ),
                     ];
-                    for line in &lines {
-                        s.text(MARGIN, y, 12.0, INK, line);
+                    for line in lines.iter().flat_map(|l| wrap(l, width, 12.0)) {
+                        s.text(MARGIN, y, 12.0, INK, &line);
                         y += 7.5;
                     }
                 })?;
@@ -338,7 +354,8 @@ pub fn write_pdf(
             PageKind::PrintSheet { plate } => {
                 let plan = input.plates.expect("print sheets only with plates");
                 let picture_box = DVec2::new(width, width);
-                let image = crate::plate::plate_picture(plan, *plate, pixels(picture_box.x))?;
+                let (image, labels) =
+                    crate::plate::plate_picture_unlabelled(plan, *plate, pixels(picture_box.x))?;
                 let mut counts = vec![0usize; plan.types.len()];
                 for p in plan.on_plate(*plate) {
                     counts[plan.item_types[p.item]] += 1;
@@ -354,6 +371,16 @@ pub fn write_pdf(
                     );
                     placed_at =
                         s.image(&image, MARGIN, MARGIN + 16.0, picture_box.x, picture_box.y);
+                    // Every part's label, as text on a white tag at its place.
+                    let per_pixel = placed_at[2] / f64::from(image.width());
+                    for (at, t) in &labels {
+                        let name = &plan.types[*t].name;
+                        let x = placed_at[0] + at.x * per_pixel;
+                        let y = placed_at[1] + at.y * per_pixel;
+                        let w = 1.6 * name.chars().count() as f64 + 1.0;
+                        s.fill_rect(x - w / 2.0, y - 1.6, w, 3.2, [255, 255, 255]);
+                        s.text(x - w / 2.0 + 0.5, y + 1.0, 6.0, INK, name);
+                    }
                     let mut y = MARGIN + 16.0 + placed_at[3] + 10.0;
                     let on_plate: Vec<String> = counts
                         .iter()
@@ -560,6 +587,46 @@ pub fn write_pdf(
                     .push(picture.panels.iter().map(|p| p.camera).collect());
                 figures.arrows += arrows;
             }
+            PageKind::Variant { variant } => {
+                let v = &input.variants[*variant];
+                let picture_box = DVec2::new(width, page.y * 0.5);
+                let meshes: Vec<Mesh> = v
+                    .placements
+                    .iter()
+                    .map(|p| {
+                        kit.types[p.block_type]
+                            .solid
+                            .transformed(p.pose.rotation, p.pose.translation)
+                    })
+                    .collect();
+                let placed: Vec<(&Mesh, [u8; 3])> = meshes
+                    .iter()
+                    .zip(&v.placements)
+                    .map(|(m, p)| (m, colours[p.block_type]))
+                    .collect();
+                let image =
+                    pictures::model_picture(&placed, pixels(picture_box.x), pixels(picture_box.y))?;
+                let lines = variant_lines(v, booklet, input);
+                let mut placed_at = [0.0; 4];
+                writer.page(|s| {
+                    s.text(
+                        MARGIN,
+                        MARGIN + 10.0,
+                        20.0,
+                        INK,
+                        &format!("Variant: {}", variant_title(v)),
+                    );
+                    s.text(MARGIN, MARGIN + 17.0, 10.0, MUTED, &v.name);
+                    placed_at =
+                        s.image(&image, MARGIN, MARGIN + 22.0, picture_box.x, picture_box.y);
+                    let mut y = MARGIN + 22.0 + picture_box.y + 10.0;
+                    for line in lines.iter().flat_map(|l| wrap(l, width, 11.0)) {
+                        s.text(MARGIN, y, 11.0, INK, &line);
+                        y += 6.0;
+                    }
+                })?;
+                note_dpi(&mut figures.min_dpi, &image, placed_at);
+            }
         }
     }
     progress("drawing the pages", total, total);
@@ -569,6 +636,115 @@ pub fn write_pdf(
     }
     let bytes = writer.finish()?;
     Ok((bytes, figures))
+}
+
+/// `text` in lines no wider than `width` mm at `size` pt, broken at spaces (an
+/// average DejaVu Sans letter is about 0.55 em wide).
+fn wrap(text: &str, width: f64, size: f64) -> Vec<String> {
+    let per_line = (width / (0.55 * size * 25.4 / 72.0)).floor().max(10.0) as usize;
+    let mut lines = Vec::new();
+    let mut line = String::new();
+    for word in text.split(' ') {
+        if !line.is_empty() && line.chars().count() + 1 + word.chars().count() > per_line {
+            lines.push(std::mem::take(&mut line));
+        }
+        if !line.is_empty() {
+            line.push(' ');
+        }
+        line.push_str(word);
+    }
+    if !line.is_empty() {
+        lines.push(line);
+    }
+    lines
+}
+
+/// A variant in words: "one period longer along x".
+fn variant_title(v: &Variant) -> String {
+    match &v.kind {
+        VariantKind::Period {
+            periods, normal, ..
+        } => {
+            let along = crate::pipeline::direction_text(*normal);
+            match *periods {
+                -1 => format!("one period shorter along {along}"),
+                1 => format!("one period longer along {along}"),
+                k => format!("{k} periods longer along {along}"),
+            }
+        }
+        VariantKind::Swap { from, to, .. } => format!("{to} in place of every {from}"),
+    }
+}
+
+/// A variant's parts against the kit, and where they go in the steps: the kit
+/// instances it repeats or leaves out, by the steps that place them.
+fn variant_lines(v: &Variant, booklet: &Booklet, input: &BookInput) -> Vec<String> {
+    let change: Vec<String> = v
+        .counts
+        .iter()
+        .filter(|c| c.extra != 0)
+        .map(|c| format!("{:+} × {}", c.extra, c.name))
+        .collect();
+    let mut lines = vec![if change.is_empty() {
+        "The same parts as the kit.".to_owned()
+    } else {
+        format!("Parts against the kit: {}", change.join(", "))
+    }];
+    // The step each kit instance's parts are placed in.
+    let mut step_of = vec![None; input.kit.instances.len()];
+    for (k, st) in booklet.steps.iter().enumerate() {
+        for &p in &st.parts {
+            let instance = input.report.assembly_parts[p].instance;
+            step_of[instance].get_or_insert(k + 1);
+        }
+    }
+    let mut uses = vec![0usize; input.kit.instances.len()];
+    for p in &v.placements {
+        if let Some(u) = uses.get_mut(p.instance) {
+            *u += 1;
+        }
+    }
+    let steps_of = |pick: &dyn Fn(usize) -> bool| -> Vec<usize> {
+        let mut steps: Vec<usize> = (0..uses.len())
+            .filter(|&i| pick(uses[i]))
+            .filter_map(|i| step_of[i])
+            .collect();
+        steps.sort_unstable();
+        steps.dedup();
+        steps
+    };
+    let list = |steps: &[usize]| {
+        steps
+            .iter()
+            .map(|s| s.to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    match &v.kind {
+        VariantKind::Period { periods, .. } if *periods > 0 => {
+            let repeated = steps_of(&|u| u > 1);
+            if !repeated.is_empty() {
+                lines.push(format!(
+                    "Build it as the kit, and where steps {} place the repeated period, place {} more of it beside it.",
+                    list(&repeated),
+                    periods
+                ));
+            }
+        }
+        VariantKind::Period { .. } => {
+            let left_out = steps_of(&|u| u == 0);
+            if !left_out.is_empty() {
+                lines.push(format!(
+                    "Build it as the kit, leaving out one period: the parts steps {} place there.",
+                    list(&left_out)
+                ));
+            }
+        }
+        VariantKind::Swap { from, to, .. } => lines.push(format!(
+            "Build it as the kit, with a {to} wherever the steps place a {from}."
+        )),
+    }
+    lines
 }
 
 /// Arrows on one panel of a step, for the new parts it shows that do not drop

@@ -229,6 +229,29 @@ pub fn plate_picture(
     plate: usize,
     width: u32,
 ) -> Result<crate::render::Image, crate::render::RenderError> {
+    let (mut image, labels) = plate_picture_unlabelled(plan, plate, width)?;
+    for (at, t) in labels {
+        let name = &plan.types[t].name;
+        let (w, h) = crate::render::font::text_size(name, 1);
+        image.draw_text(
+            at.x as i64 - w as i64 / 2,
+            at.y as i64 - h as i64 / 2,
+            name,
+            [20, 20, 20],
+            1,
+        );
+    }
+    Ok(image)
+}
+
+/// [`plate_picture`] without the labels drawn, and where each piece's label goes:
+/// its pixel (the top of its footprint's centre) and its type, for a caller that
+/// draws them itself (the booklet's print sheets, as text).
+pub fn plate_picture_unlabelled(
+    plan: &PlatePlan,
+    plate: usize,
+    width: u32,
+) -> Result<(crate::render::Image, Vec<(DVec2, usize)>), crate::render::RenderError> {
     use crate::render::{Camera, Scene, SceneMesh, palette, render_view};
     let size = plan.plate_size;
     let bed =
@@ -255,7 +278,8 @@ pub fn plate_picture(
         .round()
         .max(1.0) as u32;
     let view = Camera::top().resolve(&scene, width, height);
-    let mut image = render_view(&scene, &view)?;
+    let image = render_view(&scene, &view)?;
+    let mut labels = Vec::with_capacity(placed.len());
     for p in &placed {
         let t = &plan.types[plan.item_types[p.item]];
         let points: Vec<DVec2> = t
@@ -268,14 +292,7 @@ pub fn plate_picture(
         let Some(at) = view.project(DVec3::new(centre.x, centre.y, t.orientation.height)) else {
             continue;
         };
-        let (w, h) = crate::render::font::text_size(&t.name, 1);
-        image.draw_text(
-            at.x as i64 - w as i64 / 2,
-            at.y as i64 - h as i64 / 2,
-            &t.name,
-            [20, 20, 20],
-            1,
-        );
+        labels.push((DVec2::new(at.x, at.y), plan.item_types[p.item]));
     }
-    Ok(image)
+    Ok((image, labels))
 }

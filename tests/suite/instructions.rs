@@ -55,8 +55,9 @@ fn booklet_of(
     Booklet,
     BookletFigures,
     usize,
+    usize,
 ) {
-    let (kit, _, _) = folder::read_kit(dir).unwrap();
+    let (kit, model, _) = folder::read_kit(dir).unwrap();
     let report = checks_of(dir);
     let plates: serde_json::Value = crate::common::read_json(&dir.join("plates/report.json"));
     let plate_count = plates["plates"].as_u64().unwrap() as usize;
@@ -76,6 +77,10 @@ fn booklet_of(
     .unwrap();
     let plan = tilekit::plate::plan(&types, printer.build_volume, 5.0).unwrap();
     assert_eq!(plan.packing.plates, plate_count);
+    let variants = tilekit::blocks::variants::variants(&kit, &model, 1, &mut |_| {})
+        .unwrap()
+        .variants;
+    let passed_variants = variants.iter().filter(|v| v.checks.passed()).count();
     let input = BookInput {
         title: "test",
         kit: &kit,
@@ -84,11 +89,12 @@ fn booklet_of(
         gcode: vec![None; plate_count],
         printer: "test printer",
         clearance: kit.config.clearance,
+        variants: &variants,
     };
     let font = instructions::pdf::find_font().expect("the booklet's font");
     let (booklet, _, figures) = instructions::booklet_pdf(&input, Paper::A4, &font).unwrap();
     drop(input);
-    (kit, report, booklet, figures, plate_count)
+    (kit, report, booklet, figures, plate_count, passed_variants)
 }
 
 fn pdf_pages(pdf: &Path) -> usize {
@@ -169,11 +175,13 @@ fn the_house_booklet_has_the_pages_text_and_steps_its_kit_calls_for() {
     let kit_dir = kit_of("house", dir.path());
     let pdf = kit_dir.join("instructions.pdf");
     assert!(pdf.is_file(), "tilekit kit wrote no instructions.pdf");
-    let (kit, report, booklet, figures, plates) = booklet_of(&kit_dir);
+    let (kit, report, booklet, figures, plates, variants) = booklet_of(&kit_dir);
 
-    // Pages: cover + print sheets + parts pages + steps.
+    // Pages: cover + print sheets + parts pages + steps + variants (the house
+    // repeats along x: one period shorter and one longer).
     let parts_pages = kit.types.len().div_ceil(instructions::TYPES_PER_PAGE);
-    let expected = 1 + plates + parts_pages + booklet.steps.len();
+    assert_eq!(variants, 2);
+    let expected = 1 + plates + parts_pages + booklet.steps.len() + variants;
     assert_eq!(pdf_pages(&pdf), expected);
     assert_eq!(figures.pages, expected);
     assert_eq!(booklet.pages.len(), expected);
@@ -193,6 +201,14 @@ fn the_house_booklet_has_the_pages_text_and_steps_its_kit_calls_for() {
         assert!(text.contains(&format!("Step {k} of {steps}")), "step {k}");
     }
     assert!(text.contains(&format!("{} printed parts", report.assembly_parts.len())));
+    assert!(
+        text.contains("Variant: one period shorter along x"),
+        "{text}"
+    );
+    assert!(
+        text.contains("Variant: one period longer along x"),
+        "{text}"
+    );
 
     // Steps: every printed part once, at most 8 a step, the counts per type add
     // up to the kit's, and every new part rests on the ground or an earlier step.
