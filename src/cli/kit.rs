@@ -596,9 +596,9 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
     } else {
         failed_dir.clone()
     };
-    // Everything goes into a staging folder first, renamed into place at the end.
+    // Everything goes into a staging folder first, renamed into place at the end;
+    // report.json last, so that a folder holding it is a finished kit.
     stages.begin("write");
-    let mut figures_end_write: Option<f64> = None;
     let staging = crate::output::staging::Staging::new(&target)?;
     let source = args.model.display().to_string();
     // A few seconds on a corpus kit (3 s of the castle keep's 4 s are the exports):
@@ -611,8 +611,57 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
             blocks::export::write_exports(staging.path(), &kit, &model.mesh)
                 .map_err(|e| CliError::Output(format!("kit exports: {e}")))
         })
+        .and_then(|()| match &plates {
+            Ok(plan) => {
+                stages.label("write: plates");
+                let dir = staging.path().join("plates");
+                std::fs::create_dir_all(&dir)
+                    .map_err(|e| CliError::Output(format!("{}: {e}", dir.display())))?;
+                super::plate::write(&dir, plan, &printer.name, printer.filament_diameter)
+            }
+            Err(_) => Ok(()),
+        })
         .and_then(|()| {
-            let figures_now = figures.clone();
+            figures.push(stage_figures(
+                "write",
+                stages.end("write", &target.display().to_string()),
+            ));
+            // The booklet, for a kit that passed (one that failed would show how
+            // to build what cannot be built).
+            if !report.passed() {
+                return Ok(());
+            }
+            stages.begin("booklet");
+            let title = super::instructions::title_of(Some(&source), &args.output);
+            let path = staging.path().join("instructions.pdf");
+            let made = super::instructions::write_booklet(
+                &kit,
+                &model.mesh,
+                &report,
+                &printer,
+                &title,
+                staging.path(),
+                &path,
+                crate::instructions::Paper::A4,
+                &mut |what, done, of| stages.step(what, done, of),
+            );
+            let detail = match made {
+                Ok(booklet) => format!(
+                    "instructions.pdf: {} pages, {} steps",
+                    booklet.pages,
+                    booklet.cameras.len()
+                ),
+                // No font on this machine: the kit is whole without its booklet.
+                Err(e) if crate::instructions::pdf::find_font().is_err() => {
+                    eprintln!("note: no instructions.pdf: {}", super::error_chain(&e));
+                    "none".to_owned()
+                }
+                Err(e) => return Err(e),
+            };
+            figures.push(stage_figures("booklet", stages.end("booklet", &detail)));
+            Ok(())
+        })
+        .and_then(|()| {
             let document = Report {
                 format: "tilekit-report",
                 version: 1,
@@ -632,71 +681,16 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
                 checks: &report,
                 builder: builder.as_ref(),
                 model_too_fine: scale_hint.as_ref(),
-                stages: &figures_now,
+                stages: &figures,
             };
             let path = staging.path().join("report.json");
             let text = serde_json::to_string_pretty(&document).expect("a report serializes");
             crate::files::write_atomically(&path, text.as_bytes())
                 .map_err(|source| kit_folder(folder::KitFolderError::Io { path, source }))
         })
-        .and_then(|()| match &plates {
-            Ok(plan) => {
-                stages.label("write: plates");
-                let dir = staging.path().join("plates");
-                std::fs::create_dir_all(&dir)
-                    .map_err(|e| CliError::Output(format!("{}: {e}", dir.display())))?;
-                super::plate::write(&dir, plan, &printer.name, printer.filament_diameter)
-            }
-            Err(_) => Ok(()),
-        })
-        .and_then(|()| {
-            // The booklet, for a kit that passed (one that failed would show how
-            // to build what cannot be built).
-            if !report.passed() {
-                return Ok(());
-            }
-            figures_end_write = Some(stages.end("write", &target.display().to_string()));
-            stages.begin("booklet");
-            let title = super::instructions::title_of(Some(&source), &args.output);
-            let path = staging.path().join("instructions.pdf");
-            let made = super::instructions::write_booklet(
-                &kit,
-                &model.mesh,
-                &report,
-                &printer,
-                &title,
-                staging.path(),
-                &path,
-                crate::instructions::Paper::A4,
-                &mut |what, done, of| stages.step(what, done, of),
-            );
-            match made {
-                Ok(booklet) => {
-                    stages.end(
-                        "booklet",
-                        &format!(
-                            "instructions.pdf: {} pages, {} steps",
-                            booklet.pages,
-                            booklet.cameras.len()
-                        ),
-                    );
-                    Ok(())
-                }
-                // No font on this machine: the kit is whole without its booklet.
-                Err(e) if crate::instructions::pdf::find_font().is_err() => {
-                    stages.end("booklet", "none");
-                    eprintln!("note: no instructions.pdf: {}", super::error_chain(&e));
-                    Ok(())
-                }
-                Err(e) => Err(e),
-            }
-        })
         .and_then(|()| staging.publish(args.force).map_err(CliError::from));
     // On an error the staging folder is removed as it is dropped.
     written?;
-    if figures_end_write.is_none() {
-        stages.end("write", &target.display().to_string());
-    }
 
     print_summary(&kit, &report, &left_out);
     if let Some(builder) = &builder {

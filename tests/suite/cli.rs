@@ -422,11 +422,15 @@ fn kit_stage_lines_off_a_terminal_are_plain_text() {
     let stderr = text(&run.stderr);
     let stages: Vec<&str> = stderr.lines().filter(|l| l.starts_with('[')).collect();
     assert!(
-        stages.iter().any(|l| l.starts_with("[1/7] load ")),
+        stages.iter().any(|l| l.starts_with("[1/8] load ")),
         "{stderr}"
     );
     assert!(
-        stages.iter().any(|l| l.starts_with("[4/7] blocks ")),
+        stages.iter().any(|l| l.starts_with("[4/8] blocks ")),
+        "{stderr}"
+    );
+    assert!(
+        stages.iter().any(|l| l.starts_with("[8/8] booklet ")),
         "{stderr}"
     );
     assert!(
