@@ -70,9 +70,14 @@ fn main() {
         )
         .expect("grammar");
         let matcher = pipeline::surface_matcher(&model, &analysis.features, &graph);
-        let grower =
-            pipeline::simplifier_for(&graph, &cuts, &matcher, grammar.config.clone(), Some(&material))
-                .expect("simplifier");
+        let grower = pipeline::simplifier_for(
+            &graph,
+            &cuts,
+            &matcher,
+            grammar.config.clone(),
+            Some(&material),
+        )
+        .expect("simplifier");
         let input = tilekit::blocks::KitInput {
             mesh: &model.mesh,
             features: &analysis.features,
@@ -90,7 +95,11 @@ fn main() {
         let checked =
             pipeline::cut_and_check(&input, &block_config, &check, Some(&grower), &mut Quiet)
                 .expect("kit");
-        assert!(checked.report.passed(), "{name}: {:?}", checked.report.failures);
+        assert!(
+            checked.report.passed(),
+            "{name}: {:?}",
+            checked.report.failures
+        );
         let (kit, report) = (checked.kit, checked.report);
 
         let started = Instant::now();
@@ -108,9 +117,8 @@ fn main() {
                 count: t.instances.len(),
             })
             .collect();
-        let (plates_ms, plan) = median_ms(|| {
-            tilekit::plate::plan(&types, printer.build_volume, 5.0).expect("plates")
-        });
+        let (plates_ms, plan) =
+            median_ms(|| tilekit::plate::plan(&types, printer.build_volume, 5.0).expect("plates"));
         let book = BookInput {
             title: name,
             kit: &kit,

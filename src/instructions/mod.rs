@@ -545,20 +545,14 @@ pub fn write_pdf(
                     for (n, panel) in picture.panels.iter().enumerate() {
                         let y = y0 + n as f64 * panel_h;
                         let at = s.image(&panel.image, MARGIN, y, picture_box.x, panel_h);
-                        if n > 0 {
+                        if let Some(caption) = panel.caption {
                             s.line(
                                 DVec2::new(MARGIN, y),
                                 DVec2::new(MARGIN + width, y),
                                 RULE,
                                 0.3,
                             );
-                            s.text(
-                                MARGIN,
-                                y + 6.0,
-                                10.0,
-                                MUTED,
-                                "The same step, with the model turned round:",
-                            );
+                            s.text(MARGIN, y + 6.0, 10.0, MUTED, caption);
                         }
                         placed_at.push(at);
                         arrows += draw_arrows(s, st, booklet, panel, at);

@@ -43,6 +43,8 @@ pub struct Panel {
     pub visible_pixels: Vec<usize>,
     /// What a part needs here to count as shown.
     pub needed: usize,
+    /// What the panel is, said under the one above it (none for the first).
+    pub caption: Option<&'static str>,
 }
 
 impl Panel {
@@ -149,6 +151,10 @@ fn id_colour(k: usize) -> [u8; 3] {
     [(k & 0xff) as u8, ((k >> 8) & 0xff) as u8, 0x80]
 }
 
+/// A step whose new parts together span less than this share of the model's
+/// size gets a close-up of them (the castle's 5 mm merlons on a 200 mm castle).
+pub const CLOSE_UP_BELOW: f64 = 0.35;
+
 /// Pixels a part needs to count as shown in a picture of this size.
 fn needed(width: u32, height: u32) -> usize {
     (MIN_VISIBLE_PER_MILLION * f64::from(width) * f64::from(height) / 1e6).ceil() as usize
@@ -210,23 +216,58 @@ pub fn step_picture(
             chosen.push(second);
         }
     }
-    let panel_height = if chosen.len() == 1 {
-        height
-    } else {
-        height / 2
+    // A close-up when the new parts are small against the model, framed on them
+    // (grown by half their size) from the first view's side.
+    let boxes = |meshes: &mut dyn Iterator<Item = &Mesh>| {
+        crate::mesh::BoundingBox::around(meshes.flat_map(|m| m.positions.iter().copied()))
     };
-    let mut panels = Vec::with_capacity(chosen.len());
-    for &c in &chosen {
-        let (azimuth, elevation) = candidates[c].0;
-        let view = Camera::orthographic(azimuth, elevation).resolve(&scene, width, panel_height);
+    let close_up = match (
+        boxes(&mut new.iter().map(|(m, _)| *m)),
+        boxes(&mut placed.iter().copied().chain(new.iter().map(|(m, _)| *m))),
+    ) {
+        (Some(parts), Some(all)) if parts.diagonal() < CLOSE_UP_BELOW * all.diagonal() => {
+            let grow = glam::DVec3::splat(0.5 * parts.diagonal().max(1.0));
+            Some(crate::mesh::BoundingBox {
+                min: parts.min - grow,
+                max: parts.max + grow,
+            })
+        }
+        _ => None,
+    };
+    let mut cameras: Vec<(Camera, (f64, f64), Option<&'static str>)> = chosen
+        .iter()
+        .enumerate()
+        .map(|(n, &c)| {
+            let (azimuth, elevation) = candidates[c].0;
+            let caption = (n > 0).then_some("The same step, with the model turned round:");
+            (
+                Camera::orthographic(azimuth, elevation),
+                (azimuth, elevation),
+                caption,
+            )
+        })
+        .collect();
+    if let Some(bounds) = close_up {
+        let (azimuth, elevation) = candidates[first].0;
+        cameras.push((
+            Camera::orthographic(azimuth, elevation).with_bounds(bounds),
+            (azimuth, elevation),
+            Some("Close-up of the new parts:"),
+        ));
+    }
+    let panel_height = height / cameras.len() as u32;
+    let mut panels = Vec::with_capacity(cameras.len());
+    for (camera, angles, caption) in cameras {
+        let view = camera.resolve(&scene, width, panel_height);
         let visible_pixels = visible_pixels(&scene, &view, placed.len(), new.len())?;
         let image = render::render_view(&scene, &view)?;
         panels.push(Panel {
             image,
             view,
-            camera: (azimuth, elevation),
+            camera: angles,
             visible_pixels,
             needed: needed(width, panel_height),
+            caption,
         });
     }
     Ok(StepPicture { panels })
@@ -258,4 +299,52 @@ fn visible_pixels(
         }
     }
     Ok(counts)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::csg::Solid;
+    use glam::DVec3;
+
+    fn block(min: [f64; 3], max: [f64; 3]) -> Mesh {
+        Solid::box_between(DVec3::from(min), DVec3::from(max)).to_mesh()
+    }
+
+    /// A 5 mm cube on a 200 mm slab: the step gets a close-up, in which the cube
+    /// has many times the pixels it has in the whole view.
+    #[test]
+    fn a_small_new_part_gets_a_close_up() {
+        let slab = block([0.0, 0.0, 0.0], [200.0, 100.0, 20.0]);
+        let cube = block([100.0, 50.0, 20.0], [105.0, 55.0, 25.0]);
+        let picture = step_picture(&[&slab], &[(&cube, [200, 40, 40])], 400, 400).unwrap();
+        assert_eq!(picture.panels.len(), 2);
+        let (whole, close) = (&picture.panels[0], &picture.panels[1]);
+        assert!(whole.caption.is_none());
+        assert_eq!(close.caption, Some("Close-up of the new parts:"));
+        assert!(
+            close.visible_pixels[0] > 20 * whole.visible_pixels[0].max(1),
+            "{} against {}",
+            close.visible_pixels[0],
+            whole.visible_pixels[0]
+        );
+        assert!(picture.shown()[0]);
+    }
+
+    /// New parts across the whole model: no close-up.
+    #[test]
+    fn parts_spread_over_the_model_get_no_close_up() {
+        let slab = block([0.0, 0.0, 0.0], [200.0, 100.0, 20.0]);
+        let a = block([0.0, 0.0, 20.0], [10.0, 10.0, 30.0]);
+        let b = block([190.0, 90.0, 20.0], [200.0, 100.0, 30.0]);
+        let picture = step_picture(
+            &[&slab],
+            &[(&a, [200, 40, 40]), (&b, [40, 200, 40])],
+            400,
+            400,
+        )
+        .unwrap();
+        assert_eq!(picture.panels.len(), 1);
+        assert!(picture.shown().iter().all(|&s| s));
+    }
 }
