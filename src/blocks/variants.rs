@@ -798,6 +798,31 @@ pub fn swap_variant(prepared: &Prepared, swap: &SwapPair) -> Variant {
 
 /// Every variant of the kit: for each cut pair shorter by one and longer by 1 …
 /// `max_periods`; then every swap of rigid types. `progress` hears each name first.
+/// The kit a variant is: the kit's types, with an instance per placement (a copy
+/// of the kit instance it repeats, at the placement's pose), so that what reads a
+/// kit through its types' solids at the instances' poses ([`Kit::placed`]: the
+/// assembly order, the booklet) reads the variant. The instances' own cut meshes
+/// are the copied instance's, where it was.
+pub fn as_kit(kit: &Kit, variant: &Variant) -> Kit {
+    let mut out = kit.clone();
+    out.instances = variant
+        .placements
+        .iter()
+        .map(|p| {
+            let mut instance = kit.instances[p.instance].clone();
+            instance.block_type = p.block_type;
+            instance.pose = p.pose.clone();
+            instance
+        })
+        .collect();
+    for (t, ty) in out.types.iter_mut().enumerate() {
+        ty.instances = (0..out.instances.len())
+            .filter(|&i| out.instances[i].block_type == t)
+            .collect();
+    }
+    out
+}
+
 pub fn variants(
     kit: &Kit,
     model: &Mesh,

@@ -118,6 +118,28 @@ impl KitReport {
     }
 }
 
+/// The kit's printed parts (every body of every instance at its pose, with its
+/// clearance gaps) and an order that puts them in by straight motions (`None`
+/// when it could not be computed).
+pub fn kit_assembly(kit: &Kit, progress: Progress) -> (Vec<AssemblyPart>, Option<AssemblyOrder>) {
+    let mut assembly_parts = Vec::new();
+    let mut placed = Vec::new();
+    for i in 0..kit.instances.len() {
+        for (body, mesh) in crate::blocks::split_bodies(&kit.placed(i))
+            .into_iter()
+            .enumerate()
+        {
+            assembly_parts.push(AssemblyPart { instance: i, body });
+            placed.push(mesh);
+        }
+    }
+    let tolerance = (kit.config.clearance * 0.5).max(kit.epsilon);
+    let assembly =
+        assembly_order_with_progress(&placed, &kit_insertion_directions(kit), tolerance, progress)
+            .ok();
+    (assembly_parts, assembly)
+}
+
 /// Insertion directions, in order of preference: lowered from above first, then
 /// sideways along the axes, then the diagonals (a corner piece sits in the dent of
 /// its neighbours and leaves along the corner's diagonal), from below last.
@@ -323,22 +345,7 @@ pub fn check_kit(kit: &Kit, config: &CheckConfig, progress: Progress) -> KitRepo
         ));
     }
 
-    // Assembly: the printed pieces at their poses, with their clearance gaps.
-    let mut assembly_parts = Vec::new();
-    let mut placed = Vec::new();
-    for i in 0..kit.instances.len() {
-        for (body, mesh) in crate::blocks::split_bodies(&kit.placed(i))
-            .into_iter()
-            .enumerate()
-        {
-            assembly_parts.push(AssemblyPart { instance: i, body });
-            placed.push(mesh);
-        }
-    }
-    let tolerance = (kit.config.clearance * 0.5).max(kit.epsilon);
-    let assembly =
-        assembly_order_with_progress(&placed, &kit_insertion_directions(kit), tolerance, progress)
-            .ok();
+    let (assembly_parts, assembly) = kit_assembly(kit, progress);
     match &assembly {
         Some(order) if !order.stuck.is_empty() => {
             let first = assembly_parts[order.stuck[0]];

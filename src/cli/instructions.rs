@@ -34,6 +34,12 @@ pub struct InstructionsArgs {
     /// Printer profile whose build plates the print sheets show (as `tilekit plate`).
     #[arg(long, value_name = "PROFILE", default_value = "marlin-generic")]
     pub printer: String,
+    /// The booklet of one variant the kit builds instead of the kit's own (a name
+    /// `tilekit variants` lists, such as `pair0-longer-1`; one or two periods
+    /// longer, one shorter, swaps): its own parts list, plates and steps, in an
+    /// assembly order computed for it.
+    #[arg(long, value_name = "NAME")]
+    pub variant: Option<String>,
     /// Replace an existing file.
     #[arg(long)]
     pub force: bool,
@@ -72,8 +78,17 @@ pub fn run(args: InstructionsArgs) -> Result<ExitCode, CliError> {
     let report = read_checks(&args.kit)?;
     let printer = profile::load(&args.printer, &profile::default_dir())
         .map_err(|e| CliError::Printer(e.into()))?;
-    let title = title_of(source.as_deref(), &args.kit);
+    let mut title = title_of(source.as_deref(), &args.kit);
     let mut counter = Counter::new(args.quiet, "");
+    let (kit, report, with_variants) = match &args.variant {
+        None => (kit, report, true),
+        Some(name) => {
+            let (variant_kit, variant_report) =
+                variant_booklet_kit(&kit, &model, report, name, &mut counter)?;
+            title = format!("{title}: {name}");
+            (variant_kit, variant_report, false)
+        }
+    };
     let figures = write_booklet(
         &kit,
         &model,
@@ -83,11 +98,66 @@ pub fn run(args: InstructionsArgs) -> Result<ExitCode, CliError> {
         &args.kit,
         &output,
         args.paper,
+        with_variants,
         &mut |what, done, of| counter.step(what, done, of),
     )?;
     counter.clear();
     print_figures(&output, &figures);
     Ok(ExitCode::SUCCESS)
+}
+
+/// The kit a variant is, and its check report with an assembly order computed for
+/// it (`blocks::variants::as_kit`, `check::kit::kit_assembly`). A variant whose
+/// checks fail, or whose parts cannot all go in, is refused.
+fn variant_booklet_kit(
+    kit: &crate::blocks::Kit,
+    model: &crate::mesh::Mesh,
+    mut report: KitReport,
+    name: &str,
+    counter: &mut Counter,
+) -> Result<(crate::blocks::Kit, KitReport), CliError> {
+    let found = crate::blocks::variants::variants(kit, model, 2, &mut |what| {
+        counter.label(&format!("variants: {what}"))
+    })
+    .map_err(|e| CliError::Output(format!("variants: {e}")))?;
+    let Some(variant) = found.variants.iter().find(|v| v.name == name) else {
+        let names: Vec<&str> = found.variants.iter().map(|v| v.name.as_str()).collect();
+        return Err(CliError::Input(format!(
+            "the kit builds no variant {name:?}; it builds: {}",
+            if names.is_empty() {
+                "none".to_owned()
+            } else {
+                names.join(", ")
+            }
+        )));
+    };
+    if !variant.checks.passed() {
+        return Err(CliError::Input(format!(
+            "variant {name} failed its checks: {}",
+            variant.checks.problems.join("; ")
+        )));
+    }
+    let variant_kit = crate::blocks::variants::as_kit(kit, variant);
+    let (parts, order) = crate::check::kit::kit_assembly(&variant_kit, &mut |what, done, of| {
+        counter.step(what, done, of)
+    });
+    match &order {
+        Some(o) if o.complete() => {}
+        Some(o) => {
+            return Err(CliError::Input(format!(
+                "variant {name}: {} of its printed parts cannot be put in by a straight motion",
+                o.stuck.len()
+            )));
+        }
+        None => {
+            return Err(CliError::Input(format!(
+                "variant {name}: no assembly order could be computed"
+            )));
+        }
+    }
+    report.assembly_parts = parts;
+    report.assembly = order;
+    Ok((variant_kit, report))
 }
 
 /// The model's name for the cover: the source file's stem, else the folder's name.
@@ -122,6 +192,7 @@ pub fn write_booklet(
     kit_dir: &Path,
     output: &Path,
     paper: Paper,
+    with_variants: bool,
     progress: crate::progress::Progress,
 ) -> Result<BookletFigures, CliError> {
     let types: Vec<crate::plate::PieceType> = kit
@@ -147,11 +218,15 @@ pub fn write_booklet(
         .collect();
     // The variants the booklet shows: one period shorter and longer along each
     // cut pair, and the swaps (`tilekit variants --max-periods 1`).
-    let variants = crate::blocks::variants::variants(kit, model, 1, &mut |what| {
-        progress(&format!("variants: {what}"), 0, 1)
-    })
-    .map(|v| v.variants)
-    .map_err(|e| CliError::Output(format!("instructions: variants: {e}")))?;
+    let variants = if with_variants {
+        crate::blocks::variants::variants(kit, model, 1, &mut |what| {
+            progress(&format!("variants: {what}"), 0, 1)
+        })
+        .map(|v| v.variants)
+        .map_err(|e| CliError::Output(format!("instructions: variants: {e}")))?
+    } else {
+        Vec::new()
+    };
     let input = BookInput {
         title,
         kit,

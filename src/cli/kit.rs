@@ -643,6 +643,7 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
                 staging.path(),
                 &path,
                 crate::instructions::Paper::A4,
+                true,
                 &mut |what, done, of| stages.step(what, done, of),
             );
             let detail = match made {

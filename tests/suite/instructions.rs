@@ -347,6 +347,57 @@ fn instructions_refuse_what_is_not_a_passed_kit_and_write_nothing() {
         pdf_pages(&letter),
         pdf_pages(&kit_dir.join("instructions.pdf"))
     );
+
+    // One variant's booklet: its own counts, no variant pages; an unknown name is
+    // refused with the names there are.
+    let (kit, model, _) = folder::read_kit(&kit_dir).unwrap();
+    let variants = tilekit::blocks::variants::variants(&kit, &model, 2, &mut |_| {})
+        .unwrap()
+        .variants;
+    let longer = variants
+        .iter()
+        .find(|v| v.name == "pair0-longer-1")
+        .expect("the bridge lengthens along its pair");
+    let book = dir.path().join("longer.pdf");
+    let out = run(&[
+        os(&kit_dir).as_os_str(),
+        "-o".as_ref(),
+        os(&book).as_os_str(),
+        "--variant".as_ref(),
+        "pair0-longer-1".as_ref(),
+    ]);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = pdf_text(&book);
+    assert!(text.contains("pair0-longer-1"), "{text}");
+    assert!(!text.contains("Variant:"), "{text}");
+    for c in &longer.counts {
+        if c.variant > 0 {
+            assert!(
+                text.contains(&format!("× {}", c.variant)),
+                "{} × {}:\n{text}",
+                c.name,
+                c.variant
+            );
+        }
+    }
+    let pieces: usize = longer.counts.iter().map(|c| c.variant).sum();
+    assert!(text.contains(&format!("{pieces} pieces")), "{text}");
+    let out = run(&[
+        os(&kit_dir).as_os_str(),
+        "-o".as_ref(),
+        os(&dir.path().join("none.pdf")).as_os_str(),
+        "--variant".as_ref(),
+        "pair9-longer-1".as_ref(),
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_ne!(out.status.code(), Some(0));
+    assert!(stderr.contains("pair0-longer-1"), "{stderr}");
+    assert!(!dir.path().join("none.pdf").exists());
 }
 
 fn copy_dir(from: &Path, to: &Path) {
