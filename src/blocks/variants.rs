@@ -811,7 +811,7 @@ pub fn as_kit(kit: &Kit, variant: &Variant) -> Kit {
         .map(|p| {
             let mut instance = kit.instances[p.instance].clone();
             instance.block_type = p.block_type;
-            instance.pose = p.pose.clone();
+            instance.pose = p.pose;
             instance
         })
         .collect();
