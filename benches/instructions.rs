@@ -108,15 +108,7 @@ fn main() {
                 .expect("variants")
                 .variants
         });
-        let types: Vec<tilekit::plate::PieceType> = kit
-            .types
-            .iter()
-            .map(|t| tilekit::plate::PieceType {
-                name: t.name.clone(),
-                mesh: t.solid.clone(),
-                count: t.instances.len(),
-            })
-            .collect();
+        let types = tilekit::plate::kit_pieces(&kit);
         let (plates_ms, plan) =
             median_ms(|| tilekit::plate::plan(&types, printer.build_volume, 5.0).expect("plates"));
         let book = BookInput {

@@ -195,15 +195,7 @@ pub fn write_booklet(
     with_variants: bool,
     progress: crate::progress::Progress,
 ) -> Result<BookletFigures, CliError> {
-    let types: Vec<crate::plate::PieceType> = kit
-        .types
-        .iter()
-        .map(|t| crate::plate::PieceType {
-            name: t.name.clone(),
-            mesh: t.solid.clone(),
-            count: t.instances.len(),
-        })
-        .collect();
+    let types = crate::plate::kit_pieces(kit);
     let plates =
         crate::plate::plan(&types, printer.build_volume, super::plate::DEFAULT_SPACING).ok();
     let gcode = (0..plates.as_ref().map_or(0, |p| p.packing.plates))

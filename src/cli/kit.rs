@@ -548,15 +548,7 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
     // piece too large for the printer has failed the build-volume check already:
     // then the kit has no plates, and says why.
     stages.begin("plates");
-    let types: Vec<crate::plate::PieceType> = kit
-        .types
-        .iter()
-        .map(|t| crate::plate::PieceType {
-            name: t.name.clone(),
-            mesh: t.solid.clone(),
-            count: t.instances.len(),
-        })
-        .collect();
+    let types = crate::plate::kit_pieces(&kit);
     let plates = crate::plate::plan(&types, printer.build_volume, super::plate::DEFAULT_SPACING);
     let plates_detail = match &plates {
         Ok(plan) => format!(

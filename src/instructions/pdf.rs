@@ -228,14 +228,7 @@ impl Sheet<'_, '_> {
         if let Some(rect) = Rect::from_xywh(pt(x), pt(y), pt(width), pt(height)) {
             path.push_rect(rect);
         }
-        if let Some(path) = path.finish() {
-            self.surface.set_stroke(None);
-            self.surface.set_fill(Some(Fill {
-                paint: paint(colour),
-                ..Default::default()
-            }));
-            self.surface.draw_path(&path);
-        }
+        self.fill(path, colour);
     }
 
     /// A rectangle's outline, `width_mm` wide.
@@ -278,6 +271,10 @@ impl Sheet<'_, '_> {
         path.line_to(pt(base.x + side.x), pt(base.y + side.y));
         path.line_to(pt(base.x - side.x), pt(base.y - side.y));
         path.close();
+        self.fill(path, colour);
+    }
+
+    fn fill(&mut self, path: PathBuilder, colour: [u8; 3]) {
         if let Some(path) = path.finish() {
             self.surface.set_stroke(None);
             self.surface.set_fill(Some(Fill {

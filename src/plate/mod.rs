@@ -22,6 +22,18 @@ pub struct PieceType {
     pub count: usize,
 }
 
+/// Every type of a kit to print, as many copies as it has instances.
+pub fn kit_pieces(kit: &crate::blocks::Kit) -> Vec<PieceType> {
+    kit.types
+        .iter()
+        .map(|t| PieceType {
+            name: t.name.clone(),
+            mesh: t.solid.clone(),
+            count: t.instances.len(),
+        })
+        .collect()
+}
+
 /// One type as it will be printed.
 #[derive(Debug, Clone)]
 pub struct TypePlan {

@@ -61,15 +61,7 @@ fn booklet_of(
     let report = checks_of(dir);
     let plates: serde_json::Value = crate::common::read_json(&dir.join("plates/report.json"));
     let plate_count = plates["plates"].as_u64().unwrap() as usize;
-    let types: Vec<tilekit::plate::PieceType> = kit
-        .types
-        .iter()
-        .map(|t| tilekit::plate::PieceType {
-            name: t.name.clone(),
-            mesh: t.solid.clone(),
-            count: t.instances.len(),
-        })
-        .collect();
+    let types = tilekit::plate::kit_pieces(&kit);
     let printer = tilekit::printer::profile::load(
         "marlin-generic",
         &tilekit::printer::profile::default_dir(),
