@@ -65,15 +65,7 @@ fn kit_pieces(name: &str) -> Vec<PieceType> {
         &BlockConfig::default(),
     )
     .expect("kit");
-    run.kit
-        .types
-        .iter()
-        .map(|t| PieceType {
-            name: t.name.clone(),
-            mesh: t.solid.clone(),
-            count: t.instances.len(),
-        })
-        .collect()
+    plate::kit_pieces(&run.kit)
 }
 
 /// `count` pieces, one copy each, from a seeded generator: a third each (on average)

@@ -78,6 +78,8 @@ pub fn run(args: InstructionsArgs) -> Result<ExitCode, CliError> {
     let report = read_checks(&args.kit)?;
     let printer = profile::load(&args.printer, &profile::default_dir())
         .map_err(|e| CliError::Printer(e.into()))?;
+    let font = instructions::pdf::find_font()
+        .map_err(|e| CliError::Output(format!("instructions: {}", super::error_chain(&e))))?;
     let mut title = title_of(source.as_deref(), &args.kit);
     let mut counter = Counter::new(args.quiet, "");
     let (kit, report, with_variants) = match &args.variant {
@@ -89,15 +91,24 @@ pub fn run(args: InstructionsArgs) -> Result<ExitCode, CliError> {
             (variant_kit, variant_report, false)
         }
     };
+    // The plates as `tilekit kit` lays them out for this printer.
+    let plates = crate::plate::plan(
+        &crate::plate::kit_pieces(&kit),
+        printer.build_volume,
+        super::plate::DEFAULT_SPACING,
+    )
+    .ok();
     let figures = write_booklet(
         &kit,
         &model,
         &report,
-        &printer,
+        plates.as_ref(),
+        &printer.name,
         &title,
         &args.kit,
         &output,
         args.paper,
+        &font,
         with_variants,
         &mut |what, done, of| counter.step(what, done, of),
     )?;
@@ -179,26 +190,25 @@ fn read_checks(dir: &Path) -> Result<KitReport, CliError> {
         .map_err(|e| bad(format!("its \"checks\" are not a check report: {e}")))
 }
 
-/// Plan the plates as `tilekit kit` does, draw the booklet and write it to
-/// `output` at once (a temporary file renamed into place). `kit_dir`: where the
-/// sliced plates' G-code would be (`plates/plate-K.gcode`).
+/// Draw the booklet and write it to `output` at once (a temporary file renamed
+/// into place), in `font`, with the kit's build plates (none: the kit has none).
+/// `kit_dir`: where the sliced plates' G-code would be (`plates/plate-K.gcode`).
 #[allow(clippy::too_many_arguments)]
 pub fn write_booklet(
     kit: &crate::blocks::Kit,
     model: &crate::mesh::Mesh,
     report: &KitReport,
-    printer: &profile::Profile,
+    plates: Option<&crate::plate::PlatePlan>,
+    printer: &str,
     title: &str,
     kit_dir: &Path,
     output: &Path,
     paper: Paper,
+    font: &Path,
     with_variants: bool,
     progress: crate::progress::Progress,
 ) -> Result<BookletFigures, CliError> {
-    let types = crate::plate::kit_pieces(kit);
-    let plates =
-        crate::plate::plan(&types, printer.build_volume, super::plate::DEFAULT_SPACING).ok();
-    let gcode = (0..plates.as_ref().map_or(0, |p| p.packing.plates))
+    let gcode = (0..plates.map_or(0, |p| p.packing.plates))
         .map(|k| {
             let name = format!("plate-{}.gcode", k + 1);
             kit_dir
@@ -223,19 +233,18 @@ pub fn write_booklet(
         title,
         kit,
         report,
-        plates: plates.as_ref(),
+        plates,
         gcode,
-        printer: &printer.name,
+        printer,
         clearance: kit.config.clearance,
         variants: &variants,
     };
     let booklet_error = |e: instructions::InstructionsError| {
         CliError::Output(format!("instructions: {}", super::error_chain(&e)))
     };
-    let font = instructions::pdf::find_font().map_err(booklet_error)?;
     let booklet = instructions::plan(&input).map_err(booklet_error)?;
     let (bytes, figures) =
-        instructions::write_pdf(&input, &booklet, paper, &font, progress).map_err(booklet_error)?;
+        instructions::write_pdf(&input, &booklet, paper, font, progress).map_err(booklet_error)?;
     crate::files::write_atomically(output, &bytes)
         .map_err(|e| CliError::Output(format!("{}: {e}", output.display())))?;
     Ok(figures)

@@ -624,32 +624,33 @@ pub fn run(args: KitArgs) -> Result<ExitCode, CliError> {
                 return Ok(());
             }
             stages.begin("booklet");
-            let title = super::instructions::title_of(Some(&source), &args.output);
-            let path = staging.path().join("instructions.pdf");
-            let made = super::instructions::write_booklet(
-                &kit,
-                &model.mesh,
-                &report,
-                &printer,
-                &title,
-                staging.path(),
-                &path,
-                crate::instructions::Paper::A4,
-                true,
-                &mut |what, done, of| stages.step(what, done, of),
-            );
-            let detail = match made {
-                Ok(booklet) => format!(
-                    "instructions.pdf: {} pages, {} steps",
-                    booklet.pages,
-                    booklet.cameras.len()
-                ),
+            let detail = match crate::instructions::pdf::find_font() {
                 // No font on this machine: the kit is whole without its booklet.
-                Err(e) if crate::instructions::pdf::find_font().is_err() => {
+                Err(e) => {
                     eprintln!("note: no instructions.pdf: {}", super::error_chain(&e));
                     "none".to_owned()
                 }
-                Err(e) => return Err(e),
+                Ok(font) => {
+                    let booklet = super::instructions::write_booklet(
+                        &kit,
+                        &model.mesh,
+                        &report,
+                        plates.as_ref().ok(),
+                        &printer.name,
+                        &super::instructions::title_of(Some(&source), &args.output),
+                        staging.path(),
+                        &staging.path().join("instructions.pdf"),
+                        crate::instructions::Paper::A4,
+                        &font,
+                        true,
+                        &mut |what, done, of| stages.step(what, done, of),
+                    )?;
+                    format!(
+                        "instructions.pdf: {} pages, {} steps",
+                        booklet.pages,
+                        booklet.cameras.len()
+                    )
+                }
             };
             figures.push(stage_figures("booklet", stages.end("booklet", &detail)));
             Ok(())

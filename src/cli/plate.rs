@@ -108,15 +108,11 @@ fn pieces(args: &PlateArgs) -> Result<Vec<PieceType>, CliError> {
             );
         }
         let (kit, _, _) = folder::read_kit(dir).map_err(not_a_kit)?;
-        return Ok(kit
-            .types
-            .iter()
-            .map(|t| PieceType {
-                name: t.name.clone(),
-                mesh: t.solid.clone(),
-                count: t.instances.len() + args.spares,
-            })
-            .collect());
+        let mut pieces = plate::kit_pieces(&kit);
+        for p in &mut pieces {
+            p.count += args.spares;
+        }
+        return Ok(pieces);
     }
     let mut out: Vec<PieceType> = Vec::new();
     for path in &args.inputs {

@@ -362,13 +362,7 @@ pub fn write_pdf(
                 }
                 let mut placed_at = [0.0; 4];
                 writer.page(|s| {
-                    s.text(
-                        MARGIN,
-                        MARGIN + 10.0,
-                        20.0,
-                        INK,
-                        &format!("Print sheet: plate {} of {plates}", plate + 1),
-                    );
+                    heading(s, &format!("Print sheet: plate {} of {plates}", plate + 1));
                     placed_at =
                         s.image(&image, MARGIN, MARGIN + 16.0, picture_box.x, picture_box.y);
                     // Every part's label, as text on a white tag at its place.
@@ -427,7 +421,7 @@ pub fn write_pdf(
                 };
                 let mut placed_all = Vec::new();
                 writer.page(|s| {
-                    s.text(MARGIN, MARGIN + 10.0, 20.0, INK, "Parts");
+                    heading(s, "Parts");
                     for (n, &t) in types.iter().enumerate() {
                         let ty = &kit.types[t];
                         let x = MARGIN + (n % 2) as f64 * (cell.x + 8.0);
@@ -517,13 +511,7 @@ pub fn write_pdf(
                 let mut arrows = 0;
                 let steps_total = booklet.steps.len();
                 writer.page(|s| {
-                    s.text(
-                        MARGIN,
-                        MARGIN + 10.0,
-                        22.0,
-                        INK,
-                        &format!("Step {} of {steps_total}", step + 1),
-                    );
+                    heading(s, &format!("Step {} of {steps_total}", step + 1));
                     // The callout: what this step needs.
                     let top = MARGIN + 16.0;
                     s.stroke_rect(MARGIN, top, width, callout_h, RULE, 0.4);
@@ -603,13 +591,7 @@ pub fn write_pdf(
                 let lines = variant_lines(v, booklet, input);
                 let mut placed_at = [0.0; 4];
                 writer.page(|s| {
-                    s.text(
-                        MARGIN,
-                        MARGIN + 10.0,
-                        20.0,
-                        INK,
-                        &format!("Variant: {}", variant_title(v)),
-                    );
+                    heading(s, &format!("Variant: {}", variant_title(v)));
                     s.text(MARGIN, MARGIN + 17.0, 10.0, MUTED, &v.name);
                     placed_at =
                         s.image(&image, MARGIN, MARGIN + 22.0, picture_box.x, picture_box.y);
@@ -630,6 +612,11 @@ pub fn write_pdf(
     }
     let bytes = writer.finish()?;
     Ok((bytes, figures))
+}
+
+/// A page's heading, at its top left.
+fn heading(s: &mut pdf::Sheet, text: &str) {
+    s.text(MARGIN, MARGIN + 10.0, 20.0, INK, text);
 }
 
 /// `text` in lines no wider than `width` mm at `size` pt, broken at spaces (an

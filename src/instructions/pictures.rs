@@ -183,7 +183,7 @@ pub fn step_picture(
         let camera = Camera::orthographic(azimuth, elevation);
         let view = camera.resolve(&scene, width, height);
         let visible = visible_pixels(&scene, &view, placed.len(), new.len())?;
-        candidates.push(((azimuth, elevation), visible));
+        candidates.push(((azimuth, elevation), visible, view));
     }
     // The best view for the parts in `wanted`: most shown, then most pixels; ties
     // to the earlier view.
@@ -199,7 +199,7 @@ pub fn step_picture(
             (shown, pixels)
         };
         let mut best = 0;
-        for (k, (_, visible)) in candidates.iter().enumerate() {
+        for (k, (_, visible, _)) in candidates.iter().enumerate() {
             if score(visible) > score(&candidates[best].1) {
                 best = k;
             }
@@ -258,8 +258,16 @@ pub fn step_picture(
     let panel_height = height / cameras.len() as u32;
     let mut panels = Vec::with_capacity(cameras.len());
     for (camera, angles, caption) in cameras {
-        let view = camera.resolve(&scene, width, panel_height);
-        let visible_pixels = visible_pixels(&scene, &view, placed.len(), new.len())?;
+        // A lone panel is the first candidate as it was judged: its view and id
+        // pass are already made.
+        let (view, visible_pixels) = if panel_height == height {
+            let (_, visible, view) = &candidates[first];
+            (*view, visible.clone())
+        } else {
+            let view = camera.resolve(&scene, width, panel_height);
+            let visible = visible_pixels(&scene, &view, placed.len(), new.len())?;
+            (view, visible)
+        };
         let image = render::render_view(&scene, &view)?;
         panels.push(Panel {
             image,

@@ -95,7 +95,8 @@ pub fn group_steps(order: &AssemblyOrder, parts: &[Mesh], support: Support) -> V
         let held_before = on_ground(part) || earlier.iter().any(|&o| rests_on(part, o));
         let held_now = held_before || current.parts.iter().any(|&o| rests_on(part, o));
         let full = current.parts.len() >= MAX_PARTS_PER_STEP;
-        if !current.parts.is_empty() && (full || (!held_before && held_now)) {
+        let closes = !current.parts.is_empty() && (full || (!held_before && held_now));
+        if closes {
             earlier.extend(&current.parts);
             steps.push(std::mem::replace(
                 &mut current,
@@ -106,7 +107,8 @@ pub fn group_steps(order: &AssemblyOrder, parts: &[Mesh], support: Support) -> V
                 },
             ));
         }
-        let supported = on_ground(part) || earlier.iter().any(|&o| rests_on(part, o));
+        // After a close, the parts that held it now are of earlier steps.
+        let supported = if closes { held_now } else { held_before };
         current.parts.push(part);
         current.directions.push(s.direction);
         current.supported.push(supported);
